@@ -1,0 +1,6 @@
+"""The robots as data: ``specs/*.toml`` (the source of truth) and the ``*.usda`` files generated from them."""
+
+from pathlib import Path
+
+ASSET_DIR = Path(__file__).resolve().parent
+SPEC_DIR = ASSET_DIR / "specs"

@@ -1,0 +1,236 @@
+"""Write a robot spec as a USD articulation that Newton's importer reads (``ModelBuilder.add_usd``).
+
+Layout of every file (the loader checks it):
+
+- ``/Robot``: ``UsdPhysics.ArticulationRootAPI``, self-collision off, and the robot's parameters
+  as ``manyquad:*`` custom attributes (see :data:`ROBOT_ATTRIBUTES`), so that the file alone
+  carries everything the tool needs.
+- Bodies, flat siblings under ``/Robot``: ``base``, then per leg ``<LEG>_hip``, ``<LEG>_thigh``,
+  ``<LEG>_calf`` (and ``<LEG>_foot`` on 16-joint robots), LEG in FL, FR, HL, HR. Each body's
+  origin is its parent joint; all frames are aligned with the base at zero joint angles.
+- Collision shapes: a box on the base, capsules on thigh, calf (and foot segment), a sphere
+  ``foot`` at the foot centre on the last link. The abduction link carries mass only.
+- Joints ``/Robot/joints/<LEG>_<joint>``, joint in ``abd`` (about +x), ``hip``, ``knee``,
+  ``ankle`` (about +y): revolute, limits in degrees, an ``angular`` drive holding the nominal
+  pose with the robot's Kp/Kd and torque limit, ``newton:armature``.
+
+The robot is placed with straight legs standing on z = 0, so a USD viewer shows it upright.
+"""
+
+from __future__ import annotations
+
+import math
+from pathlib import Path
+
+import numpy as np
+from pxr import Gf, Sdf, Usd, UsdGeom, UsdPhysics
+
+from manyquad.robots import inertia
+from manyquad.robots.spec import JOINT_NAMES, LEG_COUNT, LEG_NAMES, RobotSpec
+
+USD_SCHEMA_VERSION = 1
+ROOT_PATH = "/Robot"
+NAMESPACE = "manyquad"
+
+# Robot prim attributes: name -> (USD type, reader of the spec). Lists are leg-major (FL, FR, HL, HR).
+ROBOT_ATTRIBUTES = {
+    "schemaVersion": (Sdf.ValueTypeNames.Int, lambda s: USD_SCHEMA_VERSION),
+    "name": (Sdf.ValueTypeNames.String, lambda s: s.name),
+    "displayName": (Sdf.ValueTypeNames.String, lambda s: s.display_name),
+    "morphology": (Sdf.ValueTypeNames.Int, lambda s: s.morphology),
+    "dof": (Sdf.ValueTypeNames.Int, lambda s: s.dof),
+    "paperMass": (Sdf.ValueTypeNames.Double, lambda s: s.paper.mass),
+    "pattern:height": (Sdf.ValueTypeNames.Double, lambda s: s.paper.h),
+    "pattern:stepLength": (Sdf.ValueTypeNames.Double, lambda s: s.paper.step_length),
+    "pattern:clearance": (Sdf.ValueTypeNames.Double, lambda s: s.paper.clearance),
+    "pattern:penetration": (Sdf.ValueTypeNames.Double, lambda s: s.paper.penetration),
+    "pattern:xOffset": (Sdf.ValueTypeNames.Double, lambda s: s.paper.x_offset),
+    "gains:kp": (Sdf.ValueTypeNames.Double, lambda s: s.paper.kp),
+    "gains:kd": (Sdf.ValueTypeNames.Double, lambda s: s.paper.kd),
+    "footRadius": (Sdf.ValueTypeNames.Double, lambda s: s.leg.foot_radius),
+    "kneeSign": (Sdf.ValueTypeNames.DoubleArray, lambda s: [s.knee_sign(i) for i in range(LEG_COUNT)]),
+    "nominal:jointQ": (
+        Sdf.ValueTypeNames.DoubleArray,
+        lambda s: np.concatenate([s.nominal_q(i) for i in range(LEG_COUNT)]).tolist(),
+    ),
+    "nominal:baseZ": (Sdf.ValueTypeNames.Double, lambda s: s.nominal.base_z),
+    "joint:maxTorque": (Sdf.ValueTypeNames.DoubleArray, lambda s: list(s.joints.max_torque) * LEG_COUNT),
+    "joint:maxVelocity": (Sdf.ValueTypeNames.DoubleArray, lambda s: list(s.joints.max_velocity) * LEG_COUNT),
+    "provenance:sources": (Sdf.ValueTypeNames.StringArray, lambda s: list(s.provenance.sources)),
+    "provenance:estimated": (Sdf.ValueTypeNames.StringArray, lambda s: list(s.provenance.estimated)),
+}
+
+THIGH_RADIUS_FRACTION = 0.08
+"""Capsule radius as a fraction of the link length (thigh capped at 1.5 foot radii)."""
+
+
+def link_names(dof: int) -> tuple[str, ...]:
+    return ("hip", "thigh", "calf", "foot")[: 3 if dof == 12 else 4]
+
+
+def joint_label(leg: int, joint: int) -> str:
+    """The documented joint name, e.g. ``FL_knee``."""
+    return f"{LEG_NAMES[leg]}_{JOINT_NAMES[joint]}"
+
+
+def straight_leg_height(spec: RobotSpec) -> float:
+    """Base height with all joints at zero and the lowest foot on the ground [m]."""
+    zeros = np.zeros(spec.joints_per_leg)
+    return float(-min(spec.foot_position_base(i, zeros)[2] for i in range(LEG_COUNT)) + spec.leg.foot_radius)
+
+
+def author_stage(spec: RobotSpec) -> Usd.Stage:
+    """Build the robot's USD stage in memory."""
+    stage = Usd.Stage.CreateInMemory()
+    UsdGeom.SetStageUpAxis(stage, UsdGeom.Tokens.z)
+    UsdGeom.SetStageMetersPerUnit(stage, 1.0)
+    UsdPhysics.SetStageKilogramsPerUnit(stage, 1.0)
+    root = UsdGeom.Xform.Define(stage, ROOT_PATH)
+    stage.SetDefaultPrim(root.GetPrim())
+    root_prim = root.GetPrim()
+    UsdPhysics.ArticulationRootAPI.Apply(root_prim)
+    root_prim.AddAppliedSchema("NewtonArticulationRootAPI")
+    root_prim.CreateAttribute("newton:selfCollisionEnabled", Sdf.ValueTypeNames.Bool).Set(False)
+    root_prim.SetDocumentation(f"{spec.display_name}, authored by manyquad from {spec.source}")
+    for name, (value_type, read) in ROBOT_ATTRIBUTES.items():
+        root_prim.CreateAttribute(f"{NAMESPACE}:{name}", value_type, custom=True).Set(read(spec))
+    if spec.provenance.notes:
+        root_prim.CreateAttribute(f"{NAMESPACE}:provenance:notes", Sdf.ValueTypeNames.String, custom=True).Set(
+            spec.provenance.notes
+        )
+
+    origin = np.array([0.0, 0.0, straight_leg_height(spec)])
+    base_props = inertia.box(spec.base.mass, np.array(spec.base.box), np.array(spec.base.box_offset))
+    base = _body(stage, "base", origin, base_props)
+    cube = UsdGeom.Cube.Define(stage, f"{base}/collision")
+    cube.CreateSizeAttr(1.0)
+    cube.AddTranslateOp().Set(Gf.Vec3d(*spec.base.box_offset))
+    cube.AddScaleOp().Set(Gf.Vec3f(*spec.base.box))
+    UsdPhysics.CollisionAPI.Apply(cube.GetPrim())
+
+    for leg in range(LEG_COUNT):
+        _author_leg(stage, spec, leg, origin, base)
+    return stage
+
+
+def _author_leg(stage: Usd.Stage, spec: RobotSpec, leg: int, origin: np.ndarray, base: str) -> None:
+    v = spec.leg_vectors(leg)
+    r_foot = spec.leg.foot_radius
+    three_segments = spec.dof == 16
+    lengths = {k: math.hypot(v[k][0], v[k][2]) for k in ("thigh", "calf", "foot")}
+    r_thigh = min(THIGH_RADIUS_FRACTION * lengths["thigh"], 1.5 * r_foot)
+    r_calf = min(THIGH_RADIUS_FRACTION * lengths["calf"], r_foot)
+    r_seg = min(THIGH_RADIUS_FRACTION * lengths["foot"], r_foot)
+
+    # (link, its vector to the next joint or foot, mass properties, capsule radius)
+    leg_mass = spec.leg
+    last = "foot" if three_segments else "calf"
+    links = [
+        ("hip", v["abd_offset"], inertia.rod(leg_mass.hip_mass, np.zeros(3), v["abd_offset"], r_thigh), None),
+        ("thigh", v["thigh"], inertia.rod(leg_mass.thigh_mass, np.zeros(3), v["thigh"], r_thigh), r_thigh),
+        ("calf", v["calf"], inertia.rod(leg_mass.calf_mass, np.zeros(3), v["calf"], r_calf), r_calf),
+    ]
+    if three_segments:
+        links.append(
+            ("foot", v["foot"], inertia.rod(leg_mass.foot_segment_mass, np.zeros(3), v["foot"], r_seg), r_seg)
+        )
+    name, vec, props, radius = links[-1]
+    links[-1] = (name, vec, inertia.combine(props, inertia.sphere(leg_mass.foot_mass, vec, r_foot)), radius)
+
+    parent, parent_pos = base, origin
+    pos = origin + v["hip_pos"]
+    q_nominal = spec.nominal_q(leg)
+    limits = spec.joint_limits(leg)
+    for j, (link, vec, props, radius) in enumerate(links):
+        body = _body(stage, f"{LEG_NAMES[leg]}_{link}", pos, props)
+        if radius is not None:
+            # The last capsule stops one foot radius short of the foot centre, so that the foot touches first.
+            trim = r_foot if link == last else 0.0
+            _capsule(stage, f"{body}/collision", vec, radius, trim)
+        _revolute(stage, spec, leg, j, parent, body, pos - parent_pos, limits[j], q_nominal[j])
+        parent, parent_pos = body, pos
+        pos = pos + vec
+    sphere = UsdGeom.Sphere.Define(stage, f"{parent}/foot")
+    sphere.CreateRadiusAttr(r_foot)
+    sphere.AddTranslateOp().Set(Gf.Vec3d(*links[-1][1]))
+    UsdPhysics.CollisionAPI.Apply(sphere.GetPrim())
+
+
+def _body(stage: Usd.Stage, name: str, world_pos: np.ndarray, props: inertia.MassProperties) -> str:
+    path = f"{ROOT_PATH}/{name}"
+    xform = UsdGeom.Xform.Define(stage, path)
+    xform.AddTranslateOp().Set(Gf.Vec3d(*world_pos))
+    prim = xform.GetPrim()
+    UsdPhysics.RigidBodyAPI.Apply(prim)
+    mass_api = UsdPhysics.MassAPI.Apply(prim)
+    diag, axes = props.principal()
+    mass_api.CreateMassAttr(props.mass)
+    mass_api.CreateCenterOfMassAttr(Gf.Vec3f(*props.com))
+    mass_api.CreateDiagonalInertiaAttr(Gf.Vec3f(*diag))
+    rot = Gf.Matrix3d(*axes.T.flatten().tolist())  # rows of Gf matrices are the principal axes
+    mass_api.CreatePrincipalAxesAttr(Gf.Quatf(rot.ExtractRotation().GetQuat()))
+    return path
+
+
+def _capsule(stage: Usd.Stage, path: str, vec: np.ndarray, radius: float, trim: float) -> None:
+    """Capsule from the body origin along ``vec``, its far end ``trim`` short of the vector's tip."""
+    length = float(np.linalg.norm(vec))
+    axis = vec / length
+    span = length - trim
+    radius = min(radius, 0.45 * span)
+    capsule = UsdGeom.Capsule.Define(stage, path)
+    capsule.CreateAxisAttr("Z")
+    capsule.CreateRadiusAttr(radius)
+    capsule.CreateHeightAttr(span - 2.0 * radius)  # the cylinder part; the caps add one radius each
+    capsule.AddTranslateOp().Set(Gf.Vec3d(*(0.5 * span * axis)))
+    rotation = Gf.Rotation(Gf.Vec3d(0.0, 0.0, 1.0), Gf.Vec3d(*axis))
+    capsule.AddOrientOp().Set(Gf.Quatf(rotation.GetQuat()))
+    UsdPhysics.CollisionAPI.Apply(capsule.GetPrim())
+
+
+def _revolute(
+    stage: Usd.Stage,
+    spec: RobotSpec,
+    leg: int,
+    joint: int,
+    parent: str,
+    child: str,
+    offset: np.ndarray,
+    limits: np.ndarray,
+    q_nominal: float,
+) -> None:
+    rev = UsdPhysics.RevoluteJoint.Define(stage, f"{ROOT_PATH}/joints/{joint_label(leg, joint)}")
+    rev.CreateBody0Rel().SetTargets([parent])
+    rev.CreateBody1Rel().SetTargets([child])
+    rev.CreateLocalPos0Attr(Gf.Vec3f(*offset))
+    rev.CreateLocalRot0Attr(Gf.Quatf(1.0, 0.0, 0.0, 0.0))
+    rev.CreateLocalPos1Attr(Gf.Vec3f(0.0, 0.0, 0.0))
+    rev.CreateLocalRot1Attr(Gf.Quatf(1.0, 0.0, 0.0, 0.0))
+    rev.CreateAxisAttr("X" if joint == 0 else "Y")
+    rev.CreateLowerLimitAttr(math.degrees(limits[0]))  # UsdPhysics revolute limits are in degrees
+    rev.CreateUpperLimitAttr(math.degrees(limits[1]))
+    prim = rev.GetPrim()
+    drive = UsdPhysics.DriveAPI.Apply(prim, "angular")  # Newton reads only the "angular" instance
+    drive.CreateTypeAttr("force")
+    drive.CreateStiffnessAttr(spec.paper.kp * math.pi / 180.0)  # drive gains are per degree
+    drive.CreateDampingAttr(spec.paper.kd * math.pi / 180.0)
+    drive.CreateMaxForceAttr(spec.joints.max_torque[joint])
+    drive.CreateTargetPositionAttr(math.degrees(q_nominal))
+    prim.AddAppliedSchema("NewtonJointAPI")
+    prim.CreateAttribute("newton:armature", Sdf.ValueTypeNames.Float).Set(spec.joints.armature[joint])
+    prim.CreateAttribute("newton:velocityLimit", Sdf.ValueTypeNames.Float).Set(
+        math.degrees(spec.joints.max_velocity[joint])  # deg/s for revolute joints
+    )
+
+
+def usda_text(spec: RobotSpec) -> str:
+    """The robot's ``.usda`` file content (deterministic: a test compares it with the committed file)."""
+    stage = author_stage(spec)  # keep the stage alive: its layer is only weakly referenced
+    return stage.GetRootLayer().ExportToString()
+
+
+def write_usda(spec: RobotSpec, path: str | Path) -> Path:
+    path = Path(path)
+    path.parent.mkdir(parents=True, exist_ok=True)
+    path.write_text(usda_text(spec))
+    return path

@@ -1,0 +1,561 @@
+"""Typed robot specs: one TOML file per robot, validated on load.
+
+A spec holds the numbers of ``../shared/robots/reference_params.toml`` for one robot, grouped in
+tables (``[paper]``, ``[base]``, ``[leg]``, ``[joints]``, ``[nominal]``, ``[provenance]``). Leg
+vectors are given for the front-left leg at zero joint angles (leg straight down) in the base
+frame; the other legs follow by mirroring (``robots/NOTES.md``). SI units throughout.
+
+Every error names the file and the field: ``a1.toml: [paper].h: ...``.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import math
+import tomllib
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from manyquad.assets import SPEC_DIR
+
+LEG_NAMES = ("FL", "FR", "HL", "HR")
+LEG_COUNT = 4
+FRONT_LEGS = (0, 1)
+LEFT_LEGS = (0, 2)
+
+# The leg-joint names, in kinematic order; 12-joint robots use the first three.
+JOINT_NAMES = ("abd", "hip", "knee", "ankle")
+
+KNEE_DIRECTIONS = {"backward": -1.0, "forward": 1.0}
+"""Knee (and ankle) apex direction -> sign of the joint angle on that branch ("elbow-up" = backward)."""
+
+# Each morphology fixes the DoF per leg and the knee directions (front, hind): DESIGN.md.
+MORPHOLOGIES = {
+    1: {"dof": 12, "knee": ("backward", "backward")},
+    2: {"dof": 12, "knee": ("backward", "forward")},
+    3: {"dof": 16, "knee": ("backward", "forward")},
+}
+
+REACH_MARGIN = 0.95
+"""The paper's height h must stay below this fraction of the leg's reach within its knee limits."""
+
+STANDING_HEIGHT_TOLERANCE = 0.10
+"""The nominal base height must agree with forward kinematics of the nominal pose within this fraction."""
+
+
+
+class SpecError(ValueError):
+    """A robot spec is malformed. The message names the file and the field."""
+
+    def __init__(self, source: str, field_name: str, message: str):
+        self.source = source
+        self.field = field_name
+        super().__init__(f"{source}: {field_name}: {message}")
+
+
+@dataclass(frozen=True, kw_only=True)
+class PaperParams:
+    """The paper's Table I for one robot, in SI units; fixed during training."""
+
+    mass: float
+    """Robot mass the paper reports [kg]."""
+    h: float
+    """Nominal height: hip-pitch axis to foot-sphere centre [m]."""
+    step_length: float
+    """Nominal step length L_step [m]."""
+    clearance: float
+    """Maximum foot clearance in swing L_clrnc [m]."""
+    penetration: float
+    """Maximum ground penetration in stance L_pntr [m]."""
+    x_offset: float
+    """Outward x offset of the oscillation's centre x_off [m] (+ front legs, - hind legs)."""
+    kp: float
+    """Joint stiffness [N m/rad]."""
+    kd: float
+    """Joint damping [N m s/rad]."""
+
+
+@dataclass(frozen=True, kw_only=True)
+class BaseParams:
+    mass: float
+    """Base (trunk) mass [kg]."""
+    box: tuple[float, float, float]
+    """Collision and inertia box, full extents (x, y, z) [m]."""
+    box_offset: tuple[float, float, float] = (0.0, 0.0, 0.0)
+    """Box centre in the base frame [m]; also the base's centre of mass."""
+
+
+@dataclass(frozen=True, kw_only=True)
+class LegParams:
+    """Front-left leg at zero joint angles, in the base frame [m]; masses [kg]."""
+
+    hip_pos: tuple[float, float, float]
+    """Abduction (HAA) joint position."""
+    abd_offset: tuple[float, float, float]
+    """HAA -> hip-pitch (HFE) joint."""
+    thigh: tuple[float, float, float]
+    """HFE -> knee (KFE) joint."""
+    calf: tuple[float, float, float]
+    """KFE -> foot-sphere centre (12-DoF) or KFE -> ankle (16-DoF)."""
+    foot: tuple[float, float, float] | None = None
+    """Ankle -> foot-sphere centre (16-DoF robots only)."""
+    hind_mirror_x: bool
+    """Hind legs negate the x of abd/thigh/calf/foot vectors (not only of hip_pos)."""
+    foot_radius: float
+    hip_mass: float
+    thigh_mass: float
+    calf_mass: float
+    foot_mass: float
+    """Foot-sphere mass, lumped into the last link (the calf, or the foot segment)."""
+    foot_segment_mass: float | None = None
+    """Mass of the foot segment between ankle and foot (16-DoF robots only)."""
+
+
+@dataclass(frozen=True, kw_only=True)
+class JointParams:
+    """Joint limits (left legs, rad), and per-joint [abd, hip, knee(, ankle)] actuator limits."""
+
+    abd_limits: tuple[float, float]
+    hip_limits_front: tuple[float, float]
+    hip_limits_hind: tuple[float, float]
+    knee_limits_front: tuple[float, float]
+    knee_limits_hind: tuple[float, float]
+    ankle_limits_front: tuple[float, float] | None = None
+    ankle_limits_hind: tuple[float, float] | None = None
+    max_torque: tuple[float, ...]
+    """Torque limit per leg joint [N m]."""
+    max_velocity: tuple[float, ...]
+    """Velocity limit per leg joint [rad/s]."""
+    armature: tuple[float, ...]
+    """Reflected rotor inertia per leg joint [kg m^2] (keeps explicit PD stable on light links)."""
+    knee_front: str
+    """Knee apex direction of the front legs: "backward" (knee < 0, elbow-up) or "forward"."""
+    knee_hind: str
+    ankle_front: str | None = None
+    ankle_hind: str | None = None
+
+
+@dataclass(frozen=True, kw_only=True)
+class NominalPose:
+    q_front: tuple[float, ...]
+    """Standing joint angles of the front-left leg [rad]."""
+    q_hind: tuple[float, ...]
+    """Standing joint angles of the hind-left leg [rad]."""
+    base_z: float
+    """Base height when standing in this pose [m]."""
+    origin: str
+    """Where the pose comes from (a source, or derived by IK at the paper's h)."""
+
+
+@dataclass(frozen=True, kw_only=True)
+class Provenance:
+    sources: tuple[str, ...]
+    estimated: tuple[str, ...]
+    """Fields that are estimates, not read from a source: kept visible for every user of the spec."""
+    notes: str = ""
+    leg_scale_applied: float = 1.0
+    """Leg vectors already scaled by this factor from the source (LittleDog: 1.25)."""
+
+
+@dataclass(frozen=True)
+class LegGeometry:
+    """Per-leg kinematics, mirrored for each leg: arrays have the leg (FL, FR, HL, HR) first."""
+
+    hip_pos: np.ndarray
+    abd_offset: np.ndarray
+    thigh: np.ndarray
+    calf: np.ndarray
+    foot: np.ndarray
+    """(4, 3) [m]; zeros for 2-segment legs."""
+    segments: np.ndarray
+    """(4,) int: 2 or 3."""
+    knee_sign: np.ndarray
+    """(4,) float: -1 knee backward (elbow-up), +1 knee forward."""
+    joint_lower: np.ndarray
+    joint_upper: np.ndarray
+    """(4, joints_per_leg) [rad], mirrored for the right legs."""
+
+
+@dataclass(frozen=True, kw_only=True)
+class RobotSpec:
+    name: str
+    display_name: str
+    morphology: int
+    dof: int
+    paper: PaperParams
+    base: BaseParams
+    leg: LegParams
+    joints: JointParams
+    nominal: NominalPose
+    provenance: Provenance
+    source: str = field(default="<memory>", compare=False)
+
+    @property
+    def joints_per_leg(self) -> int:
+        return self.dof // LEG_COUNT
+
+    @property
+    def segments(self) -> int:
+        return 3 if self.dof == 16 else 2
+
+    @property
+    def total_mass(self) -> float:
+        leg = self.leg
+        per_leg = leg.hip_mass + leg.thigh_mass + leg.calf_mass + leg.foot_mass + (leg.foot_segment_mass or 0.0)
+        return self.base.mass + LEG_COUNT * per_leg
+
+    def leg_vectors(self, leg: int) -> dict[str, np.ndarray]:
+        """The kinematic vectors of one leg (0..3), mirrored from the front-left leg."""
+        hind = leg not in FRONT_LEGS
+        right = leg not in LEFT_LEGS
+        out = {}
+        for key in ("hip_pos", "abd_offset", "thigh", "calf", "foot"):
+            value = getattr(self.leg, key)
+            v = np.zeros(3) if value is None else np.array(value, dtype=np.float64)
+            if right:
+                v[1] = -v[1]
+            if hind and (key == "hip_pos" or self.leg.hind_mirror_x):
+                v[0] = -v[0]
+            out[key] = v
+        return out
+
+    def joint_limits(self, leg: int) -> np.ndarray:
+        """(joints_per_leg, 2) limits [rad] of one leg; right legs mirror the abduction range."""
+        j = self.joints
+        front = leg in FRONT_LEGS
+        lo, hi = j.abd_limits
+        rows = [(lo, hi) if leg in LEFT_LEGS else (-hi, -lo)]
+        rows.append(j.hip_limits_front if front else j.hip_limits_hind)
+        rows.append(j.knee_limits_front if front else j.knee_limits_hind)
+        if self.dof == 16:
+            rows.append(j.ankle_limits_front if front else j.ankle_limits_hind)
+        return np.array(rows, dtype=np.float64)
+
+    def nominal_q(self, leg: int) -> np.ndarray:
+        """Standing joint angles of one leg [rad]; right legs negate the abduction."""
+        q = np.array(self.nominal.q_front if leg in FRONT_LEGS else self.nominal.q_hind, dtype=np.float64)
+        if leg not in LEFT_LEGS:
+            q[0] = -q[0]
+        return q
+
+    def knee_sign(self, leg: int) -> float:
+        return KNEE_DIRECTIONS[self.joints.knee_front if leg in FRONT_LEGS else self.joints.knee_hind]
+
+    def foot_lateral_offset(self, leg: int) -> float:
+        """Signed y distance from the HFE joint to the foot centre with the leg vertical [m]."""
+        v = self.leg_vectors(leg)
+        return float(v["thigh"][1] + v["calf"][1] + v["foot"][1])
+
+    def leg_geometry(self) -> LegGeometry:
+        vecs = [self.leg_vectors(i) for i in range(LEG_COUNT)]
+        limits = np.stack([self.joint_limits(i) for i in range(LEG_COUNT)])
+        return LegGeometry(
+            **{k: np.stack([v[k] for v in vecs]) for k in ("hip_pos", "abd_offset", "thigh", "calf", "foot")},
+            segments=np.full(LEG_COUNT, self.segments, dtype=np.int32),
+            knee_sign=np.array([self.knee_sign(i) for i in range(LEG_COUNT)]),
+            joint_lower=limits[:, :, 0].copy(),
+            joint_upper=limits[:, :, 1].copy(),
+        )
+
+    def foot_position_base(self, leg: int, q: np.ndarray) -> np.ndarray:
+        """Forward kinematics in float64 [m]: foot-sphere centre in the base frame (validation, authoring)."""
+        v = self.leg_vectors(leg)
+        p = v["foot"]
+        if self.dof == 16:
+            p = _rot_y(q[3]) @ p
+        p = _rot_y(q[1]) @ (v["thigh"] + _rot_y(q[2]) @ (v["calf"] + p))
+        return v["hip_pos"] + _rot_x(q[0]) @ (v["abd_offset"] + p)
+
+    def standing_height(self) -> float:
+        """Base height at which the nominal pose puts the feet on the ground (mean over the legs) [m]."""
+        feet_z = [self.foot_position_base(i, self.nominal_q(i))[2] for i in range(LEG_COUNT)]
+        return float(-np.mean(feet_z) + self.leg.foot_radius)
+
+    def reach(self, leg: int = 0) -> float:
+        """Largest HFE -> foot distance in the sagittal plane allowed by the knee limits and branch [m]."""
+        v = self.leg_vectors(leg)
+        first = v["thigh"] + (v["foot"] if self.dof == 16 else 0.0)  # pantograph: foot parallel to thigh
+        lo, hi = self.joint_limits(leg)[2]
+        if self.knee_sign(leg) < 0:
+            hi = min(hi, 0.0)
+        else:
+            lo = max(lo, 0.0)
+        qk = np.linspace(lo, hi, 2001)
+        c, s = np.cos(qk), np.sin(qk)
+        cx, cz = v["calf"][0], v["calf"][2]
+        x = first[0] + c * cx + s * cz
+        z = first[2] - s * cx + c * cz
+        return float(np.max(np.hypot(x, z)))
+
+
+def _rot_x(a: float) -> np.ndarray:
+    c, s = math.cos(a), math.sin(a)
+    return np.array([[1.0, 0.0, 0.0], [0.0, c, -s], [0.0, s, c]])
+
+
+def _rot_y(a: float) -> np.ndarray:
+    c, s = math.cos(a), math.sin(a)
+    return np.array([[c, 0.0, s], [0.0, 1.0, 0.0], [-s, 0.0, c]])
+
+
+# ---------------------------------------------------------------------------------------------
+# Parsing and validation
+
+
+_TABLES: dict[str, type] = {
+    "paper": PaperParams,
+    "base": BaseParams,
+    "leg": LegParams,
+    "joints": JointParams,
+    "nominal": NominalPose,
+    "provenance": Provenance,
+}
+_TOP_LEVEL = {"name", "display_name", "morphology", "dof", *_TABLES}
+
+
+def _parse_table(source: str, table: str, cls: type, raw: Any) -> Any:
+    if not isinstance(raw, dict):
+        raise SpecError(source, f"[{table}]", "must be a table")
+    fields = {f.name: f for f in dataclasses.fields(cls)}
+    unknown = sorted(set(raw) - set(fields))
+    if unknown:
+        raise SpecError(source, f"[{table}].{unknown[0]}", f"unknown field (known: {', '.join(fields)})")
+    values = {}
+    for name, f in fields.items():
+        where = f"[{table}].{name}"
+        if name not in raw:
+            has_default = f.default is not dataclasses.MISSING or f.default_factory is not dataclasses.MISSING
+            if not has_default:
+                raise SpecError(source, where, "missing required field")
+            continue
+        values[name] = _coerce(source, where, raw[name], str(f.type))
+    return cls(**values)
+
+
+def _coerce(source: str, where: str, value: Any, type_name: str) -> Any:
+    """Check one TOML value against the dataclass field's annotation (given as a string)."""
+    if value is None:
+        return None
+    if type_name.startswith("tuple[float"):
+        if not isinstance(value, list) or not all(isinstance(v, int | float) and not isinstance(v, bool) for v in value):
+            raise SpecError(source, where, f"must be a list of numbers, got {value!r}")
+        if any(not math.isfinite(v) for v in value):
+            raise SpecError(source, where, "must be finite")
+        return tuple(float(v) for v in value)
+    if type_name.startswith("tuple[str"):
+        if not isinstance(value, list) or not all(isinstance(v, str) for v in value):
+            raise SpecError(source, where, "must be a list of strings")
+        return tuple(value)
+    if type_name.startswith("float"):
+        if not isinstance(value, int | float) or isinstance(value, bool) or not math.isfinite(value):
+            raise SpecError(source, where, f"must be a finite number, got {value!r}")
+        return float(value)
+    if type_name.startswith("bool"):
+        if not isinstance(value, bool):
+            raise SpecError(source, where, f"must be true or false, got {value!r}")
+        return value
+    if type_name.startswith("str"):
+        if not isinstance(value, str):
+            raise SpecError(source, where, f"must be a string, got {value!r}")
+        return value
+    raise AssertionError(f"unhandled field type {type_name}")  # a programming error, not bad input
+
+
+def spec_from_dict(raw: dict[str, Any], source: str = "<memory>") -> RobotSpec:
+    """Build and validate a spec from parsed TOML; ``source`` names the file in errors."""
+    unknown = sorted(set(raw) - _TOP_LEVEL)
+    if unknown:
+        raise SpecError(source, unknown[0], "unknown field")
+    for key in ("name", "display_name", "morphology", "dof"):
+        if key not in raw:
+            raise SpecError(source, key, "missing required field")
+    for key in ("name", "display_name"):
+        if not isinstance(raw[key], str) or not raw[key]:
+            raise SpecError(source, key, "must be a non-empty string")
+    for key in ("morphology", "dof"):
+        if not isinstance(raw[key], int) or isinstance(raw[key], bool):
+            raise SpecError(source, key, f"must be an integer, got {raw[key]!r}")
+    tables = {}
+    for table, cls in _TABLES.items():
+        if table not in raw:
+            raise SpecError(source, f"[{table}]", "missing required table")
+        tables[table] = _parse_table(source, table, cls, raw[table])
+    spec = RobotSpec(
+        name=raw["name"],
+        display_name=raw["display_name"],
+        morphology=raw["morphology"],
+        dof=raw["dof"],
+        source=source,
+        **tables,
+    )
+    validate(spec)
+    return spec
+
+
+def validate(spec: RobotSpec) -> None:
+    """Raise :class:`SpecError` naming the first field that breaks a rule."""
+    src = spec.source
+    if not spec.name.isidentifier() or spec.name != spec.name.lower():
+        raise SpecError(src, "name", f"must be a lower-case identifier, got {spec.name!r}")
+    if spec.morphology not in MORPHOLOGIES:
+        raise SpecError(src, "morphology", f"must be one of {sorted(MORPHOLOGIES)}, got {spec.morphology}")
+    morph = MORPHOLOGIES[spec.morphology]
+    if spec.dof != morph["dof"]:
+        raise SpecError(src, "dof", f"morphology {spec.morphology} has {morph['dof']} joints, got {spec.dof}")
+    n = spec.joints_per_leg
+
+    _validate_positive(spec)
+    _validate_shapes(spec, n)
+
+    j = spec.joints
+    for where, direction, expected in (
+        ("[joints].knee_front", j.knee_front, morph["knee"][0]),
+        ("[joints].knee_hind", j.knee_hind, morph["knee"][1]),
+    ):
+        if direction not in KNEE_DIRECTIONS:
+            raise SpecError(src, where, f"must be 'backward' or 'forward', got {direction!r}")
+        if direction != expected:
+            raise SpecError(src, where, f"morphology {spec.morphology} needs {expected!r}, got {direction!r}")
+    if spec.dof == 16:
+        for where, direction in (("[joints].ankle_front", j.ankle_front), ("[joints].ankle_hind", j.ankle_hind)):
+            if direction not in KNEE_DIRECTIONS:
+                raise SpecError(src, where, f"must be 'backward' or 'forward', got {direction!r}")
+
+    for name in (f.name for f in dataclasses.fields(JointParams) if f.name.endswith("limits") or "_limits_" in f.name):
+        lim = getattr(j, name)
+        if lim is not None and lim[0] >= lim[1]:
+            raise SpecError(src, f"[joints].{name}", f"lower limit {lim[0]} must be below upper limit {lim[1]}")
+
+    # The nominal pose lies inside the limits, on the knee branch of its leg.
+    for leg, table_key in ((0, "q_front"), (2, "q_hind")):
+        q, limits = spec.nominal_q(leg), spec.joint_limits(leg)
+        for k in range(n):
+            if not limits[k, 0] <= q[k] <= limits[k, 1]:
+                raise SpecError(
+                    src,
+                    f"[nominal].{table_key}",
+                    f"{JOINT_NAMES[k]} angle {q[k]:.4f} lies outside the joint limits "
+                    f"[{limits[k, 0]:.4f}, {limits[k, 1]:.4f}]",
+                )
+        if q[2] * spec.knee_sign(leg) <= 0.0:
+            raise SpecError(src, f"[nominal].{table_key}", f"knee angle {q[2]:.4f} is not on the knee branch")
+
+    reach = min(spec.reach(leg) for leg in range(LEG_COUNT))
+    if spec.paper.h > REACH_MARGIN * reach:
+        raise SpecError(
+            src,
+            "[paper].h",
+            f"h = {spec.paper.h:.4f} m is not reachable with margin: the leg reaches {reach:.4f} m within its "
+            f"knee limits, and h must stay below {REACH_MARGIN:.0%} of that ({REACH_MARGIN * reach:.4f} m)",
+        )
+
+    height = spec.standing_height()
+    if abs(height - spec.nominal.base_z) > STANDING_HEIGHT_TOLERANCE * spec.nominal.base_z:
+        raise SpecError(
+            src,
+            "[nominal].base_z",
+            f"{spec.nominal.base_z:.4f} m disagrees with the nominal pose, which stands at {height:.4f} m",
+        )
+
+
+def _validate_positive(spec: RobotSpec) -> None:
+    src = spec.source
+    checks = [
+        ("[paper].mass", spec.paper.mass),
+        ("[paper].h", spec.paper.h),
+        ("[paper].step_length", spec.paper.step_length),
+        ("[paper].clearance", spec.paper.clearance),
+        ("[paper].kp", spec.paper.kp),
+        ("[paper].kd", spec.paper.kd),
+        ("[base].mass", spec.base.mass),
+        ("[leg].foot_radius", spec.leg.foot_radius),
+        ("[leg].hip_mass", spec.leg.hip_mass),
+        ("[leg].thigh_mass", spec.leg.thigh_mass),
+        ("[leg].calf_mass", spec.leg.calf_mass),
+        ("[nominal].base_z", spec.nominal.base_z),
+    ]
+    if spec.leg.foot_segment_mass is not None:
+        checks.append(("[leg].foot_segment_mass", spec.leg.foot_segment_mass))
+    for where, value in checks:
+        if value <= 0.0:
+            raise SpecError(src, where, f"must be positive, got {value}")
+    for where, value in (
+        ("[paper].penetration", spec.paper.penetration),
+        ("[paper].x_offset", spec.paper.x_offset),
+        ("[leg].foot_mass", spec.leg.foot_mass),
+    ):
+        if value < 0.0:
+            raise SpecError(src, where, f"must not be negative, got {value}")
+    if any(v <= 0.0 for v in spec.base.box):
+        raise SpecError(src, "[base].box", f"extents must be positive, got {spec.base.box}")
+    for key in ("thigh", "calf", "foot"):
+        vec = getattr(spec.leg, key)
+        if vec is not None and math.hypot(vec[0], vec[2]) <= 0.0:
+            raise SpecError(src, f"[leg].{key}", f"link length (x-z norm) must be positive, got {vec}")
+    for key in ("max_torque", "max_velocity"):
+        if any(v <= 0.0 for v in getattr(spec.joints, key)):
+            raise SpecError(src, f"[joints].{key}", f"must be positive, got {getattr(spec.joints, key)}")
+    if any(v < 0.0 for v in spec.joints.armature):
+        raise SpecError(src, "[joints].armature", f"must not be negative, got {spec.joints.armature}")
+    if spec.provenance.leg_scale_applied <= 0.0:
+        raise SpecError(src, "[provenance].leg_scale_applied", "must be positive")
+
+
+def _validate_shapes(spec: RobotSpec, n: int) -> None:
+    src = spec.source
+    three = [("[base].box", spec.base.box), ("[base].box_offset", spec.base.box_offset)]
+    three += [(f"[leg].{k}", getattr(spec.leg, k)) for k in ("hip_pos", "abd_offset", "thigh", "calf", "foot")]
+    for where, vec in three:
+        if vec is not None and len(vec) != 3:
+            raise SpecError(src, where, f"must have 3 entries, got {len(vec)}")
+    for key in ("max_torque", "max_velocity", "armature"):
+        if len(getattr(spec.joints, key)) != n:
+            raise SpecError(src, f"[joints].{key}", f"must have {n} entries for a {spec.dof}-joint robot")
+    for key in ("q_front", "q_hind"):
+        if len(getattr(spec.nominal, key)) != n:
+            raise SpecError(src, f"[nominal].{key}", f"must have {n} entries for a {spec.dof}-joint robot")
+    limit_fields = [f.name for f in dataclasses.fields(JointParams) if "limits" in f.name]
+    for key in limit_fields:
+        lim = getattr(spec.joints, key)
+        if lim is not None and len(lim) != 2:
+            raise SpecError(src, f"[joints].{key}", f"must be [lower, upper], got {len(lim)} entries")
+    # 16-DoF robots need the ankle fields; 12-DoF robots must not carry them.
+    sixteen_only = [
+        ("[leg].foot", spec.leg.foot),
+        ("[leg].foot_segment_mass", spec.leg.foot_segment_mass),
+        ("[joints].ankle_limits_front", spec.joints.ankle_limits_front),
+        ("[joints].ankle_limits_hind", spec.joints.ankle_limits_hind),
+        ("[joints].ankle_front", spec.joints.ankle_front),
+        ("[joints].ankle_hind", spec.joints.ankle_hind),
+    ]
+    for where, value in sixteen_only:
+        if spec.dof == 16 and value is None:
+            raise SpecError(src, where, "missing required field for a 16-joint robot")
+        if spec.dof == 12 and value is not None:
+            raise SpecError(src, where, "only 16-joint robots have an ankle")
+
+
+def load_spec(path: str | Path) -> RobotSpec:
+    """Load and validate one robot spec from a TOML file."""
+    path = Path(path)
+    if not path.is_file():
+        raise FileNotFoundError(f"robot spec not found: {path}")
+    try:
+        raw = tomllib.loads(path.read_text())
+    except tomllib.TOMLDecodeError as err:
+        raise SpecError(path.name, "<toml>", str(err)) from err
+    spec = spec_from_dict(raw, source=path.name)
+    if spec.name != path.stem:
+        raise SpecError(path.name, "name", f"must match the file name {path.stem!r}, got {spec.name!r}")
+    return spec
+
+
+def load_all_specs(spec_dir: str | Path = SPEC_DIR) -> dict[str, RobotSpec]:
+    """All specs of a folder, by name, in file-name order."""
+    paths = sorted(Path(spec_dir).glob("*.toml"))
+    if not paths:
+        raise FileNotFoundError(f"no robot specs (*.toml) in {spec_dir}")
+    return {p.stem: load_spec(p) for p in paths}

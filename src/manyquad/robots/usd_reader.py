@@ -1,0 +1,268 @@
+"""Read a robot ``.usda`` back: Newton's importer for the physics, ``manyquad:*`` attributes for the rest.
+
+The leg geometry that the kernels use is read from the *imported Newton model* (joint frames and
+the foot sphere's position), not from the attributes, so that our kinematics and the simulated
+kinematics cannot disagree. Errors name the file and the prim or attribute at fault.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from pathlib import Path
+
+import newton
+import numpy as np
+from pxr import Usd
+
+from manyquad.assets import ASSET_DIR
+from manyquad.robots.authoring import NAMESPACE, ROBOT_ATTRIBUTES, ROOT_PATH, USD_SCHEMA_VERSION, joint_label
+from manyquad.robots.spec import JOINT_NAMES, LEG_COUNT, LEG_NAMES, LegGeometry
+
+
+class RobotUsdError(ValueError):
+    """A robot USD file lacks something the tool needs, or has an unexpected layout."""
+
+    def __init__(self, path: str | Path, where: str, message: str):
+        self.path = str(path)
+        self.where = where
+        super().__init__(f"{path}: {where}: {message}")
+
+
+@dataclass(frozen=True, kw_only=True)
+class RobotParams:
+    """Everything the controller and the env need of one robot, as read from its USD file."""
+
+    name: str
+    display_name: str
+    morphology: int
+    dof: int
+    paper_mass: float
+    h: float
+    step_length: float
+    clearance: float
+    penetration: float
+    x_offset: float
+    kp: float
+    kd: float
+    foot_radius: float
+    knee_sign: np.ndarray
+    """(4,) -1 knee backward (elbow-up), +1 forward."""
+    nominal_q: np.ndarray
+    """(4, joints_per_leg) standing pose [rad]."""
+    nominal_base_z: float
+    max_torque: np.ndarray
+    """(4, joints_per_leg) [N m]."""
+    max_velocity: np.ndarray
+    """(4, joints_per_leg) [rad/s]."""
+    sources: tuple[str, ...]
+    estimated: tuple[str, ...]
+
+    @property
+    def joints_per_leg(self) -> int:
+        return self.dof // LEG_COUNT
+
+
+@dataclass(frozen=True)
+class RobotAsset:
+    """One robot imported from USD: its parameters, its single-robot Newton builder, its geometry."""
+
+    path: Path
+    params: RobotParams
+    builder: newton.ModelBuilder
+    """Holds the robot standing in its nominal pose; add it to a scene with ``add_world``."""
+    geometry: LegGeometry
+    """Leg vectors and joint limits read from the imported model."""
+    joint_coords: np.ndarray
+    """(4, joints_per_leg) indices of the leg joints in the builder's ``joint_q``."""
+    joint_dofs: np.ndarray
+    """(4, joints_per_leg) indices of the leg joints in the builder's ``joint_qd``."""
+    foot_shapes: np.ndarray
+    """(4,) shape index of each foot sphere."""
+    base_shape: int
+
+    @property
+    def total_mass(self) -> float:
+        return float(sum(self.builder.body_mass))
+
+
+def robot_usd_path(name: str) -> Path:
+    """The committed USD file of a library robot."""
+    return ASSET_DIR / f"{name}.usda"
+
+
+def library_robot_names() -> list[str]:
+    return sorted(p.stem for p in ASSET_DIR.glob("*.usda"))
+
+
+def _read_attributes(path: Path, prim: Usd.Prim) -> dict:
+    values = {}
+    for name, (value_type, _) in ROBOT_ATTRIBUTES.items():
+        attr = prim.GetAttribute(f"{NAMESPACE}:{name}")
+        where = f"{ROOT_PATH}.{NAMESPACE}:{name}"
+        if not attr or not attr.HasAuthoredValue():
+            raise RobotUsdError(path, where, "missing attribute")
+        if attr.GetTypeName() != value_type:
+            raise RobotUsdError(path, where, f"must be {value_type}, got {attr.GetTypeName()}")
+        value = attr.Get()
+        if value_type.isArray:
+            value = list(value)
+        values[name] = value
+    return values
+
+
+def read_robot_params(path: str | Path) -> RobotParams:
+    """The ``manyquad:*`` parameters of a robot USD file, checked."""
+    path = Path(path)
+    if not path.is_file():
+        raise FileNotFoundError(f"robot USD file not found: {path}")
+    stage = Usd.Stage.Open(str(path))
+    if stage is None:
+        raise RobotUsdError(path, "<stage>", "cannot be opened as USD")
+    prim = stage.GetPrimAtPath(ROOT_PATH)
+    if not prim or not prim.IsValid():
+        raise RobotUsdError(path, ROOT_PATH, "missing robot prim")
+    a = _read_attributes(path, prim)
+    if a["schemaVersion"] != USD_SCHEMA_VERSION:
+        raise RobotUsdError(path, f"{ROOT_PATH}.manyquad:schemaVersion", f"unsupported version {a['schemaVersion']}")
+    dof = a["dof"]
+    if dof not in (12, 16):
+        raise RobotUsdError(path, f"{ROOT_PATH}.manyquad:dof", f"must be 12 or 16, got {dof}")
+    n = dof // LEG_COUNT
+
+    def per_leg(key: str, count: int) -> np.ndarray:
+        arr = np.asarray(a[key], dtype=np.float64)
+        if arr.size != LEG_COUNT * count:
+            raise RobotUsdError(path, f"{ROOT_PATH}.manyquad:{key}", f"must have {LEG_COUNT * count} entries")
+        if not np.all(np.isfinite(arr)):
+            raise RobotUsdError(path, f"{ROOT_PATH}.manyquad:{key}", "must be finite")
+        return arr.reshape(LEG_COUNT, count) if count > 1 else arr
+
+    scalars = ("paperMass", "pattern:height", "pattern:stepLength", "pattern:clearance", "gains:kp", "gains:kd")
+    for key in (*scalars, "footRadius", "nominal:baseZ"):
+        if not np.isfinite(a[key]) or a[key] <= 0.0:
+            raise RobotUsdError(path, f"{ROOT_PATH}.manyquad:{key}", f"must be positive, got {a[key]}")
+    return RobotParams(
+        name=a["name"],
+        display_name=a["displayName"],
+        morphology=a["morphology"],
+        dof=dof,
+        paper_mass=a["paperMass"],
+        h=a["pattern:height"],
+        step_length=a["pattern:stepLength"],
+        clearance=a["pattern:clearance"],
+        penetration=a["pattern:penetration"],
+        x_offset=a["pattern:xOffset"],
+        kp=a["gains:kp"],
+        kd=a["gains:kd"],
+        foot_radius=a["footRadius"],
+        knee_sign=per_leg("kneeSign", 1),
+        nominal_q=per_leg("nominal:jointQ", n),
+        nominal_base_z=a["nominal:baseZ"],
+        max_torque=per_leg("joint:maxTorque", n),
+        max_velocity=per_leg("joint:maxVelocity", n),
+        sources=tuple(a["provenance:sources"]),
+        estimated=tuple(a["provenance:estimated"]),
+    )
+
+
+def _link_names(dof: int) -> tuple[str, ...]:
+    return ("hip", "thigh", "calf", "foot")[: dof // LEG_COUNT]
+
+
+def load_robot_usd(path: str | Path) -> RobotAsset:
+    """Import a robot USD file through ``ModelBuilder.add_usd`` and check its layout."""
+    path = Path(path)
+    params = read_robot_params(path)
+    builder = newton.ModelBuilder()
+    try:
+        import_result = builder.add_usd(str(path), enable_self_collisions=False)
+    except Exception as err:  # the importer's own errors, with the file named
+        raise RobotUsdError(path, "<import>", f"Newton's USD importer failed: {err}") from err
+    n = params.joints_per_leg
+    labels = list(builder.joint_label)
+    expected = [f"{ROOT_PATH}/joints/{joint_label(leg, j)}" for leg in range(LEG_COUNT) for j in range(n)]
+    revolute = [i for i, t in enumerate(builder.joint_type) if t == newton.JointType.REVOLUTE]
+    found = [labels[i] for i in revolute]
+    if found != expected:
+        missing = sorted(set(expected) - set(found))
+        extra = sorted(set(found) - set(expected))
+        raise RobotUsdError(
+            path,
+            "joints",
+            f"unexpected joint layout: expected {len(expected)} revolute joints named <LEG>_<joint> "
+            f"(LEG in {LEG_NAMES}, joint in {JOINT_NAMES[:n]}) in that order; missing {missing}, unexpected {extra}",
+        )
+    if len(labels) != len(expected) + 1 or builder.joint_type[0] != newton.JointType.FREE:
+        raise RobotUsdError(path, "joints", "expected one floating base (free joint) and the leg joints only")
+
+    body_of = {label: i for i, label in enumerate(builder.body_label)}
+    links = _link_names(params.dof)
+    vectors = {k: np.zeros((LEG_COUNT, 3)) for k in ("hip_pos", "abd_offset", "thigh", "calf", "foot")}
+    vector_of_joint = ("hip_pos", "abd_offset", "thigh", "calf")  # joint j sits at the end of this vector
+    coords = np.zeros((LEG_COUNT, n), dtype=np.int32)
+    dofs = np.zeros((LEG_COUNT, n), dtype=np.int32)
+    lower = np.zeros((LEG_COUNT, n))
+    upper = np.zeros((LEG_COUNT, n))
+    foot_shapes = np.zeros(LEG_COUNT, dtype=np.int32)
+    for leg in range(LEG_COUNT):
+        parent = f"{ROOT_PATH}/base"
+        for j in range(n):
+            ji = revolute[leg * n + j]
+            where = expected[leg * n + j]
+            child = f"{ROOT_PATH}/{LEG_NAMES[leg]}_{links[j]}"
+            if builder.joint_parent[ji] != body_of.get(parent) or builder.joint_child[ji] != body_of.get(child):
+                raise RobotUsdError(path, where, f"must connect {parent} to {child}")
+            axis = np.asarray(builder.joint_axis[builder.joint_qd_start[ji]], dtype=np.float64)
+            want = np.array([1.0, 0.0, 0.0]) if j == 0 else np.array([0.0, 1.0, 0.0])
+            if not np.allclose(axis, want, atol=1e-6):
+                raise RobotUsdError(path, where, f"axis must be {want.tolist()}, got {axis.tolist()}")
+            x_p, x_c = builder.joint_X_p[ji], builder.joint_X_c[ji]
+            if not (_is_pure_translation(x_p) and _is_pure_translation(x_c) and np.allclose(x_c[:3], 0, atol=1e-7)):
+                raise RobotUsdError(path, where, "joint frames must be aligned with the base at zero angles")
+            vectors[vector_of_joint[j]][leg] = np.asarray(x_p[:3], dtype=np.float64)
+            coords[leg, j] = builder.joint_q_start[ji]
+            dofs[leg, j] = builder.joint_qd_start[ji]
+            lower[leg, j] = builder.joint_limit_lower[dofs[leg, j]]
+            upper[leg, j] = builder.joint_limit_upper[dofs[leg, j]]
+            parent = child
+        foot_path = f"{parent}/foot"
+        shape = import_result["path_shape_map"].get(foot_path)
+        if shape is None:
+            raise RobotUsdError(path, foot_path, "missing foot sphere")
+        foot_shapes[leg] = shape
+        vectors["calf" if n == 3 else "foot"][leg] = np.asarray(builder.shape_transform[shape][:3], dtype=np.float64)
+    base_shape = import_result["path_shape_map"].get(f"{ROOT_PATH}/base/collision")
+    if base_shape is None:
+        raise RobotUsdError(path, f"{ROOT_PATH}/base/collision", "missing base collision box")
+
+    geometry = LegGeometry(
+        **vectors,
+        segments=np.full(LEG_COUNT, 3 if n == 4 else 2, dtype=np.int32),
+        knee_sign=params.knee_sign.copy(),
+        joint_lower=lower,
+        joint_upper=upper,
+    )
+    _set_standing_pose(builder, params, coords)
+    return RobotAsset(
+        path=path,
+        params=params,
+        builder=builder,
+        geometry=geometry,
+        joint_coords=coords,
+        joint_dofs=dofs,
+        foot_shapes=foot_shapes,
+        base_shape=int(base_shape),
+    )
+
+
+def _is_pure_translation(x) -> bool:
+    q = np.asarray(x[3:7], dtype=np.float64)
+    return bool(np.allclose(np.abs(q), [0.0, 0.0, 0.0, 1.0], atol=1e-6))
+
+
+def _set_standing_pose(builder: newton.ModelBuilder, params: RobotParams, coords: np.ndarray) -> None:
+    """Initial state: base at the nominal height, level, joints at the nominal pose (targets too)."""
+    builder.joint_q[0:7] = [0.0, 0.0, params.nominal_base_z, 0.0, 0.0, 0.0, 1.0]
+    for leg in range(LEG_COUNT):
+        for j in range(params.joints_per_leg):
+            builder.joint_q[coords[leg, j]] = float(params.nominal_q[leg, j])

@@ -1,0 +1,234 @@
+"""Newton models by topology group: every robot of a mix, many worlds, one SolverMuJoCo per group.
+
+SolverMuJoCo steps many worlds at once only when they share one topology (same bodies, joints,
+shapes); per-world masses, link offsets, sizes, limits and gains may differ. So the robots of a
+mix are split into groups by topology (:func:`group_by_topology`: all 12-joint robots in one,
+the 16-joint robots in another), and each group gets its own model, solver and state.
+
+A group exposes, on the device, which robot each world holds and where its joints sit, for the
+batched kernels: arrays are world-major, legs ordered FL, FR, HL, HR.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Mapping, Sequence
+from dataclasses import dataclass, field
+from pathlib import Path
+
+import newton
+import numpy as np
+import warp as wp
+
+from manyquad.robots.spec import LEG_COUNT
+from manyquad.robots.usd_reader import RobotAsset, load_robot_usd, robot_usd_path
+
+CONTROL_MODES = ("torque", "drive")
+"""``torque``: our PD kernel writes ``control.joint_f`` (explicit PD; the solver has no actuators).
+``drive``: Newton's joint-target drive (MuJoCo position actuators, damping integrated implicitly)."""
+
+
+@dataclass(frozen=True, kw_only=True)
+class SimConfig:
+    physics_dt: float = 0.001
+    """Physics step [s] (1 kHz, the paper's PD rate)."""
+    control_mode: str = "torque"
+    """One of :data:`CONTROL_MODES`."""
+    njmax: int | None = None
+    """Constraint rows per world for MuJoCo (None: Newton's estimate)."""
+    nconmax: int | None = None
+    """Contacts per world for MuJoCo (None: Newton's estimate)."""
+
+    def __post_init__(self):
+        if self.control_mode not in CONTROL_MODES:
+            raise ValueError(f"SimConfig.control_mode must be one of {CONTROL_MODES}, got {self.control_mode!r}")
+        if not 0.0 < self.physics_dt <= 0.01:
+            raise ValueError(f"SimConfig.physics_dt must be in (0, 0.01] s, got {self.physics_dt}")
+
+
+def topology_key(asset: RobotAsset) -> tuple[int, int, int]:
+    """Robots with equal keys can share one SolverMuJoCo: (bodies, joint coords, shapes)."""
+    b = asset.builder
+    return (b.body_count, b.joint_coord_count, b.shape_count)
+
+
+def group_by_topology(assets: Mapping[str, RobotAsset]) -> list[list[str]]:
+    """Robot names grouped by topology, groups ordered by joint count, names in given order."""
+    groups: dict[tuple, list[str]] = {}
+    for name, asset in assets.items():
+        groups.setdefault(topology_key(asset), []).append(name)
+    return [groups[k] for k in sorted(groups, key=lambda k: (k[1], k))]
+
+
+@dataclass
+class RobotGroup:
+    """One topology group: a Newton model of many heterogeneous worlds and its solver."""
+
+    robots: list[str]
+    """Robot names of this group; ``world_robot`` indexes into it."""
+    assets: list[RobotAsset]
+    world_robot_np: np.ndarray
+    """(worlds,) robot index per world (host copy)."""
+    model: newton.Model
+    solver: newton.solvers.SolverMuJoCo
+    state_0: newton.State
+    state_1: newton.State
+    control: newton.Control
+    device: wp.context.Device
+    # Device index arrays for batched kernels (world-major):
+    world_robot: wp.array = field(repr=False)
+    """(worlds,) int32 robot index per world."""
+    q_index: wp.array = field(repr=False)
+    """(worlds, joints) int32 column of each leg joint in ``joint_q.reshape((worlds, coord_stride))``."""
+    qd_index: wp.array = field(repr=False)
+    """(worlds, joints) int32 column of each leg joint in ``joint_qd.reshape((worlds, dof_stride))``."""
+    base_body: wp.array = field(repr=False)
+    """(worlds,) int32 body index of each world's base."""
+    foot_shape: wp.array = field(repr=False)
+    """(worlds, 4) int32 shape index of each foot sphere."""
+    base_shape: wp.array = field(repr=False)
+    """(worlds,) int32 shape index of each base box."""
+
+    @property
+    def world_count(self) -> int:
+        return len(self.world_robot_np)
+
+    @property
+    def joint_count(self) -> int:
+        """Leg joints per world (12 or 16)."""
+        return self.assets[0].params.dof
+
+    @property
+    def coord_stride(self) -> int:
+        return self.model.joint_coord_count // self.world_count
+
+    @property
+    def dof_stride(self) -> int:
+        return self.model.joint_dof_count // self.world_count
+
+    @property
+    def body_stride(self) -> int:
+        return self.model.body_count // self.world_count
+
+    def worlds_of(self, robot: str) -> np.ndarray:
+        return np.flatnonzero(self.world_robot_np == self.robots.index(robot))
+
+    def world_param(self, read) -> np.ndarray:
+        """A per-world numpy array of ``read(asset)``, e.g. ``group.world_param(lambda a: a.params.h)``."""
+        per_robot = [np.asarray(read(a)) for a in self.assets]
+        return np.stack([per_robot[r] for r in self.world_robot_np])
+
+
+def load_assets(names: Sequence[str], usd_dir: str | Path | None = None) -> dict[str, RobotAsset]:
+    """Import each named robot once (from ``usd_dir``, default the committed library)."""
+    paths = {n: (Path(usd_dir) / f"{n}.usda" if usd_dir else robot_usd_path(n)) for n in names}
+    return {n: load_robot_usd(p) for n, p in paths.items()}
+
+
+def _world_layout(mix: Mapping[str, int], names: list[str]) -> np.ndarray:
+    """World -> robot index, robots interleaved so that any prefix of worlds mixes every robot."""
+    order = []
+    remaining = {n: mix[n] for n in names}
+    while any(remaining.values()):
+        for i, n in enumerate(names):
+            if remaining[n] > 0:
+                order.append(i)
+                remaining[n] -= 1
+    return np.array(order, dtype=np.int32)
+
+
+def build_group(
+    names: list[str],
+    mix: Mapping[str, int],
+    assets: Mapping[str, RobotAsset],
+    device: str | wp.context.Device | None = None,
+    config: SimConfig | None = None,
+) -> RobotGroup:
+    """One model holding ``mix[name]`` worlds of each robot in ``names`` (which must share a topology)."""
+    config = config or SimConfig()
+    device = wp.get_device(device)
+    keys = {topology_key(assets[n]) for n in names}
+    if len(keys) != 1:
+        raise ValueError(f"robots {names} do not share one topology (bodies, coords, shapes): {sorted(keys)}")
+    world_robot = _world_layout(mix, names)
+    scene = newton.ModelBuilder()
+    for r in world_robot:
+        robot = assets[names[r]].builder
+        if config.control_mode == "torque":
+            robot = _without_drives(robot)
+        scene.add_world(robot)
+    scene.add_ground_plane()
+    model = scene.finalize(device=device)
+    solver = newton.solvers.SolverMuJoCo(model, separate_worlds=True, njmax=config.njmax, nconmax=config.nconmax)
+
+    group_assets = [assets[n] for n in names]
+    worlds = len(world_robot)
+    coord_stride = model.joint_coord_count // worlds
+    dof_stride = model.joint_dof_count // worlds
+    shape_stride = (model.shape_count - 1) // worlds  # the ground plane is one global shape
+    first = group_assets[0]
+    # Same topology: every world's joints sit at the same columns; per-world arrays stay general.
+    q_cols = np.tile(first.joint_coords.reshape(1, -1), (worlds, 1))
+    qd_cols = np.tile(first.joint_dofs.reshape(1, -1), (worlds, 1))
+    body_stride = model.body_count // worlds
+    shape_offset = _first_world_shape(model)
+    foot_shape = shape_offset + np.arange(worlds)[:, None] * shape_stride + first.foot_shapes[None, :]
+    base_shape = shape_offset + np.arange(worlds) * shape_stride + first.base_shape
+
+    def dev(a: np.ndarray) -> wp.array:
+        return wp.array(np.ascontiguousarray(a, dtype=np.int32), dtype=wp.int32, device=device)
+
+    state_0, state_1 = model.state(), model.state()
+    newton.eval_fk(model, model.joint_q, model.joint_qd, state_0)  # body poses of the standing pose
+    return RobotGroup(
+        robots=list(names),
+        assets=group_assets,
+        world_robot_np=world_robot,
+        model=model,
+        solver=solver,
+        state_0=state_0,
+        state_1=state_1,
+        control=model.control(),
+        device=device,
+        world_robot=dev(world_robot),
+        q_index=dev(q_cols),
+        qd_index=dev(qd_cols),
+        base_body=dev(np.arange(worlds) * body_stride),
+        foot_shape=dev(foot_shape.reshape(worlds, LEG_COUNT)),
+        base_shape=dev(base_shape),
+    )
+
+
+def _first_world_shape(model: newton.Model) -> int:
+    """Index of world 0's first shape (global shapes such as the ground may come first or last)."""
+    shape_world = model.shape_world.numpy()
+    return int(np.flatnonzero(shape_world == 0)[0])
+
+
+def _without_drives(robot: newton.ModelBuilder) -> newton.ModelBuilder:
+    """A copy of the robot whose leg joints have no built-in drive (our PD kernel applies torques)."""
+    import copy
+
+    robot = copy.deepcopy(robot)
+    for d in range(robot.joint_dof_count):
+        robot.joint_target_mode[d] = int(newton.JointTargetMode.EFFORT)
+        robot.joint_target_ke[d] = 0.0
+        robot.joint_target_kd[d] = 0.0
+    return robot
+
+
+def build_groups(
+    mix: Mapping[str, int],
+    device: str | wp.context.Device | None = None,
+    config: SimConfig | None = None,
+    usd_dir: str | Path | None = None,
+    groups: Sequence[Sequence[str]] | None = None,
+) -> list[RobotGroup]:
+    """One :class:`RobotGroup` per topology group of ``mix`` ({robot name: world count})."""
+    for name, count in mix.items():
+        if not isinstance(count, int) or count < 1:
+            raise ValueError(f"robot mix: {name!r} needs a positive integer world count, got {count!r}")
+    if not mix:
+        raise ValueError("robot mix is empty")
+    assets = load_assets(list(mix), usd_dir)
+    groups = groups or group_by_topology(assets)
+    return [build_group(list(g), mix, assets, device, config) for g in groups]
