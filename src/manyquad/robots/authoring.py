@@ -22,6 +22,7 @@ from __future__ import annotations
 import math
 from pathlib import Path
 
+import newton_usd_schemas  # noqa: F401  (registers Newton's schemas: their attributes are then not "custom")
 import numpy as np
 from pxr import Gf, Sdf, Usd, UsdGeom, UsdPhysics
 
@@ -131,9 +132,7 @@ def _author_leg(stage: Usd.Stage, spec: RobotSpec, leg: int, origin: np.ndarray,
         ("calf", v["calf"], inertia.rod(leg_mass.calf_mass, np.zeros(3), v["calf"], r_calf), r_calf),
     ]
     if three_segments:
-        links.append(
-            ("foot", v["foot"], inertia.rod(leg_mass.foot_segment_mass, np.zeros(3), v["foot"], r_seg), r_seg)
-        )
+        links.append(("foot", v["foot"], inertia.rod(leg_mass.foot_segment_mass, np.zeros(3), v["foot"], r_seg), r_seg))
     name, vec, props, radius = links[-1]
     links[-1] = (name, vec, inertia.combine(props, inertia.sphere(leg_mass.foot_mass, vec, r_foot)), radius)
 

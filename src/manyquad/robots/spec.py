@@ -12,12 +12,12 @@ from __future__ import annotations
 
 import dataclasses
 import math
-import tomllib
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
 import numpy as np
+import tomllib
 
 from manyquad.assets import SPEC_DIR
 
@@ -44,7 +44,6 @@ REACH_MARGIN = 0.95
 
 STANDING_HEIGHT_TOLERANCE = 0.10
 """The nominal base height must agree with forward kinematics of the nominal pose within this fraction."""
-
 
 
 class SpecError(ValueError):
@@ -340,7 +339,9 @@ def _coerce(source: str, where: str, value: Any, type_name: str) -> Any:
     if value is None:
         return None
     if type_name.startswith("tuple[float"):
-        if not isinstance(value, list) or not all(isinstance(v, int | float) and not isinstance(v, bool) for v in value):
+        if not isinstance(value, list) or not all(
+            isinstance(v, int | float) and not isinstance(v, bool) for v in value
+        ):
             raise SpecError(source, where, f"must be a list of numbers, got {value!r}")
         if any(not math.isfinite(v) for v in value):
             raise SpecError(source, where, "must be finite")

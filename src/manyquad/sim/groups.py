@@ -11,6 +11,7 @@ batched kernels: arrays are world-major, legs ordered FL, FR, HL, HR.
 
 from __future__ import annotations
 
+import copy
 from collections.abc import Mapping, Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -74,6 +75,7 @@ class RobotGroup:
     state_1: newton.State
     control: newton.Control
     device: wp.context.Device
+    config: SimConfig
     # Device index arrays for batched kernels (world-major):
     world_robot: wp.array = field(repr=False)
     """(worlds,) int32 robot index per world."""
@@ -162,8 +164,6 @@ def build_group(
 
     group_assets = [assets[n] for n in names]
     worlds = len(world_robot)
-    coord_stride = model.joint_coord_count // worlds
-    dof_stride = model.joint_dof_count // worlds
     shape_stride = (model.shape_count - 1) // worlds  # the ground plane is one global shape
     first = group_assets[0]
     # Same topology: every world's joints sit at the same columns; per-world arrays stay general.
@@ -189,6 +189,7 @@ def build_group(
         state_1=state_1,
         control=model.control(),
         device=device,
+        config=config,
         world_robot=dev(world_robot),
         q_index=dev(q_cols),
         qd_index=dev(qd_cols),
@@ -206,13 +207,13 @@ def _first_world_shape(model: newton.Model) -> int:
 
 def _without_drives(robot: newton.ModelBuilder) -> newton.ModelBuilder:
     """A copy of the robot whose leg joints have no built-in drive (our PD kernel applies torques)."""
-    import copy
-
     robot = copy.deepcopy(robot)
-    for d in range(robot.joint_dof_count):
-        robot.joint_target_mode[d] = int(newton.JointTargetMode.EFFORT)
-        robot.joint_target_ke[d] = 0.0
-        robot.joint_target_kd[d] = 0.0
+    for j, joint_type in enumerate(robot.joint_type):
+        mode = newton.JointTargetMode.EFFORT if joint_type == newton.JointType.REVOLUTE else newton.JointTargetMode.NONE
+        for d in range(robot.joint_qd_start[j], robot.joint_qd_start[j] + sum(robot.joint_dof_dim[j])):
+            robot.joint_target_mode[d] = int(mode)
+            robot.joint_target_ke[d] = 0.0
+            robot.joint_target_kd[d] = 0.0
     return robot
 
 

@@ -1,0 +1,114 @@
+"""Robot USD files: committed files match their specs; Newton's importer reads what the specs say."""
+
+import math
+
+import numpy as np
+import pytest
+from pxr import Sdf, Usd
+
+from manyquad.assets import ASSET_DIR, SPEC_DIR
+from manyquad.robots import load_spec
+from manyquad.robots.authoring import usda_text, write_usda
+from manyquad.robots.usd_reader import RobotUsdError, library_robot_names, load_robot_usd, read_robot_params
+
+ROBOTS = sorted(p.stem for p in SPEC_DIR.glob("*.toml"))
+
+
+def test_every_spec_has_a_usd_file():
+    assert library_robot_names() == ROBOTS
+
+
+@pytest.mark.parametrize("name", ROBOTS)
+def test_committed_usd_matches_its_spec(name):
+    expected = usda_text(load_spec(SPEC_DIR / f"{name}.toml"))
+    committed = (ASSET_DIR / f"{name}.usda").read_text()
+    assert committed == expected, f"{name}.usda is stale: run `manyquad robots author --all`"
+
+
+@pytest.mark.parametrize("name", ROBOTS)
+def test_imported_model_matches_spec(name):
+    spec = load_spec(SPEC_DIR / f"{name}.toml")
+    asset = load_robot_usd(ASSET_DIR / f"{name}.usda")
+    assert asset.total_mass == pytest.approx(spec.total_mass, rel=0.01)
+    assert asset.total_mass == pytest.approx(spec.paper.mass, rel=0.06)
+    assert asset.params.dof == spec.dof
+    assert asset.joint_coords.size == spec.dof
+    geometry, expected = asset.geometry, spec.leg_geometry()
+    for key in ("hip_pos", "abd_offset", "thigh", "calf", "foot"):
+        np.testing.assert_allclose(getattr(geometry, key), getattr(expected, key), atol=1e-6, err_msg=key)
+    np.testing.assert_allclose(geometry.joint_lower, expected.joint_lower, atol=1e-6)
+    np.testing.assert_allclose(geometry.joint_upper, expected.joint_upper, atol=1e-6)
+    np.testing.assert_array_equal(geometry.knee_sign, expected.knee_sign)
+    b = asset.builder
+    # Torque limits, armature and the drive's gains as authored (gains come back per radian).
+    dofs = asset.joint_dofs.reshape(-1)
+    np.testing.assert_allclose(np.array(b.joint_effort_limit)[dofs], np.tile(spec.joints.max_torque, 4), rtol=1e-6)
+    np.testing.assert_allclose(np.array(b.joint_armature)[dofs], np.tile(spec.joints.armature, 4), atol=1e-7)
+    np.testing.assert_allclose(np.array(b.joint_target_ke)[dofs], spec.paper.kp, rtol=1e-5)
+    # Parameters read back from the manyquad:* attributes.
+    p = asset.params
+    assert (p.h, p.step_length, p.clearance, p.penetration, p.x_offset) == (
+        spec.paper.h,
+        spec.paper.step_length,
+        spec.paper.clearance,
+        spec.paper.penetration,
+        spec.paper.x_offset,
+    )
+    np.testing.assert_allclose(p.nominal_q, np.stack([spec.nominal_q(i) for i in range(4)]))
+
+
+def test_inertia_is_positive_definite_and_aligned():
+    asset = load_robot_usd(ASSET_DIR / "anymal_b.usda")
+    for i, inertia in enumerate(asset.builder.body_inertia):
+        values = np.linalg.eigvalsh(np.array(inertia).reshape(3, 3))
+        assert values.min() > 0.0, asset.builder.body_label[i]
+        assert values.max() <= values.sum() - values.max() + 1e-9  # triangle inequality of a real body
+
+
+def _edited_copy(tmp_path, name, edit):
+    path = tmp_path / f"{name}.usda"
+    write_usda(load_spec(SPEC_DIR / f"{name}.toml"), path)
+    layer = Sdf.Layer.FindOrOpen(str(path))
+    stage = Usd.Stage.Open(layer)
+    edit(stage)
+    layer.Save()
+    return path
+
+
+def test_missing_attribute_is_named(tmp_path):
+    path = _edited_copy(tmp_path, "go1", lambda s: s.GetPrimAtPath("/Robot").RemoveProperty("manyquad:pattern:height"))
+    with pytest.raises(RobotUsdError, match=r"go1.usda: /Robot.manyquad:pattern:height: missing attribute"):
+        read_robot_params(path)
+
+
+def test_wrong_attribute_length_is_named(tmp_path):
+    path = _edited_copy(
+        tmp_path, "go1", lambda s: s.GetPrimAtPath("/Robot").GetAttribute("manyquad:kneeSign").Set([-1.0, -1.0])
+    )
+    with pytest.raises(RobotUsdError, match=r"manyquad:kneeSign: must have 4 entries"):
+        read_robot_params(path)
+
+
+def test_unexpected_joint_layout_is_named(tmp_path):
+    def rename_knee(stage):
+        Sdf.CopySpec(stage.GetRootLayer(), "/Robot/joints/HL_knee", stage.GetRootLayer(), "/Robot/joints/HL_kfe")
+        stage.RemovePrim("/Robot/joints/HL_knee")
+
+    path = _edited_copy(tmp_path, "a1", rename_knee)
+    with pytest.raises(RobotUsdError, match=r"a1.usda: joints: unexpected joint layout.*HL_knee.*HL_kfe"):
+        load_robot_usd(path)
+
+
+def test_wrong_joint_axis_is_named(tmp_path):
+    path = _edited_copy(
+        tmp_path, "a1", lambda s: s.GetPrimAtPath("/Robot/joints/FR_hip").GetAttribute("physics:axis").Set("X")
+    )
+    with pytest.raises(RobotUsdError, match=r"/Robot/joints/FR_hip: axis must be"):
+        load_robot_usd(path)
+
+
+def test_limits_are_authored_in_degrees():
+    stage = Usd.Stage.Open(str(ASSET_DIR / "a1.usda"))
+    upper = stage.GetPrimAtPath("/Robot/joints/FL_knee").GetAttribute("physics:upperLimit").Get()
+    spec = load_spec(SPEC_DIR / "a1.toml")
+    assert upper == pytest.approx(math.degrees(spec.joints.knee_limits_front[1]), rel=1e-6)
