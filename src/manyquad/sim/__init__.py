@@ -1,0 +1,1 @@
+"""Physics setup: Newton models per topology group, stepping, the control layer on Newton state."""
