@@ -12,6 +12,7 @@ from pathlib import Path
 
 import newton
 import numpy as np
+import warp as wp
 from pxr import Usd
 
 from manyquad.assets import ASSET_DIR
@@ -169,13 +170,24 @@ def _link_names(dof: int) -> tuple[str, ...]:
     return ("hip", "thigh", "calf", "foot")[: dof // LEG_COUNT]
 
 
-def load_robot_usd(path: str | Path) -> RobotAsset:
-    """Import a robot USD file through ``ModelBuilder.add_usd`` and check its layout."""
+def load_robot_usd(path: str | Path, fixed_base_height: float | None = None) -> RobotAsset:
+    """Import a robot USD file through ``ModelBuilder.add_usd`` and check its layout.
+
+    ``fixed_base_height``: weld the base to the world at this height [m] (legs in the air, for
+    tests of the control layer); by default the base floats, standing at its nominal height.
+    """
     path = Path(path)
     params = read_robot_params(path)
     builder = newton.ModelBuilder()
+    fixed = fixed_base_height is not None
     try:
-        import_result = builder.add_usd(str(path), enable_self_collisions=False)
+        import_result = builder.add_usd(
+            str(path),
+            enable_self_collisions=False,
+            floating=not fixed,
+            xform=wp.transform((0.0, 0.0, fixed_base_height), wp.quat_identity()) if fixed else None,
+            override_root_xform=fixed,
+        )
     except Exception as err:  # the importer's own errors, with the file named
         raise RobotUsdError(path, "<import>", f"Newton's USD importer failed: {err}") from err
     n = params.joints_per_leg
@@ -192,7 +204,8 @@ def load_robot_usd(path: str | Path) -> RobotAsset:
             f"unexpected joint layout: expected {len(expected)} revolute joints named <LEG>_<joint> "
             f"(LEG in {LEG_NAMES}, joint in {JOINT_NAMES[:n]}) in that order; missing {missing}, unexpected {extra}",
         )
-    if len(labels) != len(expected) + 1 or builder.joint_type[0] != newton.JointType.FREE:
+    root_type = newton.JointType.FIXED if fixed else newton.JointType.FREE
+    if len(labels) != len(expected) + 1 or builder.joint_type[0] != root_type:
         raise RobotUsdError(path, "joints", "expected one floating base (free joint) and the leg joints only")
 
     body_of = {label: i for i, label in enumerate(builder.body_label)}
@@ -242,7 +255,7 @@ def load_robot_usd(path: str | Path) -> RobotAsset:
         joint_lower=lower,
         joint_upper=upper,
     )
-    _set_standing_pose(builder, params, coords)
+    _set_standing_pose(builder, params, coords, floating=not fixed)
     return RobotAsset(
         path=path,
         params=params,
@@ -260,9 +273,10 @@ def _is_pure_translation(x) -> bool:
     return bool(np.allclose(np.abs(q), [0.0, 0.0, 0.0, 1.0], atol=1e-6))
 
 
-def _set_standing_pose(builder: newton.ModelBuilder, params: RobotParams, coords: np.ndarray) -> None:
+def _set_standing_pose(builder: newton.ModelBuilder, params: RobotParams, coords: np.ndarray, floating: bool) -> None:
     """Initial state: base at the nominal height, level, joints at the nominal pose (targets too)."""
-    builder.joint_q[0:7] = [0.0, 0.0, params.nominal_base_z, 0.0, 0.0, 0.0, 1.0]
+    if floating:
+        builder.joint_q[0:7] = [0.0, 0.0, params.nominal_base_z, 0.0, 0.0, 0.0, 1.0]
     for leg in range(LEG_COUNT):
         for j in range(params.joints_per_leg):
             builder.joint_q[coords[leg, j]] = float(params.nominal_q[leg, j])

@@ -21,7 +21,7 @@ import numpy as np
 import warp as wp
 
 from manyquad.robots.spec import LEG_COUNT
-from manyquad.robots.usd_reader import RobotAsset, load_robot_usd, robot_usd_path
+from manyquad.robots.usd_reader import RobotAsset, load_robot_usd, read_robot_params, robot_usd_path
 
 CONTROL_MODES = ("torque", "drive")
 """``torque``: our PD kernel writes ``control.joint_f`` (explicit PD; the solver has no actuators).
@@ -38,6 +38,8 @@ class SimConfig:
     """Constraint rows per world for MuJoCo (None: Newton's estimate)."""
     nconmax: int | None = None
     """Contacts per world for MuJoCo (None: Newton's estimate)."""
+    fixed_base_lift: float | None = None
+    """If set, weld each base in the air, this fraction of its h above its nominal height (tests)."""
 
     def __post_init__(self):
         if self.control_mode not in CONTROL_MODES:
@@ -120,10 +122,20 @@ class RobotGroup:
         return np.stack([per_robot[r] for r in self.world_robot_np])
 
 
-def load_assets(names: Sequence[str], usd_dir: str | Path | None = None) -> dict[str, RobotAsset]:
+def load_assets(
+    names: Sequence[str], usd_dir: str | Path | None = None, config: SimConfig | None = None
+) -> dict[str, RobotAsset]:
     """Import each named robot once (from ``usd_dir``, default the committed library)."""
-    paths = {n: (Path(usd_dir) / f"{n}.usda" if usd_dir else robot_usd_path(n)) for n in names}
-    return {n: load_robot_usd(p) for n, p in paths.items()}
+    lift = (config or SimConfig()).fixed_base_lift
+    assets = {}
+    for name in names:
+        path = Path(usd_dir) / f"{name}.usda" if usd_dir else robot_usd_path(name)
+        height = None
+        if lift is not None:
+            params = read_robot_params(path)
+            height = params.nominal_base_z + lift * params.h
+        assets[name] = load_robot_usd(path, fixed_base_height=height)
+    return assets
 
 
 def _world_layout(mix: Mapping[str, int], names: list[str]) -> np.ndarray:
@@ -230,6 +242,6 @@ def build_groups(
             raise ValueError(f"robot mix: {name!r} needs a positive integer world count, got {count!r}")
     if not mix:
         raise ValueError("robot mix is empty")
-    assets = load_assets(list(mix), usd_dir)
+    assets = load_assets(list(mix), usd_dir, config)
     groups = groups or group_by_topology(assets)
     return [build_group(list(g), mix, assets, device, config) for g in groups]

@@ -1,6 +1,7 @@
 """Step a topology group: ``substeps`` physics steps, each preceded by a control callback, as one graph.
 
-The callback launches kernels on the current state (``before_substep(state, control)``); the
+``before_step()`` runs once per call (e.g. mapping the policy's actions to CPG commands) and
+``before_substep(state, control)`` before every physics step, on the current state; the
 whole sequence is captured once (``wp.ScopedCapture``, on CUDA and on Warp's CPU device alike)
 and replayed, so it must not allocate or read back to the host.
 """
@@ -26,6 +27,7 @@ class GroupStepper:
         substeps: int,
         dt: float,
         before_substep: SubstepCallback | None = None,
+        before_step: Callable[[], None] | None = None,
         use_graph: bool = True,
     ):
         if substeps < 1:
@@ -34,12 +36,15 @@ class GroupStepper:
         self.substeps = substeps
         self.dt = dt
         self.before_substep = before_substep
+        self.before_step = before_step
         self.use_graph = use_graph and (group.device.is_cpu or wp.is_mempool_enabled(group.device))
         self._graph = None
 
     def _advance(self) -> None:
         g = self.group
         state_0, state_1 = g.state_0, g.state_1
+        if self.before_step is not None:
+            self.before_step()
         for _ in range(self.substeps):
             if self.before_substep is not None:
                 self.before_substep(state_0, g.control)

@@ -1,0 +1,133 @@
+"""Configuration of the multi-robot environment (typed, validated in ``__post_init__``)."""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field
+
+from manyquad.robots.usd_reader import library_robot_names
+
+
+def _all_robots() -> dict[str, int]:
+    return dict.fromkeys(library_robot_names(), 1)
+
+
+@dataclass(kw_only=True)
+class RewardConfig:
+    """The paper's reward terms and weights (DESIGN.md)."""
+
+    forward_weight: float = 8.0
+    """Weight of ``min(dx, v_max * dt)``, the base's forward progress in world x per control step [1/m]."""
+    orientation_weight: float = 0.25
+    """Weight of the penalty ``|rpy - rpy_at_reset|`` (Euclidean norm, yaw difference wrapped) [1/rad]."""
+    energy_weight: float = 1e-5
+    """Weight of the penalty ``|tau . (q'_t - q'_{t-1})|`` over the leg joints."""
+
+    def __post_init__(self):
+        for name in ("forward_weight", "orientation_weight", "energy_weight"):
+            value = getattr(self, name)
+            if not math.isfinite(value) or value < 0.0:
+                raise ValueError(f"RewardConfig.{name} must be finite and >= 0, got {value}")
+
+
+@dataclass(kw_only=True)
+class TerminationConfig:
+    """When an episode ends in a fall, relative to each robot's size."""
+
+    min_height_fraction: float = 0.5
+    """A fall: base height below this fraction of the robot's nominal standing height."""
+    max_tilt: float = 1.0
+    """A fall: angle between the base's z axis and the world's z axis above this [rad]."""
+    base_contact_height: float = 0.005
+    """A fall: the base box's lowest corner below this height [m] (the base touches the ground)."""
+
+    def __post_init__(self):
+        if not 0.0 < self.min_height_fraction < 1.0:
+            raise ValueError(f"TerminationConfig.min_height_fraction must be in (0, 1), got {self.min_height_fraction}")
+        if not 0.0 < self.max_tilt <= math.pi:
+            raise ValueError(f"TerminationConfig.max_tilt must be in (0, pi] rad, got {self.max_tilt}")
+        if not 0.0 <= self.base_contact_height < 0.1:
+            raise ValueError(
+                f"TerminationConfig.base_contact_height must be in [0, 0.1) m, got {self.base_contact_height}"
+            )
+
+
+@dataclass(kw_only=True)
+class ResetConfig:
+    """Randomization of a reset (seeded): uniform in +/- the given half-ranges."""
+
+    yaw_range: float = 0.1
+    """Half-range of the base yaw at reset [rad]."""
+    joint_noise: float = 0.05
+    """Half-range of the noise added to each nominal joint angle [rad]."""
+    drop_height: float = 0.01
+    """The base starts this far above its nominal standing height [m]."""
+    random_phase: bool = True
+    """Start each leg's oscillator at a random phase in [0, 2 pi) (else 0)."""
+
+    def __post_init__(self):
+        for name in ("yaw_range", "joint_noise", "drop_height"):
+            value = getattr(self, name)
+            if not math.isfinite(value) or value < 0.0:
+                raise ValueError(f"ResetConfig.{name} must be finite and >= 0, got {value}")
+
+
+@dataclass(kw_only=True)
+class EnvConfig:
+    """The vectorized env over a mix of robots."""
+
+    robots: dict[str, int] = field(default_factory=_all_robots)
+    """Robot name -> number of envs of that robot (default: all 16, one each)."""
+    device: str = "cpu"
+    """Warp/torch device: ``cpu`` or ``cuda:N``."""
+    seed: int = 0
+    """Seed of the reset randomization."""
+    v_max: float = 1.5
+    """Forward velocity above which progress is not rewarded [m/s]."""
+    episode_length_s: float = 20.0
+    """Time-out [s]."""
+    control_dt: float = 0.01
+    """Policy period [s] (100 Hz)."""
+    physics_dt: float = 0.001
+    """Physics, CPG and PD period [s] (1 kHz)."""
+    use_graph: bool = True
+    """Capture the whole control step as one graph (CUDA graph on GPU, Warp's replay on CPU)."""
+    reward: RewardConfig = field(default_factory=RewardConfig)
+    termination: TerminationConfig = field(default_factory=TerminationConfig)
+    reset: ResetConfig = field(default_factory=ResetConfig)
+
+    def __post_init__(self):
+        if not self.robots:
+            raise ValueError("EnvConfig.robots must name at least one robot")
+        known = set(library_robot_names())
+        for name, count in self.robots.items():
+            if name not in known:
+                raise ValueError(f"EnvConfig.robots: unknown robot {name!r} (known: {', '.join(sorted(known))})")
+            if not isinstance(count, int) or isinstance(count, bool) or count < 1:
+                raise ValueError(f"EnvConfig.robots[{name!r}] must be a positive integer, got {count!r}")
+        if not (self.device == "cpu" or self.device.startswith("cuda")):
+            raise ValueError(f"EnvConfig.device must be 'cpu' or 'cuda[:N]', got {self.device!r}")
+        if not 0.0 < self.v_max <= 10.0:
+            raise ValueError(f"EnvConfig.v_max must be in (0, 10] m/s, got {self.v_max}")
+        if not 0.0 < self.physics_dt <= self.control_dt:
+            raise ValueError("EnvConfig.physics_dt must be positive and at most control_dt")
+        ratio = self.control_dt / self.physics_dt
+        if abs(ratio - round(ratio)) > 1e-6:
+            raise ValueError(f"EnvConfig.control_dt ({self.control_dt}) must be a multiple of physics_dt")
+        if self.episode_length_s < self.control_dt:
+            raise ValueError(
+                f"EnvConfig.episode_length_s must be at least one control step, got {self.episode_length_s}"
+            )
+
+    @property
+    def substeps(self) -> int:
+        return round(self.control_dt / self.physics_dt)
+
+    @property
+    def max_episode_length(self) -> int:
+        """Time-out in control steps."""
+        return round(self.episode_length_s / self.control_dt)
+
+    @property
+    def num_envs(self) -> int:
+        return sum(self.robots.values())

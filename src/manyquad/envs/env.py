@@ -1,0 +1,359 @@
+"""``ManyQuadrupedEnv``: every robot of a mix in one vectorized env, behind rsl-rl's ``VecEnv``.
+
+One control step (100 Hz) runs, for each topology group: a snapshot of the base and joints, the
+CPG-RL control layer and SolverMuJoCo for ``substeps`` physics steps, reward and termination,
+the reset of the done worlds (in kernels, masked), and the observation. On CUDA all groups'
+steps are captured as one CUDA graph after a warm-up step (on CPU the same code is captured by
+Warp's CPU replay, or runs eagerly). The env's buffers are Warp arrays that torch sees without a
+copy; rows are envs, grouped by topology group, interleaving the robots inside a group.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import newton
+import numpy as np
+import torch
+import warp as wp
+from rsl_rl.env import VecEnv
+from tensordict import TensorDict
+
+from manyquad.envs.config import EnvConfig
+from manyquad.kernels import env_step as k
+from manyquad.kernels.cpg import ACTION_DIM, MU_MIN
+from manyquad.sim.controller import CpgController
+from manyquad.sim.groups import RobotGroup, SimConfig, build_groups
+from manyquad.sim.stepping import GroupStepper
+
+FOOT_CONTACT_HEIGHT = 0.005
+"""A foot touches the ground when its sphere's lowest point is within this height of it [m]."""
+
+STATS = ("forward_velocity", "reward_forward", "reward_orientation", "reward_energy", "fall_rate", "episode_length")
+"""Per-robot statistics in ``extras["log"]`` as ``/robot/<name>/<stat>``."""
+
+
+@dataclass
+class _GroupRuntime:
+    """One group's simulation, controller and its rows in the env's buffers."""
+
+    group: RobotGroup
+    controller: CpgController
+    stepper: GroupStepper
+    rows: slice
+    nominal_height: wp.array
+    nominal_q: wp.array
+    foot_radius: wp.array
+    base_x: wp.array
+    joint_qd_prev: wp.array
+    rpy_at_reset: wp.array
+    world_mask: wp.array
+    """(worlds + 1,) bool: worlds reset this step (the last entry, Newton's global world, stays False)."""
+    foot_contact: wp.array
+
+
+class ManyQuadrupedEnv(VecEnv):
+    """The vectorized multi-robot env (rsl-rl 5.5 ``VecEnv``)."""
+
+    def __init__(self, cfg: EnvConfig | None = None):
+        self.cfg = cfg = cfg or EnvConfig()
+        wp.init()
+        self.wp_device = wp.get_device(cfg.device)
+        self.device = str(self.wp_device) if not self.wp_device.is_cpu else "cpu"
+        sim_config = SimConfig(physics_dt=cfg.physics_dt, control_mode="torque")
+        self.groups = build_groups(cfg.robots, self.wp_device, sim_config)
+        self.num_envs = sum(g.world_count for g in self.groups)
+        self.num_actions = ACTION_DIM
+        self.max_episode_length = cfg.max_episode_length
+        self.robot_names = [name for g in self.groups for name in g.robots]
+
+        n, dev = self.num_envs, self.wp_device
+        self._action = wp.zeros((n, self.num_actions), dtype=float, device=dev)
+        self._obs = wp.zeros((n, k.OBS_DIM), dtype=float, device=dev)
+        self._reward = wp.zeros(n, dtype=float, device=dev)
+        self._reward_terms = wp.zeros((n, len(k.REWARD_TERMS)), dtype=float, device=dev)
+        self._done = wp.ones(n, dtype=int, device=dev)  # everything starts with a reset
+        self._time_out = wp.zeros(n, dtype=int, device=dev)
+        self._done_reason = wp.zeros(n, dtype=int, device=dev)
+        self._metrics = wp.zeros((n, 2), dtype=float, device=dev)
+        self._episode_length = wp.zeros(n, dtype=int, device=dev)
+        self._nan_count = wp.zeros(1, dtype=int, device=dev)
+        self._rng_counter = wp.zeros(1, dtype=int, device=dev)
+
+        self._runtimes: list[_GroupRuntime] = []
+        offset = 0
+        robot_offset = 0
+        env_robot = []
+        for g in self.groups:
+            rows = slice(offset, offset + g.world_count)
+            controller = CpgController(g, cfg.physics_dt, action=self._action[rows])
+            stepper = GroupStepper(
+                g,
+                cfg.substeps,
+                cfg.physics_dt,
+                before_substep=controller.substep,
+                before_step=controller.begin_control_step,
+                use_graph=False,  # the env captures all groups in one graph itself
+            )
+            self._runtimes.append(self._make_runtime(g, controller, stepper, rows))
+            env_robot.append(g.world_robot_np + robot_offset)
+            offset += g.world_count
+            robot_offset += len(g.robots)
+
+        # Torch views of the Warp buffers (zero-copy).
+        self._obs_t = wp.to_torch(self._obs)
+        self._action_t = wp.to_torch(self._action)
+        self._reward_t = wp.to_torch(self._reward)
+        self._reward_terms_t = wp.to_torch(self._reward_terms)
+        self._done_t = wp.to_torch(self._done)
+        self._time_out_t = wp.to_torch(self._time_out)
+        self._metrics_t = wp.to_torch(self._metrics)
+        self._episode_length_t = wp.to_torch(self._episode_length)
+        self._nan_count_t = wp.to_torch(self._nan_count)
+        self.env_robot = torch.as_tensor(np.concatenate(env_robot), dtype=torch.long, device=self.device)
+        self._robot_env_count = torch.bincount(self.env_robot, minlength=len(self.robot_names)).clamp(min=1)
+
+        self._graph = None
+        self._use_graph = cfg.use_graph and (self.wp_device.is_cpu or wp.is_mempool_enabled(self.wp_device))
+        for rt in self._runtimes:
+            self._reset_and_observe(rt)
+        self._done.zero_()
+
+    # ------------------------------------------------------------------------------------------
+    # Construction
+
+    def _make_runtime(self, g: RobotGroup, controller: CpgController, stepper: GroupStepper, rows: slice):
+        dev, worlds = self.wp_device, g.world_count
+
+        def f32(values) -> wp.array:
+            return wp.array(np.asarray(values, dtype=np.float32), dtype=float, device=dev)
+
+        return _GroupRuntime(
+            group=g,
+            controller=controller,
+            stepper=stepper,
+            rows=rows,
+            nominal_height=f32(g.world_param(lambda a: a.params.nominal_base_z)),
+            nominal_q=f32(g.world_param(lambda a: a.params.nominal_q.reshape(-1))),
+            foot_radius=f32(g.world_param(lambda a: a.params.foot_radius)),
+            base_x=wp.zeros(worlds, dtype=float, device=dev),
+            joint_qd_prev=wp.zeros((worlds, g.joint_count), dtype=float, device=dev),
+            rpy_at_reset=wp.zeros(worlds, dtype=wp.vec3, device=dev),
+            world_mask=wp.zeros(worlds + 1, dtype=bool, device=dev),
+            foot_contact=wp.zeros((worlds, 4), dtype=float, device=dev),
+        )
+
+    # ------------------------------------------------------------------------------------------
+    # The control step (captured as one graph)
+
+    def _views(self, g: RobotGroup, state: newton.State):
+        worlds = g.world_count
+        return (
+            state.joint_q.reshape((worlds, g.coord_stride)),
+            state.joint_qd.reshape((worlds, g.dof_stride)),
+        )
+
+    def _simulate_and_evaluate(self, rt: _GroupRuntime) -> None:
+        g, cfg, dev = rt.group, self.cfg, self.wp_device
+        joint_q, joint_qd = self._views(g, g.state_0)
+        wp.launch(
+            k.snapshot_before_step,
+            dim=g.world_count,
+            inputs=[g.qd_index, joint_q, joint_qd],
+            outputs=[rt.base_x, rt.joint_qd_prev],
+            device=dev,
+        )
+        rt.stepper.step()
+        joint_q, joint_qd = self._views(g, g.state_0)
+        r, t = cfg.reward, cfg.termination
+        wp.launch(
+            k.evaluate_step,
+            dim=g.world_count,
+            inputs=[
+                g.qd_index,
+                rt.nominal_height,
+                g.base_body,
+                g.base_shape,
+                g.model.shape_transform,
+                g.model.shape_scale,
+                cfg.max_episode_length,
+                cfg.v_max * cfg.control_dt,
+                r.forward_weight,
+                r.orientation_weight,
+                r.energy_weight,
+                t.min_height_fraction,
+                t.max_tilt,
+                t.base_contact_height,
+                cfg.control_dt,
+                joint_q,
+                joint_qd,
+                g.control.joint_f.reshape((g.world_count, g.dof_stride)),
+                g.state_0.body_q,
+                rt.base_x,
+                rt.joint_qd_prev,
+                rt.rpy_at_reset,
+                self._episode_length[rt.rows],
+                self._nan_count,
+            ],
+            outputs=[
+                self._reward[rt.rows],
+                self._reward_terms[rt.rows],
+                self._done[rt.rows],
+                self._time_out[rt.rows],
+                self._done_reason[rt.rows],
+                self._metrics[rt.rows],
+            ],
+            device=dev,
+        )
+
+    def _reset_and_observe(self, rt: _GroupRuntime) -> None:
+        g, cfg, dev, c = rt.group, self.cfg, self.wp_device, rt.controller
+        joint_q, joint_qd = self._views(g, g.state_0)
+        reset = cfg.reset
+        wp.launch(
+            k.reset_done_worlds,
+            dim=g.world_count,
+            inputs=[
+                g.q_index,
+                g.qd_index,
+                rt.nominal_q,
+                rt.nominal_height,
+                cfg.seed,
+                reset.yaw_range,
+                reset.joint_noise,
+                reset.drop_height,
+                int(reset.random_phase),
+                MU_MIN,
+                rt.rows.start,
+                self._done[rt.rows],
+                self._rng_counter,
+            ],
+            outputs=[
+                joint_q,
+                joint_qd,
+                rt.world_mask,
+                rt.rpy_at_reset,
+                self._episode_length[rt.rows],
+                c.r,
+                c.dr,
+                c.theta,
+                self._action[rt.rows],
+            ],
+            device=dev,
+        )
+        # MuJoCo's warm start and applied forces of the reset worlds, then their body poses (masked).
+        g.solver.reset(g.state_0, world_mask=rt.world_mask, flags=0)
+        newton.eval_fk(g.model, g.state_0.joint_q, g.state_0.joint_qd, g.state_0, mask=rt.world_mask[: g.world_count])
+        c.measure_feet(g.state_0)
+        wp.launch(
+            k.write_observation,
+            dim=g.world_count,
+            inputs=[
+                g.foot_shape,
+                rt.foot_radius,
+                g.model.shape_body,
+                g.model.shape_transform,
+                FOOT_CONTACT_HEIGHT,
+                joint_q,
+                joint_qd,
+                g.state_0.body_q,
+                c.foot_pos_b,
+                self._action[rt.rows],
+                c.r,
+                c.dr,
+                c.theta,
+                c.omega,
+            ],
+            outputs=[rt.foot_contact, self._obs[rt.rows]],
+            device=dev,
+        )
+
+    def _control_step(self) -> None:
+        for rt in self._runtimes:
+            self._simulate_and_evaluate(rt)
+            self._reset_and_observe(rt)
+        wp.launch(k.advance_counter, dim=1, inputs=[self._rng_counter], device=self.wp_device)
+
+    def _run_control_step(self) -> None:
+        if not self._use_graph:
+            self._control_step()
+        elif self._graph is None:
+            self._control_step()  # warm-up: compiles and allocates; the capture below replays the same launches
+            self._capture()
+        else:
+            wp.capture_launch(self._graph)
+
+    def _capture(self) -> None:
+        with wp.ScopedCapture(device=self.wp_device) as capture:
+            self._control_step()
+        self._graph = capture.graph
+
+    # ------------------------------------------------------------------------------------------
+    # VecEnv
+
+    @property
+    def episode_length_buf(self) -> torch.Tensor:
+        """Control steps since each env's reset, (num_envs,) (a view of the env's Warp buffer)."""
+        return self._episode_length_t
+
+    @episode_length_buf.setter
+    def episode_length_buf(self, value: torch.Tensor) -> None:
+        # rsl-rl assigns random lengths at the start of learning; write into our buffer, keep the view.
+        self._episode_length_t.copy_(value.to(self._episode_length_t.dtype))
+
+    def get_observations(self) -> TensorDict:
+        return TensorDict({"policy": self._obs_t, "critic": self._obs_t}, batch_size=[self.num_envs])
+
+    def step(self, actions: torch.Tensor) -> tuple[TensorDict, torch.Tensor, torch.Tensor, dict]:
+        if actions.shape != (self.num_envs, self.num_actions):
+            raise ValueError(f"actions must have shape {(self.num_envs, self.num_actions)}, got {tuple(actions.shape)}")
+        self._action_t.copy_(torch.nan_to_num(actions, nan=0.0, posinf=1.0, neginf=-1.0))
+        self._run_control_step()
+        dones = self._done_t.to(torch.long)
+        time_outs = self._time_out_t.bool()
+        extras = {"time_outs": time_outs, "log": self._log(dones, time_outs)}
+        return self.get_observations(), self._reward_t, dones, extras
+
+    # ------------------------------------------------------------------------------------------
+    # Statistics
+
+    def _log(self, dones: torch.Tensor, time_outs: torch.Tensor) -> dict[str, torch.Tensor]:
+        fell = (dones.bool() & ~time_outs).float()
+        columns = torch.stack(
+            [
+                self._metrics_t[:, 0],
+                self._reward_terms_t[:, 0],
+                self._reward_terms_t[:, 1],
+                self._reward_terms_t[:, 2],
+                fell,
+                self._episode_length_t.float() * self.cfg.control_dt,
+            ],
+            dim=1,
+        )
+        sums = torch.zeros(len(self.robot_names), len(STATS), device=columns.device)
+        sums.index_add_(0, self.env_robot, columns)
+        means = sums / self._robot_env_count[:, None]
+        log = {
+            f"/robot/{name}/{stat}": means[i, j]
+            for i, name in enumerate(self.robot_names)
+            for j, stat in enumerate(STATS)
+        }
+        log["/env/nan_resets"] = self._nan_count_t[0].float()
+        return log
+
+    @property
+    def nan_resets(self) -> int:
+        """How many world resets were caused by a non-finite state, since construction."""
+        return int(self._nan_count_t[0].item())
+
+    def metrics(self) -> dict[str, torch.Tensor]:
+        """Per-env quantities of the last step, for evaluation (copies; not for the training loop)."""
+        c = [rt.controller for rt in self._runtimes]
+        return {
+            "forward_velocity": self._metrics_t[:, 0].clone(),
+            "tilt": self._metrics_t[:, 1].clone(),
+            "cpg_frequency": torch.cat([wp.to_torch(x.omega) for x in c]) / (2.0 * np.pi),
+            "cpg_amplitude": torch.cat([wp.to_torch(x.r) for x in c]),
+            "fell": (self._done_t.bool() & ~self._time_out_t.bool()).clone(),
+            "foot_contact": torch.cat([wp.to_torch(rt.foot_contact) for rt in self._runtimes]),
+        }

@@ -1,0 +1,170 @@
+"""The CPG-RL control layer of one topology group, on Newton's state arrays.
+
+Per control step (100 Hz): raw actions -> (mu, omega). Per physics substep (1 kHz): oscillators
+-> foot targets in each leg's hip frame -> analytic IK -> joint PD torques into
+``control.joint_f``. All buffers are allocated here once; :meth:`begin_control_step` and
+:meth:`substep` only launch kernels (no allocation, no host sync), so a whole control step is
+captured in one graph by :class:`manyquad.sim.stepping.GroupStepper`.
+"""
+
+from __future__ import annotations
+
+import newton
+import numpy as np
+import warp as wp
+
+from manyquad.kernels.cpg import ACTION_DIM, MU_MIN, action_to_cpg_command, oscillator_step
+from manyquad.kernels.joint_pd import joint_pd
+from manyquad.kernels.leg_kinematics import foot_position_base, leg_ik
+from manyquad.kernels.pattern import foot_target
+from manyquad.robots.spec import LEG_COUNT
+from manyquad.sim.groups import RobotGroup
+
+
+class CpgController:
+    """Owns the group's per-world robot parameters and CPG state; launches the control kernels in order."""
+
+    def __init__(self, group: RobotGroup, dt: float, action: wp.array | None = None):
+        """``action``: a (worlds, 8) array the policy writes into (e.g. rows of the env's buffer); else owned."""
+        self.group = group
+        self.dt = float(dt)
+        worlds, joints = group.world_count, group.joint_count
+        device = group.device
+        self.world_count, self.joint_count = worlds, joints
+
+        def scalar(read) -> wp.array:
+            return wp.array(group.world_param(read).astype(np.float32), dtype=float, device=device)
+
+        def vec3(key: str) -> wp.array:
+            values = group.world_param(lambda a: getattr(a.geometry, key)).astype(np.float32)
+            return wp.array(values, dtype=wp.vec3, device=device)
+
+        # Model: robot parameters per world.
+        self.height = scalar(lambda a: a.params.h)
+        self.step_length = scalar(lambda a: a.params.step_length)
+        self.clearance = scalar(lambda a: a.params.clearance)
+        self.penetration = scalar(lambda a: a.params.penetration)
+        self.x_offset = scalar(lambda a: a.params.x_offset)
+        self.kp = scalar(lambda a: a.params.kp)
+        self.kd = scalar(lambda a: a.params.kd)
+        self.tau_max = scalar(lambda a: a.params.max_torque.reshape(-1))
+        self.joint_lower = scalar(lambda a: a.geometry.joint_lower.reshape(-1))
+        self.joint_upper = scalar(lambda a: a.geometry.joint_upper.reshape(-1))
+        self.knee_sign = scalar(lambda a: a.geometry.knee_sign)
+        self.y_lateral = scalar(lambda a: a.geometry.thigh[:, 1] + a.geometry.calf[:, 1] + a.geometry.foot[:, 1])
+        self.segments = wp.array(group.world_param(lambda a: a.geometry.segments), dtype=int, device=device)
+        self.hip_pos = vec3("hip_pos")
+        self.abd_offset = vec3("abd_offset")
+        self.thigh = vec3("thigh")
+        self.calf = vec3("calf")
+        self.foot = vec3("foot")
+
+        # Data: the policy's raw actions (written by the env), CPG commands and states, targets.
+        self.action = action if action is not None else wp.zeros((worlds, ACTION_DIM), dtype=float, device=device)
+        if self.action.shape != (worlds, ACTION_DIM):
+            raise ValueError(f"action buffer must have shape {(worlds, ACTION_DIM)}, got {self.action.shape}")
+        self.mu = wp.full((worlds, LEG_COUNT), MU_MIN, dtype=float, device=device)
+        self.omega = wp.zeros((worlds, LEG_COUNT), dtype=float, device=device)
+        self.r = wp.full((worlds, LEG_COUNT), MU_MIN, dtype=float, device=device)
+        self.dr = wp.zeros((worlds, LEG_COUNT), dtype=float, device=device)
+        self.theta = wp.zeros((worlds, LEG_COUNT), dtype=float, device=device)
+        self.foot_pos_h = wp.zeros((worlds, LEG_COUNT), dtype=wp.vec3, device=device)
+        self.q_des = wp.zeros((worlds, joints), dtype=float, device=device)
+        self.foot_pos_b = wp.zeros((worlds, LEG_COUNT), dtype=wp.vec3, device=device)
+
+    def begin_control_step(self) -> None:
+        """Map the raw actions (``self.action``) to oscillator commands, once per control step."""
+        wp.launch(
+            action_to_cpg_command,
+            dim=self.world_count,
+            inputs=[self.action],
+            outputs=[self.mu, self.omega],
+            device=self.group.device,
+        )
+
+    def substep(self, state: newton.State, control: newton.Control) -> None:
+        """Oscillators, foot targets, IK and PD for one physics step on ``state``; torques into ``control``."""
+        g, device = self.group, self.group.device
+        worlds, legs = self.world_count, LEG_COUNT
+        wp.launch(
+            oscillator_step,
+            dim=(worlds, legs),
+            inputs=[self.mu, self.omega, self.r, self.dr, self.theta, self.dt],
+            outputs=[self.r, self.dr, self.theta],
+            device=device,
+        )
+        self.compute_targets()
+        wp.launch(
+            joint_pd,
+            dim=(worlds, self.joint_count),
+            inputs=[
+                g.q_index,
+                g.qd_index,
+                self.kp,
+                self.kd,
+                self.tau_max,
+                self.q_des,
+                state.joint_q.reshape((worlds, g.coord_stride)),
+                state.joint_qd.reshape((worlds, g.dof_stride)),
+            ],
+            outputs=[control.joint_f.reshape((worlds, g.dof_stride))],
+            device=device,
+        )
+
+    def compute_targets(self) -> None:
+        """Foot targets from the current oscillator states, and their joint targets by IK."""
+        device = self.group.device
+        dims = (self.world_count, LEG_COUNT)
+        wp.launch(
+            foot_target,
+            dim=dims,
+            inputs=[
+                self.height,
+                self.step_length,
+                self.clearance,
+                self.penetration,
+                self.x_offset,
+                self.y_lateral,
+                self.r,
+                self.theta,
+            ],
+            outputs=[self.foot_pos_h],
+            device=device,
+        )
+        wp.launch(
+            leg_ik,
+            dim=dims,
+            inputs=[
+                self.abd_offset,
+                self.thigh,
+                self.calf,
+                self.foot,
+                self.segments,
+                self.knee_sign,
+                self.joint_lower,
+                self.joint_upper,
+                self.foot_pos_h,
+            ],
+            outputs=[self.q_des],
+            device=device,
+        )
+
+    def measure_feet(self, state: newton.State) -> wp.array:
+        """Foot positions in the base frame by forward kinematics of the measured joints, (worlds, 4) vec3."""
+        g = self.group
+        wp.launch(
+            foot_position_base,
+            dim=(self.world_count, LEG_COUNT),
+            inputs=[
+                g.q_index,
+                self.hip_pos,
+                self.abd_offset,
+                self.thigh,
+                self.calf,
+                self.foot,
+                state.joint_q.reshape((self.world_count, g.coord_stride)),
+            ],
+            outputs=[self.foot_pos_b],
+            device=g.device,
+        )
+        return self.foot_pos_b

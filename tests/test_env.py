@@ -1,0 +1,166 @@
+"""The multi-robot env: shapes, standing observation, rewards against numpy, resets, NaN guard, determinism."""
+
+import math
+
+import numpy as np
+import pytest
+import torch
+import warp as wp
+
+from manyquad.envs import EnvConfig, ManyQuadrupedEnv, ResetConfig
+from manyquad.kernels import env_step as k
+
+MIX = {"a1": 2, "little_dog": 1, "hyq": 1, "dog1": 1}
+
+
+@pytest.fixture(scope="module")
+def env():
+    return ManyQuadrupedEnv(EnvConfig(robots=dict(MIX), seed=3))
+
+
+def _random_actions(env, gen):
+    return torch.rand(env.num_envs, env.num_actions, generator=gen) * 2.0 - 1.0
+
+
+def test_observation_layout_is_documented_once():
+    assert sum(size for _, size in k.OBS_LAYOUT) == k.OBS_DIM
+
+
+def test_step_returns_the_vecenv_contract(env):
+    gen = torch.Generator().manual_seed(0)
+    obs, rew, dones, extras = env.step(_random_actions(env, gen))
+    n = env.num_envs
+    assert n == sum(MIX.values()) and env.num_actions == 8
+    assert set(obs.keys()) == {"policy", "critic"}
+    assert obs["policy"].shape == (n, k.OBS_DIM) and obs["policy"].dtype == torch.float32
+    assert rew.shape == (n,) and rew.dtype == torch.float32
+    assert dones.shape == (n,) and extras["time_outs"].shape == (n,) and extras["time_outs"].dtype == torch.bool
+    assert env.episode_length_buf.shape == (n,)
+    assert torch.isfinite(obs["policy"]).all() and torch.isfinite(rew).all()
+    log = extras["log"]
+    for robot in MIX:
+        for stat in ("forward_velocity", "episode_length", "fall_rate", "reward_forward", "reward_energy"):
+            assert torch.isfinite(log[f"/robot/{robot}/{stat}"])
+    # The groups: 12-joint robots first, interleaved; the 16-joint robot in its own group.
+    assert [g.joint_count for g in env.groups] == [12, 16]
+    assert env.robot_names[env.env_robot[-1]] == "dog1"
+
+
+def test_standing_still_observation():
+    reset = ResetConfig(yaw_range=0.0, joint_noise=0.0, random_phase=False)
+    env = ManyQuadrupedEnv(EnvConfig(robots={"a1": 1, "anymal_c": 1, "dog2": 1}, reset=reset))
+    hold = torch.full((env.num_envs, 8), -1.0)  # mu = 0.5 -> no stride; f = 0 -> phase 0: all feet on the ground
+    for _ in range(100):
+        obs, _, dones, _ = env.step(hold)
+        assert not dones.any()
+    layout = dict(zip([n for n, _ in k.OBS_LAYOUT], np.cumsum([0] + [s for _, s in k.OBS_LAYOUT]), strict=False))
+    o = obs["policy"]
+    g0 = layout["projected_gravity_b"]
+    torch.testing.assert_close(o[:, g0 : g0 + 3], torch.tensor([[0.0, 0.0, -1.0]]).expand(3, 3), atol=0.03, rtol=0)
+    v0 = layout["root_lin_vel_b"]
+    assert o[:, v0 : v0 + 3].abs().max() < 0.05
+    c0 = layout["foot_contact"]
+    assert (o[:, c0 : c0 + 4] == 1.0).all()
+
+
+def _rpy(q):
+    x, y, z, w = q
+    return np.array(
+        [
+            math.atan2(2 * (w * x + y * z), 1 - 2 * (x * x + y * y)),
+            math.asin(max(-1.0, min(1.0, 2 * (w * y - z * x)))),
+            math.atan2(2 * (w * z + x * y), 1 - 2 * (y * y + z * z)),
+        ]
+    )
+
+
+def test_reward_terms_match_numpy(env):
+    gen = torch.Generator().manual_seed(1)
+    for _ in range(5):
+        env.step(_random_actions(env, gen))
+    before = []
+    for rt in env._runtimes:
+        g = rt.group
+        q = g.state_0.joint_q.numpy().reshape(g.world_count, -1).astype(np.float64)
+        qd = g.state_0.joint_qd.numpy().reshape(g.world_count, -1).astype(np.float64)
+        before.append((q, qd, rt.rpy_at_reset.numpy().astype(np.float64)))
+    _, rew, dones, _ = env.step(_random_actions(env, gen))
+    cfg = env.cfg
+    terms = env._reward_terms_t.numpy()
+    for rt, (q0, qd0, rpy0) in zip(env._runtimes, before, strict=True):
+        g = rt.group
+        q1 = g.state_0.joint_q.numpy().reshape(g.world_count, -1).astype(np.float64)
+        qd1 = g.state_0.joint_qd.numpy().reshape(g.world_count, -1).astype(np.float64)
+        tau = g.control.joint_f.numpy().reshape(g.world_count, -1).astype(np.float64)
+        dofs = g.qd_index.numpy()
+        for w in range(g.world_count):
+            row = rt.rows.start + w
+            if dones[row]:
+                continue  # a reset world's state is its new episode's
+            forward = cfg.reward.forward_weight * min(q1[w, 0] - q0[w, 0], cfg.v_max * cfg.control_dt)
+            d = _rpy(q1[w, 3:7] / np.linalg.norm(q1[w, 3:7])) - rpy0[w]
+            d[2] = math.atan2(math.sin(d[2]), math.cos(d[2]))
+            orientation = -cfg.reward.orientation_weight * np.linalg.norm(d)
+            power = np.sum(tau[w, dofs[w]] * (qd1[w, dofs[w]] - qd0[w, dofs[w]]))
+            energy = -cfg.reward.energy_weight * abs(power)
+            np.testing.assert_allclose(terms[row], [forward, orientation, energy], rtol=1e-4, atol=1e-6)
+            assert rew[row].item() == pytest.approx(forward + orientation + energy, rel=1e-4, abs=1e-6)
+
+
+def test_reset_touches_only_done_envs(env):
+    gen = torch.Generator().manual_seed(2)
+    env.step(_random_actions(env, gen))
+    g = env.groups[0]
+    q = wp.to_torch(g.state_0.joint_q).view(g.world_count, -1)
+    lengths = env.episode_length_buf.clone()
+    victim = 1
+    q[victim, 2] = 0.02  # the base on the floor: a fall
+    others_before = q.clone()
+    _, _, dones, extras = env.step(torch.zeros(env.num_envs, 8))
+    assert dones[victim] == 1 and not extras["time_outs"][victim]
+    assert env.episode_length_buf[victim] == 0
+    assert env._done_reason.numpy()[victim] in (k.DONE_LOW, k.DONE_BASE_CONTACT)
+    survivors = (dones == 0).nonzero().flatten()
+    assert len(survivors) >= env.num_envs - 2
+    torch.testing.assert_close(env.episode_length_buf[survivors], lengths[survivors] + 1)
+    # A survivor moved on from its own state; the victim was put back near its nominal height.
+    q_after = wp.to_torch(g.state_0.joint_q).view(g.world_count, -1)
+    nominal_z = g.assets[g.world_robot_np[victim]].params.nominal_base_z
+    assert abs(q_after[victim, 2].item() - (nominal_z + env.cfg.reset.drop_height)) < 1e-5
+    assert q_after[victim, 0].item() == 0.0 and others_before[victim, 2].item() == pytest.approx(0.02)
+
+
+def test_nan_in_one_world_resets_only_that_world(env):
+    gen = torch.Generator().manual_seed(4)
+    env.step(_random_actions(env, gen))
+    g = env.groups[0]
+    qd = wp.to_torch(g.state_0.joint_qd).view(g.world_count, -1)
+    count = env.nan_resets
+    lengths = env.episode_length_buf.clone()
+    qd[2, 8] = float("nan")
+    obs, rew, dones, _ = env.step(_random_actions(env, gen))
+    assert env.nan_resets == count + 1
+    assert dones[2] == 1 and env._done_reason.numpy()[2] == k.DONE_NAN
+    assert torch.isfinite(obs["policy"]).all() and torch.isfinite(rew).all()
+    assert torch.isfinite(qd).all()
+    others = [i for i in range(env.num_envs) if i != 2 and not dones[i]]
+    torch.testing.assert_close(env.episode_length_buf[others], lengths[others] + 1)
+    for _ in range(3):  # and the physics carries on
+        obs, rew, _, _ = env.step(_random_actions(env, gen))
+    assert torch.isfinite(obs["policy"]).all() and env.nan_resets == count + 1
+
+
+def test_same_seed_same_trajectory():
+    def rollout():
+        env = ManyQuadrupedEnv(EnvConfig(robots={"go1": 2, "dog1": 1}, seed=11))
+        gen = torch.Generator().manual_seed(5)
+        out = [env.get_observations()["policy"].clone()]
+        for _ in range(30):
+            obs, *_ = env.step(_random_actions(env, gen))
+            out.append(obs["policy"].clone())
+        return torch.stack(out)
+
+    first, second = rollout(), rollout()
+    assert torch.equal(first, second)
+    third = ManyQuadrupedEnv(EnvConfig(robots={"go1": 2, "dog1": 1}, seed=12)).get_observations()["policy"]
+    assert not torch.equal(first[0], third)  # the seed does change the resets
