@@ -67,7 +67,7 @@ def base_quat(joint_q: wp.array2d[float], w: int) -> wp.quat:
 @wp.func
 def world_is_finite(joint_q: wp.array2d[float], joint_qd: wp.array2d[float], w: int) -> bool:
     # A sum is non-finite if any term is (inf - inf = nan): one branch-free pass per array.
-    total = 0.0
+    total = float(0.0)  # float(): a dynamic variable, mutated in the loop below
     for i in range(joint_q.shape[1]):
         total += joint_q[w, i] * 0.0
     for i in range(joint_qd.shape[1]):
@@ -161,7 +161,7 @@ def evaluate_step(
     rpy = quat_to_rpy(q)
     d = rpy - rpy_at_reset_in[w]
     orientation = wp.length(wp.vec3(d[0], d[1], wrap_to_pi(d[2])))
-    power = 0.0
+    power = float(0.0)
     for j in range(qd_index.shape[1]):
         dof = qd_index[w, j]
         power += joint_f_in[w, dof] * (joint_qd_in[w, dof] - joint_qd_prev_in[w, j])
@@ -252,7 +252,7 @@ def reset_done_worlds(
     for leg in range(LEGS):
         cpg_r_out[w, leg] = mu_min
         cpg_dr_out[w, leg] = 0.0
-        phase = 0.0
+        phase = float(0.0)
         if random_phase != 0:
             phase = 6.2831853 * wp.randf(rng)
             if phase >= 6.2831853:

@@ -34,10 +34,11 @@ class SimConfig:
     """Physics step [s] (1 kHz, the paper's PD rate)."""
     control_mode: str = "torque"
     """One of :data:`CONTROL_MODES`."""
-    njmax: int | None = None
-    """Constraint rows per world for MuJoCo (None: Newton's estimate)."""
-    nconmax: int | None = None
-    """Contacts per world for MuJoCo (None: Newton's estimate)."""
+    njmax: int | None = 160
+    """Constraint rows per world for MuJoCo. Newton's estimate (64) overflows once a fallen robot's links
+    touch the ground: 17 shapes x up to 4 contacts x 4 pyramid rows would be the worst case."""
+    nconmax: int | None = 48
+    """Contacts per world for MuJoCo."""
     fixed_base_lift: float | None = None
     """If set, weld each base in the air, this fraction of its h above its nominal height (tests)."""
 

@@ -1,0 +1,127 @@
+"""``manyquad bench``: env steps/s of the bare physics and of the full env step, measured in one run.
+
+The bare physics is the env's own models and solvers stepped ``substeps`` times per control step
+(captured in one graph, like the env), with the joint torques the env last wrote held fixed. With
+fixed torques the robots would slowly collapse and touch the ground with more links, so the state
+is restored to the env's every :data:`WINDOW` control steps (outside the timing): both figures see
+the same contacts. The ratio env / bare is what our layer (CPG, IK, PD, observation, reward,
+resets, torch hand-off) costs.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import sys
+import time
+from dataclasses import asdict, dataclass
+
+import torch
+import warp as wp
+
+from manyquad.envs.config import EnvConfig
+from manyquad.envs.env import ManyQuadrupedEnv
+from manyquad.robots.usd_reader import library_robot_names
+
+
+@dataclass
+class BenchResult:
+    device: str
+    num_envs: int
+    robots: int
+    control_steps: int
+    physics_env_steps_per_s: float
+    env_env_steps_per_s: float
+
+    @property
+    def ratio(self) -> float:
+        return self.env_env_steps_per_s / self.physics_env_steps_per_s
+
+
+def _mix(envs: int) -> dict[str, int]:
+    names = library_robot_names()
+    base, extra = divmod(envs, len(names))
+    if base == 0:
+        raise SystemExit(f"bench: --envs must be at least {len(names)} (one env per robot)")
+    return {n: base + (1 if i < extra else 0) for i, n in enumerate(names)}
+
+
+WINDOW = 5
+"""Control steps per timed window of bare physics; the state is restored between windows (see module doc)."""
+
+
+def _time_physics(env: ManyQuadrupedEnv, steps: int) -> float:
+    saved = [(wp.clone(g.state_0.joint_q), wp.clone(g.state_0.joint_qd)) for g in env.groups]
+    dt = env.cfg.physics_dt
+
+    def advance():
+        for g in env.groups:
+            for _ in range(env.cfg.substeps // 2):  # two steps per iteration: end on the same buffers
+                g.solver.step(g.state_0, g.state_1, g.control, None, dt)
+                g.solver.step(g.state_1, g.state_0, g.control, None, dt)
+
+    def restore():
+        for g, (q, qd) in zip(env.groups, saved, strict=True):
+            g.state_0.joint_q.assign(q)
+            g.state_0.joint_qd.assign(qd)
+
+    advance()
+    graph = None
+    if env._use_graph:
+        with wp.ScopedCapture(device=env.wp_device) as capture:
+            advance()
+        graph = capture.graph
+    elapsed = 0.0
+    for _ in range(max(1, steps // WINDOW)):
+        restore()
+        wp.synchronize_device(env.wp_device)
+        start = time.perf_counter()
+        for _ in range(WINDOW):
+            if graph is not None:
+                wp.capture_launch(graph)
+            else:
+                advance()
+        wp.synchronize_device(env.wp_device)
+        elapsed += time.perf_counter() - start
+    restore()  # hand the env back its state
+    return max(1, steps // WINDOW) * WINDOW * env.num_envs / elapsed
+
+
+def _time_env(env: ManyQuadrupedEnv, steps: int) -> float:
+    gen = torch.Generator(device=env.device).manual_seed(0)
+    actions = torch.rand(steps, env.num_envs, env.num_actions, generator=gen, device=env.device) * 2 - 1
+    env.step(actions[0])  # warm-up and capture
+    wp.synchronize_device(env.wp_device)
+    start = time.perf_counter()
+    for i in range(steps):
+        env.step(actions[i])
+    wp.synchronize_device(env.wp_device)
+    return steps * env.num_envs / (time.perf_counter() - start)
+
+
+def run_bench(device: str, envs: int, steps: int) -> BenchResult:
+    env = ManyQuadrupedEnv(EnvConfig(robots=_mix(envs), device=device))
+    env_rate = _time_env(env, steps)
+    physics_rate = _time_physics(env, steps)
+    return BenchResult(
+        device=f"{env.wp_device.alias} ({env.wp_device.name})",
+        num_envs=env.num_envs,
+        robots=len(env.robot_names),
+        control_steps=steps,
+        physics_env_steps_per_s=physics_rate,
+        env_env_steps_per_s=env_rate,
+    )
+
+
+def bench_command(args: argparse.Namespace) -> int:
+    result = run_bench(args.device, args.envs, args.steps)
+    if args.json:
+        json.dump({**asdict(result), "ratio": result.ratio}, sys.stdout, indent=2)
+        print()
+        return 0
+    print(f"device            {result.device}")
+    print(f"envs              {result.num_envs} ({result.robots} robots), {result.control_steps} control steps")
+    print(f"bare physics      {result.physics_env_steps_per_s:12.0f} env steps/s")
+    print(f"full env step     {result.env_env_steps_per_s:12.0f} env steps/s")
+    print(f"ratio env/physics {result.ratio:12.3f}")
+    return 0

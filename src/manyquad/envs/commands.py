@@ -1,0 +1,20 @@
+"""``manyquad bench``: the parser here, the work in :mod:`manyquad.envs.bench` (imported only when run)."""
+
+from __future__ import annotations
+
+import argparse
+
+
+def add_parser(subparsers: argparse._SubParsersAction) -> None:
+    bench = subparsers.add_parser("bench", help="env steps/s: bare physics vs the full env step, and their ratio")
+    bench.add_argument("--device", default="cpu", help="cpu or cuda:N")
+    bench.add_argument("--envs", type=int, default=16, help="number of envs, spread over the 16 robots")
+    bench.add_argument("--steps", type=int, default=100, help="control steps timed per figure")
+    bench.add_argument("--json", action="store_true", help="print JSON")
+    bench.set_defaults(func=_bench)
+
+
+def _bench(args: argparse.Namespace) -> int:
+    from manyquad.envs.bench import bench_command
+
+    return bench_command(args)
