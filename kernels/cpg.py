@@ -1,0 +1,139 @@
+"""Rhythm generator of the CPG-RL layer: action mapping and the per-leg amplitude/phase oscillators.
+
+One oscillator per leg, no coupling (DESIGN.md, "Rhythm generator"):
+
+    r'' = a (a/4 (mu - r) - r'),    theta' = omega,    a = CONVERGENCE_A = 150 [1/s].
+
+The policy's 8 raw outputs per world, ``[mu_FL, mu_FR, mu_HL, mu_HR, f_FL, f_FR, f_HL, f_HR]``, are clipped
+to [-1, 1] and mapped linearly to ``mu in [MU_MIN, MU_MAX]`` and ``f in [F_MIN_HZ, F_MAX_HZ]``,
+``omega = 2 pi f``. Arrays are world-major, legs ordered FL, FR, HL, HR.
+"""
+
+import warp as wp
+
+wp.set_module_options({"enable_backward": False})
+
+# The constants below are plain Python floats (``wp.constant`` returns its argument) that Warp kernels
+# may also read: import them from here, never repeat the numbers.
+MU_MIN = wp.constant(0.5)
+"""Lower bound of the amplitude command mu [-] (r converges to mu)."""
+MU_MAX = wp.constant(4.0)
+"""Upper bound of the amplitude command mu [-]."""
+F_MIN_HZ = wp.constant(0.0)
+"""Lower bound of the oscillator frequency command [Hz]."""
+F_MAX_HZ = wp.constant(5.0)
+"""Upper bound of the oscillator frequency command [Hz]."""
+CONVERGENCE_A = wp.constant(150.0)
+"""Convergence factor a of the amplitude equation [1/s]."""
+TWO_PI = wp.constant(6.283185307179586)
+"""2 pi as a float32 kernel constant (6.2831855, one ulp above the real 2 pi)."""
+
+LEG_COUNT = wp.constant(4)
+"""Legs per robot, ordered FL, FR, HL, HR."""
+ACTION_DIM = 2 * LEG_COUNT
+"""Action size per world: 4 amplitudes then 4 frequencies."""
+
+
+@wp.func
+def map_unit_interval(x: float, lo: float, hi: float) -> float:
+    """Clip ``x`` to [-1, 1] and map it linearly onto [lo, hi]: ``lo + (clip(x) + 1) / 2 (hi - lo)``."""
+    u = wp.clamp(x, -1.0, 1.0)
+    return lo + 0.5 * (u + 1.0) * (hi - lo)
+
+
+@wp.func
+def critically_damped_step(e0: float, de0: float, k: float, t: float) -> wp.vec2:
+    """Exact flow over time ``t`` of ``e'' + 2 k e' + k^2 e = 0`` (double root ``s = -k``).
+
+    ``e(t) = (e0 + (de0 + k e0) t) exp(-k t)``, ``e'(t) = (de0 - k (de0 + k e0) t) exp(-k t)``.
+    Returns ``(e(t), e'(t))``.
+    """
+    c = de0 + k * e0
+    decay = wp.exp(-k * t)
+    return wp.vec2((e0 + c * t) * decay, (de0 - k * c * t) * decay)
+
+
+@wp.func
+def wrap_two_pi(x: float) -> float:
+    """Wrap an angle [rad] into [0, 2 pi), strictly below float32's 2 pi (and so below the real 2 pi).
+
+    ``x - 2 pi floor(x / 2 pi)`` can land one rounding error outside the interval in float32 (just below 0 or
+    at 2 pi); both cases are folded back, mapping a value that rounds to 2 pi onto 0 (the same angle).
+    """
+    y = x - TWO_PI * wp.floor(x / TWO_PI)
+    if y < 0.0:
+        y = y + TWO_PI
+    if y >= TWO_PI or y < 0.0:
+        y = 0.0
+    return y
+
+
+@wp.kernel
+def action_to_cpg_command(
+    # Data in:
+    action_in: wp.array2d[float],
+    # Data out:
+    mu_out: wp.array2d[float],
+    omega_out: wp.array2d[float],
+):
+    """Map the raw policy action to the oscillators' commands. Launch with ``dim = world_count``.
+
+    ``mu = MU_MIN + (clip(a_leg, -1, 1) + 1) / 2 (MU_MAX - MU_MIN)`` [-],
+    ``omega = 2 pi (F_MIN_HZ + (clip(a_4+leg, -1, 1) + 1) / 2 (F_MAX_HZ - F_MIN_HZ))`` [rad/s].
+
+    Args:
+        action_in: raw policy output, shape (world_count, 8): ``[mu_FL, mu_FR, mu_HL, mu_HR, f_FL, .., f_HR]``.
+        mu_out: amplitude command mu, shape (world_count, 4) [-].
+        omega_out: phase rate command, shape (world_count, 4) [rad/s].
+    """
+    worldid = wp.tid()
+    for legid in range(LEG_COUNT):
+        mu_out[worldid, legid] = map_unit_interval(action_in[worldid, legid], MU_MIN, MU_MAX)
+        f_hz = map_unit_interval(action_in[worldid, LEG_COUNT + legid], F_MIN_HZ, F_MAX_HZ)
+        omega_out[worldid, legid] = TWO_PI * f_hz
+
+
+@wp.kernel
+def oscillator_step(
+    # Data in:
+    mu_in: wp.array2d[float],
+    omega_in: wp.array2d[float],
+    r_in: wp.array2d[float],
+    dr_in: wp.array2d[float],
+    theta_in: wp.array2d[float],
+    # In:
+    dt: float,
+    # Data out:
+    r_out: wp.array2d[float],
+    dr_out: wp.array2d[float],
+    theta_out: wp.array2d[float],
+):
+    """Advance every leg's oscillator by one physics step ``dt``. Launch with ``dim = (world_count, 4)``.
+
+    Amplitude: ``r'' = a (a/4 (mu - r) - r')`` with ``a = CONVERGENCE_A``. With ``e = r - mu`` this is the
+    critically damped ``e'' + a e' + (a/2)^2 e = 0`` (double root ``s = -a/2``, ``k = a/2``), whose exact
+    solution over the step is used:
+    ``e(dt) = (e0 + (de0 + k e0) dt) exp(-k dt)``, ``r'(dt) = (de0 - k (de0 + k e0) dt) exp(-k dt)``.
+    mu and omega are held constant over the step (they change at the policy rate), so this update is the
+    exact flow of the ODE, not an approximation: it has no step-size stability limit (explicit Euler needs
+    ``a dt < 2``-type bounds, here ``k dt = 0.075``), adds no truncation error and does not drift; only
+    float32 rounding remains. Phase: ``theta += omega dt``, wrapped into [0, 2 pi).
+
+    ``*_in`` and ``*_out`` may be the same arrays (in-place update: each thread reads and writes only its own
+    element). ``dt`` is a plain float: the physics step is constant, so baking it into a captured CUDA graph
+    is intended.
+
+    Args:
+        mu_in: amplitude command, shape (world_count, 4) [-].
+        omega_in: phase rate command, shape (world_count, 4) [rad/s].
+        r_in, dr_in, theta_in: oscillator state r [-], r' [1/s], theta [rad], shape (world_count, 4).
+        dt: physics step [s].
+        r_out, dr_out, theta_out: the state after the step, shape (world_count, 4); theta in [0, 2 pi).
+    """
+    worldid, legid = wp.tid()
+    mu = mu_in[worldid, legid]
+    k = 0.5 * CONVERGENCE_A
+    e = critically_damped_step(r_in[worldid, legid] - mu, dr_in[worldid, legid], k, dt)
+    r_out[worldid, legid] = mu + e[0]
+    dr_out[worldid, legid] = e[1]
+    theta_out[worldid, legid] = wrap_two_pi(theta_in[worldid, legid] + omega_in[worldid, legid] * dt)
