@@ -1,6 +1,7 @@
 """kernels/joint_pd.py: the explicit PD law through Newton-style index arrays, against float64 numpy."""
 
 import numpy as np
+import pytest
 import warp as wp
 
 from manyquad.kernels import joint_pd
@@ -16,8 +17,10 @@ def _i32(x: np.ndarray, device: str) -> wp.array:
     return wp.array(np.ascontiguousarray(x, dtype=np.int32), dtype=wp.int32, device=device)
 
 
-def test_pd_torque_formula_clipping_and_untouched_dofs(device, rng):
+@pytest.mark.parametrize("feedforward", [0.0, 1.0])
+def test_pd_torque_formula_clipping_and_untouched_dofs(device, rng, feedforward):
     g = rng.gen
+    dt = 0.001
     for joints in (12, 16):
         coord_stride, dof_stride = 7 + joints + 2, 6 + joints + 3  # free joint, ours, spare coordinates
         q_index = np.stack([7 + g.permutation(coord_stride - 7)[:joints] for _ in range(W)])
@@ -25,6 +28,8 @@ def test_pd_torque_formula_clipping_and_untouched_dofs(device, rng):
         joint_q = g.uniform(-3.0, 3.0, (W, coord_stride)).astype(np.float32)
         joint_qd = g.uniform(-30.0, 30.0, (W, dof_stride)).astype(np.float32)
         q_des = g.uniform(-3.0, 3.0, (W, joints)).astype(np.float32)
+        q_des_prev = (q_des + g.uniform(-0.02, 0.02, (W, joints))).astype(np.float32)
+        q_des_prev_wp = _f32(q_des_prev, device)
         kp, kd = g.uniform(1.0, 300.0, W).astype(np.float32), g.uniform(0.1, 10.0, W).astype(np.float32)
         tau_max = g.uniform(1.0, 200.0, (W, joints)).astype(np.float32)
         tau_max[0] = 1e30  # never clipped
@@ -40,9 +45,12 @@ def test_pd_torque_formula_clipping_and_untouched_dofs(device, rng):
                 _f32(kp, device),
                 _f32(kd, device),
                 _f32(tau_max, device),
+                feedforward,
+                dt,
                 _f32(q_des, device),
                 _f32(joint_q, device),
                 _f32(joint_qd, device),
+                q_des_prev_wp,
             ],
             outputs=[joint_f],
             device=device,
@@ -52,9 +60,13 @@ def test_pd_torque_formula_clipping_and_untouched_dofs(device, rng):
         rows = np.arange(W)[:, None]
         q = joint_q[rows, q_index].astype(np.float64)
         qd = joint_qd[rows, qd_index].astype(np.float64)
-        raw = kp[:, None].astype(np.float64) * (q_des - q) - kd[:, None] * qd
+        qd_des = feedforward * (q_des.astype(np.float64) - q_des_prev) / dt
+        raw = kp[:, None].astype(np.float64) * (q_des - q) + kd[:, None] * (qd_des - qd)
         ref = np.clip(raw, -tau_max.astype(np.float64), tau_max)
-        np.testing.assert_allclose(got[rows, qd_index], ref, rtol=2e-6, atol=2e-4, err_msg=rng.msg)
+        # The target rate differences two float32 angles of ~3 rad over dt: ~2.4e-4 rad/s, times Kd <= 10.
+        atol = 2e-4 if feedforward == 0.0 else 4e-3
+        np.testing.assert_allclose(got[rows, qd_index], ref, rtol=2e-6, atol=atol, err_msg=rng.msg)
+        np.testing.assert_array_equal(q_des_prev_wp.numpy(), q_des, err_msg="the targets are kept for the next step")
         clipped = np.abs(raw) > tau_max
         assert clipped.mean() > 0.2 and (~clipped).mean() > 0.05, f"both regimes must occur; {rng.msg}"
         np.testing.assert_array_equal(np.abs(got[rows, qd_index])[clipped], tau_max[clipped], err_msg=rng.msg)

@@ -115,8 +115,12 @@ def run_bench(device: str, envs: int, steps: int) -> BenchResult:
 
 def bench_command(args: argparse.Namespace) -> int:
     result = run_bench(args.device, args.envs, args.steps)
+    kernels = _kernel_timings(args.device, args.envs) if args.kernels else []
     if args.json:
-        json.dump({**asdict(result), "ratio": result.ratio}, sys.stdout, indent=2)
+        out = {**asdict(result), "ratio": result.ratio}
+        if kernels:
+            out["kernels"] = [{**asdict(t), "ratio": t.ratio} for t in kernels]
+        json.dump(out, sys.stdout, indent=2)
         print()
         return 0
     print(f"device            {result.device}")
@@ -124,4 +128,16 @@ def bench_command(args: argparse.Namespace) -> int:
     print(f"bare physics      {result.physics_env_steps_per_s:12.0f} env steps/s")
     print(f"full env step     {result.env_env_steps_per_s:12.0f} env steps/s")
     print(f"ratio env/physics {result.ratio:12.3f}")
+    for t in kernels:
+        print(
+            f"group {len(t.robots):2d} robots x {t.worlds:5d} worlds: our kernels {t.kernels_us:8.1f} us/substep, "
+            f"solver step {t.solver_us:8.1f} us, ratio {t.ratio:.3f}"
+        )
     return 0
+
+
+def _kernel_timings(device: str, envs: int) -> list:
+    from manyquad.sim.bench_kernels import time_group
+    from manyquad.sim.groups import build_groups
+
+    return [time_group(g) for g in build_groups(_mix(envs), device)]

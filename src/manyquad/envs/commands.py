@@ -11,6 +11,9 @@ def add_parser(subparsers: argparse._SubParsersAction) -> None:
     bench.add_argument("--envs", type=int, default=16, help="number of envs, spread over the 16 robots")
     bench.add_argument("--steps", type=int, default=100, help="control steps timed per figure")
     bench.add_argument("--json", action="store_true", help="print JSON")
+    bench.add_argument(
+        "--kernels", action="store_true", help="also time our control kernels per substep against one solver step"
+    )
     bench.set_defaults(func=_bench)
 
 

@@ -90,6 +90,9 @@ class EnvConfig:
     """Policy period [s] (100 Hz)."""
     physics_dt: float = 0.001
     """Physics, CPG and PD period [s] (1 kHz)."""
+    pd_velocity_feedforward: bool = True
+    """Joint PD tracks the IK targets' rate as well as their angle (our choice; False: the paper's
+    ``Kp (q* - q) - Kd q'``, which lags a moving target by Kd / Kp, up to 0.1 s on Dog3)."""
     use_graph: bool = True
     """Capture the whole control step as one graph (CUDA graph on GPU, Warp's replay on CPU)."""
     reward: RewardConfig = field(default_factory=RewardConfig)

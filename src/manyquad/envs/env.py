@@ -86,7 +86,9 @@ class ManyQuadrupedEnv(VecEnv):
         env_robot = []
         for g in self.groups:
             rows = slice(offset, offset + g.world_count)
-            controller = CpgController(g, cfg.physics_dt, action=self._action[rows])
+            controller = CpgController(
+                g, cfg.physics_dt, action=self._action[rows], velocity_feedforward=cfg.pd_velocity_feedforward
+            )
             stepper = GroupStepper(
                 g,
                 cfg.substeps,
@@ -241,6 +243,7 @@ class ManyQuadrupedEnv(VecEnv):
             ],
             device=dev,
         )
+        c.restart_targets()  # the reset worlds' new targets, with no rate from their last episode
         # MuJoCo's warm start and applied forces of the reset worlds, then their body poses (masked).
         g.solver.reset(g.state_0, world_mask=rt.world_mask, flags=0)
         newton.eval_fk(g.model, g.state_0.joint_q, g.state_0.joint_qd, g.state_0, mask=rt.world_mask[: g.world_count])

@@ -24,10 +24,15 @@ from manyquad.sim.groups import RobotGroup
 class CpgController:
     """Owns the group's per-world robot parameters and CPG state; launches the control kernels in order."""
 
-    def __init__(self, group: RobotGroup, dt: float, action: wp.array | None = None):
-        """``action``: a (worlds, 8) array the policy writes into (e.g. rows of the env's buffer); else owned."""
+    def __init__(self, group: RobotGroup, dt: float, action: wp.array | None = None, velocity_feedforward: bool = True):
+        """``action``: a (worlds, 8) array the policy writes into (e.g. rows of the env's buffer); else owned.
+
+        ``velocity_feedforward``: the PD tracks the IK targets' rate too (see ``kernels/joint_pd.py``);
+        False gives the paper's law ``Kp (q* - q) - Kd q'``, which lags a moving target by Kd / Kp.
+        """
         self.group = group
         self.dt = float(dt)
+        self.feedforward = 1.0 if velocity_feedforward else 0.0
         worlds, joints = group.world_count, group.joint_count
         device = group.device
         self.world_count, self.joint_count = worlds, joints
@@ -70,6 +75,7 @@ class CpgController:
         self.theta = wp.zeros((worlds, LEG_COUNT), dtype=float, device=device)
         self.foot_pos_h = wp.zeros((worlds, LEG_COUNT), dtype=wp.vec3, device=device)
         self.q_des = wp.zeros((worlds, joints), dtype=float, device=device)
+        self.q_des_prev = wp.zeros((worlds, joints), dtype=float, device=device)
         self.foot_pos_b = wp.zeros((worlds, LEG_COUNT), dtype=wp.vec3, device=device)
 
     def begin_control_step(self) -> None:
@@ -103,9 +109,12 @@ class CpgController:
                 self.kp,
                 self.kd,
                 self.tau_max,
+                self.feedforward,
+                self.dt,
                 self.q_des,
                 state.joint_q.reshape((worlds, g.coord_stride)),
                 state.joint_qd.reshape((worlds, g.dof_stride)),
+                self.q_des_prev,
             ],
             outputs=[control.joint_f.reshape((worlds, g.dof_stride))],
             device=device,
@@ -148,6 +157,11 @@ class CpgController:
             outputs=[self.q_des],
             device=device,
         )
+
+    def restart_targets(self) -> None:
+        """Targets from the current oscillator states, with no rate: call after (re)setting r or theta."""
+        self.compute_targets()
+        wp.copy(self.q_des_prev, self.q_des)
 
     def measure_feet(self, state: newton.State) -> wp.array:
         """Foot positions in the base frame by forward kinematics of the measured joints, (worlds, 4) vec3."""

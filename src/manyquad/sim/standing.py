@@ -53,6 +53,7 @@ def hold_standing_pose(group: RobotGroup, seconds: float, dt: float = 0.001) -> 
         tau_max = wp.array(
             group.world_param(lambda a: a.params.max_torque.reshape(-1)), dtype=float, device=group.device
         )
+        q_des_prev = wp.clone(q_des)  # a constant target: no rate to feed forward
 
         def before_substep(state, control):
             wp.launch(
@@ -64,9 +65,12 @@ def hold_standing_pose(group: RobotGroup, seconds: float, dt: float = 0.001) -> 
                     kp,
                     kd,
                     tau_max,
+                    0.0,
+                    dt,
                     q_des,
                     state.joint_q.reshape((worlds, group.coord_stride)),
                     state.joint_qd.reshape((worlds, group.dof_stride)),
+                    q_des_prev,
                 ],
                 outputs=[control.joint_f.reshape((worlds, group.dof_stride))],
                 device=group.device,
