@@ -3,7 +3,6 @@
 import newton
 import numpy as np
 import pytest
-import warp as wp
 
 from manyquad.robots.usd_reader import library_robot_names
 from manyquad.sim.controller import CpgController
@@ -17,7 +16,7 @@ def test_fk_kernel_matches_newton_eval_fk(library_groups):
     rng = np.random.default_rng(seed)
     for group in library_groups:
         controller = CpgController(group, 0.001)
-        q = group.model.joint_q.numpy().reshape(group.world_count, group.coord_stride)
+        q = group.model.joint_q.numpy().reshape(group.world_count, group.coord_stride).copy()  # not the model's
         q_index = group.q_index.numpy()
         for w in range(group.world_count):
             geometry = group.assets[group.world_robot_np[w]].geometry
@@ -30,8 +29,8 @@ def test_fk_kernel_matches_newton_eval_fk(library_groups):
         q[:, 3:6], q[:, 6] = axis * np.sin(angle / 2), np.cos(angle[:, 0] / 2)  # a random base orientation
         q[:, 0:3] = rng.uniform(-1, 1, (group.world_count, 3))
         state = group.model.state()
-        joint_q = wp.array(q.reshape(-1), dtype=float, device=group.device)
-        newton.eval_fk(group.model, joint_q, state.joint_qd, state)
+        state.joint_q.assign(q.reshape(-1))
+        newton.eval_fk(group.model, state.joint_q, state.joint_qd, state)
         ours = controller.measure_feet(state).numpy()
         np.testing.assert_allclose(ours, measured_feet_base(group, state), atol=1e-5, err_msg=f"{seed=}")
 

@@ -7,12 +7,14 @@ import sys
 
 from manyquad.envs import commands as env_commands
 from manyquad.robots import commands as robot_commands
+from manyquad.training import commands as training_commands
 
 
 def build_parser() -> argparse.ArgumentParser:
     parser = argparse.ArgumentParser(prog="manyquad", description=__doc__)
     sub = parser.add_subparsers(dest="command", required=True)
     robot_commands.add_parser(sub)
+    training_commands.add_parser(sub)
     env_commands.add_parser(sub)
     return parser
 

@@ -305,7 +305,9 @@ class ManyQuadrupedEnv(VecEnv):
         self._episode_length_t.copy_(value.to(self._episode_length_t.dtype))
 
     def get_observations(self) -> TensorDict:
-        return TensorDict({"policy": self._obs_t, "critic": self._obs_t}, batch_size=[self.num_envs])
+        # A copy: rsl-rl keeps step t's observations until after step t+1, which rewrites the env's buffer.
+        obs = self._obs_t.clone()
+        return TensorDict({"policy": obs, "critic": obs}, batch_size=[self.num_envs])
 
     def step(self, actions: torch.Tensor) -> tuple[TensorDict, torch.Tensor, torch.Tensor, dict]:
         if actions.shape != (self.num_envs, self.num_actions):

@@ -165,12 +165,12 @@ def build_group(
     if len(keys) != 1:
         raise ValueError(f"robots {names} do not share one topology (bodies, coords, shapes): {sorted(keys)}")
     world_robot = _world_layout(mix, names)
+    robots = [assets[n].builder for n in names]
+    if config.control_mode == "torque":
+        robots = [_without_drives(b) for b in robots]
     scene = newton.ModelBuilder()
     for r in world_robot:
-        robot = assets[names[r]].builder
-        if config.control_mode == "torque":
-            robot = _without_drives(robot)
-        scene.add_world(robot)
+        scene.add_world(robots[r])
     scene.add_ground_plane()
     model = scene.finalize(device=device)
     solver = newton.solvers.SolverMuJoCo(model, separate_worlds=True, njmax=config.njmax, nconmax=config.nconmax)

@@ -4,6 +4,7 @@ from __future__ import annotations
 
 from dataclasses import dataclass
 
+import newton
 import numpy as np
 import warp as wp
 
@@ -43,8 +44,18 @@ def tilt_from_quat_xyzw(quat: np.ndarray) -> np.ndarray:
 
 
 def hold_standing_pose(group: RobotGroup, seconds: float, dt: float = 0.001) -> list[StandResult]:
-    """Simulate ``seconds`` holding the nominal pose; with ``torque`` control through our PD kernel."""
+    """Simulate ``seconds`` holding the nominal pose; with ``torque`` control through our PD kernel.
+
+    Starts from the group's initial state (every robot standing in its nominal pose, at rest), whatever
+    the group did before.
+    """
     worlds, joints = group.world_count, group.joint_count
+    model = group.model
+    group.state_0.joint_q.assign(model.joint_q)
+    group.state_0.joint_qd.assign(model.joint_qd)
+    group.control.joint_f.zero_()
+    group.solver.reset(group.state_0, flags=0)  # MuJoCo's warm start and applied forces
+    newton.eval_fk(model, group.state_0.joint_q, group.state_0.joint_qd, group.state_0)
     before_substep = None
     if group.config.control_mode == "torque":
         q_des = wp.array(group.world_param(lambda a: a.params.nominal_q.reshape(-1)), dtype=float, device=group.device)

@@ -1,0 +1,119 @@
+"""``manyquad train`` and ``manyquad play``."""
+
+from __future__ import annotations
+
+import argparse
+import json
+from pathlib import Path
+
+REPO_CONFIG_DIR = Path(__file__).resolve().parents[3] / "train" / "configs"
+"""``train/configs`` of the source tree (an editable install); ``./train/configs`` is looked at first."""
+NO_CUDA_MESSAGE = "no CUDA device: running the CPU smoke config `quick` (not a real training run)"
+
+
+def add_parser(subparsers: argparse._SubParsersAction) -> None:
+    """Register ``train`` and ``play`` on the ``manyquad`` command line."""
+    train = subparsers.add_parser("train", help="train a policy (PPO, rsl-rl) from a TOML config")
+    source = train.add_mutually_exclusive_group(required=True)
+    source.add_argument("--config", help="config file, or a name in train/configs (paper, heldout, hardware, quick)")
+    source.add_argument("--auto", action="store_true", help="`paper` on cuda:0 with CUDA, else `quick` on cpu")
+    source.add_argument("--resume", type=Path, metavar="RUN_DIR", help="continue a run from its last checkpoint")
+    train.add_argument("--device", help="override the config's device (cpu, cuda, cuda:N)")
+    train.add_argument("--max-iterations", type=int, help="iterations of a new run, or iterations more on --resume")
+    train.add_argument("--run-dir", type=Path, help="run folder (default: runs/<config>-<timestamp>)")
+    train.add_argument("--env-factory", help="env class as module.path:callable (default: manyquad.envs)")
+    train.add_argument("--verbose", action="store_true", help="also print rsl-rl's block per iteration")
+    train.set_defaults(func=_train)
+
+    play = subparsers.add_parser("play", help="run a trained policy deterministically and report per robot")
+    play.add_argument("--checkpoint", type=Path, required=True, help="a model_<n>.pt of a run")
+    play.add_argument("--robots", default=None, help="`all`, or names separated by commas (default: trained robots)")
+    play.add_argument("--seconds", type=float, default=20.0, help="simulated time per robot [s]")
+    play.add_argument("--json", type=Path, help="also write the table as JSON to this file")
+    play.add_argument("--device", default="cpu", help="device (cpu, cuda, cuda:N)")
+    play.add_argument("--env-factory", help="env class as module.path:callable (default: manyquad.envs)")
+    play.set_defaults(func=_play)
+
+
+def resolve_config_path(name_or_path: str) -> Path:
+    """A config file path as given, or ``<name>.toml`` in ``./train/configs`` or the source tree's."""
+    path = Path(name_or_path)
+    if path.exists() or path.suffix:
+        return path
+    for folder in (Path("train") / "configs", REPO_CONFIG_DIR):
+        if (folder / f"{name_or_path}.toml").exists():
+            return folder / f"{name_or_path}.toml"
+    raise SystemExit(f"train: no config {name_or_path!r} (a file, or a name in train/configs)")
+
+
+def _train(args: argparse.Namespace) -> int:
+    from manyquad.training.config import ConfigError, load_config
+    from manyquad.training.train import default_run_dir, load_run_config, train
+
+    if args.max_iterations is not None and args.max_iterations < 1:
+        raise SystemExit(f"train: --max-iterations must be a positive integer, got {args.max_iterations}")
+    if args.resume and args.run_dir:
+        raise SystemExit("train: --resume RUN_DIR is the run folder; --run-dir is for new runs")
+    device = args.device
+    try:
+        if args.resume:
+            cfg = load_run_config(args.resume)
+        elif args.auto:
+            import torch
+
+            if args.device:
+                raise SystemExit("train: --auto picks the device itself; use --config with --device")
+            if torch.cuda.is_available():
+                cfg, device = load_config(resolve_config_path("paper")), "cuda:0"
+            else:
+                print(NO_CUDA_MESSAGE, flush=True)
+                cfg, device = load_config(resolve_config_path("quick")), "cpu"
+        else:
+            cfg = load_config(resolve_config_path(args.config))
+        if device:
+            cfg = cfg.with_device(device)
+    except (ConfigError, FileNotFoundError) as exc:
+        raise SystemExit(f"train: {exc}") from None
+    if cfg.env.device.startswith("cuda"):
+        import torch
+
+        if not torch.cuda.is_available():
+            raise SystemExit(
+                f"train: {cfg.name} runs on {cfg.env.device}, but torch sees no CUDA device (--device cpu)"
+            )
+    run_dir = args.resume or args.run_dir or default_run_dir(cfg)
+    train(
+        cfg,
+        run_dir,
+        resume=args.resume is not None,
+        max_iterations=args.max_iterations,
+        env_factory=args.env_factory,
+        verbose=args.verbose,
+    )
+    return 0
+
+
+def _play(args: argparse.Namespace) -> int:
+    from manyquad.training.play import format_table, play
+
+    robots = None
+    if args.robots == "all":
+        from manyquad.robots.usd_reader import library_robot_names
+
+        robots = library_robot_names()
+    elif args.robots:
+        robots = [name.strip() for name in args.robots.split(",") if name.strip()]
+    if not args.checkpoint.is_file():
+        raise SystemExit(f"play: no checkpoint {args.checkpoint}")
+    try:
+        rows = play(
+            args.checkpoint, robots=robots, seconds=args.seconds, device=args.device, env_factory=args.env_factory
+        )
+    except ValueError as exc:  # an unknown robot, a file that is not a manyquad checkpoint
+        raise SystemExit(f"play: {exc}") from None
+    print(f"policy {args.checkpoint}, {args.seconds:g} s per robot, deterministic (actor mean)")
+    print(format_table(rows))
+    if args.json:
+        report = {"checkpoint": str(args.checkpoint), "seconds": args.seconds, "device": args.device, "robots": rows}
+        args.json.write_text(json.dumps(report, indent=2) + "\n")
+    return 0

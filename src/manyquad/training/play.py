@@ -1,0 +1,92 @@
+"""Run a trained policy deterministically (the actor's mean, through its observation normalizer) and measure it."""
+
+from __future__ import annotations
+
+import dataclasses
+from pathlib import Path
+from typing import Any
+
+import torch
+from rsl_rl.models import MLPModel
+from rsl_rl.utils import resolve_class
+
+from manyquad.training.config import TrainConfig, config_from_dict
+from manyquad.training.env_factory import resolve_env_factory
+
+COLUMNS = (
+    ("forward_velocity", "v_x[m/s]", "{:9.3f}"),
+    ("tilt_deg", "tilt[deg]", "{:9.2f}"),
+    ("falls", "falls", "{:6d}"),
+    ("cpg_frequency", "f[Hz]", "{:7.3f}"),
+    ("cpg_amplitude", "r", "{:7.3f}"),
+)
+"""Table columns: row key, header, format."""
+
+
+def load_policy_checkpoint(path: str | Path, device: str) -> tuple[dict[str, Any], TrainConfig]:
+    """A checkpoint written by ``manyquad train`` and the typed config stored in it."""
+    state = torch.load(path, map_location=device, weights_only=False)
+    infos = state.get("infos") or {}
+    if "train_config" not in infos or "rsl_rl_cfg" not in infos:
+        raise ValueError(f"{path}: not a manyquad checkpoint (no train_config / rsl_rl_cfg in its infos)")
+    return state, config_from_dict(infos["train_config"], source=f"{Path(path).name}: infos.train_config")
+
+
+def build_actor(state: dict[str, Any], obs: Any, num_actions: int, device: str) -> MLPModel:
+    """The checkpoint's actor (MLP, Gaussian head, observation normalizer), in eval mode."""
+    rsl_cfg = state["infos"]["rsl_rl_cfg"]
+    actor_class, actor_cfg = resolve_class(rsl_cfg["actor"])
+    actor = actor_class(obs, rsl_cfg["obs_groups"], "actor", num_actions, **actor_cfg).to(device)
+    actor.load_state_dict(state["actor_state_dict"])
+    return actor.eval()
+
+
+def play(
+    checkpoint: str | Path,
+    *,
+    robots: list[str] | None = None,
+    seconds: float = 20.0,
+    device: str = "cpu",
+    env_factory: str | None = None,
+) -> list[dict[str, Any]]:
+    """Run the policy for ``seconds`` of simulated time on one env per robot; one row of statistics per robot.
+
+    Rows: ``robot``, mean ``forward_velocity`` [m/s], mean ``tilt_deg`` [deg], ``falls`` (count), mean
+    ``cpg_frequency`` [Hz] and mean ``cpg_amplitude`` (r) over the four legs. ``robots=None``: the robots the policy
+    was trained on (any library robot may be named, e.g. the held-out ones).
+    """
+    state, cfg = load_policy_checkpoint(checkpoint, device)
+    names = robots or list(cfg.env.robots)
+    env_cfg = dataclasses.replace(cfg.env, robots=dict.fromkeys(names, 1), device=device)
+    env = resolve_env_factory(env_factory)(env_cfg)
+    obs = env.get_observations()
+    actor = build_actor(state, obs, env.num_actions, device)
+    steps = max(1, round(seconds / env_cfg.control_dt))
+    sums = {key: torch.zeros(env.num_envs, dtype=torch.float64, device=device) for key, _, _ in COLUMNS}
+    with torch.inference_mode():
+        for _ in range(steps):
+            obs, _, _, _ = env.step(actor(obs))
+            m = env.metrics()
+            sums["forward_velocity"] += m["forward_velocity"]
+            sums["tilt_deg"] += torch.rad2deg(m["tilt"])
+            sums["falls"] += m["fell"].double()
+            sums["cpg_frequency"] += m["cpg_frequency"].mean(dim=-1)
+            sums["cpg_amplitude"] += m["cpg_amplitude"].mean(dim=-1)
+    env_robot = env.env_robot.to(device)
+    rows = []
+    for index, name in enumerate(env.robot_names):
+        mask = env_robot == index
+        row: dict[str, Any] = {"robot": name}
+        for key, _, _ in COLUMNS:
+            total = sums[key][mask].sum().item()
+            row[key] = round(total) if key == "falls" else total / (steps * int(mask.sum()))
+        rows.append(row)
+    return rows
+
+
+def format_table(rows: list[dict[str, Any]]) -> str:
+    """The rows as a text table, one line per robot."""
+    lines = [f"{'robot':14s}" + "".join(f" {header:>{len(fmt.format(0))}s}" for _, header, fmt in COLUMNS)]
+    for row in rows:
+        lines.append(f"{row['robot']:14s}" + "".join(f" {fmt.format(row[key])}" for key, _, fmt in COLUMNS))
+    return "\n".join(lines)

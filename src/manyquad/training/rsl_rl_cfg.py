@@ -1,0 +1,46 @@
+"""The typed training config as the ``train_cfg`` dict that rsl-rl 5.5's ``OnPolicyRunner`` reads."""
+
+from __future__ import annotations
+
+import dataclasses
+from typing import Any
+
+from manyquad.training.config import TrainConfig
+
+OBS_GROUPS = {"actor": ["policy"], "critic": ["critic"]}
+"""The env's observation groups (``get_observations()`` keys) that feed rsl-rl's actor and critic."""
+
+
+def rsl_rl_train_cfg(cfg: TrainConfig) -> dict[str, Any]:
+    """rsl-rl's runner config: ``algorithm`` (PPO), ``actor``/``critic`` (MLPModel), observation groups, rollout.
+
+    ``save_interval`` is 1: rsl-rl then calls the runner's ``save`` after every iteration, and our runner
+    (``manyquad.training.runner``) writes a checkpoint only every ``[runner].save_interval`` iterations.
+    """
+    mlp = {
+        "class_name": "MLPModel",
+        "activation": cfg.policy.activation,
+        "obs_normalization": cfg.policy.obs_normalization,
+    }
+    return {
+        "algorithm": {"class_name": "PPO", **dataclasses.asdict(cfg.ppo), "rnd_cfg": None, "symmetry_cfg": None},
+        "actor": {
+            **mlp,
+            "hidden_dims": list(cfg.policy.actor_hidden_dims),
+            "distribution_cfg": {
+                "class_name": "GaussianDistribution",
+                "init_std": cfg.policy.init_noise_std,
+                "std_type": cfg.policy.noise_std_type,
+            },
+        },
+        "critic": {**mlp, "hidden_dims": list(cfg.policy.critic_hidden_dims)},
+        "obs_groups": {key: list(groups) for key, groups in OBS_GROUPS.items()},
+        "num_steps_per_env": cfg.runner.num_steps_per_env,
+        "save_interval": 1,
+        "check_for_nan": cfg.runner.check_for_nan,
+        "multi_gpu": None,
+        "torch_compile_mode": None,
+        "logger": "tensorboard",
+        "experiment_name": cfg.runner.experiment_name,
+        "run_name": cfg.name,
+    }

@@ -1,0 +1,120 @@
+"""A training run: its folder, its resolved config, the env and the runner, a fresh start or a resume."""
+
+from __future__ import annotations
+
+import copy
+import datetime
+import json
+from pathlib import Path
+from typing import Any
+
+import torch
+
+from manyquad.training.checkpoint import atomic_write, latest_checkpoint, list_checkpoints, remove_partial_files
+from manyquad.training.config import TrainConfig, config_from_dict
+from manyquad.training.env_factory import resolve_env_factory
+from manyquad.training.rsl_rl_cfg import rsl_rl_train_cfg
+from manyquad.training.runner import ManyQuadRunner
+
+RESOLVED_CONFIG = "config.json"
+"""The run's resolved config: the typed config, the rsl-rl dict and derived sizes (read back by ``--resume``)."""
+
+
+def default_run_dir(cfg: TrainConfig, root: str | Path = "runs") -> Path:
+    """``runs/<config name>-<YYYYmmdd-HHMMSS>``."""
+    return Path(root) / f"{cfg.name}-{datetime.datetime.now().strftime('%Y%m%d-%H%M%S')}"
+
+
+def load_run_config(run_dir: str | Path) -> TrainConfig:
+    """The typed config a run was started with (its ``config.json``)."""
+    path = Path(run_dir) / RESOLVED_CONFIG
+    if not path.exists():
+        raise FileNotFoundError(f"{run_dir}: no {RESOLVED_CONFIG}: not a run folder")
+    return config_from_dict(json.loads(path.read_text())["train_config"], source=str(path))
+
+
+def train(
+    cfg: TrainConfig,
+    run_dir: str | Path,
+    *,
+    resume: bool = False,
+    max_iterations: int | None = None,
+    env_factory: str | None = None,
+    verbose: bool = False,
+) -> ManyQuadRunner:
+    """Train ``cfg`` in ``run_dir``; return the runner (its ``iterations_done`` is where the run stopped).
+
+    A new run makes ``max_iterations`` iterations (default: the config's). ``resume=True`` restores the run's last
+    complete checkpoint and makes ``max_iterations`` more, or continues to the config's total.
+    """
+    run_dir = Path(run_dir)
+    if resume:
+        for stale in remove_partial_files(run_dir):
+            print(f"removed {stale.name} (a partial write of a killed run)")
+        checkpoint = latest_checkpoint(run_dir)
+        if checkpoint is None:
+            raise FileNotFoundError(f"{run_dir}: no checkpoint to resume from")
+    else:
+        run_dir.mkdir(parents=True, exist_ok=True)
+        if list_checkpoints(run_dir):
+            raise FileExistsError(f"{run_dir}: already holds checkpoints (use --resume {run_dir})")
+    torch.manual_seed(cfg.env.seed)
+    train_cfg = rsl_rl_train_cfg(cfg)
+    env = resolve_env_factory(env_factory)(cfg.env)
+    obs = env.get_observations()
+    infos = {
+        "train_config": cfg.to_dict(),
+        "rsl_rl_cfg": copy.deepcopy(train_cfg),
+        "obs_dims": {key: int(value.shape[-1]) for key, value in obs.items()},
+        "num_actions": int(env.num_actions),
+        "robot_names": list(env.robot_names),
+    }
+    if not resume:
+        _write_resolved_config(run_dir, cfg, infos)
+    runner = ManyQuadRunner(
+        env,
+        train_cfg,
+        run_dir,
+        device=cfg.env.device,
+        save_interval=cfg.runner.save_interval,
+        infos=infos,
+        robot_names=list(env.robot_names),
+        verbose=verbose,
+    )
+    if resume:
+        runner.load(checkpoint)
+        print(
+            f"resumed {run_dir} from {checkpoint.name}: {runner.iterations_done} iterations done, "
+            f"learning rate {runner.alg.learning_rate:.3e}"
+        )
+    start = runner.iterations_done
+    end = start + max_iterations if resume and max_iterations else max_iterations or cfg.max_iterations
+    print(
+        f"train {cfg.name}: {len(cfg.env.robots)} robots, {env.num_envs} envs x {cfg.runner.num_steps_per_env} steps"
+        f" = {cfg.samples_per_update} samples per update, iterations {start + 1}..{end} on {cfg.env.device},"
+        f" run {run_dir}",
+        flush=True,
+    )
+    if end <= start:
+        print(f"nothing to do: {start} iterations done, the run stops at {end}")
+        return runner
+    runner.learn(end - start, init_at_random_ep_len=cfg.runner.random_initial_episode_length)
+    print(f"done: {runner.iterations_done} iterations, last checkpoint {latest_checkpoint(run_dir)}")
+    return runner
+
+
+def _write_resolved_config(run_dir: Path, cfg: TrainConfig, infos: dict[str, Any]) -> None:
+    resolved = {
+        "train_config": infos["train_config"],
+        "rsl_rl_cfg": infos["rsl_rl_cfg"],
+        "derived": {
+            "num_envs": cfg.env.num_envs,
+            "samples_per_update": cfg.samples_per_update,
+            "max_iterations": cfg.max_iterations,
+            "obs_dims": infos["obs_dims"],
+            "num_actions": infos["num_actions"],
+            "robot_names": infos["robot_names"],
+        },
+    }
+    text = json.dumps(resolved, indent=2).encode()
+    atomic_write(run_dir / RESOLVED_CONFIG, lambda f: f.write(text))

@@ -1,0 +1,57 @@
+"""``manyquad play`` runs a checkpoint of the ``quick`` run and reports per robot."""
+
+import json
+import math
+
+import torch
+from tensordict import TensorDict
+from training_helpers import factory_args, run_cli
+
+from manyquad.training.play import build_actor, load_policy_checkpoint
+
+COLUMNS = ["robot", "v_x[m/s]", "tilt[deg]", "falls", "f[Hz]", "r"]
+
+
+def _table(out: str) -> list[list[str]]:
+    lines = out.splitlines()
+    start = next(i for i, line in enumerate(lines) if line.split() == COLUMNS)
+    return [line.split() for line in lines[start + 1 :] if line.strip()]
+
+
+def test_play_prints_a_row_of_finite_numbers_per_trained_robot(quick_run, env_factory, tmp_path):
+    run, _ = quick_run
+    report = tmp_path / "play.json"
+    argv = ["play", "--checkpoint", run / "model_2.pt", "--seconds", 1.0, "--json", report]
+    rows = _table(run_cli(argv + factory_args(env_factory)))
+    trained = torch.load(run / "model_2.pt", weights_only=False)["infos"]["robot_names"]
+    assert [row[0] for row in rows] == trained and len(rows) == 16
+    for row in rows:
+        assert len(row) == len(COLUMNS) and all(math.isfinite(float(x)) for x in row[1:]), row
+        assert int(row[3]) >= 0 and float(row[2]) >= 0.0 and 0.0 <= float(row[4]) <= 5.0
+    data = json.loads(report.read_text())
+    assert [r["robot"] for r in data["robots"]] == trained and data["seconds"] == 1.0
+    assert all(math.isfinite(r[key]) for r in data["robots"] for key in r if key != "robot")
+
+
+def test_play_on_chosen_robots(quick_run, env_factory):
+    run, _ = quick_run
+    argv = ["play", "--checkpoint", run / "model_2.pt", "--robots", "dog3,a1", "--seconds", 0.2]
+    rows = _table(run_cli(argv + factory_args(env_factory)))
+    assert sorted(row[0] for row in rows) == ["a1", "dog3"]
+
+
+def test_play_policy_is_the_deterministic_actor_with_its_normalizer(quick_run):
+    run, _ = quick_run
+    state, cfg = load_policy_checkpoint(run / "model_2.pt", "cpu")
+    assert cfg.name == "quick"
+    dim = state["infos"]["obs_dims"]["policy"]
+    obs = {"policy": torch.randn(3, dim), "critic": torch.randn(3, state["infos"]["obs_dims"]["critic"])}
+    obs = TensorDict(obs, batch_size=[3])
+    actor = build_actor(state, obs, 8, "cpu")
+    normalizer = state["actor_state_dict"]
+    assert torch.equal(actor.obs_normalizer._mean, normalizer["obs_normalizer._mean"])
+    assert int(normalizer["obs_normalizer.count"]) == 2 * 16 * 24  # updated on both rollouts of the run
+    with torch.inference_mode():
+        assert torch.equal(actor(obs), actor(obs))  # the mean, no sampling
+        latent = (obs["policy"] - actor.obs_normalizer._mean) / (actor.obs_normalizer._std + actor.obs_normalizer.eps)
+        assert torch.allclose(actor(obs), actor.mlp(latent))

@@ -1,0 +1,53 @@
+#!/usr/bin/env bash
+# The whole GPU job, on the GPU machine (one H100/H200, no package index): install, benchmark, train
+# (resuming from the run carried in .gpu_run/), evaluate. Everything it writes goes under $OUT.
+#
+#   STAGES="bench train eval" TRAIN_SECONDS=480 bash train/gpu/run.sh
+#
+# Start each call with `source .gpu/install.sh` (../shared/gpu/README.md). A call may last 10 minutes:
+# training stops itself after TRAIN_SECONDS and leaves a checkpoint; the next call resumes from it
+# when .gpu_run/ (carried back from this call's $OUT/run.tar) holds it.
+set -uo pipefail
+: "${OUT:?set OUT to the output folder}"
+STAGES=${STAGES:-"bench train eval"}
+TRAIN_SECONDS=${TRAIN_SECONDS:-480}
+BENCH_ENVS=${BENCH_ENVS:-"4096 8192 16384"}
+CONFIG=${CONFIG:-paper}
+export PYTHONUNBUFFERED=1 NCCL_NVLS_ENABLE=0
+log=$OUT/log.txt
+exec > >(tee -a "$log") 2>&1
+
+python3 -m pip install -q --no-deps --no-build-isolation --no-index -e . || exit 1
+nvidia-smi --query-gpu=name,memory.total,driver_version --format=csv,noheader | tee "$OUT/card.txt"
+
+for stage in $STAGES; do
+  case $stage in
+    bench)
+      for n in $BENCH_ENVS; do
+        echo "== manyquad bench --envs $n"
+        manyquad bench --device cuda:0 --envs "$n" --steps 200 --kernels --json > "$OUT/bench_$n.json" && cat "$OUT/bench_$n.json"
+      done
+      echo "== floor benchmarks (../shared/gpu, copied to train/gpu/floor)"
+      python3 train/gpu/floor/bench_floor.py 4096 16384
+      python3 train/gpu/floor/bench_floor_hetero.py 4095
+      python3 train/gpu/floor/bench_floor_prune.py 4096
+      python3 train/gpu/floor/bench_ppo_floor.py
+      ;;
+    train)
+      resume=()
+      [ -f .gpu_run/run/checkpoint_latest.json ] && resume=(--resume .gpu_run/run)
+      [ ${#resume[@]} -gt 0 ] || mkdir -p .gpu_run
+      echo "== manyquad train --config $CONFIG ${resume[*]}"
+      manyquad train --config "train/configs/$CONFIG.toml" --device cuda:0 --run-dir .gpu_run/run \
+        --time-limit "$TRAIN_SECONDS" "${resume[@]}"
+      # Back to this machine: the run without its older checkpoints (the latest is what resumes).
+      tar czf "$OUT/run.tar.gz" -C .gpu_run run --exclude='*.pt' && \
+        latest=$(python3 -c "import json;print(json.load(open('.gpu_run/run/checkpoint_latest.json'))['path'])") && \
+        cp ".gpu_run/run/$(basename "$latest")" "$OUT/" && cp ".gpu_run/run/checkpoint_latest.json" "$OUT/"
+      ;;
+    eval)
+      ck=$(ls -t .gpu_run/run/model_*.pt 2>/dev/null | head -1)
+      [ -n "$ck" ] && manyquad play --checkpoint "$ck" --robots all --seconds 20 --device cuda:0 --json "$OUT/play.json"
+      ;;
+  esac
+done
