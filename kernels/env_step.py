@@ -28,7 +28,13 @@ OBS_LAYOUT = (
 )
 """(name, size) of each observation block, in order: gravity and velocities in the base frame [-, m/s,
 rad/s], foot contacts (0/1), foot positions in the base frame [m], the previous raw action, the CPG
-amplitudes r, their rates r' [1/s], the phases as (cos, sin), the phase rates omega [rad/s]."""
+amplitudes r, their rates r' times :data:`OBS_SCALE_DR` [s], the phases as (cos, sin), the phase rates
+omega times :data:`OBS_SCALE_OMEGA` [s/rad]."""
+
+OBS_SCALE_DR = 0.01
+"""r' reaches about 100 /s after a full amplitude command step (a = 150): scaled to order 1."""
+OBS_SCALE_OMEGA = 1.0 / (2.0 * 3.141592653589793 * 5.0)
+"""omega spans [0, 2 pi 5 Hz]: scaled to [0, 1]."""
 
 # Reward terms, in the order of the per-env ``reward_terms`` rows.
 REWARD_TERMS = ("forward", "orientation", "energy")
@@ -316,9 +322,9 @@ def write_observation(
         for k in range(3):
             obs_out[w, 13 + 3 * leg + k] = f[k]
         obs_out[w, 33 + leg] = cpg_r_in[w, leg]
-        obs_out[w, 37 + leg] = cpg_dr_in[w, leg]
+        obs_out[w, 37 + leg] = OBS_SCALE_DR * cpg_dr_in[w, leg]
         obs_out[w, 41 + leg] = wp.cos(cpg_theta_in[w, leg])
         obs_out[w, 45 + leg] = wp.sin(cpg_theta_in[w, leg])
-        obs_out[w, 49 + leg] = cpg_omega_in[w, leg]
+        obs_out[w, 49 + leg] = OBS_SCALE_OMEGA * cpg_omega_in[w, leg]
     for k in range(8):
         obs_out[w, 25 + k] = action_in[w, k]

@@ -34,16 +34,19 @@ for stage in $STAGES; do
       python3 train/gpu/floor/bench_ppo_floor.py
       ;;
     train)
-      resume=()
-      [ -f .gpu_run/run/checkpoint_latest.json ] && resume=(--resume .gpu_run/run)
-      [ ${#resume[@]} -gt 0 ] || mkdir -p .gpu_run
-      echo "== manyquad train --config $CONFIG ${resume[*]}"
-      manyquad train --config "train/configs/$CONFIG.toml" --device cuda:0 --run-dir .gpu_run/run \
-        --time-limit "$TRAIN_SECONDS" "${resume[@]}"
+      if [ -f .gpu_run/run/checkpoint_latest.json ]; then
+        echo "== manyquad train --resume .gpu_run/run"
+        manyquad train --resume .gpu_run/run --device cuda:0 --time-limit "$TRAIN_SECONDS"
+      else
+        echo "== manyquad train --config $CONFIG"
+        mkdir -p .gpu_run
+        manyquad train --config "train/configs/$CONFIG.toml" --device cuda:0 --run-dir .gpu_run/run \
+          --time-limit "$TRAIN_SECONDS"
+      fi
       # Back to this machine: the run without its older checkpoints (the latest is what resumes).
-      tar czf "$OUT/run.tar.gz" -C .gpu_run run --exclude='*.pt' && \
-        latest=$(python3 -c "import json;print(json.load(open('.gpu_run/run/checkpoint_latest.json'))['path'])") && \
-        cp ".gpu_run/run/$(basename "$latest")" "$OUT/" && cp ".gpu_run/run/checkpoint_latest.json" "$OUT/"
+      tar czf "$OUT/run.tar.gz" --exclude='*.pt' -C .gpu_run run && \
+        latest=$(python3 -c "import json;print(json.load(open('.gpu_run/run/checkpoint_latest.json'))['checkpoint'])") && \
+        cp ".gpu_run/run/$latest" "$OUT/"
       ;;
     eval)
       ck=$(ls -t .gpu_run/run/model_*.pt 2>/dev/null | head -1)

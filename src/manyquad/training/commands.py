@@ -23,6 +23,9 @@ def add_parser(subparsers: argparse._SubParsersAction) -> None:
     train.add_argument("--run-dir", type=Path, help="run folder (default: runs/<config>-<timestamp>)")
     train.add_argument("--env-factory", help="env class as module.path:callable (default: manyquad.envs)")
     train.add_argument("--verbose", action="store_true", help="also print rsl-rl's block per iteration")
+    train.add_argument(
+        "--time-limit", type=float, metavar="SECONDS", help="stop, checkpointed, after this long (resume later)"
+    )
     train.set_defaults(func=_train)
 
     play = subparsers.add_parser("play", help="run a trained policy deterministically and report per robot")
@@ -52,6 +55,8 @@ def _train(args: argparse.Namespace) -> int:
 
     if args.max_iterations is not None and args.max_iterations < 1:
         raise SystemExit(f"train: --max-iterations must be a positive integer, got {args.max_iterations}")
+    if args.time_limit is not None and args.time_limit <= 0:
+        raise SystemExit(f"train: --time-limit must be positive seconds, got {args.time_limit}")
     if args.resume and args.run_dir:
         raise SystemExit("train: --resume RUN_DIR is the run folder; --run-dir is for new runs")
     device = args.device
@@ -89,6 +94,7 @@ def _train(args: argparse.Namespace) -> int:
         max_iterations=args.max_iterations,
         env_factory=args.env_factory,
         verbose=args.verbose,
+        time_limit_s=args.time_limit,
     )
     return 0
 

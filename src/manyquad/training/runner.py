@@ -9,11 +9,15 @@ rsl-rl's learn loop is used as it is. What changes:
   into ``alg.learning_rate`` and every optimizer param group. Because ``iter`` counts completed iterations, rsl-rl's
   ``learn`` resumes at the next one (rsl-rl's own ``model_<it>.pt`` would re-run iteration ``it``).
 - The logger prints one progress line per iteration (``manyquad.training.progress``).
+- ``learn(..., deadline=t)`` stops at the first iteration boundary after ``time.monotonic()`` passes ``t``,
+  with a checkpoint: ``save`` (rsl-rl calls it after every iteration) writes it and raises :class:`_TimeUp`,
+  which ends rsl-rl's loop; ``learn`` catches it. A GPU call of bounded length resumes from there.
 """
 
 from __future__ import annotations
 
 import os
+import time
 from pathlib import Path
 from typing import Any
 
@@ -23,6 +27,10 @@ from rsl_rl.runners import OnPolicyRunner
 import manyquad
 from manyquad.training.checkpoint import save_checkpoint
 from manyquad.training.progress import ProgressLogger
+
+
+class _TimeUp(Exception):
+    """Ends rsl-rl's learn loop at an iteration boundary once the run's time is up."""
 
 
 class ManyQuadRunner(OnPolicyRunner):
@@ -63,18 +71,29 @@ class ManyQuadRunner(OnPolicyRunner):
         os.environ.setdefault("GIT_OPTIONAL_LOCKS", "0")
         self._end_iteration = 0
         self._saved_iteration = -1
+        self._deadline: float | None = None
 
     @property
     def iterations_done(self) -> int:
         """Completed PPO iterations (after ``load``, and after ``learn``)."""
         return self.current_learning_iteration
 
-    def learn(self, num_learning_iterations: int, init_at_random_ep_len: bool = False) -> None:
-        """rsl-rl's learn loop for ``num_learning_iterations`` more iterations (at least one)."""
+    def learn(
+        self, num_learning_iterations: int, init_at_random_ep_len: bool = False, deadline: float | None = None
+    ) -> None:
+        """rsl-rl's learn loop for ``num_learning_iterations`` more iterations (at least one), or until
+        ``time.monotonic()`` passes ``deadline`` [s] (then it stops after the current iteration, checkpointed)."""
         if num_learning_iterations < 1:
             raise ValueError(f"learn: need at least one iteration, got {num_learning_iterations}")
         self._end_iteration = self.current_learning_iteration + num_learning_iterations
-        super().learn(num_learning_iterations, init_at_random_ep_len=init_at_random_ep_len)
+        self._deadline = deadline
+        try:
+            super().learn(num_learning_iterations, init_at_random_ep_len=init_at_random_ep_len)
+        except _TimeUp:
+            self.logger.stop_logging_writer()
+            self.current_learning_iteration = self._saved_iteration
+            print(f"time limit reached: stopped after iteration {self._saved_iteration} (checkpointed)", flush=True)
+            return
         self.current_learning_iteration = self._end_iteration  # rsl-rl leaves the last iteration's 0-based index
 
     def save(self, path: str | None = None, infos: dict | None = None) -> None:
@@ -84,13 +103,17 @@ class ManyQuadRunner(OnPolicyRunner):
         ``path`` (rsl-rl's name for the file) is ignored: files are named by ``n`` in the run folder.
         """
         done = self.current_learning_iteration + 1
-        if done == self._saved_iteration or (done % self.save_interval and done != self._end_iteration):
+        time_up = self._deadline is not None and time.monotonic() >= self._deadline and done < self._end_iteration
+        scheduled = done != self._saved_iteration and (done % self.save_interval == 0 or done == self._end_iteration)
+        if not (time_up or scheduled):
             return
         state = self.alg.save()
         state["iter"] = done
         state["infos"] = {**self.infos, **(infos or {}), "learning_rate": self.alg.learning_rate, "iterations": done}
         save_checkpoint(self.run_dir, state, done)
         self._saved_iteration = done
+        if time_up:
+            raise _TimeUp
 
     def load(
         self, path: str | Path, load_cfg: dict | None = None, strict: bool = True, map_location: str | None = None

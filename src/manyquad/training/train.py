@@ -5,6 +5,7 @@ from __future__ import annotations
 import copy
 import datetime
 import json
+import time
 from pathlib import Path
 from typing import Any
 
@@ -41,12 +42,15 @@ def train(
     max_iterations: int | None = None,
     env_factory: str | None = None,
     verbose: bool = False,
+    time_limit_s: float | None = None,
 ) -> ManyQuadRunner:
     """Train ``cfg`` in ``run_dir``; return the runner (its ``iterations_done`` is where the run stopped).
 
     A new run makes ``max_iterations`` iterations (default: the config's). ``resume=True`` restores the run's last
     complete checkpoint and makes ``max_iterations`` more, or continues to the config's total.
+    ``time_limit_s``: stop (checkpointed) at the first iteration boundary this many seconds after the start.
     """
+    started = time.monotonic()
     run_dir = Path(run_dir)
     if resume:
         for stale in remove_partial_files(run_dir):
@@ -98,7 +102,8 @@ def train(
     if end <= start:
         print(f"nothing to do: {start} iterations done, the run stops at {end}")
         return runner
-    runner.learn(end - start, init_at_random_ep_len=cfg.runner.random_initial_episode_length)
+    deadline = started + time_limit_s if time_limit_s is not None else None
+    runner.learn(end - start, init_at_random_ep_len=cfg.runner.random_initial_episode_length, deadline=deadline)
     print(f"done: {runner.iterations_done} iterations, last checkpoint {latest_checkpoint(run_dir)}")
     return runner
 
