@@ -11,6 +11,8 @@ import warp as wp
 
 wp.set_module_options({"enable_backward": False})
 
+OBS_VERSION = 2
+"""Bump when the observation's layout or scaling changes: checkpoints record it, and loading checks it."""
 OBS_DIM = 53
 """Observation size, the same for every robot; layout in :data:`OBS_LAYOUT`."""
 OBS_LAYOUT = (
@@ -230,6 +232,8 @@ def reset_done_worlds(
     cpg_r_out: wp.array2d[float],
     cpg_dr_out: wp.array2d[float],
     cpg_theta_out: wp.array2d[float],
+    cpg_mu_out: wp.array2d[float],
+    cpg_omega_out: wp.array2d[float],
     action_out: wp.array2d[float],
 ):
     """Put each done world back in its nominal pose with seeded noise (yaw, joints, CPG phase).
@@ -264,8 +268,12 @@ def reset_done_worlds(
             if phase >= 6.2831853:
                 phase = 0.0
         cpg_theta_out[w, leg] = phase
+    # The oscillators start at rest (r = mu_min, f = 0), and the previous action reads as that command.
+    for leg in range(LEGS):
+        cpg_mu_out[w, leg] = mu_min
+        cpg_omega_out[w, leg] = 0.0
     for k in range(action_out.shape[1]):
-        action_out[w, k] = 0.0
+        action_out[w, k] = -1.0
     rpy_at_reset_out[w] = wp.vec3(0.0, 0.0, yaw)
     episode_length_out[w] = 0
 

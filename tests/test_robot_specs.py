@@ -1,10 +1,10 @@
 """Robot specs: all 16 load and agree with the reference numbers; malformed specs raise named errors."""
 
 import copy
+import tomllib
 
 import numpy as np
 import pytest
-import tomllib
 
 from manyquad.assets import SPEC_DIR
 from manyquad.robots import LEG_COUNT, SpecError, load_all_specs, load_spec

@@ -6,6 +6,7 @@ import argparse
 import sys
 
 from manyquad.envs import commands as env_commands
+from manyquad.evaluation import commands as evaluation_commands
 from manyquad.robots import commands as robot_commands
 from manyquad.training import commands as training_commands
 
@@ -16,6 +17,7 @@ def build_parser() -> argparse.ArgumentParser:
     robot_commands.add_parser(sub)
     training_commands.add_parser(sub)
     env_commands.add_parser(sub)
+    evaluation_commands.add_parser(sub)
     return parser
 
 

@@ -239,6 +239,8 @@ class ManyQuadrupedEnv(VecEnv):
                 c.r,
                 c.dr,
                 c.theta,
+                c.mu,
+                c.omega,
                 self._action[rt.rows],
             ],
             device=dev,
@@ -312,7 +314,8 @@ class ManyQuadrupedEnv(VecEnv):
     def step(self, actions: torch.Tensor) -> tuple[TensorDict, torch.Tensor, torch.Tensor, dict]:
         if actions.shape != (self.num_envs, self.num_actions):
             raise ValueError(f"actions must have shape {(self.num_envs, self.num_actions)}, got {tuple(actions.shape)}")
-        self._action_t.copy_(torch.nan_to_num(actions, nan=0.0, posinf=1.0, neginf=-1.0))
+        # The CPG's range: the previous action in the next observation reads as the command applied.
+        self._action_t.copy_(torch.nan_to_num(actions, nan=0.0).clamp_(-1.0, 1.0))
         self._run_control_step()
         dones = self._done_t.to(torch.long)
         time_outs = self._time_out_t.bool()

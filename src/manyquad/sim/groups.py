@@ -177,13 +177,14 @@ def build_group(
 
     group_assets = [assets[n] for n in names]
     worlds = len(world_robot)
-    shape_stride = (model.shape_count - 1) // worlds  # the ground plane is one global shape
+    shape_world = model.shape_world.numpy()
+    shape_stride = int(np.count_nonzero(shape_world == 0))  # global shapes (the ground) belong to no world
     first = group_assets[0]
     # Same topology: every world's joints sit at the same columns; per-world arrays stay general.
     q_cols = np.tile(first.joint_coords.reshape(1, -1), (worlds, 1))
     qd_cols = np.tile(first.joint_dofs.reshape(1, -1), (worlds, 1))
     body_stride = model.body_count // worlds
-    shape_offset = _first_world_shape(model)
+    shape_offset = int(np.flatnonzero(shape_world == 0)[0])
     foot_shape = shape_offset + np.arange(worlds)[:, None] * shape_stride + first.foot_shapes[None, :]
     base_shape = shape_offset + np.arange(worlds) * shape_stride + first.base_shape
 
@@ -210,12 +211,6 @@ def build_group(
         foot_shape=dev(foot_shape.reshape(worlds, LEG_COUNT)),
         base_shape=dev(base_shape),
     )
-
-
-def _first_world_shape(model: newton.Model) -> int:
-    """Index of world 0's first shape (global shapes such as the ground may come first or last)."""
-    shape_world = model.shape_world.numpy()
-    return int(np.flatnonzero(shape_world == 0)[0])
 
 
 def _without_drives(robot: newton.ModelBuilder) -> newton.ModelBuilder:

@@ -10,6 +10,7 @@ import torch
 from rsl_rl.models import MLPModel
 from rsl_rl.utils import resolve_class
 
+from manyquad.kernels.env_step import OBS_VERSION
 from manyquad.training.config import TrainConfig, config_from_dict
 from manyquad.training.env_factory import resolve_env_factory
 
@@ -29,6 +30,11 @@ def load_policy_checkpoint(path: str | Path, device: str) -> tuple[dict[str, Any
     infos = state.get("infos") or {}
     if "train_config" not in infos or "rsl_rl_cfg" not in infos:
         raise ValueError(f"{path}: not a manyquad checkpoint (no train_config / rsl_rl_cfg in its infos)")
+    if infos.get("obs_version") != OBS_VERSION:
+        raise ValueError(
+            f"{path}: trained on observation version {infos.get('obs_version')}, this env writes version "
+            f"{OBS_VERSION} (manyquad.kernels.env_step.OBS_VERSION): retrain, or use the matching manyquad"
+        )
     return state, config_from_dict(infos["train_config"], source=f"{Path(path).name}: infos.train_config")
 
 

@@ -11,6 +11,7 @@ from typing import Any
 
 import torch
 
+from manyquad.kernels.env_step import OBS_VERSION
 from manyquad.training.checkpoint import atomic_write, latest_checkpoint, list_checkpoints, remove_partial_files
 from manyquad.training.config import TrainConfig, config_from_dict
 from manyquad.training.env_factory import resolve_env_factory
@@ -72,6 +73,7 @@ def train(
         "obs_dims": {key: int(value.shape[-1]) for key, value in obs.items()},
         "num_actions": int(env.num_actions),
         "robot_names": list(env.robot_names),
+        "obs_version": OBS_VERSION,
     }
     if not resume:
         _write_resolved_config(run_dir, cfg, infos)

@@ -1,0 +1,186 @@
+"""A deployment controller in numpy: sensor readings in, joint targets out at 1 kHz, the ONNX policy at 100 Hz.
+
+The same pipeline as the simulated env (``ManyQuadrupedEnv``, ``sim/controller.py``): every ``decimation``-th call
+assembles the observation (``kernels/env_step.py``, ``OBS_LAYOUT``) from the sensors and the oscillators' state,
+runs the policy (actor mean, observation normalizer inside the ONNX graph) and maps its output to the oscillators'
+commands; every call then advances the oscillators by one physics step, forms the foot targets and solves the IK
+(:mod:`manyquad.evaluation.numpy_control`). No warp, no torch, no newton: numpy and onnxruntime only.
+
+Timing, as in the env: the policy call at step ``k`` (``k % decimation == 0``) sees the sensors of that instant,
+the oscillators' state before this step's update, the previous raw action and the previous frequency command.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from pathlib import Path
+from typing import TYPE_CHECKING
+
+import numpy as np
+
+from manyquad.evaluation import numpy_control as nc
+
+if TYPE_CHECKING:
+    from manyquad.robots.spec import LegGeometry
+    from manyquad.robots.usd_reader import RobotParams
+
+OBS_DIM = 53
+"""Observation size (``kernels.env_step.OBS_DIM``; the layout is ``OBS_LAYOUT`` there)."""
+OBS_SCALE_DR = 0.01
+"""The observation holds r' times this [s] (``kernels.env_step.OBS_SCALE_DR``)."""
+OBS_SCALE_OMEGA = 1.0 / (2.0 * 3.141592653589793 * 5.0)
+"""The observation holds omega times this [s/rad] (``kernels.env_step.OBS_SCALE_OMEGA``)."""
+
+
+@dataclass(frozen=True)
+class SensorReadings:
+    """What the robot measures at one physics step (SI units, base frame = the base body's axes)."""
+
+    base_quat: np.ndarray
+    """(4,) base orientation in the world, quaternion (x, y, z, w)."""
+    base_lin_vel_b: np.ndarray
+    """(3,) base linear velocity in the base frame [m/s] (the simulator's: of the base's centre of mass)."""
+    base_ang_vel_b: np.ndarray
+    """(3,) base angular velocity in the base frame [rad/s]."""
+    joint_q: np.ndarray
+    """(J,) leg joint angles [rad], leg-major ``[abd, hip, knee(, ankle)]`` for FL, FR, HL, HR."""
+    foot_contact: np.ndarray
+    """(4,) 1 where a foot touches the ground, else 0."""
+
+
+class DeploymentController:
+    """CPG-RL controller of one robot: :meth:`step` at the physics rate returns the joint targets."""
+
+    def __init__(
+        self,
+        params: RobotParams,
+        geometry: LegGeometry,
+        onnx_path: str | Path,
+        *,
+        physics_dt: float = 0.001,
+        decimation: int = 10,
+        dtype: type = np.float32,
+        initial_phase: np.ndarray | None = None,
+    ):
+        """``params``, ``geometry``: the robot's (``RobotAsset.params``/``.geometry``, read from its USD file).
+
+        ``physics_dt`` [s]: the period of :meth:`step` (1 kHz); the policy runs every ``decimation`` calls (100 Hz).
+        ``dtype``: float32 reproduces the simulation's Warp kernels to rounding; float64 computes the exact maths.
+        """
+        import onnxruntime
+
+        if decimation < 1:
+            raise ValueError(f"decimation must be >= 1, got {decimation}")
+        self.dtype = np.dtype(dtype)
+        self.dt = float(physics_dt)
+        self.decimation = int(decimation)
+        f = self._array
+        self.joint_count = int(params.dof)
+        self.h, self.step_length = float(params.h), float(params.step_length)
+        self.clearance, self.penetration = float(params.clearance), float(params.penetration)
+        self.x_offset = float(params.x_offset)
+        self.geometry = {
+            key: f(getattr(geometry, key)).reshape(nc.LEG_COUNT, 3)
+            for key in ("hip_pos", "abd_offset", "thigh", "calf", "foot")
+        }
+        self.geometry["segments"] = np.asarray(geometry.segments, dtype=np.int32)
+        self.geometry["knee_sign"] = f(geometry.knee_sign)
+        self.joint_lower = f(geometry.joint_lower).reshape(-1)
+        self.joint_upper = f(geometry.joint_upper).reshape(-1)
+        # As sim/controller.py: the leg's lateral foot offset in its HFE frame (leg vertical in the frontal plane).
+        self.y_lateral = f(
+            np.asarray(geometry.thigh)[:, 1] + np.asarray(geometry.calf)[:, 1] + np.asarray(geometry.foot)[:, 1]
+        )
+        self.session = onnxruntime.InferenceSession(str(onnx_path), providers=["CPUExecutionProvider"])
+        self.input_name = self.session.get_inputs()[0].name
+        self.reset(theta=initial_phase)
+
+    def _array(self, values) -> np.ndarray:
+        return np.array(values, dtype=self.dtype)
+
+    def reset(
+        self,
+        theta: np.ndarray | None = None,
+        r: np.ndarray | None = None,
+        dr: np.ndarray | None = None,
+        omega: np.ndarray | None = None,
+    ) -> None:
+        """Start an episode: oscillators at ``r = MU_MIN``, ``r' = 0``, phase ``theta`` [rad] (default 0), the
+        previous action -1 (mu = MU_MIN, f = 0: the command at rest, as the env's reset), and the next
+        :meth:`step` a policy step. ``r``, ``dr``, ``omega`` [rad/s] override the oscillator state (to mirror
+        another controller exactly)."""
+        legs = nc.LEG_COUNT
+        self.r = self._array(np.full(legs, nc.MU_MIN) if r is None else r)
+        self.dr = self._array(np.zeros(legs) if dr is None else dr)
+        self.theta = self._array(np.zeros(legs) if theta is None else theta)
+        self.omega = self._array(np.zeros(legs) if omega is None else omega)
+        self.mu = self._array(np.full(legs, nc.MU_MIN))
+        self.action = self._array(np.full(nc.ACTION_DIM, -1.0))  # the command at rest, as the env's reset
+        self.observation = self._array(np.zeros(OBS_DIM))
+        self.step_count = 0
+        self._targets()  # the targets of the initial state, with no rate (as CpgController.restart_targets)
+        self.q_des_prev = self.q_des
+
+    def observe(self, sensors: SensorReadings) -> np.ndarray:
+        """The policy's observation (53,) for these sensors and the current CPG state (layout ``OBS_LAYOUT``)."""
+        f = self._array
+        q = f(sensors.base_quat)
+        q = q / np.sqrt(np.dot(q, q))
+        gravity = nc.quat_rotate_inv(q, f([0.0, 0.0, -1.0]))
+        foot_pos_b = nc.leg_fk(self.geometry, f(sensors.joint_q))
+        cos_theta, sin_theta = nc.phase_features(self.theta)
+        return np.concatenate(
+            [
+                gravity,
+                f(sensors.base_lin_vel_b),
+                f(sensors.base_ang_vel_b),
+                f(sensors.foot_contact),
+                foot_pos_b.reshape(-1),
+                self.action,
+                self.r,
+                self.dtype.type(OBS_SCALE_DR) * self.dr,
+                cos_theta,
+                sin_theta,
+                self.dtype.type(OBS_SCALE_OMEGA) * self.omega,
+            ]
+        ).astype(self.dtype)
+
+    def policy(self, observation: np.ndarray) -> np.ndarray:
+        """The raw action (8,) of the ONNX policy for one observation (float32 inside the network)."""
+        x = observation.astype(np.float32).reshape(1, -1)
+        return self._array(self.session.run(None, {self.input_name: x})[0][0])
+
+    def step(self, sensors: SensorReadings) -> np.ndarray:
+        """One physics step: (every ``decimation`` calls) the policy, then the oscillators, foot targets and IK.
+
+        Returns the joint targets q* (J,) [rad], leg-major; :attr:`qd_des` holds their rate over this step
+        [rad/s] (the env's PD feeds it forward, ``kernels/joint_pd.py``).
+        """
+        if self.step_count % self.decimation == 0:
+            self.observation = self.observe(sensors)
+            self.action = np.clip(self.policy(self.observation), -1.0, 1.0)  # as the env: the CPG's range
+            self.mu, self.omega = nc.action_to_cpg_command(self.action)
+        self.r, self.dr, self.theta = nc.oscillator_step(self.mu, self.omega, self.r, self.dr, self.theta, self.dt)
+        self.q_des_prev = self.q_des
+        self._targets()
+        self.step_count += 1
+        return self.q_des
+
+    def _targets(self) -> None:
+        """Foot targets and joint targets of the current oscillator state."""
+        self.foot_pos_h = nc.foot_target_hip(
+            self.r,
+            self.theta,
+            self.h,
+            self.step_length,
+            self.clearance,
+            self.penetration,
+            self.x_offset,
+            self.y_lateral,
+        )
+        self.q_des = nc.leg_ik(self.geometry, self.foot_pos_h, self.joint_lower, self.joint_upper)
+
+    @property
+    def qd_des(self) -> np.ndarray:
+        """Rate of the joint targets over the last step, ``(q*_k - q*_{k-1}) / dt`` [rad/s]."""
+        return (self.q_des - self.q_des_prev) / self.dtype.type(self.dt)

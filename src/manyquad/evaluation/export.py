@@ -1,0 +1,49 @@
+"""``manyquad export``: a checkpoint's actor as ONNX, observation normalizer included, deterministic (mean) output.
+
+The graph is rsl-rl's own export module (``MLPModel.as_onnx``: normalizer, MLP, the Gaussian head's mean), traced
+with a dynamic batch dimension: input ``obs`` (batch, 53) float32, output ``actions`` (batch, 8), the raw action
+the env clips to [-1, 1] (``kernels/cpg.py``).
+"""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import torch
+from tensordict import TensorDict
+
+from manyquad.training.play import build_actor, load_policy_checkpoint
+
+OPSET = 18
+"""ONNX opset (rsl-rl's runner exports with 18 too)."""
+
+
+def load_actor(checkpoint: str | Path, device: str = "cpu") -> tuple[torch.nn.Module, int, int]:
+    """The checkpoint's actor in eval mode, without building an env: (actor, observation size, action count)."""
+    state, _ = load_policy_checkpoint(checkpoint, device)
+    infos = state["infos"]
+    dims = infos["obs_dims"]
+    obs = TensorDict({key: torch.zeros(1, int(n), device=device) for key, n in dims.items()}, batch_size=[1])
+    actor = build_actor(state, obs, int(infos["num_actions"]), device)
+    actor_groups = infos["rsl_rl_cfg"]["obs_groups"]["actor"]
+    return actor, sum(int(dims[g]) for g in actor_groups), int(infos["num_actions"])
+
+
+def export_onnx(checkpoint: str | Path, out_path: str | Path) -> Path:
+    """Write the checkpoint's deterministic actor to ``out_path`` (ONNX); returns the path."""
+    actor, _, _ = load_actor(checkpoint, "cpu")
+    model = actor.as_onnx(verbose=False).to("cpu").eval()
+    out_path = Path(out_path)
+    out_path.parent.mkdir(parents=True, exist_ok=True)
+    torch.onnx.export(
+        model,
+        model.get_dummy_inputs(),
+        str(out_path),
+        input_names=model.input_names,
+        output_names=model.output_names,
+        opset_version=OPSET,
+        dynamic_shapes=({0: torch.export.Dim("batch")},),  # forward(x): a dynamic batch dimension
+        external_data=False,
+        verbose=False,
+    )
+    return out_path

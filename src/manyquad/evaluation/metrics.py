@@ -1,0 +1,91 @@
+"""What a researcher reads off a rollout, per robot: speed, falls, tilt, cost of transport, CPG statistics, duty factor.
+
+Definitions (over the recorded steps after ``warmup_s``, and over the robot's env rows):
+
+- ``forward_velocity``: mean of the base's world-x progress per control step / control_dt [m/s];
+- ``distance``: sum of that progress [m] (the jumps of a reset after a fall are not counted);
+- ``falls``: episodes ended by a fall (not a time-out);
+- ``tilt_deg``: mean angle between the base's z axis and the world's [deg];
+- ``cost_of_transport``: ``sum_t sum_j |tau_j qd_j| dt / (m g distance)`` [-] with the joint work summed at the
+  physics rate, ``m`` the robot's total mass (its asset) and ``g = 9.81 m/s^2``; ``None`` when the distance is not
+  positive (the robot did not go forward: no transport to cost);
+- ``cpg_frequency`` / ``cpg_amplitude``: mean and std over time and the 4 legs of ``omega / 2 pi`` [Hz] and r [-],
+  and the front-right leg's mean;
+- ``duty_factor``: fraction of the time each foot is in contact, per leg and its mean over the legs.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Mapping
+from typing import Any
+
+import numpy as np
+
+from manyquad.evaluation.recorder import Recording
+
+GRAVITY = 9.81
+"""[m/s^2], for the cost of transport."""
+FRONT_RIGHT = 1
+"""Leg index of the front-right leg (FL, FR, HL, HR), the paper's Figure 3 leg."""
+
+
+def _stats(values: np.ndarray) -> dict[str, float]:
+    return {"mean": float(np.mean(values)), "std": float(np.std(values))}
+
+
+def robot_summary(
+    rec: Recording,
+    robot: str,
+    mass: float,
+    *,
+    warmup_s: float = 0.0,
+    foot_contact: np.ndarray | None = None,
+    rows: np.ndarray | None = None,
+) -> dict[str, Any]:
+    """The statistics of one robot (module docstring); ``mass`` [kg]. ``foot_contact`` (steps, envs, 4) replaces
+    the env's contact flags (e.g. contacts against a terrain's height instead of z = 0). ``rows``: only these env
+    rows (default: all of the robot's); per-env quantities are averaged over them, ``falls`` summed."""
+    rows = rec.rows_of(robot) if rows is None else np.atleast_1d(rows)
+    first = min(round(warmup_s / rec.control_dt), rec.steps - 1)
+    d = {key: value[first:, rows] for key, value in rec.data.items()}
+    contact = (rec.data["foot_contact"] if foot_contact is None else foot_contact)[first:, rows]
+    seconds = (rec.steps - first) * rec.control_dt
+    distance = float(np.sum(d["forward_velocity"]) * rec.control_dt) / len(rows)
+    energy_start = rec.data["energy"][first - 1, rows] if first > 0 else np.zeros(len(rows))
+    energy = float(np.mean(d["energy"][-1] - energy_start))
+    cot = energy / (mass * GRAVITY * distance) if distance > 0.0 else None
+    duty = contact.mean(axis=(0, 1))
+    return {
+        "robot": robot,
+        "envs": len(rows),
+        "seconds": seconds,
+        "mass_kg": float(mass),
+        "forward_velocity": float(np.mean(d["forward_velocity"])),
+        "forward_velocity_std": float(np.std(d["forward_velocity"])),
+        "distance_m": distance,
+        "falls": round(float(np.sum(d["fell"]))),
+        "tilt_deg": float(np.degrees(np.mean(d["tilt"]))),
+        "energy_j": energy,
+        "cost_of_transport": cot,
+        "cpg_frequency_hz": {**_stats(d["cpg_frequency"]), "fr_mean": float(np.mean(d["cpg_frequency"][..., 1]))},
+        "cpg_amplitude": {**_stats(d["cpg_amplitude"]), "fr_mean": float(np.mean(d["cpg_amplitude"][..., 1]))},
+        "duty_factor": {"mean": float(np.mean(duty)), "per_leg": [float(x) for x in duty]},
+    }
+
+
+def summarize(
+    rec: Recording,
+    masses: Mapping[str, float],
+    *,
+    warmup_s: float = 0.0,
+    foot_contact: np.ndarray | None = None,
+) -> list[dict[str, Any]]:
+    """:func:`robot_summary` for every robot of the recording, in its order."""
+    return [
+        robot_summary(rec, name, masses[name], warmup_s=warmup_s, foot_contact=foot_contact) for name in rec.robot_names
+    ]
+
+
+def robot_masses(env) -> dict[str, float]:
+    """Total mass [kg] of each robot of a ``ManyQuadrupedEnv``, from its asset."""
+    return {name: asset.total_mass for g in env.groups for name, asset in zip(g.robots, g.assets, strict=True)}

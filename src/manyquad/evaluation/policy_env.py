@@ -1,0 +1,79 @@
+"""A checkpoint's policy and an env of chosen robots, built the way ``manyquad play`` builds them.
+
+The checkpoint reading, the actor and the env factory are :mod:`manyquad.training.play`'s and
+:mod:`manyquad.training.env_factory`'s; this module only picks the robots (one env each) and any
+override of the env config, and runs the deterministic loop.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+from collections.abc import Callable, Sequence
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any
+
+import torch
+
+from manyquad.envs.config import EnvConfig
+from manyquad.training.config import TrainConfig
+from manyquad.training.env_factory import resolve_env_factory
+from manyquad.training.play import build_actor, load_policy_checkpoint
+
+
+@dataclass
+class PolicyEnv:
+    """An env (rsl-rl ``VecEnv``) and the checkpoint's actor (eval mode: its mean action)."""
+
+    env: Any
+    actor: torch.nn.Module
+    train_config: TrainConfig
+    env_config: EnvConfig
+
+
+def resolve_robots(spec: str | None, trained: Sequence[str]) -> list[str]:
+    """``None``: the trained robots; ``all``: the whole library; else names separated by commas."""
+    if spec is None:
+        return list(trained)
+    if spec == "all":
+        from manyquad.robots.usd_reader import library_robot_names
+
+        return library_robot_names()
+    names = [name.strip() for name in spec.split(",") if name.strip()]
+    if not names:
+        raise ValueError(f"no robot named in {spec!r}")
+    return names
+
+
+def make_policy_env(
+    checkpoint: str | Path,
+    robots: Sequence[str] | None = None,
+    *,
+    device: str = "cpu",
+    envs_per_robot: int = 1,
+    env_factory: str | Callable[[EnvConfig], Any] | None = None,
+    **env_overrides: Any,
+) -> PolicyEnv:
+    """``envs_per_robot`` envs of each robot (default robots: those the policy was trained on) and the policy.
+
+    ``env_overrides``: EnvConfig fields to replace (``use_graph=False``, ``seed=1``, ...).
+    ``env_factory``: a ``module:callable`` name or a callable taking the EnvConfig (default: the project's env).
+    """
+    state, cfg = load_policy_checkpoint(checkpoint, device)
+    names = list(robots) if robots else list(cfg.env.robots)
+    env_cfg = dataclasses.replace(cfg.env, robots=dict.fromkeys(names, envs_per_robot), device=device, **env_overrides)
+    factory = env_factory if callable(env_factory) else resolve_env_factory(env_factory)
+    env = factory(env_cfg)
+    actor = build_actor(state, env.get_observations(), env.num_actions, device)
+    return PolicyEnv(env=env, actor=actor, train_config=cfg, env_config=env_cfg)
+
+
+def run_policy(policy_env: PolicyEnv, steps: int, after_step: Callable[[int], None] | None = None) -> None:
+    """``steps`` control steps of the actor's mean action; ``after_step(i)`` after each (e.g. a recorder)."""
+    env, actor = policy_env.env, policy_env.actor
+    obs = env.get_observations()
+    with torch.inference_mode():
+        for i in range(steps):
+            obs, _, _, _ = env.step(actor(obs))
+            if after_step is not None:
+                after_step(i)

@@ -1,0 +1,113 @@
+"""Evaluation reports: one Markdown and one JSON file per robot, and a summary of all robots in both formats."""
+
+from __future__ import annotations
+
+import json
+from collections.abc import Sequence
+from pathlib import Path
+from typing import Any
+
+TABLE_COLUMNS = (
+    ("forward_velocity", "v_x [m/s]", "{:.3f}"),
+    ("falls", "falls", "{:d}"),
+    ("tilt_deg", "tilt [deg]", "{:.2f}"),
+    ("cost_of_transport", "CoT", "{:.3f}"),
+    ("cpg_frequency_hz.mean", "f [Hz]", "{:.2f}"),
+    ("cpg_frequency_hz.std", "f std", "{:.2f}"),
+    ("cpg_amplitude.mean", "r", "{:.2f}"),
+    ("cpg_amplitude.std", "r std", "{:.2f}"),
+    ("duty_factor.mean", "duty", "{:.2f}"),
+)
+"""Summary table: dotted key into a robot's summary, header, format."""
+
+
+def _get(row: dict[str, Any], dotted: str) -> Any:
+    value: Any = row
+    for part in dotted.split("."):
+        value = value[part]
+    return value
+
+
+def _cell(row: dict[str, Any], key: str, fmt: str) -> str:
+    value = _get(row, key)
+    return "n/a" if value is None else fmt.format(value)
+
+
+def markdown_table(rows: Sequence[dict[str, Any]], columns=TABLE_COLUMNS) -> str:
+    """The rows as one Markdown table, a line per robot."""
+    head = "| robot | " + " | ".join(h for _, h, _ in columns) + " |"
+    rule = "|---|" + "---:|" * len(columns)
+    body = ["| " + row["robot"] + " | " + " | ".join(_cell(row, k, f) for k, _, f in columns) + " |" for row in rows]
+    return "\n".join([head, rule, *body])
+
+
+def text_table(rows: Sequence[dict[str, Any]], columns=TABLE_COLUMNS, first: str = "robot") -> str:
+    """The rows as a fixed-width text table (for the terminal)."""
+    cells = [[str(row[first])] + [_cell(row, k, f) for k, _, f in columns] for row in rows]
+    headers = [first] + [h for _, h, _ in columns]
+    widths = [max(len(x) for x in col) for col in zip(headers, *cells, strict=True)]
+
+    def line(values: list[str]) -> str:
+        return "  ".join(v.rjust(w) if i else v.ljust(w) for i, (v, w) in enumerate(zip(values, widths, strict=True)))
+
+    return "\n".join([line(headers), *(line(c) for c in cells)])
+
+
+def robot_markdown(row: dict[str, Any], meta: dict[str, Any], figures: Sequence[str] = ()) -> str:
+    """One robot's report in Markdown."""
+    cot = row["cost_of_transport"]
+    f, r, duty = row["cpg_frequency_hz"], row["cpg_amplitude"], row["duty_factor"]
+    lines = [
+        f"# {row['robot']}: evaluation",
+        "",
+        f"Policy `{meta['checkpoint']}`, {row['seconds']:g} s of simulated time (after {meta['warmup_s']:g} s warm-up),"
+        f" {row['envs']} env, deterministic (actor mean), device `{meta['device']}`.",
+        "",
+        "| quantity | value |",
+        "|---|---:|",
+        f"| mean forward velocity [m/s] | {row['forward_velocity']:.3f} (std {row['forward_velocity_std']:.3f}) |",
+        f"| forward distance [m] | {row['distance_m']:.3f} |",
+        f"| falls | {row['falls']} |",
+        f"| mean tilt [deg] | {row['tilt_deg']:.2f} |",
+        f"| robot mass [kg] | {row['mass_kg']:.2f} |",
+        f"| joint work sum abs(tau qd) dt [J] | {row['energy_j']:.2f} |",
+        f"| cost of transport [-] | {'n/a (no forward distance)' if cot is None else f'{cot:.3f}'} |",
+        f"| CPG frequency [Hz], mean / std / FR mean | {f['mean']:.3f} / {f['std']:.3f} / {f['fr_mean']:.3f} |",
+        f"| CPG amplitude r, mean / std / FR mean | {r['mean']:.3f} / {r['std']:.3f} / {r['fr_mean']:.3f} |",
+        f"| duty factor, mean over legs | {duty['mean']:.3f} |",
+        "| duty factor FL / FR / HL / HR | " + " / ".join(f"{x:.3f}" for x in duty["per_leg"]) + " |",
+    ]
+    if figures:
+        lines += ["", "Figures (all robots): " + ", ".join(f"[{Path(p).name}]({Path(p).name})" for p in figures)]
+    return "\n".join(lines) + "\n"
+
+
+def write_reports(
+    out_dir: str | Path, rows: Sequence[dict[str, Any]], meta: dict[str, Any], figures: Sequence[str] = ()
+) -> list[Path]:
+    """``<robot>.md``/``<robot>.json`` per robot, ``report.md``/``report.json`` for all; returns the paths."""
+    out = Path(out_dir)
+    out.mkdir(parents=True, exist_ok=True)
+    paths = []
+    for row in rows:
+        md = out / f"{row['robot']}.md"
+        md.write_text(robot_markdown(row, meta, figures))
+        js = out / f"{row['robot']}.json"
+        js.write_text(json.dumps({**meta, "robot": row}, indent=2, allow_nan=False) + "\n")
+        paths += [md, js]
+    summary = out / "report.json"
+    everything = {**meta, "figures": [Path(p).name for p in figures], "robots": list(rows)}
+    summary.write_text(json.dumps(everything, indent=2, allow_nan=False) + "\n")
+    lines = [
+        "# Evaluation report",
+        "",
+        f"Policy `{meta['checkpoint']}`, {meta['seconds']:g} s per robot (statistics after {meta['warmup_s']:g} s),"
+        " one env per robot, deterministic (actor mean). CoT n/a: the robot made no forward distance.",
+        "",
+        markdown_table(rows),
+        "",
+        *[f"![{Path(p).stem}]({Path(p).name})" for p in figures],
+    ]
+    md = out / "report.md"
+    md.write_text("\n".join(lines) + "\n")
+    return [*paths, summary, md]

@@ -1,0 +1,45 @@
+"""Fixtures of the evaluation tests: a checkpoint of a tiny one-iteration run (a 12- and a 16-joint robot) and its
+ONNX export. The policy does not walk; the tests check the machinery, not the gait."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import pytest
+from evaluation_helpers import run_cli
+
+TINY_CONFIG = """
+[env]
+robots = ["a1", "dog1"]
+envs_per_robot = 1
+device = "cpu"
+
+[policy]
+actor_hidden_dims = [64, 64]
+critic_hidden_dims = [64, 64]
+
+[runner]
+num_steps_per_env = 8
+max_iterations = 1
+save_interval = 1
+"""
+
+
+@pytest.fixture(scope="session")
+def checkpoint(tmp_path_factory) -> Path:
+    """``model_1.pt`` of a one-iteration training run."""
+    folder = tmp_path_factory.mktemp("tiny_run")
+    config = folder / "tiny.toml"
+    config.write_text(TINY_CONFIG)
+    run_cli(["train", "--config", config, "--run-dir", folder / "run"])
+    path = folder / "run" / "model_1.pt"
+    assert path.is_file()
+    return path
+
+
+@pytest.fixture(scope="session")
+def onnx_policy(checkpoint, tmp_path_factory) -> Path:
+    """The checkpoint's actor exported by ``manyquad export``."""
+    path = tmp_path_factory.mktemp("onnx") / "policy.onnx"
+    run_cli(["export", "--checkpoint", checkpoint, "-o", path])
+    return path

@@ -1,0 +1,89 @@
+"""``manyquad eval``: reports (Markdown, JSON) and figures for a checkpoint; the summary statistics' definitions."""
+
+from __future__ import annotations
+
+import json
+import math
+
+import numpy as np
+import pytest
+from evaluation_helpers import run_cli
+
+from manyquad.evaluation.metrics import GRAVITY, robot_summary
+from manyquad.evaluation.recorder import SERIES, Recording
+
+ROBOTS = ("a1", "dog1")
+FIGURES = ("figure3.png", "gait.png", "foot_trajectory.png")
+
+
+def _numbers(value):
+    if isinstance(value, dict):
+        for v in value.values():
+            yield from _numbers(v)
+    elif isinstance(value, list):
+        for v in value:
+            yield from _numbers(v)
+    elif isinstance(value, (int, float)) and not isinstance(value, bool):
+        yield value
+
+
+def test_eval_writes_reports_and_figures(checkpoint, tmp_path):
+    out = tmp_path / "eval"
+    stdout = run_cli(["eval", "--checkpoint", checkpoint, "--robots", ",".join(ROBOTS), "--seconds", 2, "--out", out])
+    assert all(name in stdout for name in ROBOTS)
+    for name in ROBOTS:
+        assert (out / f"{name}.md").read_text().startswith(f"# {name}: evaluation")
+        assert json.loads((out / f"{name}.json").read_text())["robot"]["robot"] == name
+    report = json.loads((out / "report.json").read_text())
+    assert [row["robot"] for row in report["robots"]] == list(ROBOTS)
+    for row in report["robots"]:
+        assert all(math.isfinite(x) for x in _numbers(row)), row
+        assert row["seconds"] == 2.0 and row["envs"] == 1 and row["mass_kg"] > 0
+        assert (row["cost_of_transport"] is None) == (row["distance_m"] <= 0.0), row
+        assert row["energy_j"] > 0.0 and 0.0 <= row["duty_factor"]["mean"] <= 1.0
+        assert len(row["duty_factor"]["per_leg"]) == 4
+        assert 0.0 <= row["cpg_frequency_hz"]["mean"] <= 5.0 and 0.5 <= row["cpg_amplitude"]["mean"] <= 4.0
+    markdown = (out / "report.md").read_text()
+    for figure in FIGURES:
+        data = (out / figure).read_bytes()
+        assert data[:8] == b"\x89PNG\r\n\x1a\n" and len(data) > 10_000, figure
+        assert f"({figure})" in markdown
+
+
+def _recording(steps: int = 100) -> Recording:
+    rec = Recording(robot_names=["a", "b"], env_robot=np.array([0, 1]), control_dt=0.01)
+    rec.data = {key: np.zeros((steps, 2)) for key in SERIES}
+    for key in ("cpg_frequency", "cpg_amplitude", "foot_contact"):
+        rec.data[key] = np.zeros((steps, 2, 4))
+    rec.data["forward_velocity"][:, 0] = 0.5  # robot a: 0.5 m/s for 1 s
+    rec.data["energy"][:, 0] = np.linspace(0.2, 20.0, steps)  # cumulative joint work [J]
+    rec.data["foot_contact"][::2, 0, :2] = 1.0  # front feet on the ground half the time, hind feet never
+    rec.data["cpg_frequency"][:, 0] = [1.0, 2.0, 3.0, 4.0]
+    rec.data["fell"][50, 1] = 1.0
+    return rec
+
+
+def test_summary_definitions():
+    rec = _recording()
+    a = robot_summary(rec, "a", mass=10.0)
+    assert math.isclose(a["forward_velocity"], 0.5) and math.isclose(a["distance_m"], 0.5)
+    assert math.isclose(a["cost_of_transport"], 20.0 / (10.0 * GRAVITY * 0.5))
+    assert a["duty_factor"]["per_leg"] == [0.5, 0.5, 0.0, 0.0] and a["duty_factor"]["mean"] == 0.25
+    assert a["cpg_frequency_hz"]["mean"] == 2.5 and a["cpg_frequency_hz"]["fr_mean"] == 2.0
+    assert math.isclose(a["cpg_frequency_hz"]["std"], np.std([1.0, 2.0, 3.0, 4.0]))
+    b = robot_summary(rec, "b", mass=5.0)
+    assert b["falls"] == 1 and b["cost_of_transport"] is None  # no forward distance
+    late = robot_summary(rec, "a", mass=10.0, warmup_s=0.5)  # energy counted from the warm-up's end
+    assert math.isclose(late["seconds"], 0.5) and math.isclose(late["energy_j"], 20.0 - rec.data["energy"][49, 0])
+
+
+@pytest.mark.slow
+def test_eval_every_robot_of_the_library(checkpoint, tmp_path):
+    from manyquad.robots.usd_reader import library_robot_names
+
+    out = tmp_path / "eval"
+    run_cli(["eval", "--checkpoint", checkpoint, "--robots", "all", "--seconds", 3, "--out", out])
+    rows = json.loads((out / "report.json").read_text())["robots"]
+    assert sorted(row["robot"] for row in rows) == library_robot_names()
+    for row in rows:
+        assert all(math.isfinite(x) for x in _numbers(row)), row

@@ -1,0 +1,76 @@
+"""The paper's experiments as commands (short runs of the tiny policy) and the terrain they use."""
+
+from __future__ import annotations
+
+import json
+import math
+
+import newton
+import numpy as np
+from evaluation_helpers import run_cli
+
+from manyquad.envs import EnvConfig, ManyQuadrupedEnv
+from manyquad.envs.env import FOOT_CONTACT_HEIGHT
+from manyquad.evaluation.recorder import RolloutRecorder
+from manyquad.evaluation.terrain import Terrain, ground_replaced_by, terrain_contact
+
+
+def test_heldout_table(checkpoint, tmp_path):
+    out = tmp_path / "heldout.json"
+    stdout = run_cli(["experiment", "heldout", "--checkpoint", checkpoint, "--seconds", 0.5, "--json", out])
+    rows = json.loads(out.read_text())["rows"]
+    assert {(row["robot"], row["trained"]) for row in rows} == {
+        ("a1", "yes"), ("dog1", "yes"), ("hyq", "held out"), ("dog3", "held out"), ("b1", "held out"),
+    }  # fmt: skip
+    assert "held out" in stdout
+
+
+def test_payload_table(checkpoint, tmp_path):
+    out = tmp_path / "payload.json"
+    argv = ["experiment", "payload", "--checkpoint", checkpoint, "--loads", "0,15", "--seconds", 0.5, "--json", out]
+    stdout = run_cli(argv)
+    rows = json.loads(out.read_text())["rows"]
+    assert [row["load_kg"] for row in rows] == [0.0, 15.0] and "load [kg]" in stdout
+    assert rows[1]["mass_kg"] == rows[0]["mass_kg"] + 15.0  # CoT counts the load
+    assert all(math.isfinite(row["forward_velocity"]) for row in rows)
+
+
+def test_terrain_table(checkpoint, tmp_path):
+    out = tmp_path / "terrain.json"
+    argv = ["experiment", "terrain", "--checkpoint", checkpoint, "--robots", "a1", "--seconds", 0.5, "--json", out]
+    run_cli(argv)
+    rows = json.loads(out.read_text())["rows"]
+    assert [row["ground"] for row in rows] == ["flat", "rough 2 cm"]
+
+
+def test_terrain_heights():
+    field = Terrain(roughness=0.04, length=5.0, seed=3)
+    z = field.heights()
+    assert z.shape == (len(field.grid_y), len(field.grid_x))
+    assert np.all(np.abs(z) <= 0.02) and np.ptp(z) > 0.03
+    assert np.all(z[:, np.abs(field.grid_x) <= field.flat_x] == 0.0)  # the start is flat
+    j, i = 40, 7
+    assert math.isclose(float(field.height_at(field.grid_x[j], field.grid_y[i])), z[i, j], abs_tol=1e-12)
+    mid = field.height_at(0.5 * (field.grid_x[j] + field.grid_x[j + 1]), field.grid_y[i])
+    assert math.isclose(float(mid), 0.5 * (z[i, j] + z[i, j + 1]), abs_tol=1e-12)
+
+
+def test_env_on_terrain_keeps_its_shape_layout_and_steps():
+    field = Terrain(roughness=0.03, length=5.0)
+    with ground_replaced_by(field):
+        env = ManyQuadrupedEnv(EnvConfig(robots={"a1": 1, "go1": 1}, use_graph=False))
+    assert newton.ModelBuilder.add_ground_plane.__name__ == "add_ground_plane"  # restored
+    g = env.groups[0]
+    shape_type, shape_world = g.model.shape_type.numpy(), g.model.shape_world.numpy()
+    assert np.count_nonzero(shape_world == -1) == 1  # one global ground shape, as the env's indexing assumes
+    assert shape_type[shape_world == -1][0] == newton.GeoType.HFIELD
+    assert np.all(shape_type[g.foot_shape.numpy()] == newton.GeoType.SPHERE)
+    recorder = RolloutRecorder(env)
+    for _ in range(20):
+        env.step(env._action_t.clone())
+        recorder.record()
+    rec = recorder.finish()
+    assert np.all(np.isfinite(rec.data["foot_pos_w"])) and env.nan_resets == 0
+    radius = np.array([a.params.foot_radius for a in g.assets])[None, :, None]
+    contact = terrain_contact(field, rec.data["foot_pos_w"], radius, FOOT_CONTACT_HEIGHT)
+    assert np.array_equal(contact, rec.data["foot_contact"])  # on the flat start both tests agree

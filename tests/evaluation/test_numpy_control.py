@@ -1,0 +1,131 @@
+"""The numpy port of the control layer (``manyquad.evaluation.numpy_control``) against the Warp kernels.
+
+Fresh random inputs for every robot of the library (both topology groups, all leg branches), float32 numpy
+against the float32 kernels; IK targets include points outside the workspace and inside the lateral cylinder, so
+that the clamping paths are compared too. The deployment module must not pull in warp, torch or newton.
+"""
+
+from __future__ import annotations
+
+import subprocess
+import sys
+
+import numpy as np
+import pytest
+import warp as wp
+
+from manyquad.evaluation import deploy
+from manyquad.evaluation import numpy_control as nc
+from manyquad.kernels import cpg, env_step, leg_kinematics
+from manyquad.sim.controller import CpgController
+
+TOL = 2e-6
+"""float32 numpy vs float32 Warp: the same operations; transcendental functions round differently in rare cases."""
+IK_TOL = 1e-5
+"""[rad]: acos near the reach boundary amplifies one ulp of its argument."""
+
+
+def test_constants_match_the_kernels():
+    assert (nc.MU_MIN, nc.MU_MAX, nc.F_MIN_HZ, nc.F_MAX_HZ) == (cpg.MU_MIN, cpg.MU_MAX, cpg.F_MIN_HZ, cpg.F_MAX_HZ)
+    assert nc.CONVERGENCE_A == cpg.CONVERGENCE_A and np.float32(nc.TWO_PI) == np.float32(cpg.TWO_PI)
+    assert (nc.LEG_COUNT, nc.ACTION_DIM) == (cpg.LEG_COUNT, cpg.ACTION_DIM)
+    assert (deploy.OBS_DIM, deploy.OBS_SCALE_DR, deploy.OBS_SCALE_OMEGA) == (
+        env_step.OBS_DIM, env_step.OBS_SCALE_DR, env_step.OBS_SCALE_OMEGA,
+    )  # fmt: skip
+    k = leg_kinematics
+    assert (nc.REACH_MARGIN, nc.FOLD_MARGIN, nc.LATERAL_MARGIN, nc.TINY) == (
+        k.REACH_MARGIN, k.FOLD_MARGIN, k.LATERAL_MARGIN, k.TINY,
+    )  # fmt: skip
+
+
+def test_deployment_imports_neither_warp_nor_torch_nor_newton():
+    code = (
+        "import sys\nimport manyquad.evaluation.deploy\n"
+        "bad = sorted(m for m in sys.modules if m.split('.')[0] in ('warp', 'torch', 'newton', 'mujoco_warp'))\n"
+        "print(','.join(bad))\n"
+    )
+    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True)
+    assert out.stdout.strip() == "", f"manyquad.evaluation.deploy imported: {out.stdout.strip()}"
+
+
+@pytest.fixture(scope="module")
+def controllers(library_groups):
+    return [CpgController(g, 0.001) for g in library_groups]
+
+
+def _geometry(c: CpgController, w: int) -> dict[str, np.ndarray]:
+    keys = ("hip_pos", "abd_offset", "thigh", "calf", "foot")
+    geometry = {key: getattr(c, key).numpy()[w] for key in keys}
+    return geometry | {"segments": c.segments.numpy()[w], "knee_sign": c.knee_sign.numpy()[w]}
+
+
+def test_oscillator_and_action_mapping_match(controllers):
+    rng = np.random.default_rng(1)
+    for c in controllers:
+        n, dev = c.world_count, c.group.device
+        action = rng.uniform(-1.5, 1.5, (n, 8)).astype(np.float32)
+        r = rng.uniform(0.0, 4.5, (n, 4)).astype(np.float32)
+        dr = rng.uniform(-50, 50, (n, 4)).astype(np.float32)
+        theta = rng.uniform(0.0, 2 * np.pi, (n, 4)).astype(np.float32)
+        mu, omega = wp.zeros((n, 4), dtype=float, device=dev), wp.zeros((n, 4), dtype=float, device=dev)
+        wp.launch(cpg.action_to_cpg_command, dim=n, inputs=[wp.array(action, device=dev)], outputs=[mu, omega])
+        out = [wp.zeros((n, 4), dtype=float, device=dev) for _ in range(3)]
+        ins = [wp.array(x, device=dev) for x in (r, dr, theta)]
+        wp.launch(cpg.oscillator_step, dim=(n, 4), inputs=[mu, omega, *ins, 0.001], outputs=out)
+        for w in range(n):
+            mu_np, omega_np = nc.action_to_cpg_command(action[w])
+            np.testing.assert_allclose(mu_np, mu.numpy()[w], atol=TOL, rtol=0)
+            np.testing.assert_allclose(omega_np, omega.numpy()[w], atol=TOL * 10, rtol=0)
+            for got, want in zip(nc.oscillator_step(mu_np, omega_np, r[w], dr[w], theta[w], 0.001), out, strict=True):
+                np.testing.assert_allclose(got, want.numpy()[w], atol=TOL * 10, rtol=1e-6)
+
+
+def test_pattern_ik_and_fk_match(controllers):
+    rng = np.random.default_rng(2)
+    for c in controllers:
+        n, dev = c.world_count, c.group.device
+        # Foot targets from the pattern (inside the workspace) ...
+        c.r.assign(rng.uniform(0.0, 4.5, (n, 4)).astype(np.float32))
+        c.theta.assign(rng.uniform(0.0, 2 * np.pi, (n, 4)).astype(np.float32))
+        c.compute_targets()
+        r, theta = c.r.numpy(), c.theta.numpy()
+        for w in range(n):
+            p = c.group.assets[c.group.world_robot_np[w]].params
+            target = nc.foot_target_hip(
+                r[w], theta[w], p.h, p.step_length, p.clearance, p.penetration, p.x_offset, c.y_lateral.numpy()[w]
+            )
+            np.testing.assert_allclose(target, c.foot_pos_h.numpy()[w], atol=TOL, rtol=0)
+            q = nc.leg_ik(_geometry(c, w), target, c.joint_lower.numpy()[w], c.joint_upper.numpy()[w])
+            np.testing.assert_allclose(q, c.q_des.numpy()[w], atol=IK_TOL, rtol=0)
+        # ... and anywhere, far outside it or near the HAA axis (the clamping paths).
+        scale = rng.choice([0.02, 0.3, 2.0], size=(n, 4, 1))
+        wild = (rng.normal(size=(n, 4, 3)) * scale).astype(np.float32)
+        foot_pos_h = wp.array(wild, dtype=wp.vec3, device=dev)
+        q_des = wp.zeros_like(c.q_des)
+        inputs = [c.abd_offset, c.thigh, c.calf, c.foot, c.segments, c.knee_sign, c.joint_lower, c.joint_upper]
+        wp.launch(leg_kinematics.leg_ik, dim=(n, 4), inputs=[*inputs, foot_pos_h], outputs=[q_des])
+        for w in range(n):
+            q = nc.leg_ik(_geometry(c, w), wild[w], c.joint_lower.numpy()[w], c.joint_upper.numpy()[w])
+            np.testing.assert_allclose(q, q_des.numpy()[w], atol=IK_TOL, rtol=0)
+        # FK of random joint angles.
+        g = c.group
+        joint_q = g.state_0.joint_q.numpy().reshape(n, g.coord_stride)
+        q_index = g.q_index.numpy()
+        for w in range(n):
+            joint_q[w, q_index[w]] = rng.uniform(-1.0, 1.0, q_index.shape[1])
+        g.state_0.joint_q.assign(joint_q.reshape(-1))
+        feet = c.measure_feet(g.state_0).numpy()
+        for w in range(n):
+            np.testing.assert_allclose(nc.leg_fk(_geometry(c, w), joint_q[w, q_index[w]]), feet[w], atol=TOL, rtol=0)
+
+
+def test_float64_port_is_close_to_float32():
+    """The float64 mode computes the same maths (no dtype leaks into float32 and back)."""
+    theta = np.array([0.1, 1.0, 3.0, 6.0])
+    r = np.array([0.5, 1.0, 2.0, 4.0])
+    t64 = nc.foot_target_hip(r, theta, 0.3, 0.08, 0.07, 0.01, 0.02, np.array([0.1, -0.1, 0.1, -0.1]))
+    t32 = nc.foot_target_hip(
+        r.astype(np.float32), theta.astype(np.float32), 0.3, 0.08, 0.07, 0.01, 0.02, np.array([0.1, -0.1, 0.1, -0.1])
+    )
+    assert t64.dtype == np.float64 and t32.dtype == np.float32
+    np.testing.assert_allclose(t64, t32, atol=1e-6)
