@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import argparse
 import json
+import os
 from pathlib import Path
 
 REPO_CONFIG_DIR = Path(__file__).resolve().parents[3] / "train" / "configs"
@@ -25,6 +26,9 @@ def add_parser(subparsers: argparse._SubParsersAction) -> None:
     train.add_argument("--verbose", action="store_true", help="also print rsl-rl's block per iteration")
     train.add_argument(
         "--time-limit", type=float, metavar="SECONDS", help="stop, checkpointed, after this long (resume later)"
+    )
+    train.add_argument(
+        "--check-sync", action="store_true", help="under torchrun: verify all ranks' parameters after each update"
     )
     train.set_defaults(func=_train)
 
@@ -86,16 +90,22 @@ def _train(args: argparse.Namespace) -> int:
             raise SystemExit(
                 f"train: {cfg.name} runs on {cfg.env.device}, but torch sees no CUDA device (--device cpu)"
             )
+    if int(os.getenv("WORLD_SIZE", "1")) > 1 and not (args.resume or args.run_dir):
+        raise SystemExit("train: under torchrun give --run-dir (every rank must name the same folder)")
     run_dir = args.resume or args.run_dir or default_run_dir(cfg)
-    train(
-        cfg,
-        run_dir,
-        resume=args.resume is not None,
-        max_iterations=args.max_iterations,
-        env_factory=args.env_factory,
-        verbose=args.verbose,
-        time_limit_s=args.time_limit,
-    )
+    try:
+        train(
+            cfg,
+            run_dir,
+            resume=args.resume is not None,
+            max_iterations=args.max_iterations,
+            env_factory=args.env_factory,
+            verbose=args.verbose,
+            time_limit_s=args.time_limit,
+            check_sync=args.check_sync,
+        )
+    except ValueError as exc:  # e.g. a robot mix that cannot be split over the ranks
+        raise SystemExit(f"train: {exc}") from None
     return 0
 
 

@@ -6,6 +6,7 @@ import contextlib
 import datetime
 import io
 import statistics
+from collections.abc import Callable
 
 import torch
 from rsl_rl.utils.logger import Logger
@@ -29,6 +30,8 @@ class ProgressLogger(Logger):
         self._reward_sum = torch.zeros((), device=self.device)
         self._reward_steps = 0
         self.last_line = ""
+        self.after_iteration: Callable[[int], None] | None = None
+        """Called on every rank after each iteration's log (the runner's time limit and sync check)."""
 
     def process_env_step(
         self, rewards: torch.Tensor, dones: torch.Tensor, extras: dict, intrinsic_rewards: torch.Tensor | None = None
@@ -57,7 +60,10 @@ class ProgressLogger(Logger):
             f"ETA {datetime.timedelta(seconds=round(eta))} | reward/step {reward:+.4f} episode {episode} | "
             f"lr {kwargs['learning_rate']:.1e} | v_x[m/s] {robots}"
         )
-        print(self.last_line, flush=True)
+        if not self.disable_logs:  # rank 0 prints
+            print(self.last_line, flush=True)
+        if self.after_iteration is not None:
+            self.after_iteration(it)
 
     def robot_means(self, stat: str) -> dict[str, float]:
         """Mean over this rollout's steps of ``extras["log"]["/robot/<name>/<stat>"]``, per robot."""

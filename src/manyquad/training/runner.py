@@ -10,8 +10,10 @@ rsl-rl's learn loop is used as it is. What changes:
   ``learn`` resumes at the next one (rsl-rl's own ``model_<it>.pt`` would re-run iteration ``it``).
 - The logger prints one progress line per iteration (``manyquad.training.progress``).
 - ``learn(..., deadline=t)`` stops at the first iteration boundary after ``time.monotonic()`` passes ``t``,
-  with a checkpoint: ``save`` (rsl-rl calls it after every iteration) writes it and raises :class:`_TimeUp`,
+  with a checkpoint: the logger's per-iteration hook (run on every rank) writes it and raises :class:`_TimeUp`,
   which ends rsl-rl's loop; ``learn`` catches it. A GPU call of bounded length resumes from there.
+- Under ``torchrun`` (``manyquad.training.distributed``): NCCL between GPUs or gloo on the CPU; rank 0 decides
+  the time limit for all; ``check_sync`` compares every rank's parameters after each update.
 """
 
 from __future__ import annotations
@@ -25,6 +27,7 @@ from rsl_rl.env import VecEnv
 from rsl_rl.runners import OnPolicyRunner
 
 import manyquad
+from manyquad.training import distributed
 from manyquad.training.checkpoint import save_checkpoint
 from manyquad.training.progress import ProgressLogger
 
@@ -47,6 +50,7 @@ class ManyQuadRunner(OnPolicyRunner):
         infos: dict[str, Any],
         robot_names: list[str],
         verbose: bool = False,
+        check_sync: bool = False,
     ):
         """``infos`` goes into every checkpoint (what ``play`` needs to rebuild the env and the policy)."""
         super().__init__(env, train_cfg, log_dir=str(run_dir), device=device)
@@ -65,6 +69,8 @@ class ManyQuadRunner(OnPolicyRunner):
             robot_names=robot_names,
             verbose=verbose,
         )
+        self.logger.after_iteration = self._after_iteration
+        self.check_sync = check_sync
         # rsl-rl stores `git status` and `git diff` of the repos holding these files in <run>/git/ (our code's);
         # GIT_OPTIONAL_LOCKS=0 keeps that `git status` from refreshing (writing) the repo's index.
         self.logger.git_status_repos = [manyquad.__file__]
@@ -72,6 +78,7 @@ class ManyQuadRunner(OnPolicyRunner):
         self._end_iteration = 0
         self._saved_iteration = -1
         self._deadline: float | None = None
+        self._stopped_at = 0
 
     @property
     def iterations_done(self) -> int:
@@ -90,30 +97,58 @@ class ManyQuadRunner(OnPolicyRunner):
         try:
             super().learn(num_learning_iterations, init_at_random_ep_len=init_at_random_ep_len)
         except _TimeUp:
-            self.logger.stop_logging_writer()
-            self.current_learning_iteration = self._saved_iteration
-            print(f"time limit reached: stopped after iteration {self._saved_iteration} (checkpointed)", flush=True)
+            if self.logger.writer is not None:
+                self.logger.stop_logging_writer()
+            self.current_learning_iteration = self._stopped_at
+            print(f"time limit reached: stopped after iteration {self._stopped_at} (checkpointed)", flush=True)
             return
         self.current_learning_iteration = self._end_iteration  # rsl-rl leaves the last iteration's 0-based index
+
+    def _configure_multi_gpu(self) -> None:
+        """rsl-rl's set-up, with the CPU (gloo) allowed besides one GPU per rank (NCCL)."""
+        ctx = distributed.context_from_env()
+        if not ctx.enabled or self.device.startswith("cuda"):
+            super()._configure_multi_gpu()
+            return
+        self.gpu_world_size, self.is_distributed = ctx.world_size, True
+        self.gpu_local_rank, self.gpu_global_rank = ctx.local_rank, ctx.rank
+        self.cfg["multi_gpu"] = {"global_rank": ctx.rank, "local_rank": ctx.local_rank, "world_size": ctx.world_size}
+        distributed.init_process_group(ctx, self.device)
+
+    def _after_iteration(self, it: int) -> None:
+        """Every rank, after iteration ``it`` (0-based): check the ranks agree; stop in time, checkpointed."""
+        done = it + 1
+        if self.is_distributed and self.check_sync:
+            if not distributed.parameters_in_sync([self.alg.actor, self.alg.critic], self.device):
+                raise RuntimeError(f"iteration {done}: the ranks' policy parameters differ")
+            if self.gpu_global_rank == 0:
+                print(f"parameters in sync on {self.gpu_world_size} ranks after iteration {done}", flush=True)
+        time_up = self._deadline is not None and time.monotonic() >= self._deadline and done < self._end_iteration
+        if self.is_distributed:
+            time_up = distributed.broadcast_flag(time_up, self.device)
+        if time_up:
+            if self.logger.writer is not None:  # rank 0
+                self._write_checkpoint(done)
+            self._stopped_at = done
+            raise _TimeUp
 
     def save(self, path: str | None = None, infos: dict | None = None) -> None:
         """Checkpoint after rsl-rl's iteration ``current_learning_iteration`` (0-based): write ``model_<n>.pt``,
         ``n = current_learning_iteration + 1``, when ``n`` is a multiple of the save interval or the last one.
 
-        ``path`` (rsl-rl's name for the file) is ignored: files are named by ``n`` in the run folder.
+        ``path`` (rsl-rl's name for the file) is ignored: files are named by ``n`` in the run folder. rsl-rl calls
+        this on rank 0 only.
         """
         done = self.current_learning_iteration + 1
-        time_up = self._deadline is not None and time.monotonic() >= self._deadline and done < self._end_iteration
-        scheduled = done != self._saved_iteration and (done % self.save_interval == 0 or done == self._end_iteration)
-        if not (time_up or scheduled):
-            return
+        if done != self._saved_iteration and (done % self.save_interval == 0 or done == self._end_iteration):
+            self._write_checkpoint(done, infos)
+
+    def _write_checkpoint(self, done: int, infos: dict | None = None) -> None:
         state = self.alg.save()
         state["iter"] = done
         state["infos"] = {**self.infos, **(infos or {}), "learning_rate": self.alg.learning_rate, "iterations": done}
         save_checkpoint(self.run_dir, state, done)
         self._saved_iteration = done
-        if time_up:
-            raise _TimeUp
 
     def load(
         self, path: str | Path, load_cfg: dict | None = None, strict: bool = True, map_location: str | None = None

@@ -12,6 +12,7 @@ from typing import Any
 import torch
 
 from manyquad.kernels.env_step import OBS_VERSION
+from manyquad.training import distributed
 from manyquad.training.checkpoint import atomic_write, latest_checkpoint, list_checkpoints, remove_partial_files
 from manyquad.training.config import TrainConfig, config_from_dict
 from manyquad.training.env_factory import resolve_env_factory
@@ -44,13 +45,18 @@ def train(
     env_factory: str | None = None,
     verbose: bool = False,
     time_limit_s: float | None = None,
+    check_sync: bool = False,
 ) -> ManyQuadRunner:
     """Train ``cfg`` in ``run_dir``; return the runner (its ``iterations_done`` is where the run stopped).
 
     A new run makes ``max_iterations`` iterations (default: the config's). ``resume=True`` restores the run's last
     complete checkpoint and makes ``max_iterations`` more, or continues to the config's total.
     ``time_limit_s``: stop (checkpointed) at the first iteration boundary this many seconds after the start.
+    Under ``torchrun`` each rank runs its share of ``cfg``'s envs (``distributed.rank_config``); ``check_sync``
+    verifies after every update that all ranks hold the same parameters.
     """
+    ctx = distributed.context_from_env()
+    full_cfg, cfg = cfg, distributed.rank_config(cfg, ctx)
     started = time.monotonic()
     run_dir = Path(run_dir)
     if resume:
@@ -75,8 +81,9 @@ def train(
         "robot_names": list(env.robot_names),
         "obs_version": OBS_VERSION,
     }
-    if not resume:
-        _write_resolved_config(run_dir, cfg, infos)
+    infos["train_config"] = full_cfg.to_dict()  # the whole run's config, not this rank's share
+    if not resume and ctx.is_main:
+        _write_resolved_config(run_dir, full_cfg, infos)
     runner = ManyQuadRunner(
         env,
         train_cfg,
@@ -86,6 +93,7 @@ def train(
         infos=infos,
         robot_names=list(env.robot_names),
         verbose=verbose,
+        check_sync=check_sync,
     )
     if resume:
         runner.load(checkpoint)
@@ -106,7 +114,8 @@ def train(
         return runner
     deadline = started + time_limit_s if time_limit_s is not None else None
     runner.learn(end - start, init_at_random_ep_len=cfg.runner.random_initial_episode_length, deadline=deadline)
-    print(f"done: {runner.iterations_done} iterations, last checkpoint {latest_checkpoint(run_dir)}")
+    if ctx.is_main:
+        print(f"done: {runner.iterations_done} iterations, last checkpoint {latest_checkpoint(run_dir)}")
     return runner
 
 
