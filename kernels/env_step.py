@@ -73,6 +73,47 @@ def base_quat(joint_q: wp.array2d[float], w: int) -> wp.quat:
 
 
 @wp.func
+def ground_height(
+    heights: wp.array2d[float], origin_x: float, origin_y: float, spacing: float, x: float, y: float
+) -> float:
+    """Ground height [m] under the point (x, y) [m]: bilinear in the grid ``heights`` (rows = y, cols = x),
+    whose entry [i, j] lies at (origin_x + j spacing, origin_y + i spacing) [m]; 0 outside the grid."""
+    fx = (x - origin_x) / spacing
+    fy = (y - origin_y) / spacing
+    rows = heights.shape[0]
+    cols = heights.shape[1]
+    if fx < 0.0 or fy < 0.0 or fx > float(cols - 1) or fy > float(rows - 1):
+        return 0.0
+    j0 = wp.min(int(wp.floor(fx)), cols - 1)
+    i0 = wp.min(int(wp.floor(fy)), rows - 1)
+    j1 = wp.min(j0 + 1, cols - 1)
+    i1 = wp.min(i0 + 1, rows - 1)
+    u = wp.clamp(fx - float(j0), 0.0, 1.0)
+    v = wp.clamp(fy - float(i0), 0.0, 1.0)
+    top = heights[i0, j0] * (1.0 - u) + heights[i0, j1] * u
+    bottom = heights[i1, j0] * (1.0 - u) + heights[i1, j1] * u
+    return top * (1.0 - v) + bottom * v
+
+
+@wp.kernel
+def sample_ground_height(
+    # Model:
+    heights: wp.array2d[float],
+    origin_x: float,
+    origin_y: float,
+    spacing: float,
+    # Data in:
+    points_in: wp.array[wp.vec2],
+    # Data out:
+    height_out: wp.array[float],
+):
+    """:func:`ground_height` [m] under each point (x, y) [m] (tests and tools)."""
+    i = wp.tid()
+    p = points_in[i]
+    height_out[i] = ground_height(heights, origin_x, origin_y, spacing, p[0], p[1])
+
+
+@wp.func
 def world_is_finite(joint_q: wp.array2d[float], joint_qd: wp.array2d[float], w: int) -> bool:
     # A sum is non-finite if any term is (inf - inf = nan): one branch-free pass per array.
     total = float(0.0)  # float(): a dynamic variable, mutated in the loop below
@@ -110,6 +151,10 @@ def evaluate_step(
     base_shape: wp.array[int],
     shape_transform: wp.array[wp.transform],
     shape_scale: wp.array[wp.vec3],
+    ground_heights: wp.array2d[float],
+    ground_origin_x: float,
+    ground_origin_y: float,
+    ground_spacing: float,
     max_episode_length: int,
     forward_max: float,
     forward_weight: float,
@@ -143,7 +188,9 @@ def evaluate_step(
     ``reward = w_f min(dx, forward_max) - w_o |rpy - rpy_at_reset| - w_e |tau . (q'_t - q'_{t-1})|``, with
     ``dx`` the base's world-x progress over the step [m] and the yaw difference wrapped to [-pi, pi].
     A fall: base below ``min_height_fraction`` of its nominal height, tilt above ``max_tilt`` [rad], or the
-    base box's lowest corner below ``base_contact_height`` [m]. A non-finite state counts in ``nan_count``,
+    base box's lowest corner below ``base_contact_height`` [m]. Heights are above the ground under the base
+    origin (resp. the box centre): :func:`ground_height` of the grid ``ground_heights`` with its origin and
+    spacing [m]. A non-finite state counts in ``nan_count``,
     ends the episode and earns no reward. ``metrics_out`` rows: forward velocity dx / control_dt [m/s], tilt
     [rad].
     """
@@ -192,8 +239,13 @@ def evaluate_step(
         axis = wp.vec3(0.0)
         axis[i] = 1.0
         lowest -= wp.abs(wp.quat_rotate(rot, axis)[2]) * half[i]
+    centre = wp.transform_get_translation(box)
+    lowest -= ground_height(ground_heights, ground_origin_x, ground_origin_y, ground_spacing, centre[0], centre[1])
+    base_height = joint_q_in[w, 2] - ground_height(
+        ground_heights, ground_origin_x, ground_origin_y, ground_spacing, joint_q_in[w, 0], joint_q_in[w, 1]
+    )
     reason = DONE_NONE
-    if joint_q_in[w, 2] < min_height_fraction * nominal_height[w]:
+    if base_height < min_height_fraction * nominal_height[w]:
         reason = DONE_LOW
     elif tilt > max_tilt:
         reason = DONE_TILT
@@ -210,7 +262,6 @@ def evaluate_step(
 def reset_done_worlds(
     # Model:
     q_index: wp.array2d[int],
-    qd_index: wp.array2d[int],
     nominal_q: wp.array2d[float],
     nominal_height: wp.array[float],
     seed: int,
@@ -291,6 +342,10 @@ def write_observation(
     foot_radius: wp.array[float],
     shape_body: wp.array[int],
     shape_transform: wp.array[wp.transform],
+    ground_heights: wp.array2d[float],
+    ground_origin_x: float,
+    ground_origin_y: float,
+    ground_spacing: float,
     contact_height: float,
     # Data in:
     joint_q_in: wp.array2d[float],
@@ -308,8 +363,9 @@ def write_observation(
 ):
     """Assemble one observation row per world (layout: :data:`OBS_LAYOUT`).
 
-    A foot is in contact when its sphere's lowest point is within ``contact_height`` [m] of the ground
-    plane (z = 0). Velocities are rotated into the base frame; gravity is the base-frame unit vector.
+    A foot is in contact when its sphere's lowest point is within ``contact_height`` [m] of the ground under
+    the sphere's centre (:func:`ground_height` of the grid ``ground_heights``, origin and spacing [m]).
+    Velocities are rotated into the base frame; gravity is the base-frame unit vector.
     """
     w = wp.tid()
     q = base_quat(joint_q_in, w)
@@ -323,7 +379,8 @@ def write_observation(
     for leg in range(LEGS):
         s = foot_shape[w, leg]
         p = wp.transform_point(body_q_in[shape_body[s]], wp.transform_get_translation(shape_transform[s]))
-        contact = wp.where(p[2] - foot_radius[w] < contact_height, 1.0, 0.0)
+        ground = ground_height(ground_heights, ground_origin_x, ground_origin_y, ground_spacing, p[0], p[1])
+        contact = wp.where(p[2] - foot_radius[w] - ground < contact_height, 1.0, 0.0)
         foot_contact_out[w, leg] = contact
         obs_out[w, 9 + leg] = contact
         f = foot_pos_b_in[w, leg]

@@ -9,10 +9,11 @@ import newton
 import numpy as np
 from evaluation_helpers import run_cli
 
-from manyquad.envs import EnvConfig, ManyQuadrupedEnv
+from manyquad.envs import EnvConfig, ManyQuadrupedEnv, TerrainConfig
 from manyquad.envs.env import FOOT_CONTACT_HEIGHT
 from manyquad.evaluation.recorder import RolloutRecorder
-from manyquad.evaluation.terrain import Terrain, ground_replaced_by, terrain_contact
+from manyquad.evaluation.terrain import terrain_contact
+from manyquad.sim.terrain import heightfield_grid
 
 
 def test_heldout_table(checkpoint, tmp_path):
@@ -44,22 +45,22 @@ def test_terrain_table(checkpoint, tmp_path):
 
 
 def test_terrain_heights():
-    field = Terrain(roughness=0.04, length=5.0, seed=3)
-    z = field.heights()
-    assert z.shape == (len(field.grid_y), len(field.grid_x))
+    terrain = TerrainConfig(kind="heightfield", roughness=0.04, length=5.0, seed=3)
+    field = heightfield_grid(terrain)
+    z = field.heights.astype(np.float64)
+    assert z.shape == (len(field.ys), len(field.xs))
     assert np.all(np.abs(z) <= 0.02) and np.ptp(z) > 0.03
-    assert np.all(z[:, np.abs(field.grid_x) <= field.flat_x] == 0.0)  # the start is flat
+    assert np.all(z[:, np.abs(field.xs) <= terrain.flat_x] == 0.0)  # the start is flat
     j, i = 40, 7
-    assert math.isclose(float(field.height_at(field.grid_x[j], field.grid_y[i])), z[i, j], abs_tol=1e-12)
-    mid = field.height_at(0.5 * (field.grid_x[j] + field.grid_x[j + 1]), field.grid_y[i])
+    assert math.isclose(float(field.height_at(field.xs[j], field.ys[i])), z[i, j], abs_tol=1e-12)
+    mid = field.height_at(0.5 * (field.xs[j] + field.xs[j + 1]), field.ys[i])
     assert math.isclose(float(mid), 0.5 * (z[i, j] + z[i, j + 1]), abs_tol=1e-12)
 
 
 def test_env_on_terrain_keeps_its_shape_layout_and_steps():
-    field = Terrain(roughness=0.03, length=5.0)
-    with ground_replaced_by(field):
-        env = ManyQuadrupedEnv(EnvConfig(robots={"a1": 1, "go1": 1}, use_graph=False))
-    assert newton.ModelBuilder.add_ground_plane.__name__ == "add_ground_plane"  # restored
+    terrain = TerrainConfig(kind="heightfield", roughness=0.03, length=5.0)
+    env = ManyQuadrupedEnv(EnvConfig(robots={"a1": 1, "go1": 1}, use_graph=False, terrain=terrain))
+    field = env.ground_grid
     g = env.groups[0]
     shape_type, shape_world = g.model.shape_type.numpy(), g.model.shape_world.numpy()
     assert np.count_nonzero(shape_world == -1) == 1  # one global ground shape, as the env's indexing assumes
@@ -73,4 +74,4 @@ def test_env_on_terrain_keeps_its_shape_layout_and_steps():
     assert np.all(np.isfinite(rec.data["foot_pos_w"])) and env.nan_resets == 0
     radius = np.array([a.params.foot_radius for a in g.assets])[None, :, None]
     contact = terrain_contact(field, rec.data["foot_pos_w"], radius, FOOT_CONTACT_HEIGHT)
-    assert np.array_equal(contact, rec.data["foot_contact"])  # on the flat start both tests agree
+    assert np.array_equal(contact, rec.data["foot_contact"])  # the env and the host test the same field

@@ -2,30 +2,39 @@
 # The whole GPU job, on the GPU machine (one H100/H200, no package index): install, benchmark, train
 # (resuming from the run carried in .gpu_run/), evaluate. Everything it writes goes under $OUT.
 #
-#   STAGES="bench train eval" TRAIN_SECONDS=480 bash train/gpu/run.sh
+#   STAGES="bench train eval" CALL_SECONDS=570 bash train/gpu/run.sh
 #
 # Start each call with `source .gpu/install.sh` (../shared/gpu/README.md). A call may last 10 minutes:
-# training stops itself after TRAIN_SECONDS and leaves a checkpoint; the next call resumes from it
-# when .gpu_run/ (carried back from this call's $OUT/run.tar) holds it.
+# training stops itself in time (CALL_SECONDS) and leaves a checkpoint in .gpu_run/run; the next
+# call on the same warm machine resumes from it (or carry .gpu_run/ to a fresh machine).
 set -uo pipefail
 : "${OUT:?set OUT to the output folder}"
 STAGES=${STAGES:-"bench train eval"}
-TRAIN_SECONDS=${TRAIN_SECONDS:-480}
+CALL_SECONDS=${CALL_SECONDS:-570}   # the call's budget: training gets what the other stages leave
+EVAL_SECONDS=${EVAL_SECONDS:-60}    # kept back for evaluation and packing the results
+started=$(date +%s)
 BENCH_ENVS=${BENCH_ENVS:-"4096 8192 16384"}
 CONFIG=${CONFIG:-paper}
 export PYTHONUNBUFFERED=1 NCCL_NVLS_ENABLE=0
 log=$OUT/log.txt
 exec > >(tee -a "$log") 2>&1
 
-python3 -m pip install -q --no-deps --no-build-isolation --no-index -e . || exit 1
+# Install the project itself; if the machine's setuptools is too old to build it, lay the package out by hand.
+if ! python3 -m pip install -q --no-deps --no-build-isolation --no-index -e .; then
+  rm -rf /tmp/mq && mkdir -p /tmp/mq && cp -r src/manyquad /tmp/mq/ && cp -r kernels /tmp/mq/manyquad/kernels \
+    && cp -r assets_usd /tmp/mq/manyquad/assets && export PYTHONPATH=/tmp/mq:$PYTHONPATH
+fi
+manyquad() { python3 -m manyquad.cli "$@"; }
 nvidia-smi --query-gpu=name,memory.total,driver_version --format=csv,noheader | tee "$OUT/card.txt"
 
 for stage in $STAGES; do
   case $stage in
     bench)
+      kernels=(--kernels)  # kernel-vs-solver timing at the first size only (it builds the models again)
       for n in $BENCH_ENVS; do
         echo "== manyquad bench --envs $n"
-        manyquad bench --device cuda:0 --envs "$n" --steps 200 --kernels --json > "$OUT/bench_$n.json" && cat "$OUT/bench_$n.json"
+        manyquad bench --device cuda:0 --envs "$n" --steps 200 "${kernels[@]}" --json > "$OUT/bench_$n.json"
+        cat "$OUT/bench_$n.json"; kernels=()
       done
       echo "== floor benchmarks (../shared/gpu, copied to train/gpu/floor)"
       python3 train/gpu/floor/bench_floor.py 4096 16384
@@ -34,6 +43,8 @@ for stage in $STAGES; do
       python3 train/gpu/floor/bench_ppo_floor.py
       ;;
     train)
+      TRAIN_SECONDS=$(( CALL_SECONDS - ($(date +%s) - started) - EVAL_SECONDS ))
+      [ "$TRAIN_SECONDS" -gt 60 ] || { echo "== no time left to train ($TRAIN_SECONDS s)"; continue; }
       if [ -f .gpu_run/run/checkpoint_latest.json ]; then
         echo "== manyquad train --resume .gpu_run/run"
         manyquad train --resume .gpu_run/run --device cuda:0 --time-limit "$TRAIN_SECONDS"

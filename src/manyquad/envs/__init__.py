@@ -1,6 +1,16 @@
-"""The vectorized multi-robot environment and its rsl-rl adapter (torch lives here)."""
+"""The vectorized multi-robot environment and its rsl-rl adapter (torch lives here).
 
-from manyquad.envs.config import EnvConfig, ResetConfig, RewardConfig, TerminationConfig
-from manyquad.envs.env import ManyQuadrupedEnv
+The env is imported on first use, so that ``manyquad.envs.commands`` (the CLI's parser) loads no physics.
+"""
 
-__all__ = ["EnvConfig", "ManyQuadrupedEnv", "ResetConfig", "RewardConfig", "TerminationConfig"]
+from manyquad.envs.config import EnvConfig, ResetConfig, RewardConfig, TerminationConfig, TerrainConfig
+
+__all__ = ["EnvConfig", "ManyQuadrupedEnv", "ResetConfig", "RewardConfig", "TerminationConfig", "TerrainConfig"]
+
+
+def __getattr__(name: str):
+    if name == "ManyQuadrupedEnv":
+        from manyquad.envs.env import ManyQuadrupedEnv
+
+        return ManyQuadrupedEnv
+    raise AttributeError(f"module 'manyquad.envs' has no attribute {name!r}")

@@ -25,6 +25,7 @@ from manyquad.kernels.cpg import ACTION_DIM, MU_MIN
 from manyquad.sim.controller import CpgController
 from manyquad.sim.groups import RobotGroup, SimConfig, build_groups
 from manyquad.sim.stepping import GroupStepper
+from manyquad.sim.terrain import make_ground
 
 FOOT_CONTACT_HEIGHT = 0.005
 """A foot touches the ground when its sphere's lowest point is within this height of it [m]."""
@@ -61,7 +62,9 @@ class ManyQuadrupedEnv(VecEnv):
         self.wp_device = wp.get_device(cfg.device)
         self.device = str(self.wp_device) if not self.wp_device.is_cpu else "cpu"
         sim_config = SimConfig(physics_dt=cfg.physics_dt, control_mode="torque")
-        self.groups = build_groups(cfg.robots, self.wp_device, sim_config)
+        ground, self.ground_grid = make_ground(cfg.terrain)
+        self.groups = build_groups(cfg.robots, self.wp_device, sim_config, ground=ground)
+        self._ground_heights = self.ground_grid.to_device(self.wp_device)
         self.num_envs = sum(g.world_count for g in self.groups)
         self.num_actions = ACTION_DIM
         self.max_episode_length = cfg.max_episode_length
@@ -155,6 +158,11 @@ class ManyQuadrupedEnv(VecEnv):
             state.joint_qd.reshape((worlds, g.dof_stride)),
         )
 
+    def _ground_args(self) -> tuple[wp.array, float, float, float]:
+        """The kernels' ground: heights (rows, cols) [m], grid origin x, y [m] and spacing [m]."""
+        grid = self.ground_grid
+        return self._ground_heights, float(grid.origin_x), float(grid.origin_y), float(grid.spacing)
+
     def _simulate_and_evaluate(self, rt: _GroupRuntime) -> None:
         g, cfg, dev = rt.group, self.cfg, self.wp_device
         joint_q, joint_qd = self._views(g, g.state_0)
@@ -178,6 +186,7 @@ class ManyQuadrupedEnv(VecEnv):
                 g.base_shape,
                 g.model.shape_transform,
                 g.model.shape_scale,
+                *self._ground_args(),
                 cfg.max_episode_length,
                 cfg.v_max * cfg.control_dt,
                 r.forward_weight,
@@ -217,7 +226,6 @@ class ManyQuadrupedEnv(VecEnv):
             dim=g.world_count,
             inputs=[
                 g.q_index,
-                g.qd_index,
                 rt.nominal_q,
                 rt.nominal_height,
                 cfg.seed,
@@ -258,6 +266,7 @@ class ManyQuadrupedEnv(VecEnv):
                 rt.foot_radius,
                 g.model.shape_body,
                 g.model.shape_transform,
+                *self._ground_args(),
                 FOOT_CONTACT_HEIGHT,
                 joint_q,
                 joint_qd,

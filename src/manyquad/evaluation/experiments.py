@@ -78,11 +78,10 @@ def terrain(
 ) -> list[dict[str, Any]]:
     """The same robots on flat ground and on a random heightfield (:mod:`manyquad.evaluation.terrain`).
 
-    On the heightfield the duty factor uses contacts against the field's height; the policy's own observation
-    still flags contact by height above z = 0 (the env's limitation, see the terrain module).
+    The env on the heightfield flags foot contact (the policy's observation and the duty factor) against the
+    field's height under each foot.
     """
-    from manyquad.envs.env import FOOT_CONTACT_HEIGHT
-    from manyquad.evaluation.terrain import Terrain, ground_replaced_by, terrain_contact
+    from manyquad.evaluation.terrain import terrain_config
 
     flat = make_policy_env(checkpoint, robots, device=device)
     rows = []
@@ -90,21 +89,10 @@ def terrain(
     masses = robot_masses(flat.env)
     for name in rec.robot_names:
         rows.append({**robot_summary(rec, name, masses[name]), "ground": "flat"})
-    field = Terrain(roughness=roughness, length=2.0 * seconds + 5.0, seed=seed)
-    with ground_replaced_by(field):
-        rough = make_policy_env(checkpoint, list(rec.robot_names), device=device)
+    field = terrain_config(roughness, seconds, seed)
+    rough = make_policy_env(checkpoint, list(rec.robot_names), device=device, terrain=field)
     rec = record_rollout(rough, seconds)
-    radius = np.array([_foot_radius(rough.env, int(robot)) for robot in rec.env_robot])
-    contact = terrain_contact(field, rec.data["foot_pos_w"], radius[None, :, None], FOOT_CONTACT_HEIGHT)
     for name in rec.robot_names:
-        row = robot_summary(rec, name, masses[name], foot_contact=contact)
+        row = robot_summary(rec, name, masses[name])
         rows.append({**row, "ground": f"rough {roughness * 100:g} cm"})
     return sorted(rows, key=lambda row: (row["robot"], row["ground"] != "flat"))
-
-
-def _foot_radius(env, robot_index: int) -> float:
-    name = env.robot_names[robot_index]
-    for g in env.groups:
-        if name in g.robots:
-            return float(g.assets[g.robots.index(name)].params.foot_radius)
-    raise KeyError(name)

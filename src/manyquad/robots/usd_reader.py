@@ -15,7 +15,7 @@ import numpy as np
 import warp as wp
 from pxr import Usd
 
-from manyquad.assets import ASSET_DIR
+from manyquad.assets import ASSET_DIR, robot_names
 from manyquad.robots.authoring import NAMESPACE, ROBOT_ATTRIBUTES, ROOT_PATH, USD_SCHEMA_VERSION, joint_label
 from manyquad.robots.spec import JOINT_NAMES, LEG_COUNT, LEG_NAMES, LegGeometry
 
@@ -92,7 +92,7 @@ def robot_usd_path(name: str) -> Path:
 
 
 def library_robot_names() -> list[str]:
-    return sorted(p.stem for p in ASSET_DIR.glob("*.usda"))
+    return robot_names()
 
 
 def _read_attributes(path: Path, prim: Usd.Prim) -> dict:

@@ -12,7 +12,7 @@ batched kernels: arrays are world-major, legs ordered FL, FR, HL, HR.
 from __future__ import annotations
 
 import copy
-from collections.abc import Mapping, Sequence
+from collections.abc import Callable, Mapping, Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
 
@@ -157,8 +157,13 @@ def build_group(
     assets: Mapping[str, RobotAsset],
     device: str | wp.context.Device | None = None,
     config: SimConfig | None = None,
+    ground: Callable[[newton.ModelBuilder], None] | None = None,
 ) -> RobotGroup:
-    """One model holding ``mix[name]`` worlds of each robot in ``names`` (which must share a topology)."""
+    """One model holding ``mix[name]`` worlds of each robot in ``names`` (which must share a topology).
+
+    ``ground`` adds the ground to the scene builder, after the worlds, as global shapes (default: Newton's
+    ground plane at z = 0; see :func:`manyquad.sim.terrain.make_ground`).
+    """
     config = config or SimConfig()
     device = wp.get_device(device)
     keys = {topology_key(assets[n]) for n in names}
@@ -171,7 +176,10 @@ def build_group(
     scene = newton.ModelBuilder()
     for r in world_robot:
         scene.add_world(robots[r])
-    scene.add_ground_plane()
+    if ground is None:
+        scene.add_ground_plane()
+    else:
+        ground(scene)
     model = scene.finalize(device=device)
     solver = newton.solvers.SolverMuJoCo(model, separate_worlds=True, njmax=config.njmax, nconmax=config.nconmax)
 
@@ -231,8 +239,12 @@ def build_groups(
     config: SimConfig | None = None,
     usd_dir: str | Path | None = None,
     groups: Sequence[Sequence[str]] | None = None,
+    ground: Callable[[newton.ModelBuilder], None] | None = None,
 ) -> list[RobotGroup]:
-    """One :class:`RobotGroup` per topology group of ``mix`` ({robot name: world count})."""
+    """One :class:`RobotGroup` per topology group of ``mix`` ({robot name: world count}).
+
+    ``ground``: passed to each :func:`build_group` (default: Newton's ground plane).
+    """
     for name, count in mix.items():
         if not isinstance(count, int) or count < 1:
             raise ValueError(f"robot mix: {name!r} needs a positive integer world count, got {count!r}")
@@ -240,4 +252,4 @@ def build_groups(
         raise ValueError("robot mix is empty")
     assets = load_assets(list(mix), usd_dir, config)
     groups = groups or group_by_topology(assets)
-    return [build_group(list(g), mix, assets, device, config) for g in groups]
+    return [build_group(list(g), mix, assets, device, config, ground) for g in groups]
