@@ -50,9 +50,11 @@ def add_parser(subparsers: argparse._SubParsersAction) -> None:
     payload.set_defaults(func=_payload)
     terrain.set_defaults(func=_terrain)
 
-    export = subparsers.add_parser("export", help="export the policy (normalizer + actor mean) as ONNX")
+    export = subparsers.add_parser(
+        "export", help="export the policy as ONNX (normalizer + actor mean), or as a small .pt for policies/"
+    )
     _checkpoint(export)
-    export.add_argument("-o", "--out", type=Path, required=True, help="output .onnx file")
+    export.add_argument("-o", "--out", type=Path, required=True, help="output .onnx, or .pt (actor + infos only)")
     export.set_defaults(func=_export)
 
 
@@ -153,8 +155,14 @@ def _terrain(args: argparse.Namespace) -> int:
 
 def _export(args: argparse.Namespace) -> int:
     _check(args)
-    from manyquad.evaluation.export import export_onnx
+    from manyquad.evaluation.export import export_onnx, export_policy
 
+    if args.out.suffix == ".pt":
+        path = export_policy(args.checkpoint, args.out)
+        print(f"wrote {path}: the actor with its normalizer and the run's infos ({path.stat().st_size:,} bytes)")
+        return 0
+    if args.out.suffix != ".onnx":
+        raise SystemExit(f"export: -o must end in .onnx or .pt, got {args.out}")
     path = export_onnx(args.checkpoint, args.out)
     print(f"wrote {path}: input `obs` (batch, 53), output `actions` (batch, 8), normalizer included")
     return 0

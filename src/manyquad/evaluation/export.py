@@ -1,4 +1,5 @@
-"""``manyquad export``: a checkpoint's actor as ONNX, observation normalizer included, deterministic (mean) output.
+"""``manyquad export``: a checkpoint's actor as ONNX, observation normalizer included, deterministic (mean) output;
+or (``-o NAME.pt``) the checkpoint stripped to what a policy needs, for ``policies/``.
 
 The graph is rsl-rl's own export module (``MLPModel.as_onnx``: normalizer, MLP, the Gaussian head's mean), traced
 with a dynamic batch dimension: input ``obs`` (batch, 53) float32, output ``actions`` (batch, 8), the raw action
@@ -46,4 +47,19 @@ def export_onnx(checkpoint: str | Path, out_path: str | Path) -> Path:
         external_data=False,
         verbose=False,
     )
+    return out_path
+
+
+POLICY_KEYS = ("actor_state_dict", "iter", "infos")
+"""What a shipped policy keeps of a training checkpoint (the critic and the optimizer stay behind)."""
+
+
+def export_policy(checkpoint: str | Path, out_path: str | Path) -> Path:
+    """Write the checkpoint's actor (with its normalizer) and infos to ``out_path``: a small file that
+    ``manyquad play`` / ``eval`` load like a checkpoint. Returns the path."""
+    state, _ = load_policy_checkpoint(checkpoint, "cpu")
+    policy = {key: state[key] for key in POLICY_KEYS}
+    out_path = Path(out_path)
+    out_path.parent.mkdir(parents=True, exist_ok=True)
+    torch.save(policy, out_path)
     return out_path
