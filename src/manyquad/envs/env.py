@@ -10,6 +10,7 @@ copy; rows are envs, grouped by topology group, interleaving the robots inside a
 
 from __future__ import annotations
 
+import contextlib
 from dataclasses import dataclass
 
 import newton
@@ -120,9 +121,10 @@ class ManyQuadrupedEnv(VecEnv):
 
         self._graph = None
         self._use_graph = cfg.use_graph and (self.wp_device.is_cpu or wp.is_mempool_enabled(self.wp_device))
-        for rt in self._runtimes:
-            self._reset_and_observe(rt)
-        self._done.zero_()
+        with self._on_torch_stream():
+            for rt in self._runtimes:
+                self._reset_and_observe(rt)
+            self._done.zero_()
 
     # ------------------------------------------------------------------------------------------
     # Construction
@@ -288,7 +290,18 @@ class ManyQuadrupedEnv(VecEnv):
             self._reset_and_observe(rt)
         wp.launch(k.advance_counter, dim=1, inputs=[self._rng_counter], device=self.wp_device)
 
+    def _on_torch_stream(self) -> contextlib.AbstractContextManager:
+        """On CUDA, Warp launches on torch's current stream: torch's action copy before the step and its reads
+        of the results after it are then ordered with the step, without a host synchronization."""
+        if self.wp_device.is_cpu:
+            return contextlib.nullcontext()
+        return wp.ScopedStream(wp.stream_from_torch(torch.cuda.current_stream(self.wp_device.ordinal)))
+
     def _run_control_step(self) -> None:
+        with self._on_torch_stream():
+            self._dispatch_control_step()
+
+    def _dispatch_control_step(self) -> None:
         if not self._use_graph:
             self._control_step()
         elif self._graph is None:
