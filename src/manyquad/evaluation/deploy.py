@@ -87,10 +87,7 @@ class DeploymentController:
         self.geometry["knee_sign"] = f(geometry.knee_sign)
         self.joint_lower = f(geometry.joint_lower).reshape(-1)
         self.joint_upper = f(geometry.joint_upper).reshape(-1)
-        # As sim/controller.py: the leg's lateral foot offset in its HFE frame (leg vertical in the frontal plane).
-        self.y_lateral = f(
-            np.asarray(geometry.thigh)[:, 1] + np.asarray(geometry.calf)[:, 1] + np.asarray(geometry.foot)[:, 1]
-        )
+        self.y_lateral = f(geometry.foot_lateral)  # as sim/controller.py
         self.session = onnxruntime.InferenceSession(str(onnx_path), providers=["CPUExecutionProvider"])
         self.input_name = self.session.get_inputs()[0].name
         self.reset(theta=initial_phase)

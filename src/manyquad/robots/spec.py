@@ -177,6 +177,12 @@ class LegGeometry:
     joint_upper: np.ndarray
     """(4, joints_per_leg) [rad], mirrored for the right legs."""
 
+    @property
+    def foot_lateral(self) -> np.ndarray:
+        """(4,) signed y distance from the HFE joint to the foot centre with the leg vertical [m]: the
+        pattern formation's y target (pitch rotations leave y unchanged)."""
+        return self.thigh[:, 1] + self.calf[:, 1] + self.foot[:, 1]
+
 
 @dataclass(frozen=True, kw_only=True)
 class RobotSpec:
@@ -242,11 +248,6 @@ class RobotSpec:
 
     def knee_sign(self, leg: int) -> float:
         return KNEE_DIRECTIONS[self.joints.knee_front if leg in FRONT_LEGS else self.joints.knee_hind]
-
-    def foot_lateral_offset(self, leg: int) -> float:
-        """Signed y distance from the HFE joint to the foot centre with the leg vertical [m]."""
-        v = self.leg_vectors(leg)
-        return float(v["thigh"][1] + v["calf"][1] + v["foot"][1])
 
     def leg_geometry(self) -> LegGeometry:
         vecs = [self.leg_vectors(i) for i in range(LEG_COUNT)]

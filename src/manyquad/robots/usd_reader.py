@@ -16,7 +16,14 @@ import warp as wp
 from pxr import Usd
 
 from manyquad.assets import ASSET_DIR, robot_names
-from manyquad.robots.authoring import NAMESPACE, ROBOT_ATTRIBUTES, ROOT_PATH, USD_SCHEMA_VERSION, joint_label
+from manyquad.robots.authoring import (
+    NAMESPACE,
+    ROBOT_ATTRIBUTES,
+    ROOT_PATH,
+    USD_SCHEMA_VERSION,
+    joint_label,
+    link_names,
+)
 from manyquad.robots.spec import JOINT_NAMES, LEG_COUNT, LEG_NAMES, LegGeometry
 
 
@@ -166,10 +173,6 @@ def read_robot_params(path: str | Path) -> RobotParams:
     )
 
 
-def _link_names(dof: int) -> tuple[str, ...]:
-    return ("hip", "thigh", "calf", "foot")[: dof // LEG_COUNT]
-
-
 def load_robot_usd(path: str | Path, fixed_base_height: float | None = None) -> RobotAsset:
     """Import a robot USD file through ``ModelBuilder.add_usd`` and check its layout.
 
@@ -209,7 +212,7 @@ def load_robot_usd(path: str | Path, fixed_base_height: float | None = None) -> 
         raise RobotUsdError(path, "joints", "expected one floating base (free joint) and the leg joints only")
 
     body_of = {label: i for i, label in enumerate(builder.body_label)}
-    links = _link_names(params.dof)
+    links = link_names(params.dof)
     vectors = {k: np.zeros((LEG_COUNT, 3)) for k in ("hip_pos", "abd_offset", "thigh", "calf", "foot")}
     vector_of_joint = ("hip_pos", "abd_offset", "thigh", "calf")  # joint j sits at the end of this vector
     coords = np.zeros((LEG_COUNT, n), dtype=np.int32)

@@ -56,7 +56,7 @@ class CpgController:
         self.joint_lower = scalar(lambda a: a.geometry.joint_lower.reshape(-1))
         self.joint_upper = scalar(lambda a: a.geometry.joint_upper.reshape(-1))
         self.knee_sign = scalar(lambda a: a.geometry.knee_sign)
-        self.y_lateral = scalar(lambda a: a.geometry.thigh[:, 1] + a.geometry.calf[:, 1] + a.geometry.foot[:, 1])
+        self.y_lateral = scalar(lambda a: a.geometry.foot_lateral)
         self.segments = wp.array(group.world_param(lambda a: a.geometry.segments), dtype=int, device=device)
         self.hip_pos = vec3("hip_pos")
         self.abd_offset = vec3("abd_offset")

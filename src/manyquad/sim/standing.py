@@ -9,6 +9,7 @@ import numpy as np
 import warp as wp
 
 from manyquad.kernels.joint_pd import joint_pd
+from manyquad.sim.controller import CpgController
 from manyquad.sim.groups import RobotGroup
 from manyquad.sim.stepping import GroupStepper
 
@@ -58,12 +59,9 @@ def hold_standing_pose(group: RobotGroup, seconds: float, dt: float = 0.001) -> 
     newton.eval_fk(model, group.state_0.joint_q, group.state_0.joint_qd, group.state_0)
     before_substep = None
     if group.config.control_mode == "torque":
+        gains = CpgController(group, dt)  # the robots' Kp, Kd and torque limits per world
+        kp, kd, tau_max = gains.kp, gains.kd, gains.tau_max
         q_des = wp.array(group.world_param(lambda a: a.params.nominal_q.reshape(-1)), dtype=float, device=group.device)
-        kp = wp.array(group.world_param(lambda a: a.params.kp), dtype=float, device=group.device)
-        kd = wp.array(group.world_param(lambda a: a.params.kd), dtype=float, device=group.device)
-        tau_max = wp.array(
-            group.world_param(lambda a: a.params.max_torque.reshape(-1)), dtype=float, device=group.device
-        )
         q_des_prev = wp.clone(q_des)  # a constant target: no rate to feed forward
 
         def before_substep(state, control):
