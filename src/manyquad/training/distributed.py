@@ -76,6 +76,18 @@ def init_process_group(ctx: DistributedContext, device: str) -> None:
         torch.cuda.set_device(ctx.local_rank)
 
 
+def finish(ctx: DistributedContext) -> None:
+    """Leave the process group together once training ended on every rank.
+
+    Without it, a rank that exits while another still tears down gloo aborts at interpreter shutdown
+    ("terminate called without an active exception"), failing a run that trained correctly.
+    """
+    if not ctx.enabled or not torch.distributed.is_initialized():
+        return
+    torch.distributed.barrier()
+    torch.distributed.destroy_process_group()
+
+
 def broadcast_flag(flag: bool, device: str) -> bool:
     """Rank 0's ``flag`` on every rank."""
     value = torch.tensor([1 if flag else 0], dtype=torch.int32, device=device)

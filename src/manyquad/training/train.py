@@ -111,11 +111,13 @@ def train(
     )
     if end <= start:
         print(f"nothing to do: {start} iterations done, the run stops at {end}")
+        distributed.finish(ctx)
         return runner
     deadline = started + time_limit_s if time_limit_s is not None else None
     runner.learn(end - start, init_at_random_ep_len=cfg.runner.random_initial_episode_length, deadline=deadline)
     if ctx.is_main:
         print(f"done: {runner.iterations_done} iterations, last checkpoint {latest_checkpoint(run_dir)}")
+    distributed.finish(ctx)
     return runner
 
 
