@@ -37,7 +37,7 @@ critic_hidden_dims = [32, 32]
 
 [runner]
 num_steps_per_env = 8
-max_iterations = 2
+total_samples = 64  # 2 updates of the whole run's 2 x 2 envs x 8 steps (not of one rank's half)
 save_interval = 1
 """
     )

@@ -33,7 +33,7 @@ for stage in $STAGES; do
       kernels=(--kernels)  # kernel-vs-solver timing at the first size only (it builds the models again)
       for n in $BENCH_ENVS; do
         echo "== manyquad bench --envs $n"
-        manyquad bench --device cuda:0 --envs "$n" --steps 200 "${kernels[@]}" --json > "$OUT/bench_$n.json"
+        manyquad bench --device cuda:0 --envs "$n" --steps 200 --train "${kernels[@]}" --json > "$OUT/bench_$n.json"
         cat "$OUT/bench_$n.json"; kernels=()
       done
       echo "== floor benchmarks (../shared/gpu, copied to train/gpu/floor)"

@@ -6,6 +6,11 @@ fixed torques the robots would slowly collapse and touch the ground with more li
 is restored to the env's every :data:`WINDOW` control steps (outside the timing): both figures see
 the same contacts. The ratio env / bare is what our layer (CPG, IK, PD, observation, reward,
 resets, torch hand-off) costs.
+
+With ``--train`` the same env also runs full PPO iterations (rsl-rl, the paper's networks and settings;
+:mod:`manyquad.training.bench_iteration`), and the iteration's time is split into bare physics, our layer
+(env step minus physics), the policy's act and storage during the rollout, and the PPO update. The goal figure
+is end-to-end samples/s against the floor of bare physics plus PPO on the same models.
 """
 
 from __future__ import annotations
@@ -32,10 +37,56 @@ class BenchResult:
     control_steps: int
     physics_env_steps_per_s: float
     env_env_steps_per_s: float
+    training: TrainingBreakdown | None = None
 
     @property
     def ratio(self) -> float:
         return self.env_env_steps_per_s / self.physics_env_steps_per_s
+
+
+@dataclass
+class TrainingBreakdown:
+    """PPO iterations: samples/s as training runs them, and one iteration's time split by what spends it."""
+
+    samples_per_iteration: int
+    samples_per_s: float
+    iteration_s: float
+    """Wall time of one iteration as training runs it [s]."""
+    physics_s: float
+    """The env steps' time times the bare-physics share of an env step (env rate / physics rate)."""
+    our_layer_s: float
+    """The rest of the env steps: CPG, IK, PD, observation, reward, resets (negative within noise)."""
+    policy_act_s: float
+    ppo_update_s: float
+
+    @property
+    def split_s(self) -> float:
+        return self.physics_s + self.our_layer_s + self.policy_act_s + self.ppo_update_s
+
+    @property
+    def floor_ratio(self) -> float:
+        """Of the split iteration, bare physics + PPO (act, update) over the whole: the goal is >= 0.85."""
+        return (self.physics_s + self.policy_act_s + self.ppo_update_s) / self.split_s
+
+    def shares(self) -> dict[str, float]:
+        parts = ("physics_s", "our_layer_s", "policy_act_s", "ppo_update_s")
+        return {p.removesuffix("_s"): getattr(self, p) / self.split_s for p in parts}
+
+
+def _training_breakdown(env: ManyQuadrupedEnv, physics_rate: float, env_rate: float) -> TrainingBreakdown:
+    from manyquad.training.bench_iteration import paper_ppo_config, time_training_iterations
+
+    timing = time_training_iterations(env, paper_ppo_config(env))
+    physics_s = timing.env_step_s * env_rate / physics_rate
+    return TrainingBreakdown(
+        samples_per_iteration=timing.samples_per_iteration,
+        samples_per_s=timing.samples_per_s,
+        iteration_s=timing.iteration_s,
+        physics_s=physics_s,
+        our_layer_s=timing.env_step_s - physics_s,
+        policy_act_s=timing.act_s,
+        ppo_update_s=timing.update_s,
+    )
 
 
 def _mix(envs: int) -> dict[str, int]:
@@ -99,10 +150,11 @@ def _time_env(env: ManyQuadrupedEnv, steps: int) -> float:
     return steps * env.num_envs / (time.perf_counter() - start)
 
 
-def run_bench(device: str, envs: int, steps: int) -> BenchResult:
+def run_bench(device: str, envs: int, steps: int, train: bool = False) -> BenchResult:
     env = ManyQuadrupedEnv(EnvConfig(robots=_mix(envs), device=device))
     env_rate = _time_env(env, steps)
     physics_rate = _time_physics(env, steps)
+    training = _training_breakdown(env, physics_rate, env_rate) if train else None
     return BenchResult(
         device=f"{env.wp_device.alias} ({env.wp_device.name})",
         num_envs=env.num_envs,
@@ -110,14 +162,17 @@ def run_bench(device: str, envs: int, steps: int) -> BenchResult:
         control_steps=steps,
         physics_env_steps_per_s=physics_rate,
         env_env_steps_per_s=env_rate,
+        training=training,
     )
 
 
 def bench_command(args: argparse.Namespace) -> int:
-    result = run_bench(args.device, args.envs, args.steps)
+    result = run_bench(args.device, args.envs, args.steps, train=args.train)
     kernels = _kernel_timings(args.device, args.envs) if args.kernels else []
     if args.json:
         out = {**asdict(result), "ratio": result.ratio}
+        if result.training is not None:
+            out["training"].update(floor_ratio=result.training.floor_ratio, shares=result.training.shares())
         if kernels:
             out["kernels"] = [{**asdict(t), "ratio": t.ratio} for t in kernels]
         json.dump(out, sys.stdout, indent=2)
@@ -128,6 +183,10 @@ def bench_command(args: argparse.Namespace) -> int:
     print(f"bare physics      {result.physics_env_steps_per_s:12.0f} env steps/s")
     print(f"full env step     {result.env_env_steps_per_s:12.0f} env steps/s")
     print(f"ratio env/physics {result.ratio:12.3f}")
+    if (t := result.training) is not None:
+        print(f"training          {t.samples_per_s:12.0f} samples/s ({t.samples_per_iteration} per PPO iteration)")
+        print("  time per iteration: " + ", ".join(f"{k} {v:.1%}" for k, v in t.shares().items()))
+        print(f"  end-to-end / (bare physics + PPO) {t.floor_ratio:.3f}")
     for t in kernels:
         print(
             f"group {len(t.robots):2d} robots x {t.worlds:5d} worlds: our kernels {t.kernels_us:8.1f} us/substep, "

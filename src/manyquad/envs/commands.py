@@ -14,6 +14,11 @@ def add_parser(subparsers: argparse._SubParsersAction) -> None:
     bench.add_argument(
         "--kernels", action="store_true", help="also time our control kernels per substep against one solver step"
     )
+    bench.add_argument(
+        "--train",
+        action="store_true",
+        help="also time full PPO iterations (paper networks) and split their time: physics, our layer, act, update",
+    )
     bench.set_defaults(func=_bench)
 
 

@@ -102,11 +102,13 @@ def train(
             f"learning rate {runner.alg.learning_rate:.3e}"
         )
     start = runner.iterations_done
-    end = start + max_iterations if resume and max_iterations else max_iterations or cfg.max_iterations
+    # The whole run's length and batch (all ranks together), not this rank's share.
+    end = start + max_iterations if resume and max_iterations else max_iterations or full_cfg.max_iterations
+    share = f" ({env.num_envs} on this rank of {ctx.world_size})" if ctx.enabled else ""
     print(
-        f"train {cfg.name}: {len(cfg.env.robots)} robots, {env.num_envs} envs x {cfg.runner.num_steps_per_env} steps"
-        f" = {cfg.samples_per_update} samples per update, iterations {start + 1}..{end} on {cfg.env.device},"
-        f" run {run_dir}",
+        f"train {cfg.name}: {len(cfg.env.robots)} robots, {full_cfg.env.num_envs} envs{share}"
+        f" x {cfg.runner.num_steps_per_env} steps = {full_cfg.samples_per_update} samples per update,"
+        f" iterations {start + 1}..{end} on {cfg.env.device}, run {run_dir}",
         flush=True,
     )
     if end <= start:
