@@ -160,6 +160,7 @@ def evaluate_step(
     forward_weight: float,
     orientation_weight: float,
     energy_weight: float,
+    only_positive_total: int,
     min_height_fraction: float,
     max_tilt: float,
     base_contact_height: float,
@@ -186,7 +187,8 @@ def evaluate_step(
     """Reward, termination and time-out of one control step (DESIGN.md).
 
     ``reward = w_f min(dx, forward_max) - w_o |rpy - rpy_at_reset| - w_e |tau . (q'_t - q'_{t-1})|``, with
-    ``dx`` the base's world-x progress over the step [m] and the yaw difference wrapped to [-pi, pi].
+    ``dx`` the base's world-x progress over the step [m] and the yaw difference wrapped to [-pi, pi];
+    clipped at 0 from below if ``only_positive_total`` (the terms in ``reward_terms_out`` are not).
     A fall: base below ``min_height_fraction`` of its nominal height, tilt above ``max_tilt`` [rad], or the
     base box's lowest corner below ``base_contact_height`` [m]. Heights are above the ground under the base
     origin (resp. the box centre): :func:`ground_height` of the grid ``ground_heights`` with its origin and
@@ -224,7 +226,10 @@ def evaluate_step(
     reward_terms_out[w, 0] = forward_weight * forward
     reward_terms_out[w, 1] = -orientation_weight * orientation
     reward_terms_out[w, 2] = -energy_weight * energy
-    reward_out[w] = forward_weight * forward - orientation_weight * orientation - energy_weight * energy
+    total = forward_weight * forward - orientation_weight * orientation - energy_weight * energy
+    if only_positive_total != 0:
+        total = wp.max(total, 0.0)
+    reward_out[w] = total
 
     # Falls, relative to the robot's size.
     up = wp.quat_rotate(q, wp.vec3(0.0, 0.0, 1.0))

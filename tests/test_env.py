@@ -7,7 +7,7 @@ import pytest
 import torch
 import warp as wp
 
-from manyquad.envs import EnvConfig, ManyQuadrupedEnv, ResetConfig
+from manyquad.envs import EnvConfig, ManyQuadrupedEnv, ResetConfig, RewardConfig
 from manyquad.kernels import env_step as k
 
 MIX = {"a1": 2, "little_dog": 1, "hyq": 1, "dog1": 1}
@@ -75,6 +75,18 @@ def _rpy(q):
 
 
 def test_reward_terms_match_numpy(env):
+    assert env.cfg.reward.only_positive_total  # the default: the total is clipped at 0
+    _check_rewards_against_numpy(env)
+
+
+def test_unclipped_reward_total_matches_numpy():
+    env = ManyQuadrupedEnv(
+        EnvConfig(robots={"a1": 2, "hyq": 1}, seed=4, reward=RewardConfig(only_positive_total=False))
+    )
+    _check_rewards_against_numpy(env)
+
+
+def _check_rewards_against_numpy(env):
     gen = torch.Generator().manual_seed(1)
     for _ in range(5):
         env.step(_random_actions(env, gen))
@@ -104,7 +116,10 @@ def test_reward_terms_match_numpy(env):
             power = np.sum(tau[w, dofs[w]] * (qd1[w, dofs[w]] - qd0[w, dofs[w]]))
             energy = -cfg.reward.energy_weight * abs(power)
             np.testing.assert_allclose(terms[row], [forward, orientation, energy], rtol=1e-4, atol=1e-6)
-            assert rew[row].item() == pytest.approx(forward + orientation + energy, rel=1e-4, abs=1e-6)
+            total = forward + orientation + energy
+            if cfg.reward.only_positive_total:
+                total = max(total, 0.0)
+            assert rew[row].item() == pytest.approx(total, rel=1e-4, abs=1e-6)
 
 
 def test_reset_touches_only_done_envs(env):

@@ -22,6 +22,12 @@ class RewardConfig:
     """Weight of the penalty ``|rpy - rpy_at_reset|`` (Euclidean norm, yaw difference wrapped) [1/rad]."""
     energy_weight: float = 1e-5
     """Weight of the penalty ``|tau . (q'_t - q'_{t-1})|`` over the leg joints."""
+    only_positive_total: bool = True
+    """Clip each step's total reward at 0 from below (the terms are logged unclipped). Our choice, the paper being
+    silent: its code base (Isaac Gym, rsl-rl) is legged_gym's, whose default does this (``only_positive_rewards``).
+    Without it the orientation penalty makes every step's reward negative while the policy is still random, and
+    falling early becomes the best policy: on the 2-core VM, 45 iterations of ``train/configs/cpu.toml`` shortened
+    the mean episode from 9.9 s to 4.0 s while the action noise grew from 1.00 to 1.14."""
 
     def __post_init__(self):
         for name in ("forward_weight", "orientation_weight", "energy_weight"):

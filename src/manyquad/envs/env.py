@@ -194,6 +194,7 @@ class ManyQuadrupedEnv(VecEnv):
                 r.forward_weight,
                 r.orientation_weight,
                 r.energy_weight,
+                int(r.only_positive_total),
                 t.min_height_fraction,
                 t.max_tilt,
                 t.base_contact_height,

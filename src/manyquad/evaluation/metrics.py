@@ -3,6 +3,7 @@
 Definitions (over the recorded steps after ``warmup_s``, and over the robot's env rows):
 
 - ``forward_velocity``: mean of the base's world-x progress per control step / control_dt [m/s];
+- ``paper_forward_velocity``: the paper's figure for the robot where it states one (``evaluation.paper``), else None;
 - ``distance``: sum of that progress [m] (the jumps of a reset after a fall are not counted);
 - ``falls``: episodes ended by a fall (not a time-out);
 - ``tilt_deg``: mean angle between the base's z axis and the world's [deg];
@@ -21,6 +22,7 @@ from typing import Any
 
 import numpy as np
 
+from manyquad.evaluation.paper import PAPER_FORWARD_VELOCITY
 from manyquad.evaluation.recorder import Recording
 
 GRAVITY = 9.81
@@ -62,6 +64,7 @@ def robot_summary(
         "mass_kg": float(mass),
         "forward_velocity": float(np.mean(d["forward_velocity"])),
         "forward_velocity_std": float(np.std(d["forward_velocity"])),
+        "paper_forward_velocity": PAPER_FORWARD_VELOCITY.get(robot),
         "distance_m": distance,
         "falls": round(float(np.sum(d["fell"]))),
         "tilt_deg": float(np.degrees(np.mean(d["tilt"]))),

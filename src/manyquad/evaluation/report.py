@@ -9,6 +9,7 @@ from typing import Any
 
 TABLE_COLUMNS = (
     ("forward_velocity", "v_x [m/s]", "{:.3f}"),
+    ("paper_forward_velocity", "paper v_x", "{:.2f}"),
     ("falls", "falls", "{:d}"),
     ("tilt_deg", "tilt [deg]", "{:.2f}"),
     ("cost_of_transport", "CoT", "{:.3f}"),
