@@ -41,6 +41,13 @@ def add_parser(subparsers: argparse._SubParsersAction) -> None:
     play.add_argument("--env-factory", help="env class as module.path:callable (default: manyquad.envs)")
     play.set_defaults(func=_play)
 
+    curves = subparsers.add_parser("curves", help="plot a run's per-robot training curves (velocity, falls, episodes)")
+    curves.add_argument("run_dir", type=Path, help="a run folder of `manyquad train`")
+    curves.add_argument("-o", "--out", type=Path, required=True, help="output PNG")
+    curves.add_argument("--window", type=int, default=10, help="moving mean over this many iterations")
+    curves.add_argument("--json", type=Path, help="also write the last smoothed value of each curve as JSON")
+    curves.set_defaults(func=_curves)
+
 
 def resolve_config_path(name_or_path: str) -> Path:
     """A config file path as given, or ``<name>.toml`` in ``./train/configs`` or the source tree's."""
@@ -132,4 +139,28 @@ def _play(args: argparse.Namespace) -> int:
     if args.json:
         report = {"checkpoint": str(args.checkpoint), "seconds": args.seconds, "device": args.device, "robots": rows}
         args.json.write_text(json.dumps(report, indent=2) + "\n")
+    return 0
+
+
+def _curves(args: argparse.Namespace) -> int:
+    from manyquad.training.curves import plot_curves, read_curves, smooth
+
+    if args.window < 1:
+        raise SystemExit(f"curves: --window must be >= 1, got {args.window}")
+    try:
+        curves = read_curves(args.run_dir)
+    except (FileNotFoundError, ValueError) as exc:
+        raise SystemExit(f"curves: {exc}") from None
+    path = plot_curves(curves, args.out, window=args.window)
+    last = {
+        name: {stat: float(smooth(v, args.window)[-1]) for stat, v in stats.items()}
+        for name, stats in sorted(curves.robots.items())
+    }
+    print(f"{path}: {len(curves.samples)} iterations, {curves.samples[-1]:,} samples, {len(last)} robots")
+    for name, stats in last.items():
+        print(
+            f"  {name:14s} v_x {stats.get('forward_velocity', float('nan')):+.2f} m/s (last {args.window} iterations)"
+        )
+    if args.json:
+        args.json.write_text(json.dumps({"samples": int(curves.samples[-1]), "robots": last}, indent=2) + "\n")
     return 0

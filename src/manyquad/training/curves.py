@@ -1,0 +1,97 @@
+"""Training curves of a run folder: the per-robot statistics rsl-rl's writer logged, against samples seen.
+
+``manyquad curves RUN_DIR -o curves.png`` plots, per robot, the mean forward velocity, the fall rate and the
+episode length of each iteration's rollout (the env's ``extras["log"]``, TensorBoard tags
+``/robot/<name>/<stat>``) against the number of samples collected so far (iteration x samples per update, read
+from the run's ``config.json``).
+"""
+
+from __future__ import annotations
+
+import json
+from dataclasses import dataclass
+from pathlib import Path
+
+import numpy as np
+
+from manyquad.training.train import RESOLVED_CONFIG
+
+PLOTTED = (
+    ("forward_velocity", "forward velocity [m/s]"),
+    ("fall_rate", "falls per control step"),
+    ("episode_length", "time since reset [s]"),
+)
+"""The per-robot statistics plotted, one row of panels each, with their axis labels."""
+
+
+@dataclass
+class RunCurves:
+    samples: np.ndarray
+    """Samples collected by the end of each logged iteration, shape (iterations,)."""
+    robots: dict[str, dict[str, np.ndarray]]
+    """robot -> statistic -> value per logged iteration."""
+
+
+def read_curves(run_dir: str | Path) -> RunCurves:
+    """The per-robot curves of ``run_dir`` (all its TensorBoard event files, later values win on a step)."""
+    from tensorboard.backend.event_processing.event_accumulator import EventAccumulator
+
+    run_dir = Path(run_dir)
+    config = run_dir / RESOLVED_CONFIG
+    if not config.is_file():
+        raise FileNotFoundError(f"{run_dir}: no {RESOLVED_CONFIG} (not a manyquad run folder)")
+    samples_per_update = json.loads(config.read_text())["derived"]["samples_per_update"]
+    events = sorted(run_dir.glob("events.out.tfevents.*"))
+    if not events:
+        raise FileNotFoundError(f"{run_dir}: no TensorBoard event files")
+    values: dict[str, dict[int, float]] = {}
+    for path in events:  # one file per (resumed) training process, in the order written
+        acc = EventAccumulator(str(path), size_guidance={"scalars": 0})
+        acc.Reload()
+        for tag in acc.Tags()["scalars"]:
+            if tag.startswith("/robot/"):
+                values.setdefault(tag, {}).update({e.step: e.value for e in acc.Scalars(tag)})
+    if not values:
+        raise ValueError(f"{run_dir}: the event files hold no per-robot statistics (/robot/<name>/...)")
+    steps = sorted({s for series in values.values() for s in series})
+    robots: dict[str, dict[str, np.ndarray]] = {}
+    for tag, series in values.items():
+        _, _, name, stat = tag.split("/", 3)
+        robots.setdefault(name, {})[stat] = np.array([series.get(s, np.nan) for s in steps])
+    return RunCurves(samples=(np.array(steps) + 1) * samples_per_update, robots=robots)
+
+
+def smooth(values: np.ndarray, window: int) -> np.ndarray:
+    """Moving mean over the last ``window`` values (fewer at the start), NaN-aware."""
+    out = np.empty_like(values, dtype=float)
+    for i in range(len(values)):
+        chunk = values[max(0, i - window + 1) : i + 1]
+        finite = chunk[np.isfinite(chunk)]
+        out[i] = finite.mean() if finite.size else np.nan
+    return out
+
+
+def plot_curves(curves: RunCurves, path: str | Path, window: int = 10) -> Path:
+    """One column per statistic of :data:`PLOTTED`, one line per robot, smoothed over ``window`` iterations."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    fig, axes = plt.subplots(1, len(PLOTTED), figsize=(5.2 * len(PLOTTED), 4.6), squeeze=False)
+    cmap = plt.get_cmap("tab20")
+    for ax, (stat, label) in zip(axes[0], PLOTTED, strict=True):
+        for i, (name, stats) in enumerate(sorted(curves.robots.items())):
+            if stat in stats:
+                ax.plot(curves.samples / 1e6, smooth(stats[stat], window), color=cmap(i % 20), lw=1.2, label=name)
+        ax.set_xlabel("samples [millions]")
+        ax.set_ylabel(label)
+        ax.grid(alpha=0.3)
+    axes[0][0].legend(fontsize=7, ncol=2)
+    fig.suptitle(f"training curves per robot (moving mean over {window} iterations)")
+    fig.tight_layout()
+    path = Path(path)
+    path.parent.mkdir(parents=True, exist_ok=True)
+    fig.savefig(path, dpi=110)
+    plt.close(fig)
+    return path
