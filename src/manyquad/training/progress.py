@@ -6,6 +6,7 @@ import contextlib
 import datetime
 import io
 import statistics
+import time
 from collections.abc import Callable
 
 import torch
@@ -32,6 +33,8 @@ class ProgressLogger(Logger):
         self.last_line = ""
         self.after_iteration: Callable[[int], None] | None = None
         """Called on every rank after each iteration's log (the runner's time limit and sync check)."""
+        self.deadline: float | None = None
+        """``time.monotonic()`` at which the run stops for its time limit: the ETA is never later."""
 
     def process_env_step(
         self, rewards: torch.Tensor, dones: torch.Tensor, extras: dict, intrinsic_rewards: torch.Tensor | None = None
@@ -53,11 +56,14 @@ class ProgressLogger(Logger):
         samples = self.cfg["num_steps_per_env"] * self.num_envs * self.gpu_world_size
         done = it + 1 - start_it
         eta = self.tot_time / done * (total_it - it - 1)
+        limit = ""
+        if self.deadline is not None and self.deadline - time.monotonic() < eta:
+            eta, limit = max(0.0, self.deadline - time.monotonic()), " (time limit)"
         episode = f"{statistics.mean(self.rewbuffer):.2f}" if self.rewbuffer else "-"
         robots = " ".join(f"{name} {velocities.get(name, float('nan')):.2f}" for name in self.robot_names)
         self.last_line = (
             f"it {it + 1}/{total_it} | {samples / (collect_time + learn_time):,.0f} samples/s | "
-            f"ETA {datetime.timedelta(seconds=round(eta))} | reward/step {reward:+.4f} episode {episode} | "
+            f"ETA {datetime.timedelta(seconds=round(eta))}{limit} | reward/step {reward:+.4f} episode {episode} | "
             f"lr {kwargs['learning_rate']:.1e} | v_x[m/s] {robots}"
         )
         if not self.disable_logs:  # rank 0 prints

@@ -94,6 +94,7 @@ class ManyQuadRunner(OnPolicyRunner):
             raise ValueError(f"learn: need at least one iteration, got {num_learning_iterations}")
         self._end_iteration = self.current_learning_iteration + num_learning_iterations
         self._deadline = deadline
+        self.logger.deadline = deadline
         try:
             super().learn(num_learning_iterations, init_at_random_ep_len=init_at_random_ep_len)
         except _TimeUp:
