@@ -8,6 +8,7 @@ the env clips to [-1, 1] (``kernels/cpg.py``).
 
 from __future__ import annotations
 
+import inspect
 from pathlib import Path
 
 import torch
@@ -30,10 +31,17 @@ def load_actor(checkpoint: str | Path, device: str = "cpu") -> tuple[torch.nn.Mo
     return actor, sum(int(dims[g]) for g in actor_groups), int(infos["num_actions"])
 
 
+def _onnx_module(actor: torch.nn.Module) -> torch.nn.Module:
+    """rsl-rl's ONNX wrapper of the actor (``as_onnx`` takes ``verbose`` in some 5.5 releases, not in 5.5.2)."""
+    if "verbose" in inspect.signature(actor.as_onnx).parameters:
+        return actor.as_onnx(verbose=False)
+    return actor.as_onnx()
+
+
 def export_onnx(checkpoint: str | Path, out_path: str | Path) -> Path:
     """Write the checkpoint's deterministic actor to ``out_path`` (ONNX); returns the path."""
     actor, _, _ = load_actor(checkpoint, "cpu")
-    model = actor.as_onnx(verbose=False).to("cpu").eval()
+    model = _onnx_module(actor).to("cpu").eval()
     out_path = Path(out_path)
     out_path.parent.mkdir(parents=True, exist_ok=True)
     torch.onnx.export(
