@@ -78,7 +78,7 @@ def plot_curves(curves: RunCurves, path: str | Path, window: int = 10) -> Path:
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
 
-    fig, axes = plt.subplots(1, len(PLOTTED), figsize=(5.2 * len(PLOTTED), 4.6), squeeze=False)
+    fig, axes = plt.subplots(1, len(PLOTTED), figsize=(5.2 * len(PLOTTED), 5.2), squeeze=False)
     cmap = plt.get_cmap("tab20")
     for ax, (stat, label) in zip(axes[0], PLOTTED, strict=True):
         for i, (name, stats) in enumerate(sorted(curves.robots.items())):
@@ -87,9 +87,10 @@ def plot_curves(curves: RunCurves, path: str | Path, window: int = 10) -> Path:
         ax.set_xlabel("samples [millions]")
         ax.set_ylabel(label)
         ax.grid(alpha=0.3)
-    axes[0][0].legend(fontsize=7, ncol=2)
+    handles, labels = axes[0][0].get_legend_handles_labels()
+    fig.legend(handles, labels, loc="lower center", ncol=8, fontsize=8, frameon=False)
     fig.suptitle(f"training curves per robot (moving mean over {window} iterations)")
-    fig.tight_layout()
+    fig.tight_layout(rect=(0.0, 0.1, 1.0, 1.0))  # room below for the legend
     path = Path(path)
     path.parent.mkdir(parents=True, exist_ok=True)
     fig.savefig(path, dpi=110)
