@@ -15,7 +15,8 @@ ROBOTS_PER_PANEL = 3
 """Figure 3 puts a few robots in each column of panels, as the paper does, so that the lines stay readable."""
 
 
-def _pyplot():
+def pyplot():
+    """matplotlib's pyplot on the Agg backend (PNG files, no screen)."""
     import matplotlib
 
     matplotlib.use("Agg")
@@ -34,7 +35,7 @@ def figure3(rec: Recording, path: str | Path) -> Path:
     Rows: the three quantities; columns: groups of up to :data:`ROBOTS_PER_PANEL` robots, one line each
     (the first env of each robot).
     """
-    plt = _pyplot()
+    plt = pyplot()
     names = rec.robot_names
     columns = max(1, math.ceil(len(names) / ROBOTS_PER_PANEL))
     fig, axes = plt.subplots(3, columns, figsize=(3.6 * columns + 1.0, 7.5), sharex=True, sharey="row", squeeze=False)
@@ -67,7 +68,7 @@ def figure3(rec: Recording, path: str | Path) -> Path:
 
 def gait_diagram(rec: Recording, path: str | Path, contact: np.ndarray | None = None, last_s: float = 4.0) -> Path:
     """Foot contacts over the last ``last_s`` seconds: a bar where each foot touches the ground, per robot."""
-    plt = _pyplot()
+    plt = pyplot()
     contact = rec.data["foot_contact"] if contact is None else contact
     names = rec.robot_names
     columns = 1 if len(names) <= 4 else 2
@@ -101,7 +102,7 @@ def _runs(mask: np.ndarray, t: np.ndarray, dt: float) -> list[tuple[float, float
 
 def foot_trajectory(rec: Recording, path: str | Path, leg: int = FRONT_RIGHT, last_s: float = 2.0) -> Path:
     """One leg's foot target (CPG pattern) and measured foot position, x-z in its hip frame, per robot."""
-    plt = _pyplot()
+    plt = pyplot()
     names = rec.robot_names
     columns = min(4, len(names))
     rows = math.ceil(len(names) / columns)

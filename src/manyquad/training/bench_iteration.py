@@ -2,9 +2,9 @@
 
 One iteration is what rsl-rl's learn loop does: a rollout of ``num_steps_per_env`` x (policy act, env step,
 storage), the returns, and the PPO update (epochs x minibatches). rsl-rl's own ``PPO`` does the work, with the
-paper's networks and PPO settings (the config defaults, Table II) unless a config is given. The device is
-synchronized only at the two phase boundaries of an iteration, so the rollout and update times are what
-training sees.
+paper's networks and PPO settings (the config defaults, Table II) unless a config is given. Samples/s come
+from iterations synchronized only at their two phase boundaries (as training runs them); the split of an
+iteration's time comes from further iterations synchronized around every env step as well.
 """
 
 from __future__ import annotations

@@ -1,7 +1,7 @@
 """Training curves of a run folder: the per-robot statistics rsl-rl's writer logged, against samples seen.
 
 ``manyquad curves RUN_DIR -o curves.png`` plots, per robot, the mean forward velocity, the fall rate and the
-episode length of each iteration's rollout (the env's ``extras["log"]``, TensorBoard tags
+mean time since reset over each iteration's rollout (the env's ``extras["log"]``, TensorBoard tags
 ``/robot/<name>/<stat>``) against the number of samples collected so far (iteration x samples per update, read
 from the run's ``config.json``).
 """
@@ -14,6 +14,7 @@ from pathlib import Path
 
 import numpy as np
 
+from manyquad.training.progress import ROBOT_LOG_PREFIX
 from manyquad.training.train import RESOLVED_CONFIG
 
 PLOTTED = (
@@ -21,7 +22,7 @@ PLOTTED = (
     ("fall_rate", "falls per control step"),
     ("episode_length", "time since reset [s]"),
 )
-"""The per-robot statistics plotted, one row of panels each, with their axis labels."""
+"""The per-robot statistics plotted, one panel each (side by side), with their axis labels."""
 
 
 @dataclass
@@ -49,14 +50,14 @@ def read_curves(run_dir: str | Path) -> RunCurves:
         acc = EventAccumulator(str(path), size_guidance={"scalars": 0})
         acc.Reload()
         for tag in acc.Tags()["scalars"]:
-            if tag.startswith("/robot/"):
+            if tag.startswith(ROBOT_LOG_PREFIX):
                 values.setdefault(tag, {}).update({e.step: e.value for e in acc.Scalars(tag)})
     if not values:
-        raise ValueError(f"{run_dir}: the event files hold no per-robot statistics (/robot/<name>/...)")
+        raise ValueError(f"{run_dir}: the event files hold no per-robot statistics ({ROBOT_LOG_PREFIX}<name>/...)")
     steps = sorted({s for series in values.values() for s in series})
     robots: dict[str, dict[str, np.ndarray]] = {}
     for tag, series in values.items():
-        _, _, name, stat = tag.split("/", 3)
+        name, stat = tag[len(ROBOT_LOG_PREFIX) :].split("/", 1)
         robots.setdefault(name, {})[stat] = np.array([series.get(s, np.nan) for s in steps])
     return RunCurves(samples=(np.array(steps) + 1) * samples_per_update, robots=robots)
 
@@ -73,11 +74,9 @@ def smooth(values: np.ndarray, window: int) -> np.ndarray:
 
 def plot_curves(curves: RunCurves, path: str | Path, window: int = 10) -> Path:
     """One column per statistic of :data:`PLOTTED`, one line per robot, smoothed over ``window`` iterations."""
-    import matplotlib
+    from manyquad.evaluation.figures import pyplot
 
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
-
+    plt = pyplot()
     fig, axes = plt.subplots(1, len(PLOTTED), figsize=(5.2 * len(PLOTTED), 5.2), squeeze=False)
     cmap = plt.get_cmap("tab20")
     for ax, (stat, label) in zip(axes[0], PLOTTED, strict=True):

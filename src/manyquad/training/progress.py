@@ -34,7 +34,8 @@ class ProgressLogger(Logger):
         self.after_iteration: Callable[[int], None] | None = None
         """Called on every rank after each iteration's log (the runner's time limit and sync check)."""
         self.deadline: float | None = None
-        """``time.monotonic()`` at which the run stops for its time limit: the ETA is never later."""
+        """``time.monotonic()`` at which the run stops for its time limit (set by the runner's ``learn``); the ETA
+        is never later."""
 
     def process_env_step(
         self, rewards: torch.Tensor, dones: torch.Tensor, extras: dict, intrinsic_rewards: torch.Tensor | None = None
@@ -57,8 +58,8 @@ class ProgressLogger(Logger):
         done = it + 1 - start_it
         eta = self.tot_time / done * (total_it - it - 1)
         limit = ""
-        if self.deadline is not None and self.deadline - time.monotonic() < eta:
-            eta, limit = max(0.0, self.deadline - time.monotonic()), " (time limit)"
+        if self.deadline is not None and (left := self.deadline - time.monotonic()) < eta:
+            eta, limit = max(0.0, left), " (time limit)"
         episode = f"{statistics.mean(self.rewbuffer):.2f}" if self.rewbuffer else "-"
         robots = " ".join(f"{name} {velocities.get(name, float('nan')):.2f}" for name in self.robot_names)
         self.last_line = (

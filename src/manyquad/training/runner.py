@@ -77,7 +77,6 @@ class ManyQuadRunner(OnPolicyRunner):
         os.environ.setdefault("GIT_OPTIONAL_LOCKS", "0")
         self._end_iteration = 0
         self._saved_iteration = -1
-        self._deadline: float | None = None
         self._stopped_at = 0
 
     @property
@@ -93,8 +92,7 @@ class ManyQuadRunner(OnPolicyRunner):
         if num_learning_iterations < 1:
             raise ValueError(f"learn: need at least one iteration, got {num_learning_iterations}")
         self._end_iteration = self.current_learning_iteration + num_learning_iterations
-        self._deadline = deadline
-        self.logger.deadline = deadline
+        self.logger.deadline = deadline  # the progress line's ETA and the time limit below
         try:
             super().learn(num_learning_iterations, init_at_random_ep_len=init_at_random_ep_len)
         except _TimeUp:
@@ -124,7 +122,8 @@ class ManyQuadRunner(OnPolicyRunner):
                 raise RuntimeError(f"iteration {done}: the ranks' policy parameters differ")
             if self.gpu_global_rank == 0:
                 print(f"parameters in sync on {self.gpu_world_size} ranks after iteration {done}", flush=True)
-        time_up = self._deadline is not None and time.monotonic() >= self._deadline and done < self._end_iteration
+        deadline = self.logger.deadline
+        time_up = deadline is not None and time.monotonic() >= deadline and done < self._end_iteration
         if self.is_distributed:
             time_up = distributed.broadcast_flag(time_up, self.device)
         if time_up:
