@@ -1,4 +1,5 @@
-"""Fixtures of the kernel tests: Warp on its CPU device, and a fresh random generator whose seed is reported."""
+"""Fixtures of the kernel tests: a Warp device (the CPU unless ``MANYQUAD_TEST_DEVICE=cuda:0`` says otherwise, on
+the GPU machine) and a fresh random generator whose seed is reported."""
 
 import os
 
@@ -6,13 +7,15 @@ import numpy as np
 import pytest
 import warp as wp
 
-DEVICE = "cpu"
+DEVICE = os.environ.get("MANYQUAD_TEST_DEVICE", "cpu")
 
 
 @pytest.fixture(scope="session")
 def device() -> str:
-    """Warp's CPU device, initialised once."""
+    """The Warp device the kernels run on, initialised once."""
     wp.init()
+    if DEVICE != "cpu" and not wp.is_cuda_available():
+        pytest.exit(f"MANYQUAD_TEST_DEVICE={DEVICE}, but Warp sees no CUDA device", returncode=2)
     return DEVICE
 
 

@@ -2,18 +2,23 @@
 # The whole GPU job, on the GPU machine (one H100/H200, no package index): install, benchmark, train
 # (resuming from the run carried in .gpu_run/), evaluate. Everything it writes goes under $OUT.
 #
-#   STAGES="bench train eval" CALL_SECONDS=570 bash train/gpu/run.sh
+#   STAGES="test bench train eval" CALL_SECONDS=570 bash train/gpu/run.sh
+#
+# Stages: test (the kernel tests and the env's CUDA tests on cuda:0), bench (manyquad bench at
+# BENCH_ENVS and the floor benchmarks of ../shared/gpu in the same call, so that ratios compare like
+# with like), train (the CONFIG run, resumed if one is there), eval (play the latest checkpoint).
 #
 # Start each call with `source .gpu/install.sh` (../shared/gpu/README.md). A call may last 10 minutes:
 # training stops itself in time (CALL_SECONDS) and leaves a checkpoint in .gpu_run/run; the next
 # call on the same warm machine resumes from it (or carry .gpu_run/ to a fresh machine).
 set -uo pipefail
 : "${OUT:?set OUT to the output folder}"
-STAGES=${STAGES:-"bench train eval"}
+STAGES=${STAGES:-"test bench train eval"}
 CALL_SECONDS=${CALL_SECONDS:-570}   # the call's budget: training gets what the other stages leave
 EVAL_SECONDS=${EVAL_SECONDS:-60}    # kept back for evaluation and packing the results
 started=$(date +%s)
 BENCH_ENVS=${BENCH_ENVS:-"4096 8192 16384"}
+FLOORS=${FLOORS:-"plain hetero prune ppo"}   # which floor benchmarks the bench stage runs
 CONFIG=${CONFIG:-paper}
 export PYTHONUNBUFFERED=1 NCCL_NVLS_ENABLE=0
 log=$OUT/log.txt
@@ -29,6 +34,12 @@ nvidia-smi --query-gpu=name,memory.total,driver_version --format=csv,noheader | 
 
 for stage in $STAGES; do
   case $stage in
+    test)
+      echo "== pytest on cuda:0: kernels against numpy, the env's graph, CUDA vs CPU, NaN guard"
+      MANYQUAD_TEST_DEVICE=cuda:0 timeout 240 python3 -m pytest -q -s -p no:cacheprovider -m "not slow" \
+        tests/kernels tests/test_env_cuda.py
+      echo "== pytest exit $?"
+      ;;
     bench)
       kernels=(--kernels)  # kernel-vs-solver timing at the first size only (it builds the models again)
       for n in $BENCH_ENVS; do
@@ -37,10 +48,15 @@ for stage in $STAGES; do
         cat "$OUT/bench_$n.json"; kernels=()
       done
       echo "== floor benchmarks (../shared/gpu, copied to train/gpu/floor)"
-      python3 train/gpu/floor/bench_floor.py 4096 16384
-      python3 train/gpu/floor/bench_floor_hetero.py 4095
-      python3 train/gpu/floor/bench_floor_prune.py 4096
-      python3 train/gpu/floor/bench_ppo_floor.py
+      floor_envs=$(echo "$BENCH_ENVS" | tr ' ' '\n' | sort -n | sed -n '1p;$p' | sort -un | tr '\n' ' ')
+      for f in $FLOORS; do
+        case $f in
+          plain) python3 train/gpu/floor/bench_floor.py $floor_envs ;;
+          hetero) python3 train/gpu/floor/bench_floor_hetero.py 4095 ;;
+          prune) python3 train/gpu/floor/bench_floor_prune.py 4096 ;;
+          ppo) python3 train/gpu/floor/bench_ppo_floor.py ;;
+        esac
+      done
       ;;
     train)
       TRAIN_SECONDS=$(( CALL_SECONDS - ($(date +%s) - started) - EVAL_SECONDS ))
