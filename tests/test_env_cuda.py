@@ -45,6 +45,7 @@ def test_the_captured_graph_replays_the_eager_step():
     assert diff < 1e-3
 
 
+@pytest.mark.skipif(not wp.is_cpu_available(), reason="this Warp has no CPU compiler (the GPU machine's staged build)")
 def test_cuda_agrees_with_the_cpu():
     _, on_cuda = _rollout(CUDA, use_graph=True, steps=3)
     _, on_cpu = _rollout("cpu", use_graph=True, steps=3)

@@ -44,17 +44,17 @@ for stage in $STAGES; do
       kernels=(--kernels)  # kernel-vs-solver timing at the first size only (it builds the models again)
       for n in $BENCH_ENVS; do
         echo "== manyquad bench --envs $n"
-        manyquad bench --device cuda:0 --envs "$n" --steps 200 --train "${kernels[@]}" --json > "$OUT/bench_$n.json"
+        timeout "${BENCH_TIMEOUT:-180}" python3 -m manyquad.cli bench --device cuda:0 --envs "$n" --steps 200 --train "${kernels[@]}" --json > "$OUT/bench_$n.json"
         cat "$OUT/bench_$n.json"; kernels=()
       done
       echo "== floor benchmarks (../shared/gpu, copied to train/gpu/floor)"
       floor_envs=$(echo "$BENCH_ENVS" | tr ' ' '\n' | sort -n | sed -n '1p;$p' | sort -un | tr '\n' ' ')
       for f in $FLOORS; do
         case $f in
-          plain) python3 train/gpu/floor/bench_floor.py $floor_envs ;;
-          hetero) python3 train/gpu/floor/bench_floor_hetero.py 4095 ;;
-          prune) python3 train/gpu/floor/bench_floor_prune.py 4096 ;;
-          ppo) python3 train/gpu/floor/bench_ppo_floor.py ;;
+          plain) timeout 120 python3 train/gpu/floor/bench_floor.py $floor_envs ;;
+          hetero) timeout 120 python3 train/gpu/floor/bench_floor_hetero.py 4095 ;;
+          prune) timeout 120 python3 train/gpu/floor/bench_floor_prune.py 4096 ;;
+          ppo) timeout 120 python3 train/gpu/floor/bench_ppo_floor.py ;;
         esac
       done
       ;;
