@@ -33,6 +33,11 @@ rad/s], foot contacts (0/1), foot positions in the base frame [m], the previous 
 amplitudes r, their rates r' times :data:`OBS_SCALE_DR` [s], the phases as (cos, sin), the phase rates
 omega times :data:`OBS_SCALE_OMEGA` [s/rad]."""
 
+HEADING_OBS_DIM = 2
+"""Appended after :data:`OBS_LAYOUT` when the env observes its heading (``EnvConfig.observe_heading``; our
+addition, not the paper's): the yaw turned since the episode's reset, as (cos, sin). Without it the policy
+cannot see that it turns, while the reward pays progress along the world x axis."""
+
 OBS_SCALE_DR = 0.01
 """r' reaches about 100 /s after a full amplitude command step (a = 150): scaled to order 1."""
 OBS_SCALE_OMEGA = 1.0 / (2.0 * 3.141592653589793 * 5.0)
@@ -398,3 +403,18 @@ def write_observation(
         obs_out[w, 49 + leg] = OBS_SCALE_OMEGA * cpg_omega_in[w, leg]
     for k in range(8):
         obs_out[w, 25 + k] = action_in[w, k]
+
+
+@wp.kernel
+def write_heading_observation(
+    joint_q_in: wp.array2d[float],
+    rpy_at_reset_in: wp.array[wp.vec3],
+    column: int,
+    # Data out:
+    obs_out: wp.array2d[float],
+):
+    """The heading block (:data:`HEADING_OBS_DIM`): (cos, sin) of the yaw since reset, at ``obs[w, column:]``."""
+    w = wp.tid()
+    turned = quat_to_rpy(base_quat(joint_q_in, w))[2] - rpy_at_reset_in[w][2]
+    obs_out[w, column] = wp.cos(turned)
+    obs_out[w, column + 1] = wp.sin(turned)

@@ -179,3 +179,29 @@ def test_same_seed_same_trajectory():
     assert torch.equal(first, second)
     third = ManyQuadrupedEnv(EnvConfig(robots={"go1": 2, "dog1": 1}, seed=12)).get_observations()["policy"]
     assert not torch.equal(first[0], third)  # the seed does change the resets
+
+
+def test_heading_observation_is_the_yaw_since_reset_and_changes_nothing_else():
+    def rollout(observe_heading: bool):
+        env = ManyQuadrupedEnv(EnvConfig(robots={"a1": 2, "dog1": 1}, seed=21, observe_heading=observe_heading))
+        gen = torch.Generator().manual_seed(9)
+        out = [env.get_observations()["policy"].clone()]
+        for _ in range(25):
+            obs, *_ = env.step(_random_actions(env, gen))
+            out.append(obs["policy"].clone())
+        return env, torch.stack(out)
+
+    env, with_heading = rollout(True)
+    _, without = rollout(False)
+    assert env.obs_dim == k.OBS_DIM + k.HEADING_OBS_DIM and with_heading.shape[-1] == env.obs_dim
+    assert torch.equal(with_heading[..., : k.OBS_DIM], without)  # the paper's block is untouched
+    np.testing.assert_allclose(with_heading[0, :, k.OBS_DIM :].numpy(), [[1.0, 0.0]] * env.num_envs, atol=1e-6)
+    # The last step's block against numpy: the base quaternion's yaw minus the yaw drawn at reset.
+    yaw_at_reset = np.concatenate([rt.rpy_at_reset.numpy()[:, 2] for rt in env._runtimes])
+    quats = np.concatenate([wp.to_torch(g.state_0.joint_q).view(g.world_count, -1)[:, 3:7].numpy() for g in env.groups])
+    x, y, z, w = quats.astype(np.float64).T
+    yaw = np.arctan2(2.0 * (w * z + x * y), 1.0 - 2.0 * (y * y + z * z))
+    turned = yaw - yaw_at_reset
+    expected = np.stack([np.cos(turned), np.sin(turned)], axis=1)
+    np.testing.assert_allclose(with_heading[-1, :, k.OBS_DIM :].numpy(), expected, atol=1e-5)
+    assert np.abs(expected[:, 1]).max() > 1e-4  # the robots did turn: the check is not of zeros

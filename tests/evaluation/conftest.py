@@ -25,21 +25,40 @@ save_interval = 1
 """
 
 
-@pytest.fixture(scope="session")
-def checkpoint(tmp_path_factory) -> Path:
-    """``model_1.pt`` of a one-iteration training run."""
+def _tiny_run(tmp_path_factory, config_text: str) -> Path:
     folder = tmp_path_factory.mktemp("tiny_run")
     config = folder / "tiny.toml"
-    config.write_text(TINY_CONFIG)
+    config.write_text(config_text)
     run_cli(["train", "--config", config, "--run-dir", folder / "run"])
     path = folder / "run" / "model_1.pt"
     assert path.is_file()
     return path
 
 
-@pytest.fixture(scope="session")
-def onnx_policy(checkpoint, tmp_path_factory) -> Path:
-    """The checkpoint's actor exported by ``manyquad export``."""
+def _export(checkpoint: Path, tmp_path_factory) -> Path:
     path = tmp_path_factory.mktemp("onnx") / "policy.onnx"
     run_cli(["export", "--checkpoint", checkpoint, "-o", path])
     return path
+
+
+@pytest.fixture(scope="session")
+def checkpoint(tmp_path_factory) -> Path:
+    """``model_1.pt`` of a one-iteration training run."""
+    return _tiny_run(tmp_path_factory, TINY_CONFIG)
+
+
+@pytest.fixture(scope="session")
+def onnx_policy(checkpoint, tmp_path_factory) -> Path:
+    """The checkpoint's actor exported by ``manyquad export``."""
+    return _export(checkpoint, tmp_path_factory)
+
+
+@pytest.fixture(scope="session")
+def heading_checkpoint(tmp_path_factory) -> Path:
+    """The same tiny run with the heading in the observation (``observe_heading``)."""
+    return _tiny_run(tmp_path_factory, TINY_CONFIG.replace('device = "cpu"', 'device = "cpu"\nobserve_heading = true'))
+
+
+@pytest.fixture(scope="session")
+def heading_onnx_policy(heading_checkpoint, tmp_path_factory) -> Path:
+    return _export(heading_checkpoint, tmp_path_factory)

@@ -47,9 +47,16 @@ def _sync(controller: DeploymentController, rt, world: int) -> None:
     )
 
 
-@pytest.mark.parametrize("seconds", [SECONDS, pytest.param(5.0, marks=pytest.mark.slow)])
-def test_deployment_controller_matches_the_warp_controller(checkpoint, onnx_policy, seconds):
+@pytest.mark.parametrize(
+    ("seconds", "policy"),
+    [(SECONDS, "paper_obs"), (SECONDS, "heading_obs"), pytest.param(5.0, "paper_obs", marks=pytest.mark.slow)],
+)
+def test_deployment_controller_matches_the_warp_controller(request, seconds, policy):
+    prefix = "heading_" if policy == "heading_obs" else ""
+    checkpoint = request.getfixturevalue(f"{prefix}checkpoint")
+    onnx_policy = request.getfixturevalue(f"{prefix}onnx_policy")
     policy_env = make_policy_env(checkpoint, ROBOTS, use_graph=False)
+    assert policy_env.env.obs_dim == (55 if prefix else 53)
     env = policy_env.env
     worst = {kind: dict.fromkeys(limits, 0.0) for kind, limits in TOLERANCE.items()}
     compared = {"substeps": 0}
@@ -76,6 +83,7 @@ def test_deployment_controller_matches_the_warp_controller(checkpoint, onnx_poli
                         _sync(controller, rt, w)
 
     run_policy(policy_env, round(seconds / env.cfg.control_dt), after_step=resync_after_reset)
+    assert all(c.observation.shape == (env.obs_dim,) for pairs in deployed for pair in pairs for c in pair.values())
     print(f"worst differences over {compared['substeps']} robot-substeps: {worst}")
     assert compared["substeps"] == round(seconds / env.cfg.physics_dt) * len(ROBOTS)
     for kind, limits in TOLERANCE.items():

@@ -29,8 +29,8 @@ def test_constants_match_the_kernels():
     assert (nc.MU_MIN, nc.MU_MAX, nc.F_MIN_HZ, nc.F_MAX_HZ) == (cpg.MU_MIN, cpg.MU_MAX, cpg.F_MIN_HZ, cpg.F_MAX_HZ)
     assert nc.CONVERGENCE_A == cpg.CONVERGENCE_A and np.float32(nc.TWO_PI) == np.float32(cpg.TWO_PI)
     assert (nc.LEG_COUNT, nc.ACTION_DIM) == (cpg.LEG_COUNT, cpg.ACTION_DIM)
-    assert (deploy.OBS_DIM, deploy.OBS_SCALE_DR, deploy.OBS_SCALE_OMEGA) == (
-        env_step.OBS_DIM, env_step.OBS_SCALE_DR, env_step.OBS_SCALE_OMEGA,
+    assert (deploy.OBS_DIM, deploy.HEADING_OBS_DIM, deploy.OBS_SCALE_DR, deploy.OBS_SCALE_OMEGA) == (
+        env_step.OBS_DIM, env_step.HEADING_OBS_DIM, env_step.OBS_SCALE_DR, env_step.OBS_SCALE_OMEGA,
     )  # fmt: skip
     k = leg_kinematics
     assert (nc.REACH_MARGIN, nc.FOLD_MARGIN, nc.LATERAL_MARGIN, nc.TINY) == (

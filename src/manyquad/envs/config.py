@@ -143,6 +143,9 @@ class EnvConfig:
     pd_velocity_feedforward: bool = True
     """Joint PD tracks the IK targets' rate as well as their angle (our choice; False: the paper's
     ``Kp (q* - q) - Kd q'``, which lags a moving target by Kd / Kp, up to 0.1 s on Dog3)."""
+    observe_heading: bool = False
+    """Append the yaw turned since reset, as (cos, sin), to the observation (``kernels/env_step.py``,
+    ``HEADING_OBS_DIM``; our addition: the paper's observation has no heading)."""
     use_graph: bool = True
     """Capture the whole control step as one graph (CUDA graph on GPU, Warp's replay on CPU)."""
     reward: RewardConfig = field(default_factory=RewardConfig)

@@ -70,10 +70,11 @@ class ManyQuadrupedEnv(VecEnv):
         self.num_actions = ACTION_DIM
         self.max_episode_length = cfg.max_episode_length
         self.robot_names = [name for g in self.groups for name in g.robots]
+        self.obs_dim = k.OBS_DIM + (k.HEADING_OBS_DIM if cfg.observe_heading else 0)
 
         n, dev = self.num_envs, self.wp_device
         self._action = wp.zeros((n, self.num_actions), dtype=float, device=dev)
-        self._obs = wp.zeros((n, k.OBS_DIM), dtype=float, device=dev)
+        self._obs = wp.zeros((n, self.obs_dim), dtype=float, device=dev)
         self._reward = wp.zeros(n, dtype=float, device=dev)
         self._reward_terms = wp.zeros((n, len(k.REWARD_TERMS)), dtype=float, device=dev)
         self._done = wp.ones(n, dtype=int, device=dev)  # everything starts with a reset
@@ -284,6 +285,14 @@ class ManyQuadrupedEnv(VecEnv):
             outputs=[rt.foot_contact, self._obs[rt.rows]],
             device=dev,
         )
+        if cfg.observe_heading:
+            wp.launch(
+                k.write_heading_observation,
+                dim=g.world_count,
+                inputs=[joint_q, rt.rpy_at_reset, k.OBS_DIM],
+                outputs=[self._obs[rt.rows]],
+                device=dev,
+            )
 
     def _control_step(self) -> None:
         for rt in self._runtimes:

@@ -26,6 +26,8 @@ if TYPE_CHECKING:
 
 OBS_DIM = 53
 """Observation size (``kernels.env_step.OBS_DIM``; the layout is ``OBS_LAYOUT`` there)."""
+HEADING_OBS_DIM = 2
+"""Entries appended for a policy trained with ``observe_heading`` (``kernels.env_step.HEADING_OBS_DIM``)."""
 OBS_SCALE_DR = 0.01
 """The observation holds r' times this [s] (``kernels.env_step.OBS_SCALE_DR``)."""
 OBS_SCALE_OMEGA = 1.0 / (2.0 * 3.141592653589793 * 5.0)
@@ -89,7 +91,15 @@ class DeploymentController:
         self.joint_upper = f(geometry.joint_upper).reshape(-1)
         self.y_lateral = f(geometry.foot_lateral)  # as sim/controller.py
         self.session = onnxruntime.InferenceSession(str(onnx_path), providers=["CPUExecutionProvider"])
-        self.input_name = self.session.get_inputs()[0].name
+        policy_input = self.session.get_inputs()[0]
+        self.input_name = policy_input.name
+        self.obs_dim = policy_input.shape[-1]
+        if self.obs_dim not in (OBS_DIM, OBS_DIM + HEADING_OBS_DIM):
+            raise ValueError(
+                f"{onnx_path}: the policy takes {self.obs_dim} observation entries; this controller assembles"
+                f" {OBS_DIM} (or {OBS_DIM + HEADING_OBS_DIM} with the heading)"
+            )
+        self.observes_heading = self.obs_dim == OBS_DIM + HEADING_OBS_DIM
         self.reset(theta=initial_phase)
 
     def _array(self, values) -> np.ndarray:
@@ -113,19 +123,28 @@ class DeploymentController:
         self.omega = self._array(np.zeros(legs) if omega is None else omega)
         self.mu = self._array(np.full(legs, nc.MU_MIN))
         self.action = self._array(np.full(nc.ACTION_DIM, -1.0))  # the command at rest, as the env's reset
-        self.observation = self._array(np.zeros(OBS_DIM))
+        self.observation = self._array(np.zeros(self.obs_dim))
+        self.yaw_at_reset: float | None = None
+        """The base's yaw [rad] at the first observation of the episode (the heading's zero)."""
         self.step_count = 0
         self._targets()  # the targets of the initial state, with no rate (as CpgController.restart_targets)
         self.q_des_prev = self.q_des
 
     def observe(self, sensors: SensorReadings) -> np.ndarray:
-        """The policy's observation (53,) for these sensors and the current CPG state (layout ``OBS_LAYOUT``)."""
+        """The policy's observation for these sensors and the current CPG state (layout ``OBS_LAYOUT``, 53 entries,
+        then the heading since the episode's first observation as (cos, sin) if the policy takes it)."""
         f = self._array
         q = f(sensors.base_quat)
         q = q / np.sqrt(np.dot(q, q))
         gravity = nc.quat_rotate_inv(q, f([0.0, 0.0, -1.0]))
         foot_pos_b = nc.leg_fk(self.geometry, f(sensors.joint_q))
         cos_theta, sin_theta = nc.phase_features(self.theta)
+        heading = []
+        if self.observes_heading:
+            yaw = nc.quat_yaw(q)
+            self.yaw_at_reset = yaw if self.yaw_at_reset is None else self.yaw_at_reset
+            turned = yaw - self.dtype.type(self.yaw_at_reset)
+            heading = [f([np.cos(turned), np.sin(turned)])]
         return np.concatenate(
             [
                 gravity,
@@ -139,6 +158,7 @@ class DeploymentController:
                 cos_theta,
                 sin_theta,
                 self.dtype.type(OBS_SCALE_OMEGA) * self.omega,
+                *heading,
             ]
         ).astype(self.dtype)
 

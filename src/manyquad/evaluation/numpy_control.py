@@ -265,6 +265,13 @@ def phase_features(theta: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     return _cos(theta), _sin(theta)
 
 
+def quat_yaw(q_xyzw: np.ndarray) -> np.generic:
+    """Yaw [rad] (ZYX Euler angles) of the unit quaternion ``q`` (x, y, z, w), as ``kernels.env_step.quat_to_rpy``."""
+    x, y, z, w = q_xyzw
+    one, two = _c(1.0, q_xyzw), _c(2.0, q_xyzw)
+    return np.arctan2(two * (w * z + x * y), one - two * (y * y + z * z))
+
+
 def quat_rotate_inv(q_xyzw: np.ndarray, v: np.ndarray) -> np.ndarray:
     """Rotate ``v`` (3,) by the inverse of the unit quaternion ``q`` (x, y, z, w): ``R(q)^T v`` (Warp's formula)."""
     x, y, z, w = q_xyzw
