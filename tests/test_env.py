@@ -205,3 +205,6 @@ def test_heading_observation_is_the_yaw_since_reset_and_changes_nothing_else():
     expected = np.stack([np.cos(turned), np.sin(turned)], axis=1)
     np.testing.assert_allclose(with_heading[-1, :, k.OBS_DIM :].numpy(), expected, atol=1e-5)
     assert np.abs(expected[:, 1]).max() > 1e-4  # the robots did turn: the check is not of zeros
+    # metrics() (what play reports as the heading change) is the same angle.
+    turned_wrapped = np.arctan2(expected[:, 1], expected[:, 0])
+    np.testing.assert_allclose(env.metrics()["yaw_since_reset"].numpy(), turned_wrapped, atol=1e-5)

@@ -80,4 +80,5 @@ class FakeQuadrupedEnv(VecEnv):
             "cpg_frequency": self._freq.clone(),
             "cpg_amplitude": self._amp.clone(),
             "fell": self._fell.clone(),
+            "yaw_since_reset": 2.0 * self._tilt - 0.1,
         }

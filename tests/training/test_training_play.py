@@ -9,7 +9,7 @@ from training_helpers import factory_args, run_cli
 
 from manyquad.training.play import build_actor, load_policy_checkpoint
 
-COLUMNS = ["robot", "v_x[m/s]", "tilt[deg]", "falls", "f[Hz]", "r"]
+COLUMNS = ["robot", "v_x[m/s]", "tilt[deg]", "turned[deg]", "falls", "f[Hz]", "r"]
 
 
 def _table(out: str) -> list[list[str]]:
@@ -27,7 +27,8 @@ def test_play_prints_a_row_of_finite_numbers_per_trained_robot(quick_run, env_fa
     assert [row[0] for row in rows] == trained and len(rows) == 16
     for row in rows:
         assert len(row) == len(COLUMNS) and all(math.isfinite(float(x)) for x in row[1:]), row
-        assert int(row[3]) >= 0 and float(row[2]) >= 0.0 and 0.0 <= float(row[4]) <= 5.0
+        assert int(row[4]) >= 0 and float(row[2]) >= 0.0 and 0.0 <= float(row[3]) <= 180.0
+        assert 0.0 <= float(row[5]) <= 5.0
     data = json.loads(report.read_text())
     assert [r["robot"] for r in data["robots"]] == trained and data["seconds"] == 1.0
     assert all(math.isfinite(r[key]) for r in data["robots"] for key in r if key != "robot")

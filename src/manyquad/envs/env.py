@@ -396,4 +396,13 @@ class ManyQuadrupedEnv(VecEnv):
             "cpg_amplitude": torch.cat([wp.to_torch(x.r) for x in c]),
             "fell": (self._done_t.bool() & ~self._time_out_t.bool()).clone(),
             "foot_contact": torch.cat([wp.to_torch(rt.foot_contact) for rt in self._runtimes]),
+            "yaw_since_reset": torch.cat([self._yaw_since_reset(rt) for rt in self._runtimes]),
         }
+
+    def _yaw_since_reset(self, rt: _GroupRuntime) -> torch.Tensor:
+        """The base's yaw turned since the env's reset [rad], in [-pi, pi), per world of one group."""
+        g = rt.group
+        x, y, z, w = wp.to_torch(g.state_0.joint_q).view(g.world_count, -1)[:, 3:7].unbind(dim=1)
+        yaw = torch.atan2(2.0 * (w * z + x * y), 1.0 - 2.0 * (y * y + z * z))
+        turned = yaw - wp.to_torch(rt.rpy_at_reset)[:, 2]
+        return torch.remainder(turned + np.pi, 2.0 * np.pi) - np.pi

@@ -17,6 +17,7 @@ from manyquad.training.env_factory import resolve_env_factory
 COLUMNS = (
     ("forward_velocity", "v_x[m/s]", "{:9.3f}"),
     ("tilt_deg", "tilt[deg]", "{:9.2f}"),
+    ("heading_change_deg", "turned[deg]", "{:11.1f}"),
     ("falls", "falls", "{:6d}"),
     ("cpg_frequency", "f[Hz]", "{:7.3f}"),
     ("cpg_amplitude", "r", "{:7.3f}"),
@@ -57,7 +58,9 @@ def play(
 ) -> list[dict[str, Any]]:
     """Run the policy for ``seconds`` of simulated time on one env per robot; one row of statistics per robot.
 
-    Rows: ``robot``, mean ``forward_velocity`` [m/s], mean ``tilt_deg`` [deg], ``falls`` (count), mean
+    Rows: ``robot``, mean ``forward_velocity`` [m/s], mean ``tilt_deg`` [deg], mean ``heading_change_deg`` (the
+    absolute yaw turned since the episode's reset [deg]: how far the robot strays from walking along x), ``falls``
+    (count), mean
     ``cpg_frequency`` [Hz] and mean ``cpg_amplitude`` (r) over the four legs. ``robots=None``: the robots the policy
     was trained on (any library robot may be named, e.g. the held-out ones).
     """
@@ -75,6 +78,7 @@ def play(
             m = env.metrics()
             sums["forward_velocity"] += m["forward_velocity"]
             sums["tilt_deg"] += torch.rad2deg(m["tilt"])
+            sums["heading_change_deg"] += torch.rad2deg(m["yaw_since_reset"].abs())
             sums["falls"] += m["fell"].double()
             sums["cpg_frequency"] += m["cpg_frequency"].mean(dim=-1)
             sums["cpg_amplitude"] += m["cpg_amplitude"].mean(dim=-1)
