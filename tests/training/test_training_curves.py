@@ -1,13 +1,14 @@
 """``manyquad curves``: a run's per-robot training curves, read back from its TensorBoard events and plotted."""
 
 import json
+import shutil
 
 import numpy as np
 import pytest
 from training_helpers import run_cli
 
 from manyquad.cli import main
-from manyquad.training.curves import read_curves, smooth
+from manyquad.training.curves import read_curves, robot_velocity_spread, smooth
 
 
 def test_curves_of_the_quick_run_have_one_point_per_iteration_per_robot(quick_run, env_factory, tmp_path):
@@ -34,3 +35,16 @@ def test_smooth_is_a_trailing_mean_that_skips_nans():
 def test_curves_of_a_folder_that_is_not_a_run_is_a_clear_error(tmp_path):
     with pytest.raises(SystemExit, match=r"no config\.json"):
         main(["curves", str(tmp_path), "-o", str(tmp_path / "c.png")])
+
+
+def test_curves_of_two_runs_compare_their_mean_and_slowest_robot(quick_run, tmp_path):
+    run, _ = quick_run
+    curves = read_curves(run)
+    mean, slowest = robot_velocity_spread(curves, window=1)
+    velocities = np.stack([s["forward_velocity"] for s in curves.robots.values()])
+    np.testing.assert_allclose(mean, velocities.mean(axis=0), rtol=1e-6)
+    np.testing.assert_allclose(slowest, velocities.min(axis=0), rtol=1e-6)
+    other = shutil.copytree(run, tmp_path / "other", ignore=shutil.ignore_patterns("*.pt"))
+    out = run_cli(["curves", run, other, "-o", tmp_path / "compare.png", "--window", 1])
+    assert (tmp_path / "compare.png").read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
+    assert out.count(f"mean {mean[-1]:+.2f} m/s, slowest {slowest[-1]:+.2f} m/s") == 2

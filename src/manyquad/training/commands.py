@@ -42,7 +42,9 @@ def add_parser(subparsers: argparse._SubParsersAction) -> None:
     play.set_defaults(func=_play)
 
     curves = subparsers.add_parser("curves", help="plot a run's per-robot training curves (velocity, falls, episodes)")
-    curves.add_argument("run_dir", type=Path, help="a run folder of `manyquad train`")
+    curves.add_argument(
+        "run_dir", type=Path, nargs="+", help="a run folder of `manyquad train` (several: compare them)"
+    )
     curves.add_argument("-o", "--out", type=Path, required=True, help="output PNG")
     curves.add_argument("--window", type=int, default=10, help="moving mean over this many iterations")
     curves.add_argument("--json", type=Path, help="also write the last smoothed value of each curve as JSON")
@@ -143,14 +145,27 @@ def _play(args: argparse.Namespace) -> int:
 
 
 def _curves(args: argparse.Namespace) -> int:
-    from manyquad.training.curves import plot_curves, read_curves, smooth
+    from manyquad.training.curves import plot_comparison, plot_curves, read_curves, robot_velocity_spread, smooth
 
     if args.window < 1:
         raise SystemExit(f"curves: --window must be >= 1, got {args.window}")
     try:
-        curves = read_curves(args.run_dir)
+        names = [run_dir.resolve().name for run_dir in args.run_dir]
+        labels = names if len(set(names)) == len(names) else [str(run_dir) for run_dir in args.run_dir]
+        runs = {label: read_curves(run_dir) for label, run_dir in zip(labels, args.run_dir, strict=True)}
     except (FileNotFoundError, ValueError) as exc:
         raise SystemExit(f"curves: {exc}") from None
+    if len(runs) > 1:
+        if args.json:
+            raise SystemExit("curves: --json is for one run")
+        path = plot_comparison(runs, args.out, window=args.window)
+        print(f"{path}: forward velocity of {len(runs)} runs (last {args.window} iterations)")
+        for label, curves in runs.items():
+            mean, slowest = robot_velocity_spread(curves, args.window)
+            last = f"mean {mean[-1]:+.2f} m/s, slowest {slowest[-1]:+.2f} m/s"
+            print(f"  {label}: {curves.samples[-1]:,} samples, {last}")
+        return 0
+    curves = next(iter(runs.values()))
     path = plot_curves(curves, args.out, window=args.window)
     last = {
         name: {stat: float(smooth(v, args.window)[-1]) for stat, v in stats.items()}

@@ -95,3 +95,33 @@ def plot_curves(curves: RunCurves, path: str | Path, window: int = 10) -> Path:
     fig.savefig(path, dpi=110)
     plt.close(fig)
     return path
+
+
+def robot_velocity_spread(curves: RunCurves, window: int) -> tuple[np.ndarray, np.ndarray]:
+    """Per logged iteration, the smoothed forward velocity averaged over the robots and its minimum over them."""
+    per_robot = np.stack([smooth(s["forward_velocity"], window) for s in curves.robots.values()])
+    return np.nanmean(per_robot, axis=0), np.nanmin(per_robot, axis=0)
+
+
+def plot_comparison(runs: dict[str, RunCurves], path: str | Path, window: int = 10) -> Path:
+    """One line pair per run: mean forward velocity over the robots (solid), slowest robot (dashed)."""
+    from manyquad.evaluation.figures import pyplot
+
+    plt = pyplot()
+    fig, ax = plt.subplots(figsize=(8.0, 4.8))
+    for i, (label, curves) in enumerate(runs.items()):
+        mean, slowest = robot_velocity_spread(curves, window)
+        color = plt.get_cmap("tab10")(i % 10)
+        ax.plot(curves.samples / 1e6, mean, color=color, lw=1.6, label=f"{label}: mean over robots")
+        ax.plot(curves.samples / 1e6, slowest, color=color, lw=1.0, ls="--", label=f"{label}: slowest robot")
+    ax.set_xlabel("samples [millions]")
+    ax.set_ylabel("forward velocity [m/s]")
+    ax.grid(alpha=0.3)
+    ax.legend(fontsize=8)
+    ax.set_title(f"training forward velocity (moving mean over {window} iterations)")
+    fig.tight_layout()
+    path = Path(path)
+    path.parent.mkdir(parents=True, exist_ok=True)
+    fig.savefig(path, dpi=110)
+    plt.close(fig)
+    return path
