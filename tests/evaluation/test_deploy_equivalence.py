@@ -127,3 +127,24 @@ def _comparing_substep(env, rt, pairs, worst, compared):
         compared["substeps"] += worlds
 
     return compare
+
+
+def test_a_policy_of_another_observation_size_is_named(tmp_path):
+    import onnx
+    from onnx import TensorProto, helper, numpy_helper
+
+    from manyquad.robots.usd_reader import load_robot_usd, robot_usd_path
+
+    weight = numpy_helper.from_array(np.zeros((40, nc.ACTION_DIM), dtype=np.float32), name="w")
+    graph = helper.make_graph(
+        [helper.make_node("MatMul", ["obs", "w"], ["actions"])],
+        "wrong_size",
+        [helper.make_tensor_value_info("obs", TensorProto.FLOAT, ["batch", 40])],
+        [helper.make_tensor_value_info("actions", TensorProto.FLOAT, ["batch", nc.ACTION_DIM])],
+        initializer=[weight],
+    )
+    path = tmp_path / "wrong.onnx"
+    onnx.save(helper.make_model(graph, opset_imports=[helper.make_opsetid("", 17)]), path)
+    asset = load_robot_usd(robot_usd_path("a1"))
+    with pytest.raises(ValueError, match=r"wrong\.onnx: the policy takes 40 observation entries"):
+        DeploymentController(asset.params, asset.geometry, path)
