@@ -60,6 +60,7 @@ def _recording(steps: int = 100) -> Recording:
     rec.data["foot_contact"][::2, 0, :2] = 1.0  # front feet on the ground half the time, hind feet never
     rec.data["cpg_frequency"][:, 0] = [1.0, 2.0, 3.0, 4.0]
     rec.data["fell"][50, 1] = 1.0
+    rec.data["yaw_since_reset"][:, 1] = np.where(np.arange(steps) % 2, -0.5, 0.3)  # robot b turns both ways
     return rec
 
 
@@ -73,6 +74,7 @@ def test_summary_definitions():
     assert math.isclose(a["cpg_frequency_hz"]["std"], np.std([1.0, 2.0, 3.0, 4.0]))
     b = robot_summary(rec, "b", mass=5.0)
     assert b["falls"] == 1 and b["cost_of_transport"] is None  # no forward distance
+    assert math.isclose(b["heading_change_deg"], np.degrees(0.4)) and a["heading_change_deg"] == 0.0
     late = robot_summary(rec, "a", mass=10.0, warmup_s=0.5)  # energy counted from the warm-up's end
     assert math.isclose(late["seconds"], 0.5) and math.isclose(late["energy_j"], 20.0 - rec.data["energy"][49, 0])
 

@@ -7,6 +7,7 @@ Definitions (over the recorded steps after ``warmup_s``, and over the robot's en
 - ``distance``: sum of that progress [m] (the jumps of a reset after a fall are not counted);
 - ``falls``: episodes ended by a fall (not a time-out);
 - ``tilt_deg``: mean angle between the base's z axis and the world's [deg];
+- ``heading_change_deg``: mean absolute yaw turned since the episode's reset [deg] (drift off the x axis);
 - ``cost_of_transport``: ``sum_t sum_j |tau_j qd_j| dt / (m g distance)`` [-] with the joint work summed at the
   physics rate, ``m`` the robot's total mass (its asset) and ``g = 9.81 m/s^2``; ``None`` when the distance is not
   positive (the robot did not go forward: no transport to cost);
@@ -68,6 +69,7 @@ def robot_summary(
         "distance_m": distance,
         "falls": round(float(np.sum(d["fell"]))),
         "tilt_deg": float(np.degrees(np.mean(d["tilt"]))),
+        "heading_change_deg": float(np.degrees(np.mean(np.abs(d["yaw_since_reset"])))),
         "energy_j": energy,
         "cost_of_transport": cot,
         "cpg_frequency_hz": {**_stats(d["cpg_frequency"]), "fr_mean": float(np.mean(d["cpg_frequency"][..., 1]))},

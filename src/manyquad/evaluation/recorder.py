@@ -19,6 +19,7 @@ from manyquad.kernels.evaluation import accumulate_joint_energy
 SERIES = (
     "forward_velocity",
     "tilt",
+    "yaw_since_reset",
     "fell",
     "cpg_frequency",
     "cpg_amplitude",
@@ -109,7 +110,7 @@ class RolloutRecorder:
     def record(self) -> None:
         """Copy this step's quantities to the host."""
         m = {key: value.detach().cpu().numpy() for key, value in self.env.metrics().items()}
-        for key in ("forward_velocity", "tilt", "cpg_frequency", "cpg_amplitude", "foot_contact"):
+        for key in ("forward_velocity", "tilt", "yaw_since_reset", "cpg_frequency", "cpg_amplitude", "foot_contact"):
             self._series[key].append(m[key].astype(np.float64))
         self._series["fell"].append(m["fell"].astype(np.float64))
         parts: dict[str, list[np.ndarray]] = {k: [] for k in ("base_pos_w", "foot_target_h", "foot_measured_h")}
