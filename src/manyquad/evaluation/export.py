@@ -2,8 +2,8 @@
 or (``-o NAME.pt``) the checkpoint stripped to what a policy needs, for ``policies/``.
 
 The graph is rsl-rl's own export module (``MLPModel.as_onnx``: normalizer, MLP, the Gaussian head's mean), traced
-with a dynamic batch dimension: input ``obs`` (batch, 53) float32, output ``actions`` (batch, 8), the raw action
-the env clips to [-1, 1] (``kernels/cpg.py``).
+with a dynamic batch dimension: input ``obs`` (batch, 53) float32 (55 for a policy trained with ``observe_heading``),
+output ``actions`` (batch, 8), the raw action the env clips to [-1, 1] (``kernels/cpg.py``).
 """
 
 from __future__ import annotations
