@@ -36,7 +36,7 @@ for stage in $STAGES; do
   case $stage in
     test)
       echo "== pytest on cuda:0: kernels against numpy, the env's graph, CUDA vs CPU, NaN guard"
-      MANYQUAD_TEST_DEVICE=cuda:0 timeout 240 python3 -m pytest -q -s -p no:cacheprovider -m "not slow" \
+      MANYQUAD_TEST_DEVICE=cuda:0 timeout "${TEST_TIMEOUT:-240}" python3 -m pytest -q -s -p no:cacheprovider -m "not slow" \
         tests/kernels tests/test_env_cuda.py
       echo "== pytest exit $?"
       ;;
