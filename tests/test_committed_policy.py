@@ -1,4 +1,7 @@
-"""The policy committed under ``policies/``: small, current, and it drives the robots on the CPU out of the box."""
+"""The policies committed under ``policies/``: small, current, and they drive the robots on the CPU out of the box.
+
+``all16_cpu.pt`` sees the paper's observation; ``all16_cpu_heading.pt`` the heading as well (``observe_heading``).
+"""
 
 import math
 from pathlib import Path
@@ -9,20 +12,28 @@ import torch
 from manyquad.kernels.env_step import OBS_VERSION
 from manyquad.training.play import play
 
-POLICY = Path(__file__).resolve().parents[1] / "policies" / "all16_cpu.pt"
+POLICIES = Path(__file__).resolve().parents[1] / "policies"
+POLICY = POLICIES / "all16_cpu.pt"
+HEADING_POLICY = POLICIES / "all16_cpu_heading.pt"
+OBSERVATION_SIZE = {POLICY: 53, HEADING_POLICY: 55}
 
 
-def test_committed_policy_is_the_actor_alone_for_this_observation():
-    assert POLICY.stat().st_size < 2_000_000  # the MLP and its normalizer, no optimizer or critic
-    state = torch.load(POLICY, map_location="cpu", weights_only=False)
+@pytest.mark.parametrize("policy", OBSERVATION_SIZE, ids=lambda p: p.stem)
+def test_committed_policy_is_the_actor_alone_for_this_observation(policy):
+    assert policy.stat().st_size < 2_000_000  # the MLP and its normalizer, no optimizer or critic
+    state = torch.load(policy, map_location="cpu", weights_only=False)
     assert "optimizer_state_dict" not in state and "critic_state_dict" not in state
     assert state["infos"]["obs_version"] == OBS_VERSION
     assert len(state["infos"]["robot_names"]) == 16
+    assert state["infos"]["obs_dims"]["policy"] == OBSERVATION_SIZE[policy]
+    observes_heading = state["infos"]["train_config"]["env"].get("observe_heading", False)  # absent: before it existed
+    assert observes_heading == (OBSERVATION_SIZE[policy] == 55)
 
 
-def test_committed_policy_plays_every_morphology_on_cpu():
+@pytest.mark.parametrize("policy", OBSERVATION_SIZE, ids=lambda p: p.stem)
+def test_committed_policy_plays_every_morphology_on_cpu(policy):
     robots = ["a1", "anymal_c", "dog1"]  # morphologies 1, 2 and 3 (16 joints)
-    rows = play(POLICY, robots=robots, seconds=1.0)
+    rows = play(policy, robots=robots, seconds=1.0)
     assert [row["robot"] for row in rows] == robots
     for row in rows:
         assert all(math.isfinite(row[key]) for key in row if key != "robot"), row
@@ -33,3 +44,10 @@ def test_committed_policy_plays_every_morphology_on_cpu():
 def test_committed_policy_walks_a1_forward_faster_than_half_a_metre_per_second():
     (row,) = play(POLICY, robots=["a1"], seconds=5.0)
     assert row["falls"] == 0 and row["forward_velocity"] > 0.5, row
+
+
+@pytest.mark.slow
+def test_heading_policy_holds_its_heading_over_20_s():
+    rows = play(HEADING_POLICY, robots=["a1", "solo", "spot_micro"], seconds=20.0)
+    for row in rows:  # without the heading these turn by 50 to 110 degrees (docs/results.md)
+        assert row["heading_change_deg"] < 15.0 and row["forward_velocity"] > 0.8, row
