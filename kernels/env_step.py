@@ -405,6 +405,12 @@ def write_observation(
         obs_out[w, 25 + k] = action_in[w, k]
 
 
+@wp.func
+def yaw_since_reset(joint_q: wp.array2d[float], rpy_at_reset: wp.array[wp.vec3], w: int) -> float:
+    """The base's yaw turned since world ``w``'s reset [rad], wrapped to [-pi, pi]."""
+    return wrap_to_pi(quat_to_rpy(base_quat(joint_q, w))[2] - rpy_at_reset[w][2])
+
+
 @wp.kernel
 def write_heading_observation(
     joint_q_in: wp.array2d[float],
@@ -415,6 +421,18 @@ def write_heading_observation(
 ):
     """The heading block (:data:`HEADING_OBS_DIM`): (cos, sin) of the yaw since reset, at ``obs[w, column:]``."""
     w = wp.tid()
-    turned = quat_to_rpy(base_quat(joint_q_in, w))[2] - rpy_at_reset_in[w][2]
+    turned = yaw_since_reset(joint_q_in, rpy_at_reset_in, w)
     obs_out[w, column] = wp.cos(turned)
     obs_out[w, column + 1] = wp.sin(turned)
+
+
+@wp.kernel
+def measure_yaw_since_reset(
+    joint_q_in: wp.array2d[float],
+    rpy_at_reset_in: wp.array[wp.vec3],
+    # Data out:
+    yaw_out: wp.array[float],
+):
+    """The yaw turned since reset per world [rad] (for evaluation: ``ManyQuadrupedEnv.metrics``)."""
+    w = wp.tid()
+    yaw_out[w] = yaw_since_reset(joint_q_in, rpy_at_reset_in, w)

@@ -400,9 +400,16 @@ class ManyQuadrupedEnv(VecEnv):
         }
 
     def _yaw_since_reset(self, rt: _GroupRuntime) -> torch.Tensor:
-        """The base's yaw turned since the env's reset [rad], in [-pi, pi), per world of one group."""
+        """The base's yaw turned since the env's reset [rad], in [-pi, pi], per world of one group (the angle the
+        heading observation holds)."""
         g = rt.group
-        x, y, z, w = wp.to_torch(g.state_0.joint_q).view(g.world_count, -1)[:, 3:7].unbind(dim=1)
-        yaw = torch.atan2(2.0 * (w * z + x * y), 1.0 - 2.0 * (y * y + z * z))
-        turned = yaw - wp.to_torch(rt.rpy_at_reset)[:, 2]
-        return torch.remainder(turned + np.pi, 2.0 * np.pi) - np.pi
+        yaw = wp.empty(g.world_count, dtype=float, device=self.wp_device)
+        joint_q, _ = self._views(g, g.state_0)
+        wp.launch(
+            k.measure_yaw_since_reset,
+            dim=g.world_count,
+            inputs=[joint_q, rt.rpy_at_reset],
+            outputs=[yaw],
+            device=self.wp_device,
+        )
+        return wp.to_torch(yaw)

@@ -155,7 +155,7 @@ def _terrain(args: argparse.Namespace) -> int:
 
 def _export(args: argparse.Namespace) -> int:
     _check(args)
-    from manyquad.evaluation.export import export_onnx, export_policy, load_actor
+    from manyquad.evaluation.export import export_onnx, export_policy
 
     if args.out.suffix == ".pt":
         path = export_policy(args.checkpoint, args.out)
@@ -163,7 +163,6 @@ def _export(args: argparse.Namespace) -> int:
         return 0
     if args.out.suffix != ".onnx":
         raise SystemExit(f"export: -o must end in .onnx or .pt, got {args.out}")
-    path = export_onnx(args.checkpoint, args.out)
-    _, obs_size, actions = load_actor(args.checkpoint)
+    path, obs_size, actions = export_onnx(args.checkpoint, args.out)
     print(f"wrote {path}: input `obs` (batch, {obs_size}), output `actions` (batch, {actions}), normalizer included")
     return 0

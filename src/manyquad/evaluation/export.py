@@ -38,9 +38,10 @@ def _onnx_module(actor: torch.nn.Module) -> torch.nn.Module:
     return actor.as_onnx()
 
 
-def export_onnx(checkpoint: str | Path, out_path: str | Path) -> Path:
-    """Write the checkpoint's deterministic actor to ``out_path`` (ONNX); returns the path."""
-    actor, _, _ = load_actor(checkpoint, "cpu")
+def export_onnx(checkpoint: str | Path, out_path: str | Path) -> tuple[Path, int, int]:
+    """Write the checkpoint's deterministic actor to ``out_path`` (ONNX); returns the path, the observation size
+    and the action count."""
+    actor, obs_size, num_actions = load_actor(checkpoint, "cpu")
     model = _onnx_module(actor).to("cpu").eval()
     out_path = Path(out_path)
     out_path.parent.mkdir(parents=True, exist_ok=True)
@@ -55,7 +56,7 @@ def export_onnx(checkpoint: str | Path, out_path: str | Path) -> Path:
         external_data=False,
         verbose=False,
     )
-    return out_path
+    return out_path, obs_size, num_actions
 
 
 POLICY_KEYS = ("actor_state_dict", "iter", "infos")

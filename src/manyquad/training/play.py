@@ -60,9 +60,8 @@ def play(
 
     Rows: ``robot``, mean ``forward_velocity`` [m/s], mean ``tilt_deg`` [deg], mean ``heading_change_deg`` (the
     absolute yaw turned since the episode's reset [deg]: how far the robot strays from walking along x), ``falls``
-    (count), mean
-    ``cpg_frequency`` [Hz] and mean ``cpg_amplitude`` (r) over the four legs. ``robots=None``: the robots the policy
-    was trained on (any library robot may be named, e.g. the held-out ones).
+    (count), mean ``cpg_frequency`` [Hz] and mean ``cpg_amplitude`` (r) over the four legs. ``robots=None``: the
+    robots the policy was trained on (any library robot may be named, e.g. the held-out ones).
     """
     state, cfg = load_policy_checkpoint(checkpoint, device)
     names = robots or list(cfg.env.robots)
