@@ -160,7 +160,7 @@ def evaluate_step(
     ground_origin_x: float,
     ground_origin_y: float,
     ground_spacing: float,
-    max_episode_length: int,
+    time_out_length: wp.array[int],
     forward_max: float,
     forward_weight: float,
     orientation_weight: float,
@@ -194,6 +194,7 @@ def evaluate_step(
     ``reward = w_f min(dx, forward_max) - w_o |rpy - rpy_at_reset| - w_e |tau . (q'_t - q'_{t-1})|``, with
     ``dx`` the base's world-x progress over the step [m] and the yaw difference wrapped to [-pi, pi];
     clipped at 0 from below if ``only_positive_total`` (the terms in ``reward_terms_out`` are not).
+    The episode times out after ``time_out_length`` control steps (per env: see :func:`reset_done_worlds`).
     A fall: base below ``min_height_fraction`` of its nominal height, tilt above ``max_tilt`` [rad], or the
     base box's lowest corner below ``base_contact_height`` [m]. Heights are above the ground under the base
     origin (resp. the box centre): :func:`ground_height` of the grid ``ground_heights`` with its origin and
@@ -204,7 +205,7 @@ def evaluate_step(
     w = wp.tid()
     length = episode_length[w] + 1
     episode_length[w] = length
-    time_out = length >= max_episode_length
+    time_out = length >= time_out_length[w]
     if not world_is_finite(joint_q_in, joint_qd_in, w):
         wp.atomic_add(nan_count, 0, 1)
         reward_out[w] = 0.0
@@ -280,9 +281,12 @@ def reset_done_worlds(
     drop_height: float,
     random_phase: int,
     mu_min: float,
+    episode_steps: int,
+    spread_time_outs: int,
     global_world_offset: int,
     # Data in:
     done_in: wp.array[int],
+    time_out_in: wp.array[int],
     rng_counter: wp.array[int],
     # Data out:
     joint_q_out: wp.array2d[float],
@@ -290,6 +294,7 @@ def reset_done_worlds(
     world_mask_out: wp.array[bool],
     rpy_at_reset_out: wp.array[wp.vec3],
     episode_length_out: wp.array[int],
+    time_out_length_out: wp.array[int],
     cpg_r_out: wp.array2d[float],
     cpg_dr_out: wp.array2d[float],
     cpg_theta_out: wp.array2d[float],
@@ -302,6 +307,12 @@ def reset_done_worlds(
     The base starts ``drop_height`` [m] above its nominal height at the origin, at rest.
     ``world_mask_out`` marks the reset worlds, for ``solver.reset`` (MuJoCo's warm start and applied
     forces) and a masked ``eval_fk`` (body poses), both launched right after this kernel.
+
+    The new episode times out after ``episode_steps`` control steps; with ``spread_time_outs``, an episode that
+    follows a fall (or the first one) times out after a number drawn uniformly in [1, episode_steps] instead.
+    Falls come in waves early in training (nearly every env falls within a second or two), and envs that restart
+    together would otherwise time out together, every ``episode_steps``, for the rest of the run. Episodes that
+    follow a time-out keep the full length, so an env that no longer falls runs the full episodes.
     """
     w = wp.tid()
     if done_in[w] == 0:
@@ -337,6 +348,10 @@ def reset_done_worlds(
         action_out[w, k] = -1.0
     rpy_at_reset_out[w] = wp.vec3(0.0, 0.0, yaw)
     episode_length_out[w] = 0
+    length = episode_steps
+    if spread_time_outs != 0 and time_out_in[w] == 0:  # drawn last: the draws above stay as they were
+        length = wp.min(1 + int(wp.randf(rng) * float(episode_steps)), episode_steps)
+    time_out_length_out[w] = length
 
 
 @wp.kernel

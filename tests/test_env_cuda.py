@@ -1,9 +1,14 @@
 """The env on CUDA (skipped without a GPU; CI has none, ``train/gpu/run.sh`` runs it on the GPU machine).
 
-The CUDA path differs from the CPU one in three ways that these tests pin down: the control step is
-captured as one CUDA graph and replayed, Warp launches on torch's stream, and float32 arithmetic
-is the GPU's. So: the captured step equals the eager one, CUDA agrees with the CPU, and the NaN
-guard works inside the graph.
+The CUDA path differs from the CPU one in four ways that these tests pin down: each group's control
+step is captured as a CUDA graph and replayed, the groups run concurrently on streams of the env's own,
+those streams are ordered with torch's by events (``manyquad.envs.torch_handoff``), and float32
+arithmetic is the GPU's. So: the captured step equals the eager one under torch's default stream and
+under a stream of the caller's, the env waits for torch's pending work and torch for the env's (no
+host sync between), CUDA agrees with the CPU, and the NaN guard works inside the graph.
+
+The stream tests are the regression tests of the first GPU run's failure: the env launched on torch's
+current stream, CUDA's legacy default stream, where a graph cannot be captured ("unknown stream").
 """
 
 import pytest
@@ -35,13 +40,63 @@ def _rollout(device: str, use_graph: bool, steps: int, seed: int = 7) -> tuple[M
 
 
 def test_the_captured_graph_replays_the_eager_step():
+    assert torch.cuda.current_stream().cuda_stream == 0  # torch's default: the legacy stream, no capture there
     graphed, with_graph = _rollout(CUDA, use_graph=True, steps=20)
     eager, without_graph = _rollout(CUDA, use_graph=False, steps=20)
-    assert graphed._graph is not None and eager._graph is None
+    assert graphed.captured and not eager.captured
     assert torch.isfinite(with_graph).all()
     # Same launches, same inputs: only the contact solver's atomics may reorder float sums.
     diff = (with_graph - without_graph).abs().max().item()
     print(f"graph vs eager, 20 control steps: max |obs difference| = {diff:.2e}")
+    assert diff < 1e-3
+
+
+def test_the_step_runs_on_a_torch_stream_of_the_callers():
+    _, reference = _rollout(CUDA, use_graph=False, steps=10)
+    with torch.cuda.stream(torch.cuda.Stream()):
+        env, on_side_stream = _rollout(CUDA, use_graph=True, steps=10)
+    assert env.captured
+    assert (on_side_stream - reference).abs().max().item() < 1e-3
+
+
+@wp.kernel
+def _spin(cycles: int, sink: wp.array[float]):
+    """Keeps the GPU busy for a while (a stand-in for slow work queued before the env's step)."""
+    x = float(0.0)  # noqa: UP018 (a Warp loop-carried variable must be declared so)
+    for _ in range(cycles):
+        x = wp.sin(x + 1.0)
+    sink[0] = x
+
+
+def _delayed_rollout(delay: bool, steps: int = 6) -> torch.Tensor:
+    """A rollout in which, if ``delay``, torch writes each step's actions only after slow GPU work on its stream,
+    and the env's stream is busy before each step; nothing synchronizes the host in between."""
+    env = ManyQuadrupedEnv(EnvConfig(robots=dict(MIX), device=CUDA, seed=11))
+    gen = torch.Generator().manual_seed(11)
+    sink = wp.zeros(1, dtype=float, device=CUDA)
+    actions = torch.zeros(env.num_envs, env.num_actions, device=CUDA)
+    out = []
+    for _ in range(steps):
+        wanted = _actions(gen, env)
+        if delay:
+            torch.cuda._sleep(20_000_000)  # torch's stream: busy, then the actions land
+            with wp.ScopedStream(env._streams.main, sync_enter=False):
+                wp.launch(_spin, dim=1, inputs=[200_000, sink], device=CUDA)  # the env's stream: busy
+        actions.copy_(wanted)
+        obs, *_ = env.step(actions)
+        out.append(obs["policy"].clone())  # read on torch's stream right after the step was queued
+        if not delay:
+            torch.cuda.synchronize()
+    torch.cuda.synchronize()
+    return torch.stack(out).cpu()
+
+
+def test_the_env_and_torch_wait_for_each_other_without_a_host_sync():
+    reference = _delayed_rollout(delay=False)
+    delayed = _delayed_rollout(delay=True)
+    # Reading actions before torch wrote them, or observations before the env wrote them, would differ by O(1).
+    diff = (delayed - reference).abs().max().item()
+    print(f"with the streams delayed: max |obs difference| = {diff:.2e}")
     assert diff < 1e-3
 
 

@@ -2,11 +2,12 @@
 # The whole GPU job, on the GPU machine (one H100/H200, no package index): install, benchmark, train
 # (resuming from the run carried in .gpu_run/), evaluate. Everything it writes goes under $OUT.
 #
-#   STAGES="test bench train eval" CALL_SECONDS=570 bash train/gpu/run.sh
+#   STAGES="test bench train eval" CONFIG=fast CALL_SECONDS=570 bash train/gpu/run.sh
 #
 # Stages: test (the kernel tests and the env's CUDA tests on cuda:0), bench (manyquad bench at
-# BENCH_ENVS and the floor benchmarks of ../shared/gpu in the same call, so that ratios compare like
-# with like), train (the CONFIG run, resumed if one is there), eval (play the latest checkpoint).
+# BENCH_ENVS, its training figure with BENCH_CONFIG's PPO if set, and the floor benchmarks of
+# ../shared/gpu in the same call, so that ratios compare like with like), train (the CONFIG run in
+# .gpu_run/CONFIG, resumed if one is there), eval (play the latest checkpoint).
 #
 # Start each call with `source .gpu/install.sh` (../shared/gpu/README.md). A call may last 10 minutes:
 # training stops itself in time (CALL_SECONDS) and leaves a checkpoint in .gpu_run/run; the next
@@ -44,8 +45,9 @@ for stage in $STAGES; do
       kernels=(--kernels)  # kernel-vs-solver timing at the first size only (it builds the models again)
       for n in $BENCH_ENVS; do
         echo "== manyquad bench --envs $n"
-        timeout "${BENCH_TIMEOUT:-180}" python3 -m manyquad.cli bench --device cuda:0 --envs "$n" --steps 200 --train "${kernels[@]}" --json > "$OUT/bench_$n.json"
-        cat "$OUT/bench_$n.json"; kernels=()
+        timeout "${BENCH_TIMEOUT:-180}" python3 -m manyquad.cli bench --device cuda:0 --envs "$n" --steps 200 --train \
+          ${BENCH_CONFIG:+--config "$BENCH_CONFIG"} "${kernels[@]}" --json > "$OUT/bench_$n${BENCH_CONFIG:+_$BENCH_CONFIG}.json"
+        cat "$OUT/bench_$n${BENCH_CONFIG:+_$BENCH_CONFIG}.json"; kernels=()
       done
       echo "== floor benchmarks (../shared/gpu, copied to train/gpu/floor)"
       floor_envs=$(echo "$BENCH_ENVS" | tr ' ' '\n' | sort -n | sed -n '1p;$p' | sort -un | tr '\n' ' ')
@@ -61,23 +63,26 @@ for stage in $STAGES; do
     train)
       TRAIN_SECONDS=$(( CALL_SECONDS - ($(date +%s) - started) - EVAL_SECONDS ))
       [ "$TRAIN_SECONDS" -gt 60 ] || { echo "== no time left to train ($TRAIN_SECONDS s)"; continue; }
-      if [ -f .gpu_run/run/checkpoint_latest.json ]; then
-        echo "== manyquad train --resume .gpu_run/run"
-        manyquad train --resume .gpu_run/run --device cuda:0 --time-limit "$TRAIN_SECONDS"
+      run=.gpu_run/$CONFIG
+      train_started=$(date +%s)
+      if [ -f "$run/checkpoint_latest.json" ]; then
+        echo "== manyquad train --resume $run"
+        manyquad train --resume "$run" --device cuda:0 --time-limit "$TRAIN_SECONDS"
       else
         echo "== manyquad train --config $CONFIG"
         mkdir -p .gpu_run
-        manyquad train --config "train/configs/$CONFIG.toml" --device cuda:0 --run-dir .gpu_run/run \
+        manyquad train --config "train/configs/$CONFIG.toml" --device cuda:0 --run-dir "$run" \
           --time-limit "$TRAIN_SECONDS"
       fi
+      echo "== train stage: $(( $(date +%s) - train_started )) s wall-clock (env set-up included)"
       # Back to this machine: the run without its older checkpoints (the latest is what resumes).
-      tar czf "$OUT/run.tar.gz" --exclude='*.pt' -C .gpu_run run && \
-        latest=$(python3 -c "import json;print(json.load(open('.gpu_run/run/checkpoint_latest.json'))['checkpoint'])") && \
-        cp ".gpu_run/run/$latest" "$OUT/"
+      tar czf "$OUT/run_$CONFIG.tar.gz" --exclude='*.pt' -C .gpu_run "$CONFIG" && \
+        latest=$(python3 -c "import json;print(json.load(open('$run/checkpoint_latest.json'))['checkpoint'])") && \
+        cp "$run/$latest" "$OUT/${CONFIG}_$latest"
       ;;
     eval)
-      ck=$(ls -t .gpu_run/run/model_*.pt 2>/dev/null | head -1)
-      [ -n "$ck" ] && manyquad play --checkpoint "$ck" --robots all --seconds 20 --device cuda:0 --json "$OUT/play.json"
+      ck=$(ls -t .gpu_run/$CONFIG/model_*.pt 2>/dev/null | head -1)
+      [ -n "$ck" ] && manyquad play --checkpoint "$ck" --robots all --seconds 20 --device cuda:0 --json "$OUT/play_$CONFIG.json"
       ;;
   esac
 done

@@ -1,7 +1,9 @@
 """``manyquad bench``: env steps/s of the bare physics and of the full env step, measured in one run.
 
 The bare physics is the env's own models and solvers stepped ``substeps`` times per control step
-(captured in one graph, like the env), with the joint torques the env last wrote held fixed. With
+(one graph per group, the groups concurrent on their own streams, like the env; and once more with
+the groups one after the other on one stream, to show what the concurrency gains), with the joint
+torques the env last wrote held fixed. With
 fixed torques the robots would slowly collapse and touch the ground with more links, so the state
 is restored to the env's every :data:`WINDOW` control steps (outside the timing): both figures see
 the same contacts. The ratio env / bare is what our layer (CPG, IK, PD, observation, reward,
@@ -27,6 +29,8 @@ import warp as wp
 from manyquad.envs.config import EnvConfig
 from manyquad.envs.env import ManyQuadrupedEnv
 from manyquad.robots.usd_reader import library_robot_names
+from manyquad.sim.groups import RobotGroup
+from manyquad.sim.streams import GroupStreams
 
 
 @dataclass
@@ -36,6 +40,8 @@ class BenchResult:
     robots: int
     control_steps: int
     physics_env_steps_per_s: float
+    physics_sequential_env_steps_per_s: float
+    """Bare physics with the groups stepped one after the other (the env before the groups ran concurrently)."""
     env_env_steps_per_s: float
     training: TrainingBreakdown | None = None
 
@@ -73,10 +79,12 @@ class TrainingBreakdown:
         return {p.removesuffix("_s"): getattr(self, p) / self.split_s for p in parts}
 
 
-def _training_breakdown(env: ManyQuadrupedEnv, physics_rate: float, env_rate: float) -> TrainingBreakdown:
-    from manyquad.training.bench_iteration import paper_ppo_config, time_training_iterations
+def _training_breakdown(
+    env: ManyQuadrupedEnv, physics_rate: float, env_rate: float, config: str | None = None
+) -> TrainingBreakdown:
+    from manyquad.training.bench_iteration import config_ppo, paper_ppo_config, time_training_iterations
 
-    timing = time_training_iterations(env, paper_ppo_config(env))
+    timing = time_training_iterations(env, config_ppo(env, config) if config else paper_ppo_config(env))
     physics_s = timing.env_step_s * env_rate / physics_rate
     return TrainingBreakdown(
         samples_per_iteration=timing.samples_per_iteration,
@@ -101,37 +109,50 @@ WINDOW = 5
 """Control steps per timed window of bare physics; the state is restored between windows (see module doc)."""
 
 
-def _time_physics(env: ManyQuadrupedEnv, steps: int) -> float:
-    saved = [(wp.clone(g.state_0.joint_q), wp.clone(g.state_0.joint_qd)) for g in env.groups]
+def _time_physics(env: ManyQuadrupedEnv, steps: int, concurrent: bool = True) -> float:
+    """Env steps/s of the env's solvers alone: each group on its own stream (``concurrent``) or all on one."""
+    groups = env.groups
+    saved = [(wp.clone(g.state_0.joint_q), wp.clone(g.state_0.joint_qd)) for g in groups]
     dt = env.cfg.physics_dt
+    streams = GroupStreams(env.wp_device, len(groups) if concurrent else 1)
+    branches = list(range(len(groups))) if concurrent else [0] * len(groups)
 
-    def advance():
-        for g in env.groups:
-            for _ in range(env.cfg.substeps // 2):  # two steps per iteration: end on the same buffers
-                g.solver.step(g.state_0, g.state_1, g.control, None, dt)
-                g.solver.step(g.state_1, g.state_0, g.control, None, dt)
+    def advance(g: RobotGroup) -> None:
+        for _ in range(env.cfg.substeps // 2):  # two steps per iteration: end on the same buffers
+            g.solver.step(g.state_0, g.state_1, g.control, None, dt)
+            g.solver.step(g.state_1, g.state_0, g.control, None, dt)
 
     def restore():
-        for g, (q, qd) in zip(env.groups, saved, strict=True):
+        for g, (q, qd) in zip(groups, saved, strict=True):
             g.state_0.joint_q.assign(q)
             g.state_0.joint_qd.assign(qd)
 
-    advance()
-    graph = None
+    graphs: list[wp.Graph | None] = [None] * len(groups)
+
+    def control_step() -> None:
+        with streams.on(0):
+            streams.fork()
+            for i, (g, branch) in enumerate(zip(groups, branches, strict=True)):
+                with streams.on(branch):
+                    if graphs[i] is not None:
+                        wp.capture_launch(graphs[i])
+                    else:
+                        advance(g)
+            streams.join()
+
+    control_step()  # warm-up
     if env._use_graph:
-        with wp.ScopedCapture(device=env.wp_device) as capture:
-            advance()
-        graph = capture.graph
+        for i, (g, branch) in enumerate(zip(groups, branches, strict=True)):
+            with streams.on(branch), wp.ScopedCapture(device=env.wp_device) as capture:
+                advance(g)
+            graphs[i] = capture.graph
     elapsed = 0.0
     for _ in range(max(1, steps // WINDOW)):
         restore()
         wp.synchronize_device(env.wp_device)
         start = time.perf_counter()
         for _ in range(WINDOW):
-            if graph is not None:
-                wp.capture_launch(graph)
-            else:
-                advance()
+            control_step()
         wp.synchronize_device(env.wp_device)
         elapsed += time.perf_counter() - start
     restore()  # hand the env back its state
@@ -150,24 +171,26 @@ def _time_env(env: ManyQuadrupedEnv, steps: int) -> float:
     return steps * env.num_envs / (time.perf_counter() - start)
 
 
-def run_bench(device: str, envs: int, steps: int, train: bool = False) -> BenchResult:
+def run_bench(device: str, envs: int, steps: int, train: bool = False, config: str | None = None) -> BenchResult:
     env = ManyQuadrupedEnv(EnvConfig(robots=_mix(envs), device=device))
     env_rate = _time_env(env, steps)
     physics_rate = _time_physics(env, steps)
-    training = _training_breakdown(env, physics_rate, env_rate) if train else None
+    sequential_rate = _time_physics(env, steps, concurrent=False)
+    training = _training_breakdown(env, physics_rate, env_rate, config) if train else None
     return BenchResult(
         device=f"{env.wp_device.alias} ({env.wp_device.name})",
         num_envs=env.num_envs,
         robots=len(env.robot_names),
         control_steps=steps,
         physics_env_steps_per_s=physics_rate,
+        physics_sequential_env_steps_per_s=sequential_rate,
         env_env_steps_per_s=env_rate,
         training=training,
     )
 
 
 def bench_command(args: argparse.Namespace) -> int:
-    result = run_bench(args.device, args.envs, args.steps, train=args.train)
+    result = run_bench(args.device, args.envs, args.steps, train=args.train, config=args.config)
     kernels = _kernel_timings(args.device, args.envs) if args.kernels else []
     if args.json:
         out = {**asdict(result), "ratio": result.ratio}
@@ -180,7 +203,11 @@ def bench_command(args: argparse.Namespace) -> int:
         return 0
     print(f"device            {result.device}")
     print(f"envs              {result.num_envs} ({result.robots} robots), {result.control_steps} control steps")
-    print(f"bare physics      {result.physics_env_steps_per_s:12.0f} env steps/s")
+    print(f"bare physics      {result.physics_env_steps_per_s:12.0f} env steps/s (groups concurrent)")
+    print(
+        f"  groups in turn  {result.physics_sequential_env_steps_per_s:12.0f} env steps/s "
+        f"(concurrent / in turn {result.physics_env_steps_per_s / result.physics_sequential_env_steps_per_s:.2f})"
+    )
     print(f"full env step     {result.env_env_steps_per_s:12.0f} env steps/s")
     print(f"ratio env/physics {result.ratio:12.3f}")
     if (t := result.training) is not None:

@@ -19,6 +19,11 @@ def add_parser(subparsers: argparse._SubParsersAction) -> None:
         action="store_true",
         help="also time full PPO iterations (paper networks) and split their time: physics, our layer, act, update",
     )
+    bench.add_argument(
+        "--config",
+        help="with --train: take PPO, networks, steps per env and TF32 from this training config (name or file; "
+        "default: the paper's PPO at 24 steps per env)",
+    )
     bench.set_defaults(func=_bench)
 
 

@@ -70,6 +70,12 @@ class ResetConfig:
     """The base starts this far above its nominal standing height [m]."""
     random_phase: bool = True
     """Start each leg's oscillator at a random phase in [0, 2 pi) (else 0)."""
+    spread_time_outs: bool = False
+    """After a fall (and at the start), draw the new episode's time-out uniformly in [1, episode_length] control
+    steps instead of the full length (``reset_done_worlds`` in ``kernels/env_step.py``). Training configs set it:
+    the mass falls of the first iterations otherwise line all envs' time-outs up for the rest of the run (every
+    ``episode_length_s`` most envs reset at once). Our choice, the paper being silent; episodes after a time-out
+    keep the full length."""
 
     def __post_init__(self):
         for name in ("yaw_range", "joint_noise", "drop_height"):

@@ -2,15 +2,16 @@
 
 One control step (100 Hz) runs, for each topology group: a snapshot of the base and joints, the
 CPG-RL control layer and SolverMuJoCo for ``substeps`` physics steps, reward and termination,
-the reset of the done worlds (in kernels, masked), and the observation. On CUDA all groups'
-steps are captured as one CUDA graph after a warm-up step (on CPU the same code is captured by
-Warp's CPU replay, or runs eagerly). The env's buffers are Warp arrays that torch sees without a
-copy; rows are envs, grouped by topology group, interleaving the robots inside a group.
+the reset of the done worlds (in kernels, masked), and the observation. Each group's step is
+captured as a graph after a warm-up step (a CUDA graph on the GPU, Warp's CPU replay on the CPU, or
+eager); on the GPU the groups run concurrently, each on its own stream (``manyquad.sim.streams``),
+and the env's streams are ordered with torch's by events (``manyquad.envs.torch_handoff``). The
+env's buffers are Warp arrays that torch sees without a copy; rows are envs, grouped by topology
+group, interleaving the robots inside a group.
 """
 
 from __future__ import annotations
 
-import contextlib
 from dataclasses import dataclass
 
 import newton
@@ -21,11 +22,13 @@ from rsl_rl.env import VecEnv
 from tensordict import TensorDict
 
 from manyquad.envs.config import EnvConfig
+from manyquad.envs.torch_handoff import TorchHandoff
 from manyquad.kernels import env_step as k
 from manyquad.kernels.cpg import ACTION_DIM, MU_MIN
 from manyquad.sim.controller import CpgController
 from manyquad.sim.groups import RobotGroup, SimConfig, build_groups
 from manyquad.sim.stepping import GroupStepper
+from manyquad.sim.streams import GroupStreams
 from manyquad.sim.terrain import make_ground
 
 FOOT_CONTACT_HEIGHT = 0.005
@@ -49,9 +52,13 @@ class _GroupRuntime:
     base_x: wp.array
     joint_qd_prev: wp.array
     rpy_at_reset: wp.array
+    time_out_length: wp.array
+    """(worlds,) control steps after which the current episode times out."""
     world_mask: wp.array
     """(worlds + 1,) bool: worlds reset this step (the last entry, Newton's global world, stays False)."""
     foot_contact: wp.array
+    yaw_since_reset: wp.array
+    """(worlds,) the yaw turned since reset, written by :meth:`ManyQuadrupedEnv.metrics`."""
 
 
 class ManyQuadrupedEnv(VecEnv):
@@ -100,7 +107,7 @@ class ManyQuadrupedEnv(VecEnv):
                 cfg.physics_dt,
                 before_substep=controller.substep,
                 before_step=controller.begin_control_step,
-                use_graph=False,  # the env captures all groups in one graph itself
+                use_graph=False,  # the env captures each group's whole control step itself
             )
             self._runtimes.append(self._make_runtime(g, controller, stepper, rows))
             env_robot.append(g.world_robot_np + robot_offset)
@@ -120,9 +127,11 @@ class ManyQuadrupedEnv(VecEnv):
         self.env_robot = torch.as_tensor(np.concatenate(env_robot), dtype=torch.long, device=self.device)
         self._robot_env_count = torch.bincount(self.env_robot, minlength=len(self.robot_names)).clamp(min=1)
 
-        self._graph = None
+        self._streams = GroupStreams(self.wp_device, len(self._runtimes))
+        self._handoff = TorchHandoff(self.wp_device, self._streams.main)
+        self._graphs: list[wp.Graph | None] = [None] * len(self._runtimes)
         self._use_graph = cfg.use_graph and (self.wp_device.is_cpu or wp.is_mempool_enabled(self.wp_device))
-        with self._on_torch_stream():
+        with self._handoff():
             for rt in self._runtimes:
                 self._reset_and_observe(rt)
             self._done.zero_()
@@ -147,12 +156,14 @@ class ManyQuadrupedEnv(VecEnv):
             base_x=wp.zeros(worlds, dtype=float, device=dev),
             joint_qd_prev=wp.zeros((worlds, g.joint_count), dtype=float, device=dev),
             rpy_at_reset=wp.zeros(worlds, dtype=wp.vec3, device=dev),
+            time_out_length=wp.full(worlds, self.cfg.max_episode_length, dtype=int, device=dev),
             world_mask=wp.zeros(worlds + 1, dtype=bool, device=dev),
             foot_contact=wp.zeros((worlds, 4), dtype=float, device=dev),
+            yaw_since_reset=wp.zeros(worlds, dtype=float, device=dev),
         )
 
     # ------------------------------------------------------------------------------------------
-    # The control step (captured as one graph)
+    # The control step (captured as one graph per group)
 
     def _views(self, g: RobotGroup, state: newton.State):
         worlds = g.world_count
@@ -190,7 +201,7 @@ class ManyQuadrupedEnv(VecEnv):
                 g.model.shape_transform,
                 g.model.shape_scale,
                 *self._ground_args(),
-                cfg.max_episode_length,
+                rt.time_out_length,
                 cfg.v_max * cfg.control_dt,
                 r.forward_weight,
                 r.orientation_weight,
@@ -238,8 +249,11 @@ class ManyQuadrupedEnv(VecEnv):
                 reset.drop_height,
                 int(reset.random_phase),
                 MU_MIN,
+                cfg.max_episode_length,
+                int(reset.spread_time_outs),
                 rt.rows.start,
                 self._done[rt.rows],
+                self._time_out[rt.rows],
                 self._rng_counter,
             ],
             outputs=[
@@ -248,6 +262,7 @@ class ManyQuadrupedEnv(VecEnv):
                 rt.world_mask,
                 rt.rpy_at_reset,
                 self._episode_length[rt.rows],
+                rt.time_out_length,
                 c.r,
                 c.dr,
                 c.theta,
@@ -294,36 +309,35 @@ class ManyQuadrupedEnv(VecEnv):
                 device=dev,
             )
 
-    def _control_step(self) -> None:
-        for rt in self._runtimes:
-            self._simulate_and_evaluate(rt)
-            self._reset_and_observe(rt)
-        wp.launch(k.advance_counter, dim=1, inputs=[self._rng_counter], device=self.wp_device)
-
-    def _on_torch_stream(self) -> contextlib.AbstractContextManager:
-        """On CUDA, Warp launches on torch's current stream: torch's action copy before the step and its reads
-        of the results after it are then ordered with the step, without a host synchronization."""
-        if self.wp_device.is_cpu:
-            return contextlib.nullcontext()
-        return wp.ScopedStream(wp.stream_from_torch(torch.cuda.current_stream(self.wp_device.ordinal)))
+    def _group_step(self, rt: _GroupRuntime) -> None:
+        self._simulate_and_evaluate(rt)
+        self._reset_and_observe(rt)
 
     def _run_control_step(self) -> None:
-        with self._on_torch_stream():
-            self._dispatch_control_step()
+        """All groups' steps, concurrently on the GPU (fork, one branch per group, join), then the counter."""
+        with self._handoff():
+            self._streams.fork()
+            for branch, rt in enumerate(self._runtimes):
+                with self._streams.on(branch):
+                    self._dispatch_group_step(branch, rt)
+            self._streams.join()
+            wp.launch(k.advance_counter, dim=1, inputs=[self._rng_counter], device=self.wp_device)
 
-    def _dispatch_control_step(self) -> None:
+    def _dispatch_group_step(self, branch: int, rt: _GroupRuntime) -> None:
         if not self._use_graph:
-            self._control_step()
-        elif self._graph is None:
-            self._control_step()  # warm-up: compiles and allocates; the capture below replays the same launches
-            self._capture()
+            self._group_step(rt)
+        elif self._graphs[branch] is None:
+            self._group_step(rt)  # warm-up: compiles and allocates; the capture below replays the same launches
+            with wp.ScopedCapture(device=self.wp_device) as capture:  # on the branch's stream (current)
+                self._group_step(rt)
+            self._graphs[branch] = capture.graph
         else:
-            wp.capture_launch(self._graph)
+            wp.capture_launch(self._graphs[branch])
 
-    def _capture(self) -> None:
-        with wp.ScopedCapture(device=self.wp_device) as capture:
-            self._control_step()
-        self._graph = capture.graph
+    @property
+    def captured(self) -> bool:
+        """Whether the control step has been captured as graphs (after the first step, if ``use_graph``)."""
+        return any(graph is not None for graph in self._graphs)
 
     # ------------------------------------------------------------------------------------------
     # VecEnv
@@ -389,6 +403,9 @@ class ManyQuadrupedEnv(VecEnv):
     def metrics(self) -> dict[str, torch.Tensor]:
         """Per-env quantities of the last step, for evaluation (copies; not for the training loop)."""
         c = [rt.controller for rt in self._runtimes]
+        with self._handoff():
+            for rt in self._runtimes:
+                self._measure_yaw_since_reset(rt)
         return {
             "forward_velocity": self._metrics_t[:, 0].clone(),
             "tilt": self._metrics_t[:, 1].clone(),
@@ -396,20 +413,18 @@ class ManyQuadrupedEnv(VecEnv):
             "cpg_amplitude": torch.cat([wp.to_torch(x.r) for x in c]),
             "fell": (self._done_t.bool() & ~self._time_out_t.bool()).clone(),
             "foot_contact": torch.cat([wp.to_torch(rt.foot_contact) for rt in self._runtimes]),
-            "yaw_since_reset": torch.cat([self._yaw_since_reset(rt) for rt in self._runtimes]),
+            "yaw_since_reset": torch.cat([wp.to_torch(rt.yaw_since_reset) for rt in self._runtimes]),
         }
 
-    def _yaw_since_reset(self, rt: _GroupRuntime) -> torch.Tensor:
+    def _measure_yaw_since_reset(self, rt: _GroupRuntime) -> None:
         """The base's yaw turned since the env's reset [rad], in [-pi, pi], per world of one group (the angle the
-        heading observation holds)."""
+        heading observation holds), into ``rt.yaw_since_reset``."""
         g = rt.group
-        yaw = wp.empty(g.world_count, dtype=float, device=self.wp_device)
         joint_q, _ = self._views(g, g.state_0)
         wp.launch(
             k.measure_yaw_since_reset,
             dim=g.world_count,
             inputs=[joint_q, rt.rpy_at_reset],
-            outputs=[yaw],
+            outputs=[rt.yaw_since_reset],
             device=self.wp_device,
         )
-        return wp.to_torch(yaw)

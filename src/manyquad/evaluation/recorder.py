@@ -72,7 +72,7 @@ class RolloutRecorder:
     """Attach to an env before its first step; call :meth:`record` after every step; :meth:`finish` at the end."""
 
     def __init__(self, env):
-        if getattr(env, "_graph", None) is not None:
+        if env.captured:
             raise RuntimeError("attach the recorder before the env's first step (its step graph is captured then)")
         self.env = env
         self._series: dict[str, list[np.ndarray]] = {key: [] for key in SERIES}

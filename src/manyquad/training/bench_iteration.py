@@ -19,7 +19,7 @@ import warp as wp
 from rsl_rl.runners import OnPolicyRunner
 
 from manyquad.envs.env import ManyQuadrupedEnv
-from manyquad.training.config import RunnerSection, TrainConfig
+from manyquad.training.config import RunnerSection, TrainConfig, load_config
 from manyquad.training.rsl_rl_cfg import rsl_rl_train_cfg
 
 
@@ -52,6 +52,17 @@ def paper_ppo_config(env: ManyQuadrupedEnv, steps_per_env: int = 24) -> TrainCon
     return TrainConfig(name="bench", env=env.cfg, runner=runner)
 
 
+def config_ppo(env: ManyQuadrupedEnv, config: str) -> TrainConfig:
+    """A training config's PPO, networks, steps per env and TF32 setting on ``env``'s mix, one iteration long."""
+    from manyquad.training.commands import resolve_config_path
+
+    cfg = load_config(resolve_config_path(config))
+    runner = RunnerSection(
+        num_steps_per_env=cfg.runner.num_steps_per_env, max_iterations=1, tf32=cfg.runner.tf32, check_for_nan=False
+    )
+    return TrainConfig(name=cfg.name, env=env.cfg, ppo=cfg.ppo, policy=cfg.policy, runner=runner)
+
+
 def time_training_iterations(
     env: ManyQuadrupedEnv, cfg: TrainConfig, iterations: int = 3, warmup: int = 1
 ) -> IterationTiming:
@@ -59,6 +70,8 @@ def time_training_iterations(
     more with the device synchronized around each env step to split the time (mean times per iteration)."""
     if iterations < 1 or warmup < 0:
         raise ValueError(f"time_training_iterations: need iterations >= 1 and warmup >= 0, got {iterations}, {warmup}")
+    if env.device.startswith("cuda"):
+        torch.set_float32_matmul_precision("high" if cfg.runner.tf32 else "highest")
     with contextlib.redirect_stdout(sys.stderr):  # rsl-rl prints its models; stdout may be JSON
         runner = OnPolicyRunner(env, rsl_rl_train_cfg(cfg), log_dir=None, device=env.device)
     alg, steps = runner.alg, cfg.runner.num_steps_per_env

@@ -170,12 +170,19 @@ class RunnerSection:
     """Write a checkpoint every this many iterations (and after the last one)."""
     experiment_name: str = "manyquad"
     """Name recorded in the rsl-rl config (and TensorBoard's run name)."""
-    check_for_nan: bool = True
-    """Let rsl-rl stop the run when the env returns a NaN (one host sync per step: set false for timing runs)."""
     random_initial_episode_length: bool = False
     """At the start of ``learn`` (a new run or a resume), set each env's episode clock to a random step of its
-    episode (rsl-rl's ``init_at_random_ep_len``), so that time-outs do not reset all envs at once. rsl-rl assigns
-    ``env.episode_length_buf``: the env must write that into its own buffer (ManyQuadrupedEnv's setter does)."""
+    episode (rsl-rl's ``init_at_random_ep_len``). rsl-rl assigns ``env.episode_length_buf``: the env must write that
+    into its own buffer (ManyQuadrupedEnv's setter does). Not enough to keep time-outs apart: the mass falls of the
+    first iterations line them up again (a fresh GPU run's mean time since reset swung between 4 and 16 s with a
+    20 s period); ``[env.reset].spread_time_outs`` does, and the shipped configs use that instead."""
+    check_for_nan: bool = True
+    """Let rsl-rl stop the run when the env returns a NaN (one host sync per env step, which stalls the GPU; the
+    env resets non-finite worlds itself and counts them in ``/env/nan_resets``, and the progress logger stops a run
+    whose iteration's mean reward is non-finite)."""
+    tf32: bool = False
+    """On CUDA, let the networks' float32 matrix products use TF32 tensor cores (10-bit mantissa; torch's
+    ``set_float32_matmul_precision("high")``). Speeds up the PPO update; off for the paper's settings."""
 
     def __post_init__(self):
         _check_int(self, "num_steps_per_env", 1)

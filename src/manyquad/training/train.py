@@ -70,6 +70,8 @@ def train(
         if list_checkpoints(run_dir):
             raise FileExistsError(f"{run_dir}: already holds checkpoints (use --resume {run_dir})")
     torch.manual_seed(cfg.env.seed)
+    if cfg.env.device.startswith("cuda"):
+        torch.set_float32_matmul_precision("high" if cfg.runner.tf32 else "highest")
     train_cfg = rsl_rl_train_cfg(cfg)
     env = resolve_env_factory(env_factory)(cfg.env)
     obs = env.get_observations()
