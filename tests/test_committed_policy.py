@@ -1,6 +1,8 @@
 """The policies committed under ``policies/``: small, current, and they drive the robots on the CPU out of the box.
 
 ``all16_cpu.pt`` sees the paper's observation; ``all16_cpu_heading.pt`` the heading as well (``observe_heading``).
+The GPU-trained ones (``paper_h200.pt``, ``paper_h200_0144a77.pt``, ``fast_h200.pt``: the paper's 1.4e8 samples on
+an H200, docs/results.md) see the paper's observation.
 """
 
 import math
@@ -15,7 +17,14 @@ from manyquad.training.play import play
 POLICIES = Path(__file__).resolve().parents[1] / "policies"
 POLICY = POLICIES / "all16_cpu.pt"
 HEADING_POLICY = POLICIES / "all16_cpu_heading.pt"
-OBSERVATION_SIZE = {POLICY: 53, HEADING_POLICY: 55}
+PAPER_POLICY = POLICIES / "paper_h200.pt"
+OBSERVATION_SIZE = {
+    POLICY: 53,
+    HEADING_POLICY: 55,
+    PAPER_POLICY: 53,
+    POLICIES / "paper_h200_0144a77.pt": 53,
+    POLICIES / "fast_h200.pt": 53,
+}
 
 
 @pytest.mark.parametrize("policy", OBSERVATION_SIZE, ids=lambda p: p.stem)
@@ -51,3 +60,10 @@ def test_heading_policy_holds_its_heading_over_20_s():
     rows = play(HEADING_POLICY, robots=["a1", "solo", "spot_micro"], seconds=20.0)
     for row in rows:  # without the heading these turn by 50 to 110 degrees (docs/results.md)
         assert row["heading_change_deg"] < 15.0 and row["forward_velocity"] > 0.8, row
+
+
+@pytest.mark.slow
+def test_the_paper_policy_walks_a1_and_anymal_c_at_90_percent_of_the_papers_velocity():
+    rows = play(PAPER_POLICY, robots=["a1", "anymal_c"], seconds=20.0)
+    for row, paper in zip(rows, (1.5, 1.4), strict=True):  # the paper: about 1.5 (its Figure 3), 1.4 (its text)
+        assert row["falls"] == 0 and row["forward_velocity"] > 0.9 * paper, row

@@ -3,13 +3,14 @@
 import json
 import math
 
+import pytest
 import torch
 from tensordict import TensorDict
 from training_helpers import factory_args, run_cli
 
 from manyquad.training.play import build_actor, load_policy_checkpoint
 
-COLUMNS = ["robot", "v_x[m/s]", "tilt[deg]", "turned[deg]", "falls", "f[Hz]", "r"]
+COLUMNS = ["robot", "v_x[m/s]", "tilt[deg]", "turned[deg]", "falls", "f[Hz]", "r", "sd(v_x)"]
 
 
 def _table(out: str) -> list[list[str]]:
@@ -29,6 +30,7 @@ def test_play_prints_a_row_of_finite_numbers_per_trained_robot(quick_run, env_fa
         assert len(row) == len(COLUMNS) and all(math.isfinite(float(x)) for x in row[1:]), row
         assert int(row[4]) >= 0 and float(row[2]) >= 0.0 and 0.0 <= float(row[3]) <= 180.0
         assert 0.0 <= float(row[5]) <= 5.0
+        assert float(row[7]) == 0.0  # one env per robot: no spread
     data = json.loads(report.read_text())
     assert [r["robot"] for r in data["robots"]] == trained and data["seconds"] == 1.0
     assert all(math.isfinite(r[key]) for r in data["robots"] for key in r if key != "robot")
@@ -39,6 +41,16 @@ def test_play_on_chosen_robots(quick_run, env_factory):
     argv = ["play", "--checkpoint", run / "model_2.pt", "--robots", "dog3,a1", "--seconds", 0.2]
     rows = _table(run_cli(argv + factory_args(env_factory)))
     assert sorted(row[0] for row in rows) == ["a1", "dog3"]
+
+
+def test_play_means_over_several_envs_per_robot(quick_run, env_factory):
+    if env_factory is not None:
+        pytest.skip("the fake env has no initial conditions to spread")
+    run, _ = quick_run
+    argv = ["play", "--checkpoint", run / "model_2.pt", "--robots", "a1", "--envs", 3, "--seconds", 0.3]
+    rows = _table(run_cli(argv))
+    assert [row[0] for row in rows] == ["a1"]
+    assert float(rows[0][7]) > 0.0, rows  # three initial conditions: three different velocities
 
 
 def test_play_policy_is_the_deterministic_actor_with_its_normalizer(quick_run):
@@ -56,3 +68,13 @@ def test_play_policy_is_the_deterministic_actor_with_its_normalizer(quick_run):
         assert torch.equal(actor(obs), actor(obs))  # the mean, no sampling
         latent = (obs["policy"] - actor.obs_normalizer._mean) / (actor.obs_normalizer._std + actor.obs_normalizer.eps)
         assert torch.allclose(actor(obs), actor.mlp(latent))
+
+
+def test_evaluation_runs_full_episodes_whatever_training_spread():
+    from manyquad.envs import EnvConfig, ResetConfig
+    from manyquad.training.play import evaluation_env_config
+
+    trained = EnvConfig(robots={"a1": 64}, reset=ResetConfig(spread_time_outs=True, yaw_range=0.2))
+    cfg = evaluation_env_config(trained, ["a1", "go1"], 3, "cpu", seed=4)
+    assert cfg.robots == {"a1": 3, "go1": 3} and cfg.seed == 4
+    assert not cfg.reset.spread_time_outs and cfg.reset.yaw_range == 0.2

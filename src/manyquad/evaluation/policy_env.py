@@ -7,7 +7,6 @@ override of the env config, and runs the deterministic loop.
 
 from __future__ import annotations
 
-import dataclasses
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass
 from pathlib import Path
@@ -18,7 +17,7 @@ import torch
 from manyquad.envs.config import EnvConfig
 from manyquad.training.config import TrainConfig
 from manyquad.training.env_factory import resolve_env_factory
-from manyquad.training.play import build_actor, load_policy_checkpoint
+from manyquad.training.play import build_actor, evaluation_env_config, load_policy_checkpoint
 
 
 @dataclass
@@ -61,7 +60,7 @@ def make_policy_env(
     """
     state, cfg = load_policy_checkpoint(checkpoint, device)
     names = list(robots) if robots else list(cfg.env.robots)
-    env_cfg = dataclasses.replace(cfg.env, robots=dict.fromkeys(names, envs_per_robot), device=device, **env_overrides)
+    env_cfg = evaluation_env_config(cfg.env, names, envs_per_robot, device, **env_overrides)
     factory = env_factory if callable(env_factory) else resolve_env_factory(env_factory)
     env = factory(env_cfg)
     actor = build_actor(state, env.get_observations(), env.num_actions, device)

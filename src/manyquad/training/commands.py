@@ -36,6 +36,9 @@ def add_parser(subparsers: argparse._SubParsersAction) -> None:
     play.add_argument("--checkpoint", type=Path, required=True, help="a model_<n>.pt of a run")
     play.add_argument("--robots", default=None, help="`all`, or names separated by commas (default: trained robots)")
     play.add_argument("--seconds", type=float, default=20.0, help="simulated time per robot [s]")
+    play.add_argument(
+        "--envs", type=int, default=1, help="envs per robot, each from its own initial condition (means over them)"
+    )
     play.add_argument("--json", type=Path, help="also write the table as JSON to this file")
     play.add_argument("--device", default="cpu", help="device (cpu, cuda, cuda:N)")
     play.add_argument("--env-factory", help="env class as module.path:callable (default: manyquad.envs)")
@@ -132,14 +135,26 @@ def _play(args: argparse.Namespace) -> int:
         raise SystemExit(f"play: no checkpoint {args.checkpoint}")
     try:
         rows = play(
-            args.checkpoint, robots=robots, seconds=args.seconds, device=args.device, env_factory=args.env_factory
+            args.checkpoint,
+            robots=robots,
+            seconds=args.seconds,
+            device=args.device,
+            env_factory=args.env_factory,
+            envs_per_robot=args.envs,
         )
     except ValueError as exc:  # an unknown robot, a file that is not a manyquad checkpoint
         raise SystemExit(f"play: {exc}") from None
-    print(f"policy {args.checkpoint}, {args.seconds:g} s per robot, deterministic (actor mean)")
+    envs = f", means over {args.envs} envs per robot" if args.envs > 1 else ""
+    print(f"policy {args.checkpoint}, {args.seconds:g} s per robot, deterministic (actor mean){envs}")
     print(format_table(rows))
     if args.json:
-        report = {"checkpoint": str(args.checkpoint), "seconds": args.seconds, "device": args.device, "robots": rows}
+        report = {
+            "checkpoint": str(args.checkpoint),
+            "seconds": args.seconds,
+            "envs_per_robot": args.envs,
+            "device": args.device,
+            "robots": rows,
+        }
         args.json.write_text(json.dumps(report, indent=2) + "\n")
     return 0
 

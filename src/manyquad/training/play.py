@@ -10,6 +10,7 @@ import torch
 from rsl_rl.models import MLPModel
 from rsl_rl.utils import resolve_class
 
+from manyquad.envs.config import EnvConfig
 from manyquad.kernels.env_step import OBS_VERSION
 from manyquad.training.config import TrainConfig, config_from_dict
 from manyquad.training.env_factory import resolve_env_factory
@@ -21,6 +22,7 @@ COLUMNS = (
     ("falls", "falls", "{:6d}"),
     ("cpg_frequency", "f[Hz]", "{:7.3f}"),
     ("cpg_amplitude", "r", "{:7.3f}"),
+    ("forward_velocity_sd", "sd(v_x)", "{:7.3f}"),
 )
 """Table columns: row key, header, format."""
 
@@ -39,6 +41,17 @@ def load_policy_checkpoint(path: str | Path, device: str) -> tuple[dict[str, Any
     return state, config_from_dict(infos["train_config"], source=f"{Path(path).name}: infos.train_config")
 
 
+def evaluation_env_config(
+    cfg: EnvConfig, robots: list[str], envs_per_robot: int, device: str, **overrides: Any
+) -> EnvConfig:
+    """A trained policy's env config for evaluation: ``envs_per_robot`` envs of each robot on ``device``, every
+    episode the full length (training may spread its time-outs: ``ResetConfig.spread_time_outs``)."""
+    reset = dataclasses.replace(cfg.reset, spread_time_outs=False)
+    return dataclasses.replace(
+        cfg, robots=dict.fromkeys(robots, envs_per_robot), device=device, **{"reset": reset, **overrides}
+    )
+
+
 def build_actor(state: dict[str, Any], obs: Any, num_actions: int, device: str) -> MLPModel:
     """The checkpoint's actor (MLP, Gaussian head, observation normalizer), in eval mode."""
     rsl_cfg = state["infos"]["rsl_rl_cfg"]
@@ -55,22 +68,28 @@ def play(
     seconds: float = 20.0,
     device: str = "cpu",
     env_factory: str | None = None,
+    envs_per_robot: int = 1,
 ) -> list[dict[str, Any]]:
-    """Run the policy for ``seconds`` of simulated time on one env per robot; one row of statistics per robot.
+    """Run the policy for ``seconds`` of simulated time on ``envs_per_robot`` envs per robot (each from its own
+    random initial condition); one row of statistics per robot, means over its envs.
 
-    Rows: ``robot``, mean ``forward_velocity`` [m/s], mean ``tilt_deg`` [deg], mean ``heading_change_deg`` (the
+    Rows: ``robot``, mean ``forward_velocity`` [m/s], ``forward_velocity_sd`` (the spread of the envs' mean
+    forward velocities [m/s]; 0 for one env), mean ``tilt_deg`` [deg], mean ``heading_change_deg`` (the
     absolute yaw turned since the episode's reset [deg]: how far the robot strays from walking along x), ``falls``
     (count), mean ``cpg_frequency`` [Hz] and mean ``cpg_amplitude`` (r) over the four legs. ``robots=None``: the
     robots the policy was trained on (any library robot may be named, e.g. the held-out ones).
     """
+    if not isinstance(envs_per_robot, int) or envs_per_robot < 1:
+        raise ValueError(f"envs per robot must be a positive integer, got {envs_per_robot!r}")
     state, cfg = load_policy_checkpoint(checkpoint, device)
     names = robots or list(cfg.env.robots)
-    env_cfg = dataclasses.replace(cfg.env, robots=dict.fromkeys(names, 1), device=device)
+    env_cfg = evaluation_env_config(cfg.env, names, envs_per_robot, device)
     env = resolve_env_factory(env_factory)(env_cfg)
     obs = env.get_observations()
     actor = build_actor(state, obs, env.num_actions, device)
     steps = max(1, round(seconds / env_cfg.control_dt))
     sums = {key: torch.zeros(env.num_envs, dtype=torch.float64, device=device) for key, _, _ in COLUMNS}
+    del sums["forward_velocity_sd"]  # a spread over envs, computed below
     with torch.inference_mode():
         for _ in range(steps):
             obs, _, _, _ = env.step(actor(obs))
@@ -86,9 +105,11 @@ def play(
     for index, name in enumerate(env.robot_names):
         mask = env_robot == index
         row: dict[str, Any] = {"robot": name}
-        for key, _, _ in COLUMNS:
+        for key in sums:
             total = sums[key][mask].sum().item()
             row[key] = round(total) if key == "falls" else total / (steps * int(mask.sum()))
+        per_env = sums["forward_velocity"][mask] / steps
+        row["forward_velocity_sd"] = per_env.std(correction=0).item()
         rows.append(row)
     return rows
 
