@@ -283,8 +283,8 @@ def reset_done_worlds(
     mu_min: float,
     episode_steps: int,
     spread_time_outs: int,
-    global_world_offset: int,
     # Data in:
+    world_seed_key: wp.array[int],
     done_in: wp.array[int],
     time_out_in: wp.array[int],
     rng_counter: wp.array[int],
@@ -308,6 +308,8 @@ def reset_done_worlds(
     ``world_mask_out`` marks the reset worlds, for ``solver.reset`` (MuJoCo's warm start and applied
     forces) and a masked ``eval_fk`` (body poses), both launched right after this kernel.
 
+    The draws come from ``seed``, the world's ``world_seed_key`` (its robot and its index among that robot's envs,
+    not its row: a robot's initial conditions do not depend on which robots share the batch) and the step count.
     The new episode times out after ``episode_steps`` control steps; with ``spread_time_outs``, an episode that
     follows a fall (or the first one) times out after a number drawn uniformly in [1, episode_steps] instead.
     Falls come in waves early in training (nearly every env falls within a second or two), and envs that restart
@@ -319,7 +321,7 @@ def reset_done_worlds(
         world_mask_out[w] = False
         return
     world_mask_out[w] = True
-    rng = wp.rand_init(seed, (global_world_offset + w) * 7919 + rng_counter[0] * 104729)
+    rng = wp.rand_init(seed, world_seed_key[w] + rng_counter[0] * 104729)
     yaw = yaw_range * (2.0 * wp.randf(rng) - 1.0)
     q = wp.quat_from_axis_angle(wp.vec3(0.0, 0.0, 1.0), yaw)
     joint_q_out[w, 0] = 0.0

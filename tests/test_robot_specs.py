@@ -119,5 +119,5 @@ def test_spec_file_errors_name_the_file(tmp_path):
     broken.write_text("name = \n")
     with pytest.raises(SpecError, match=r"broken.toml: <toml>"):
         load_spec(broken)
-    with pytest.raises(FileNotFoundError, match=r"missing\.toml"):
+    with pytest.raises(SpecError, match=r"missing\.toml: <file>: no such robot spec file"):
         load_spec(tmp_path / "missing.toml")

@@ -4,6 +4,7 @@ import numpy as np
 import pytest
 
 from manyquad.robots.spec import LEG_COUNT
+from manyquad.robots.usd_reader import RobotUsdError
 from manyquad.sim.groups import build_groups
 from manyquad.sim.standing import HEIGHT_TOLERANCE, TILT_LIMIT_DEG, hold_standing_pose
 
@@ -64,5 +65,5 @@ def test_all_sixteen_robots_stand_by_pd(library_groups):
 def test_bad_mix_is_refused():
     with pytest.raises(ValueError, match="'a1' needs a positive integer world count"):
         build_groups({"a1": 0})
-    with pytest.raises(FileNotFoundError, match="robot USD file not found"):
+    with pytest.raises(RobotUsdError, match="no such robot USD file"):
         build_groups({"no_such_robot": 1})

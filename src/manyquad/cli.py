@@ -6,6 +6,7 @@ import argparse
 import sys
 
 from manyquad.envs import commands as env_commands
+from manyquad.errors import ManyquadError
 from manyquad.evaluation import commands as evaluation_commands
 from manyquad.robots import commands as robot_commands
 from manyquad.training import commands as training_commands
@@ -13,6 +14,7 @@ from manyquad.training import commands as training_commands
 
 def build_parser() -> argparse.ArgumentParser:
     parser = argparse.ArgumentParser(prog="manyquad", description=__doc__)
+    parser.add_argument("--debug", action="store_true", help="show the traceback of an error")
     sub = parser.add_subparsers(dest="command", required=True)
     robot_commands.add_parser(sub)
     training_commands.add_parser(sub)
@@ -22,11 +24,25 @@ def build_parser() -> argparse.ArgumentParser:
 
 
 def main(argv: list[str] | None = None) -> int:
+    """Run one command. Bad input (the project's own errors, and files that cannot be read or written) ends it
+    with a one-line message naming the file, field or argument, and exit status 2; ``--debug`` raises instead."""
     args = build_parser().parse_args(argv)
     import warp as wp
 
     wp.config.log_level = wp.LOG_WARNING  # Warp's start-up banner would mix with the command's own output
-    return args.func(args)
+    try:
+        return args.func(args)
+    except (ManyquadError, OSError) as exc:
+        if args.debug:
+            raise
+        print(f"manyquad {args.command}: {_message(exc)}", file=sys.stderr)
+        return 2
+
+
+def _message(exc: BaseException) -> str:
+    if isinstance(exc, OSError) and exc.filename is not None:
+        return f"{exc.filename}: {exc.strerror or exc}"
+    return str(exc)
 
 
 if __name__ == "__main__":

@@ -38,7 +38,8 @@ def test_eval_writes_reports_and_figures(checkpoint, tmp_path):
     assert [row["robot"] for row in report["robots"]] == list(ROBOTS)
     for row in report["robots"]:
         assert all(math.isfinite(x) for x in _numbers(row)), row
-        assert row["seconds"] == 2.0 and row["envs"] == 1 and row["mass_kg"] > 0
+        assert row["seconds"] == 2.0 and row["envs"] == 8 and row["mass_kg"] > 0  # the default: 8 envs per robot
+        assert row["forward_velocity_env_sd"] > 0.0  # 8 initial conditions, 8 velocities
         assert (row["cost_of_transport"] is None) == (row["distance_m"] <= 0.0), row
         assert row["energy_j"] > 0.0 and 0.0 <= row["duty_factor"]["mean"] <= 1.0
         assert len(row["duty_factor"]["per_leg"]) == 4

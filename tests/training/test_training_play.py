@@ -30,9 +30,9 @@ def test_play_prints_a_row_of_finite_numbers_per_trained_robot(quick_run, env_fa
         assert len(row) == len(COLUMNS) and all(math.isfinite(float(x)) for x in row[1:]), row
         assert int(row[4]) >= 0 and float(row[2]) >= 0.0 and 0.0 <= float(row[3]) <= 180.0
         assert 0.0 <= float(row[5]) <= 5.0
-        assert float(row[7]) == 0.0  # one env per robot: no spread
+        assert float(row[7]) >= 0.0  # the spread over the default 8 envs per robot
     data = json.loads(report.read_text())
-    assert [r["robot"] for r in data["robots"]] == trained and data["seconds"] == 1.0
+    assert [r["robot"] for r in data["robots"]] == trained and data["seconds"] == 1.0 and data["envs_per_robot"] == 8
     assert all(math.isfinite(r[key]) for r in data["robots"] for key in r if key != "robot")
 
 

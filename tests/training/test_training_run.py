@@ -110,9 +110,11 @@ def test_resume_without_max_iterations_runs_to_the_config_total(env_factory, tmp
     assert "nothing to do" in run_cli(["train", "--resume", run, *factory_args(env_factory)])
 
 
-def test_a_new_run_refuses_a_folder_with_checkpoints(quick_run, env_factory):
-    with pytest.raises(FileExistsError, match="--resume"):
-        run_cli(["train", "--config", "quick", "--run-dir", quick_run[0], *factory_args(env_factory)])
+def test_a_new_run_refuses_a_folder_with_checkpoints(quick_run, env_factory, capsys):
+    from manyquad.cli import main
+
+    code = main(["train", "--config", "quick", "--run-dir", str(quick_run[0]), *factory_args(env_factory)])
+    assert code == 2 and "--resume" in capsys.readouterr().err
 
 
 def test_auto_without_cuda_says_it_runs_the_smoke_config(monkeypatch, tmp_path):

@@ -112,7 +112,11 @@ WINDOW = 5
 def _time_physics(env: ManyQuadrupedEnv, steps: int, concurrent: bool = True) -> float:
     """Env steps/s of the env's solvers alone: each group on its own stream (``concurrent``) or all on one."""
     groups = env.groups
-    saved = [(wp.clone(g.state_0.joint_q), wp.clone(g.state_0.joint_qd)) for g in groups]
+    saved = []
+    for g in groups:
+        q, qd = g.state_0.joint_q, g.state_0.joint_qd
+        assert q is not None and qd is not None  # the robots have joints
+        saved.append((wp.clone(q), wp.clone(qd)))
     dt = env.cfg.physics_dt
     streams = GroupStreams(env.wp_device, len(groups) if concurrent else 1)
     branches = list(range(len(groups))) if concurrent else [0] * len(groups)
@@ -134,8 +138,9 @@ def _time_physics(env: ManyQuadrupedEnv, steps: int, concurrent: bool = True) ->
             streams.fork()
             for i, (g, branch) in enumerate(zip(groups, branches, strict=True)):
                 with streams.on(branch):
-                    if graphs[i] is not None:
-                        wp.capture_launch(graphs[i])
+                    graph = graphs[i]
+                    if graph is not None:
+                        wp.capture_launch(graph)
                     else:
                         advance(g)
             streams.join()

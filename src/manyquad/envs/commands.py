@@ -4,12 +4,14 @@ from __future__ import annotations
 
 import argparse
 
+from manyquad.cli_args import device, positive_int
+
 
 def add_parser(subparsers: argparse._SubParsersAction) -> None:
     bench = subparsers.add_parser("bench", help="env steps/s: bare physics vs the full env step, and their ratio")
-    bench.add_argument("--device", default="cpu", help="cpu or cuda:N")
-    bench.add_argument("--envs", type=int, default=16, help="number of envs, spread over the 16 robots")
-    bench.add_argument("--steps", type=int, default=100, help="control steps timed per figure")
+    bench.add_argument("--device", type=device, default="cpu", help="cpu or cuda:N")
+    bench.add_argument("--envs", type=positive_int, default=16, help="number of envs, spread over the 16 robots")
+    bench.add_argument("--steps", type=positive_int, default=100, help="control steps timed per figure")
     bench.add_argument("--json", action="store_true", help="print JSON")
     bench.add_argument(
         "--kernels", action="store_true", help="also time our control kernels per substep against one solver step"

@@ -12,6 +12,7 @@ group, interleaving the robots inside a group.
 
 from __future__ import annotations
 
+import zlib
 from dataclasses import dataclass
 
 import newton
@@ -38,6 +39,20 @@ STATS = ("forward_velocity", "reward_forward", "reward_orientation", "reward_ene
 """Per-robot statistics in ``extras["log"]`` as ``/robot/<name>/<stat>``."""
 
 
+def world_seed_keys(group: RobotGroup) -> np.ndarray:
+    """Per world of ``group``, an int32 key into the reset's random numbers made from the robot's name and the
+    world's index among that robot's worlds only, so that a robot's initial conditions are the same whichever
+    robots share the batch (the k-th env of Spot draws the same numbers alone and among all 16)."""
+    robot_key = np.array([zlib.crc32(name.encode()) for name in group.robots], dtype=np.int64)
+    index = np.zeros(group.world_count, dtype=np.int64)
+    seen: dict[int, int] = {}
+    for w, r in enumerate(group.world_robot_np):
+        index[w] = seen.get(int(r), 0)
+        seen[int(r)] = index[w] + 1
+    keys = (robot_key[group.world_robot_np] + index * 7919) % (2**31 - 1)
+    return keys.astype(np.int32)
+
+
 @dataclass
 class _GroupRuntime:
     """One group's simulation, controller and its rows in the env's buffers."""
@@ -52,6 +67,8 @@ class _GroupRuntime:
     base_x: wp.array
     joint_qd_prev: wp.array
     rpy_at_reset: wp.array
+    seed_key: wp.array
+    """(worlds,) the world's key into the reset's random numbers (:func:`world_seed_keys`)."""
     time_out_length: wp.array
     """(worlds,) control steps after which the current episode times out."""
     world_mask: wp.array
@@ -156,6 +173,7 @@ class ManyQuadrupedEnv(VecEnv):
             base_x=wp.zeros(worlds, dtype=float, device=dev),
             joint_qd_prev=wp.zeros((worlds, g.joint_count), dtype=float, device=dev),
             rpy_at_reset=wp.zeros(worlds, dtype=wp.vec3, device=dev),
+            seed_key=wp.array(world_seed_keys(g), dtype=int, device=dev),
             time_out_length=wp.full(worlds, self.cfg.max_episode_length, dtype=int, device=dev),
             world_mask=wp.zeros(worlds + 1, dtype=bool, device=dev),
             foot_contact=wp.zeros((worlds, 4), dtype=float, device=dev),
@@ -165,8 +183,9 @@ class ManyQuadrupedEnv(VecEnv):
     # ------------------------------------------------------------------------------------------
     # The control step (captured as one graph per group)
 
-    def _views(self, g: RobotGroup, state: newton.State):
+    def _views(self, g: RobotGroup, state: newton.State) -> tuple[wp.array, wp.array]:
         worlds = g.world_count
+        assert state.joint_q is not None and state.joint_qd is not None  # robots have joints
         return (
             state.joint_q.reshape((worlds, g.coord_stride)),
             state.joint_qd.reshape((worlds, g.dof_stride)),
@@ -189,6 +208,8 @@ class ManyQuadrupedEnv(VecEnv):
         )
         rt.stepper.step()
         joint_q, joint_qd = self._views(g, g.state_0)
+        joint_f = g.control.joint_f
+        assert joint_f is not None  # the robots' joints take forces
         r, t = cfg.reward, cfg.termination
         wp.launch(
             k.evaluate_step,
@@ -213,7 +234,7 @@ class ManyQuadrupedEnv(VecEnv):
                 cfg.control_dt,
                 joint_q,
                 joint_qd,
-                g.control.joint_f.reshape((g.world_count, g.dof_stride)),
+                joint_f.reshape((g.world_count, g.dof_stride)),
                 g.state_0.body_q,
                 rt.base_x,
                 rt.joint_qd_prev,
@@ -251,7 +272,7 @@ class ManyQuadrupedEnv(VecEnv):
                 MU_MIN,
                 cfg.max_episode_length,
                 int(reset.spread_time_outs),
-                rt.rows.start,
+                rt.seed_key,
                 self._done[rt.rows],
                 self._time_out[rt.rows],
                 self._rng_counter,
@@ -275,7 +296,9 @@ class ManyQuadrupedEnv(VecEnv):
         c.restart_targets()  # the reset worlds' new targets, with no rate from their last episode
         # MuJoCo's warm start and applied forces of the reset worlds, then their body poses (masked).
         g.solver.reset(g.state_0, world_mask=rt.world_mask, flags=0)
-        newton.eval_fk(g.model, g.state_0.joint_q, g.state_0.joint_qd, g.state_0, mask=rt.world_mask[: g.world_count])
+        q_flat, qd_flat = g.state_0.joint_q, g.state_0.joint_qd
+        assert q_flat is not None and qd_flat is not None  # robots have joints
+        newton.eval_fk(g.model, q_flat, qd_flat, g.state_0, mask=rt.world_mask[: g.world_count])
         c.measure_feet(g.state_0)
         wp.launch(
             k.write_observation,
@@ -324,15 +347,16 @@ class ManyQuadrupedEnv(VecEnv):
             wp.launch(k.advance_counter, dim=1, inputs=[self._rng_counter], device=self.wp_device)
 
     def _dispatch_group_step(self, branch: int, rt: _GroupRuntime) -> None:
+        graph = self._graphs[branch]
         if not self._use_graph:
             self._group_step(rt)
-        elif self._graphs[branch] is None:
+        elif graph is None:
             self._group_step(rt)  # warm-up: compiles and allocates; the capture below replays the same launches
             with wp.ScopedCapture(device=self.wp_device) as capture:  # on the branch's stream (current)
                 self._group_step(rt)
             self._graphs[branch] = capture.graph
         else:
-            wp.capture_launch(self._graphs[branch])
+            wp.capture_launch(graph)
 
     @property
     def captured(self) -> bool:

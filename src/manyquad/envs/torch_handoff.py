@@ -23,7 +23,7 @@ import warp as wp
 class TorchHandoff:
     """Enter and leave the env's main stream in order with torch's current stream (a no-op on the CPU)."""
 
-    def __init__(self, device: wp.context.Device, main: wp.Stream | None):
+    def __init__(self, device: wp.Device, main: wp.Stream | None):
         self.device = device
         self.main = main
         if main is None:

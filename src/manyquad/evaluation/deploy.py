@@ -124,8 +124,8 @@ class DeploymentController:
         self.mu = self._array(np.full(legs, nc.MU_MIN))
         self.action = self._array(np.full(nc.ACTION_DIM, -1.0))  # the command at rest, as the env's reset
         self.observation = self._array(np.zeros(self.obs_dim))
-        self.yaw_at_reset: float | None = None
-        """The base's yaw [rad] at the first observation of the episode (the heading's zero)."""
+        self.yaw_at_reset: np.floating | None = None
+        """The base's yaw [rad] at the first observation of the episode (the heading's zero), in ``dtype``."""
         self.step_count = 0
         self._targets()  # the targets of the initial state, with no rate (as CpgController.restart_targets)
         self.q_des_prev = self.q_des
@@ -142,8 +142,9 @@ class DeploymentController:
         heading = []
         if self.observes_heading:
             yaw = nc.quat_yaw(q)
-            self.yaw_at_reset = yaw if self.yaw_at_reset is None else self.yaw_at_reset
-            turned = yaw - self.dtype.type(self.yaw_at_reset)
+            if self.yaw_at_reset is None:
+                self.yaw_at_reset = yaw
+            turned = yaw - self.yaw_at_reset
             heading = [f([np.cos(turned), np.sin(turned)])]
         return np.concatenate(
             [

@@ -44,9 +44,11 @@ def evaluate_checkpoint(
     warmup_s: float = 0.0,
     out_dir: str | Path | None = None,
     device: str = "cpu",
+    envs_per_robot: int = 8,
 ) -> tuple[Evaluation, list[Path]]:
-    """The ``eval`` command: evaluate and, with ``out_dir``, write the reports and figures there (their paths)."""
-    policy_env = make_policy_env(checkpoint, robots, device=device)
+    """The ``eval`` command: evaluate ``envs_per_robot`` envs of each robot (each from its own initial condition;
+    the figures show the first) and, with ``out_dir``, write the reports and figures there (their paths)."""
+    policy_env = make_policy_env(checkpoint, robots, device=device, envs_per_robot=envs_per_robot)
     result = evaluate(policy_env, seconds, warmup_s)
     paths: list[Path] = []
     if out_dir is not None:

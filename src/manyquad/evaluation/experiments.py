@@ -24,13 +24,19 @@ DEFAULT_LOADS = (0.0, 5.0, 10.0, 15.0)
 
 
 def heldout(
-    checkpoint: str | Path, *, seconds: float = 20.0, device: str = "cpu", held_out: Sequence[str] = HELD_OUT
+    checkpoint: str | Path,
+    *,
+    seconds: float = 20.0,
+    device: str = "cpu",
+    held_out: Sequence[str] = HELD_OUT,
+    envs_per_robot: int = 8,
 ) -> list[dict[str, Any]]:
-    """Every robot the policy was trained on and the held-out ones, one env each; ``trained`` marks which is which."""
+    """Every robot the policy was trained on and the held-out ones, ``envs_per_robot`` envs each (means);
+    ``trained`` marks which is which."""
     _, cfg = load_policy_checkpoint(checkpoint, device)
     trained = list(cfg.env.robots)
     names = trained + [name for name in held_out if name not in trained]
-    policy_env = make_policy_env(checkpoint, names, device=device)
+    policy_env = make_policy_env(checkpoint, names, device=device, envs_per_robot=envs_per_robot)
     rec = record_rollout(policy_env, seconds)
     masses = robot_masses(policy_env.env)
     rows = [robot_summary(rec, name, masses[name]) for name in rec.robot_names]
@@ -75,6 +81,7 @@ def terrain(
     seconds: float = 20.0,
     device: str = "cpu",
     seed: int = 0,
+    envs_per_robot: int = 8,
 ) -> list[dict[str, Any]]:
     """The same robots on flat ground and on a random heightfield (:mod:`manyquad.evaluation.terrain`).
 
@@ -83,14 +90,16 @@ def terrain(
     """
     from manyquad.evaluation.terrain import terrain_config
 
-    flat = make_policy_env(checkpoint, robots, device=device)
+    flat = make_policy_env(checkpoint, robots, device=device, envs_per_robot=envs_per_robot)
     rows = []
     rec = record_rollout(flat, seconds)
     masses = robot_masses(flat.env)
     for name in rec.robot_names:
         rows.append({**robot_summary(rec, name, masses[name]), "ground": "flat"})
     field = terrain_config(roughness, seconds, seed)
-    rough = make_policy_env(checkpoint, list(rec.robot_names), device=device, terrain=field)
+    rough = make_policy_env(
+        checkpoint, list(rec.robot_names), device=device, terrain=field, envs_per_robot=envs_per_robot
+    )
     rec = record_rollout(rough, seconds)
     for name in rec.robot_names:
         row = robot_summary(rec, name, masses[name])

@@ -10,8 +10,10 @@ from __future__ import annotations
 
 import inspect
 from pathlib import Path
+from typing import Any
 
 import torch
+from rsl_rl.models import MLPModel
 from tensordict import TensorDict
 
 from manyquad.training.play import build_actor, load_policy_checkpoint
@@ -20,7 +22,7 @@ OPSET = 18
 """ONNX opset (rsl-rl's runner exports with 18 too)."""
 
 
-def load_actor(checkpoint: str | Path, device: str = "cpu") -> tuple[torch.nn.Module, int, int]:
+def load_actor(checkpoint: str | Path, device: str = "cpu") -> tuple[MLPModel, int, int]:
     """The checkpoint's actor in eval mode, without building an env: (actor, observation size, action count)."""
     state, _ = load_policy_checkpoint(checkpoint, device)
     infos = state["infos"]
@@ -31,8 +33,9 @@ def load_actor(checkpoint: str | Path, device: str = "cpu") -> tuple[torch.nn.Mo
     return actor, sum(int(dims[g]) for g in actor_groups), int(infos["num_actions"])
 
 
-def _onnx_module(actor: torch.nn.Module) -> torch.nn.Module:
-    """rsl-rl's ONNX wrapper of the actor (``as_onnx`` takes ``verbose`` in some 5.5 releases, not in 5.5.2)."""
+def _onnx_module(actor: MLPModel) -> Any:
+    """rsl-rl's ONNX wrapper of the actor (``as_onnx`` takes ``verbose`` in some 5.5 releases, not in 5.5.2): a
+    module with ``get_dummy_inputs()``, ``input_names`` and ``output_names`` (untyped: rsl-rl ships no types)."""
     if "verbose" in inspect.signature(actor.as_onnx).parameters:
         return actor.as_onnx(verbose=False)
     return actor.as_onnx()

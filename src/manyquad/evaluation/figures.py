@@ -38,7 +38,8 @@ def figure3(rec: Recording, path: str | Path) -> Path:
     plt = pyplot()
     names = rec.robot_names
     columns = max(1, math.ceil(len(names) / ROBOTS_PER_PANEL))
-    fig, axes = plt.subplots(3, columns, figsize=(3.6 * columns + 1.0, 7.5), sharex=True, sharey="row", squeeze=False)
+    width = max(3.6 * columns + 1.0, 6.0)  # the title's width, for a single column
+    fig, axes = plt.subplots(3, columns, figsize=(width, 7.5), sharex=True, sharey="row", squeeze=False)
     t = rec.time
     quantities = (
         ("forward_velocity", None, "base velocity [m/s]"),
@@ -61,8 +62,8 @@ def figure3(rec: Recording, path: str | Path) -> Path:
             if row == 2:
                 ax.set_xlabel("time [s]")
         axes[0, col].legend(fontsize=8, loc="lower right")
-    fig.suptitle("Base velocity and front-right CPG frequency and amplitude (cf. the paper's Figure 3); dotted: falls")
-    fig.tight_layout()
+    fig.suptitle("Base velocity, front-right CPG frequency and amplitude\n(cf. the paper's Figure 3; dotted: falls)")
+    fig.tight_layout(rect=(0.0, 0.0, 1.0, 0.97))  # room for the two-line title
     return _save(fig, path)
 
 

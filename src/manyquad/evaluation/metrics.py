@@ -3,6 +3,8 @@
 Definitions (over the recorded steps after ``warmup_s``, and over the robot's env rows):
 
 - ``forward_velocity``: mean of the base's world-x progress per control step / control_dt [m/s];
+- ``forward_velocity_env_sd``: the spread (std) over the robot's envs of their mean forward velocities [m/s]
+  (0 for one env): how much the figure depends on the initial condition;
 - ``paper_forward_velocity``: the paper's figure for the robot where it states one (``evaluation.paper``), else None;
 - ``distance``: sum of that progress [m] (the jumps of a reset after a fall are not counted);
 - ``falls``: episodes ended by a fall (not a time-out);
@@ -65,6 +67,7 @@ def robot_summary(
         "mass_kg": float(mass),
         "forward_velocity": float(np.mean(d["forward_velocity"])),
         "forward_velocity_std": float(np.std(d["forward_velocity"])),
+        "forward_velocity_env_sd": float(np.std(np.mean(d["forward_velocity"], axis=0))),
         "paper_forward_velocity": PAPER_FORWARD_VELOCITY.get(robot),
         "distance_m": distance,
         "falls": round(float(np.sum(d["fell"]))),

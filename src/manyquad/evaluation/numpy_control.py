@@ -13,6 +13,8 @@ The constants repeat the kernels' (numpy cannot import Warp modules); ``tests/ev
 
 from __future__ import annotations
 
+from typing import cast
+
 import numpy as np
 
 LEG_COUNT = 4
@@ -44,9 +46,9 @@ X_OFFSET_SIGN = np.array([1.0, 1.0, -1.0, -1.0])
 """+x_off on the front legs, -x_off on the hind legs (``pattern.leg_x_offset_sign``)."""
 
 
-def _c(value: float, like: np.ndarray) -> np.generic:
+def _c(value: float, like: np.ndarray) -> np.floating:
     """A constant in the dtype of ``like`` (as the kernels hold their constants in float32)."""
-    return np.asarray(like).dtype.type(value)
+    return cast(np.floating, np.asarray(like).dtype.type(value))  # ``like`` is a float array
 
 
 def _rounded(fn):
@@ -265,7 +267,7 @@ def phase_features(theta: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     return _cos(theta), _sin(theta)
 
 
-def quat_yaw(q_xyzw: np.ndarray) -> np.generic:
+def quat_yaw(q_xyzw: np.ndarray) -> np.floating:
     """Yaw [rad] (ZYX Euler angles) of the unit quaternion ``q`` (x, y, z, w), as ``kernels.env_step.quat_to_rpy``."""
     x, y, z, w = q_xyzw
     one, two = _c(1.0, q_xyzw), _c(2.0, q_xyzw)

@@ -71,7 +71,7 @@ def quat_rotate(q_xyzw: np.ndarray, v: np.ndarray) -> np.ndarray:
 class RolloutRecorder:
     """Attach to an env before its first step; call :meth:`record` after every step; :meth:`finish` at the end."""
 
-    def __init__(self, env):
+    def __init__(self, env) -> None:
         if env.captured:
             raise RuntimeError("attach the recorder before the env's first step (its step graph is captured then)")
         self.env = env

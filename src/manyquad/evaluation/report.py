@@ -9,6 +9,7 @@ from typing import Any
 
 TABLE_COLUMNS = (
     ("forward_velocity", "v_x [m/s]", "{:.3f}"),
+    ("forward_velocity_env_sd", "sd over envs", "{:.3f}"),
     ("paper_forward_velocity", "paper v_x", "{:.2f}"),
     ("falls", "falls", "{:d}"),
     ("tilt_deg", "tilt [deg]", "{:.2f}"),
@@ -105,7 +106,8 @@ def write_reports(
         "# Evaluation report",
         "",
         f"Policy `{meta['checkpoint']}`, {meta['seconds']:g} s per robot (statistics after {meta['warmup_s']:g} s),"
-        " one env per robot, deterministic (actor mean). CoT n/a: the robot made no forward distance.",
+        f" {rows[0]['envs'] if rows else 1} env(s) per robot (means; falls summed), deterministic (actor mean)."
+        " CoT n/a: the robot made no forward distance.",
         "",
         markdown_table(rows),
         "",

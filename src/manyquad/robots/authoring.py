@@ -132,6 +132,8 @@ def _author_leg(stage: Usd.Stage, spec: RobotSpec, leg: int, origin: np.ndarray,
         ("calf", v["calf"], inertia.rod(leg_mass.calf_mass, np.zeros(3), v["calf"], r_calf), r_calf),
     ]
     if three_segments:
+        if leg_mass.foot_segment_mass is None:  # the spec loader requires it for 16 joints
+            raise ValueError(f"{spec.name}: a 16-joint robot needs [leg].foot_segment_mass")
         links.append(("foot", v["foot"], inertia.rod(leg_mass.foot_segment_mass, np.zeros(3), v["foot"], r_seg), r_seg))
     name, vec, props, radius = links[-1]
     links[-1] = (name, vec, inertia.combine(props, inertia.sphere(leg_mass.foot_mass, vec, r_foot)), radius)

@@ -8,6 +8,7 @@ import sys
 from pathlib import Path
 
 from manyquad.assets import ASSET_DIR, SPEC_DIR
+from manyquad.cli_args import device, positive_float
 
 
 def add_parser(subparsers: argparse._SubParsersAction) -> None:
@@ -27,9 +28,9 @@ def add_parser(subparsers: argparse._SubParsersAction) -> None:
 
     check = sub.add_parser("check", help="stand one robot in its nominal pose and report")
     check.add_argument("usd", type=Path, help="robot .usda file")
-    check.add_argument("--seconds", type=float, default=2.0, help="simulated time [s]")
+    check.add_argument("--seconds", type=positive_float, default=2.0, help="simulated time [s]")
     check.add_argument("--control", choices=("torque", "drive"), default="torque", help="PD path")
-    check.add_argument("--device", default="cpu", help="Warp device")
+    check.add_argument("--device", type=device, default="cpu", help="Warp device")
     check.set_defaults(func=_check)
 
 

@@ -54,8 +54,10 @@ def sphere(mass: float, center: np.ndarray, radius: float) -> MassProperties:
 def combine(*parts: MassProperties) -> MassProperties:
     """Sum of rigidly attached parts (parallel-axis theorem); parts of zero mass are skipped."""
     parts = tuple(p for p in parts if p.mass > 0.0)
+    if not parts:
+        raise ValueError("combine: no part has a positive mass")
     mass = sum(p.mass for p in parts)
-    com = sum(p.mass * p.com for p in parts) / mass
+    com = sum((p.mass * p.com for p in parts), np.zeros(3)) / mass
     inertia = np.zeros((3, 3))
     for p in parts:
         d = p.com - com

@@ -15,11 +15,12 @@ import math
 import tomllib
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import Any
+from typing import Any, TypedDict
 
 import numpy as np
 
 from manyquad.assets import SPEC_DIR
+from manyquad.errors import ManyquadError
 
 LEG_NAMES = ("FL", "FR", "HL", "HR")
 LEG_COUNT = 4
@@ -32,8 +33,15 @@ JOINT_NAMES = ("abd", "hip", "knee", "ankle")
 KNEE_DIRECTIONS = {"backward": -1.0, "forward": 1.0}
 """Knee (and ankle) apex direction -> sign of the joint angle on that branch ("elbow-up" = backward)."""
 
+
 # Each morphology fixes the DoF per leg and the knee directions (front, hind): DESIGN.md.
-MORPHOLOGIES = {
+class Morphology(TypedDict):
+    dof: int
+    knee: tuple[str, str]
+    """Knee direction of the front and hind legs."""
+
+
+MORPHOLOGIES: dict[int, Morphology] = {
     1: {"dof": 12, "knee": ("backward", "backward")},
     2: {"dof": 12, "knee": ("backward", "forward")},
     3: {"dof": 16, "knee": ("backward", "forward")},
@@ -46,7 +54,7 @@ STANDING_HEIGHT_TOLERANCE = 0.10
 """The nominal base height must agree with forward kinematics of the nominal pose within this fraction."""
 
 
-class SpecError(ValueError):
+class SpecError(ManyquadError, ValueError):
     """A robot spec is malformed. The message names the file and the field."""
 
     def __init__(self, source: str, field_name: str, message: str):
@@ -236,7 +244,9 @@ class RobotSpec:
         rows.append(j.hip_limits_front if front else j.hip_limits_hind)
         rows.append(j.knee_limits_front if front else j.knee_limits_hind)
         if self.dof == 16:
-            rows.append(j.ankle_limits_front if front else j.ankle_limits_hind)
+            ankle = j.ankle_limits_front if front else j.ankle_limits_hind
+            assert ankle is not None  # the loader requires ankle limits of a 16-joint spec
+            rows.append(ankle)
         return np.array(rows, dtype=np.float64)
 
     def nominal_q(self, leg: int) -> np.ndarray:
@@ -422,9 +432,9 @@ def validate(spec: RobotSpec) -> None:
         if direction != expected:
             raise SpecError(src, where, f"morphology {spec.morphology} needs {expected!r}, got {direction!r}")
     if spec.dof == 16:
-        for where, direction in (("[joints].ankle_front", j.ankle_front), ("[joints].ankle_hind", j.ankle_hind)):
-            if direction not in KNEE_DIRECTIONS:
-                raise SpecError(src, where, f"must be 'backward' or 'forward', got {direction!r}")
+        for where, ankle in (("[joints].ankle_front", j.ankle_front), ("[joints].ankle_hind", j.ankle_hind)):
+            if ankle not in KNEE_DIRECTIONS:
+                raise SpecError(src, where, f"must be 'backward' or 'forward', got {ankle!r}")
 
     for name in (f.name for f in dataclasses.fields(JointParams) if f.name.endswith("limits") or "_limits_" in f.name):
         lim = getattr(j, name)
@@ -544,7 +554,7 @@ def load_spec(path: str | Path) -> RobotSpec:
     """Load and validate one robot spec from a TOML file."""
     path = Path(path)
     if not path.is_file():
-        raise FileNotFoundError(f"robot spec not found: {path}")
+        raise SpecError(str(path), "<file>", "no such robot spec file")
     try:
         raw = tomllib.loads(path.read_text())
     except tomllib.TOMLDecodeError as err:

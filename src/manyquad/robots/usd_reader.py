@@ -13,9 +13,10 @@ from pathlib import Path
 import newton
 import numpy as np
 import warp as wp
-from pxr import Usd
+from pxr import Tf, Usd
 
 from manyquad.assets import ASSET_DIR, robot_names
+from manyquad.errors import ManyquadError
 from manyquad.robots.authoring import (
     NAMESPACE,
     ROBOT_ATTRIBUTES,
@@ -27,7 +28,7 @@ from manyquad.robots.authoring import (
 from manyquad.robots.spec import JOINT_NAMES, LEG_COUNT, LEG_NAMES, LegGeometry
 
 
-class RobotUsdError(ValueError):
+class RobotUsdError(ManyquadError, ValueError):
     """A robot USD file lacks something the tool needs, or has an unexpected layout."""
 
     def __init__(self, path: str | Path, where: str, message: str):
@@ -118,12 +119,23 @@ def _read_attributes(path: Path, prim: Usd.Prim) -> dict:
     return values
 
 
+def _usd_error_detail(err: Exception) -> str:
+    """The first quoted detail of a USD error ("file:line:col: Expected ...") without the C++ location."""
+    for line in str(err).splitlines():
+        if " : '" in line:
+            return line.split(" : '", 1)[1].rstrip("'")
+    return str(err).strip() or type(err).__name__
+
+
 def read_robot_params(path: str | Path) -> RobotParams:
     """The ``manyquad:*`` parameters of a robot USD file, checked."""
     path = Path(path)
     if not path.is_file():
-        raise FileNotFoundError(f"robot USD file not found: {path}")
-    stage = Usd.Stage.Open(str(path))
+        raise RobotUsdError(path, "<file>", "no such robot USD file")
+    try:
+        stage = Usd.Stage.Open(str(path))
+    except Tf.ErrorException as err:  # a syntax error: the parser's part of USD's message names the line
+        raise RobotUsdError(path, "<stage>", f"not valid USD: {_usd_error_detail(err)}") from err
     if stage is None:
         raise RobotUsdError(path, "<stage>", "cannot be opened as USD")
     prim = stage.GetPrimAtPath(ROOT_PATH)

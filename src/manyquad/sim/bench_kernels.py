@@ -30,7 +30,7 @@ class KernelTiming:
         return self.kernels_us / self.solver_us
 
 
-def _time_graph(device: wp.context.Device, body: Callable[[], None], repeats: int) -> float:
+def _time_graph(device: wp.Device, body: Callable[[], None], repeats: int) -> float:
     body()  # compile and allocate outside the capture
     use_graph = device.is_cpu or wp.is_mempool_enabled(device)
     graph = None
@@ -62,9 +62,11 @@ def time_group(group: RobotGroup, repeats: int = 200, dt: float = 0.001) -> Kern
         group.solver.step(state_0, state_1, control, None, dt)
         group.solver.step(state_1, state_0, control, None, dt)
 
-    saved = wp.clone(state_0.joint_q), wp.clone(state_0.joint_qd)
+    joint_q, joint_qd = state_0.joint_q, state_0.joint_qd
+    assert joint_q is not None and joint_qd is not None  # the robots have joints
+    saved = wp.clone(joint_q), wp.clone(joint_qd)
     kernels_us = _time_graph(group.device, kernels, repeats)
     solver_us = _time_graph(group.device, solver, repeats // 2) / 2.0
-    state_0.joint_q.assign(saved[0])
-    state_0.joint_qd.assign(saved[1])
+    joint_q.assign(saved[0])
+    joint_qd.assign(saved[1])
     return KernelTiming(list(group.robots), group.world_count, kernels_us, solver_us)

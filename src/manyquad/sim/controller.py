@@ -57,7 +57,7 @@ class CpgController:
         self.joint_upper = scalar(lambda a: a.geometry.joint_upper.reshape(-1))
         self.knee_sign = scalar(lambda a: a.geometry.knee_sign)
         self.y_lateral = scalar(lambda a: a.geometry.foot_lateral)
-        self.segments = wp.array(group.world_param(lambda a: a.geometry.segments), dtype=int, device=device)
+        self.segments: wp.array = wp.array(group.world_param(lambda a: a.geometry.segments), dtype=int, device=device)
         self.hip_pos = vec3("hip_pos")
         self.abd_offset = vec3("abd_offset")
         self.thigh = vec3("thigh")
@@ -92,6 +92,8 @@ class CpgController:
         """Oscillators, foot targets, IK and PD for one physics step on ``state``; torques into ``control``."""
         g, device = self.group, self.group.device
         worlds, legs = self.world_count, LEG_COUNT
+        joint_q, joint_qd, joint_f = state.joint_q, state.joint_qd, control.joint_f
+        assert joint_q is not None and joint_qd is not None and joint_f is not None  # the robots have joints
         wp.launch(
             oscillator_step,
             dim=(worlds, legs),
@@ -112,11 +114,11 @@ class CpgController:
                 self.feedforward,
                 self.dt,
                 self.q_des,
-                state.joint_q.reshape((worlds, g.coord_stride)),
-                state.joint_qd.reshape((worlds, g.dof_stride)),
+                joint_q.reshape((worlds, g.coord_stride)),
+                joint_qd.reshape((worlds, g.dof_stride)),
                 self.q_des_prev,
             ],
-            outputs=[control.joint_f.reshape((worlds, g.dof_stride))],
+            outputs=[joint_f.reshape((worlds, g.dof_stride))],
             device=device,
         )
 
@@ -166,6 +168,7 @@ class CpgController:
     def measure_feet(self, state: newton.State) -> wp.array:
         """Foot positions in the base frame by forward kinematics of the measured joints, (worlds, 4) vec3."""
         g = self.group
+        assert state.joint_q is not None  # the robots have joints
         wp.launch(
             foot_position_base,
             dim=(self.world_count, LEG_COUNT),

@@ -77,7 +77,7 @@ class RobotGroup:
     state_0: newton.State
     state_1: newton.State
     control: newton.Control
-    device: wp.context.Device
+    device: wp.Device
     config: SimConfig
     # Device index arrays for batched kernels (world-major):
     world_robot: wp.array = field(repr=False)
@@ -155,7 +155,7 @@ def build_group(
     names: list[str],
     mix: Mapping[str, int],
     assets: Mapping[str, RobotAsset],
-    device: str | wp.context.Device | None = None,
+    device: str | wp.Device | None = None,
     config: SimConfig | None = None,
     ground: Callable[[newton.ModelBuilder], None] | None = None,
 ) -> RobotGroup:
@@ -181,6 +181,7 @@ def build_group(
     else:
         ground(scene)
     model = scene.finalize(device=device)
+    assert model.shape_world is not None and model.joint_q is not None and model.joint_qd is not None  # robots: joints
     solver = newton.solvers.SolverMuJoCo(model, separate_worlds=True, njmax=config.njmax, nconmax=config.nconmax)
 
     group_assets = [assets[n] for n in names]
@@ -200,7 +201,9 @@ def build_group(
         return wp.array(np.ascontiguousarray(a, dtype=np.int32), dtype=wp.int32, device=device)
 
     state_0, state_1 = model.state(), model.state()
-    newton.eval_fk(model, model.joint_q, model.joint_qd, state_0)  # body poses of the standing pose
+    # Body poses of the standing pose. Newton's own annotations disagree: Model.joint_q is wp.array[wp.float32],
+    # eval_fk takes wp.array[float] (the same arrays to Warp, whose kernel `float` is float32).
+    newton.eval_fk(model, model.joint_q, model.joint_qd, state_0)  # type: ignore[arg-type]
     return RobotGroup(
         robots=list(names),
         assets=group_assets,
@@ -235,7 +238,7 @@ def _without_drives(robot: newton.ModelBuilder) -> newton.ModelBuilder:
 
 def build_groups(
     mix: Mapping[str, int],
-    device: str | wp.context.Device | None = None,
+    device: str | wp.Device | None = None,
     config: SimConfig | None = None,
     usd_dir: str | Path | None = None,
     groups: Sequence[Sequence[str]] | None = None,

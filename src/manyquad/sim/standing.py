@@ -51,17 +51,20 @@ def hold_standing_pose(group: RobotGroup, seconds: float, dt: float = 0.001) -> 
     the group did before.
     """
     worlds, joints = group.world_count, group.joint_count
-    model = group.model
-    group.state_0.joint_q.assign(model.joint_q)
-    group.state_0.joint_qd.assign(model.joint_qd)
+    model, state = group.model, group.state_0
+    assert state.joint_q is not None and state.joint_qd is not None and group.control.joint_f is not None
+    state.joint_q.assign(model.joint_q)
+    state.joint_qd.assign(model.joint_qd)
     group.control.joint_f.zero_()
-    group.solver.reset(group.state_0, flags=0)  # MuJoCo's warm start and applied forces
-    newton.eval_fk(model, group.state_0.joint_q, group.state_0.joint_qd, group.state_0)
+    group.solver.reset(state, flags=0)  # MuJoCo's warm start and applied forces
+    newton.eval_fk(model, state.joint_q, state.joint_qd, state)
     before_substep = None
     if group.config.control_mode == "torque":
         gains = CpgController(group, dt)  # the robots' Kp, Kd and torque limits per world
         kp, kd, tau_max = gains.kp, gains.kd, gains.tau_max
-        q_des = wp.array(group.world_param(lambda a: a.params.nominal_q.reshape(-1)), dtype=float, device=group.device)
+        q_des: wp.array = wp.array(
+            group.world_param(lambda a: a.params.nominal_q.reshape(-1)), dtype=float, device=group.device
+        )
         q_des_prev = wp.clone(q_des)  # a constant target: no rate to feed forward
 
         def before_substep(state, control):
@@ -89,7 +92,9 @@ def hold_standing_pose(group: RobotGroup, seconds: float, dt: float = 0.001) -> 
     stepper = GroupStepper(group, substeps=steps_per_call, dt=dt, before_substep=before_substep)
     for _ in range(max(1, round(seconds / (dt * steps_per_call)))):
         stepper.step()
-    q = group.state_0.joint_q.numpy().reshape(worlds, group.coord_stride)
+    joint_q = group.state_0.joint_q  # the stepper's current state (it swaps state_0 and state_1)
+    assert joint_q is not None
+    q = joint_q.numpy().reshape(worlds, group.coord_stride)
     tilt = tilt_from_quat_xyzw(q[:, 3:7])
     results = []
     for w in range(worlds):

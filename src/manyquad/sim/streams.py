@@ -18,17 +18,19 @@ import warp as wp
 class GroupStreams:
     """A main stream and one stream per branch (branch 0 is the main stream itself)."""
 
-    def __init__(self, device: wp.context.Device, branches: int):
+    def __init__(self, device: wp.Device, branches: int):
         if branches < 1:
             raise ValueError(f"GroupStreams needs at least one branch, got {branches}")
         self.device = device
         self.branches = branches
+        self.main: wp.Stream | None = None
+        self._streams: list[wp.Stream | None] = [None] * branches
+        self._side: list[wp.Stream] = []  # branches 1.. (the main stream is branch 0)
         if device.is_cpu:
-            self.main = None
-            self._streams: list[wp.Stream | None] = [None] * branches
             return
         self.main = wp.Stream(device)
-        self._streams = [self.main] + [wp.Stream(device) for _ in range(branches - 1)]
+        self._side = [wp.Stream(device) for _ in range(branches - 1)]
+        self._streams = [self.main, *self._side]
         # One event per fork and per join edge, created once (recording reuses them; no allocation per step).
         self._fork_events = [wp.Event(device) for _ in range(branches - 1)]
         self._join_events = [wp.Event(device) for _ in range(branches - 1)]
@@ -45,12 +47,12 @@ class GroupStreams:
         """Every branch's later work waits for the main stream's work issued so far."""
         if self.main is None:
             return
-        for stream, event in zip(self._streams[1:], self._fork_events, strict=True):
+        for stream, event in zip(self._side, self._fork_events, strict=True):
             stream.wait_stream(self.main, event=event)
 
     def join(self) -> None:
         """The main stream's later work waits for every branch's work issued so far."""
         if self.main is None:
             return
-        for stream, event in zip(self._streams[1:], self._join_events, strict=True):
+        for stream, event in zip(self._side, self._join_events, strict=True):
             self.main.wait_stream(stream, event=event)

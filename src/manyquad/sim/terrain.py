@@ -67,7 +67,7 @@ class HeightGrid:
         bottom = z[i1, j0] * (1.0 - u) + z[i1, j1] * u
         return np.where(inside, top * (1.0 - v) + bottom * v, 0.0)
 
-    def to_device(self, device: wp.context.Device | str | None = None) -> wp.array:
+    def to_device(self, device: wp.Device | str | None = None) -> wp.array:
         """The heights as a ``wp.array2d[float]`` (rows, cols) on ``device``."""
         return wp.array(np.ascontiguousarray(self.heights, dtype=np.float32), dtype=float, device=device)
 

@@ -33,9 +33,11 @@ def _quat_rotate(q: np.ndarray, v: np.ndarray, inverse: bool = False) -> np.ndar
 
 def measured_feet_base(group: RobotGroup, state: newton.State | None = None) -> np.ndarray:
     """(worlds, 4, 3) foot-sphere centres in each base frame, from Newton's body poses [m] (default: state_0)."""
-    body_q = (state or group.state_0).body_q.numpy().astype(np.float64)
-    shape_body = group.model.shape_body.numpy()
-    shape_offset = group.model.shape_transform.numpy()[:, :3].astype(np.float64)
+    state, model = state or group.state_0, group.model
+    assert state.body_q is not None and model.shape_body is not None and model.shape_transform is not None
+    body_q = state.body_q.numpy().astype(np.float64)
+    shape_body = model.shape_body.numpy()
+    shape_offset = model.shape_transform.numpy()[:, :3].astype(np.float64)
     feet = group.foot_shape.numpy()
     bodies = body_q[shape_body[feet]]  # (worlds, 4, 7)
     world = bodies[..., :3] + _quat_rotate(bodies[..., 3:], shape_offset[feet])
@@ -65,14 +67,14 @@ def track_cpg(
         group, substeps, dt, before_substep=controller.substep, before_step=controller.begin_control_step
     )
     targets_fixed = controller.hip_pos.numpy().astype(np.float64) + controller.abd_offset.numpy()
-    errors = []
+    samples = []
     for k in range(round(seconds / (substeps * dt))):
         stepper.step()
         if k * substeps * dt < settle_seconds:
             continue
         target = targets_fixed + controller.foot_pos_h.numpy()
-        errors.append(np.linalg.norm(measured_feet_base(group) - target, axis=-1))
-    errors = np.stack(errors)  # (samples, worlds, 4)
+        samples.append(np.linalg.norm(measured_feet_base(group) - target, axis=-1))
+    errors = np.stack(samples)  # (samples, worlds, 4)
     results = []
     for w in range(group.world_count):
         params = group.assets[group.world_robot_np[w]].params

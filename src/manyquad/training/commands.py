@@ -7,6 +7,8 @@ import json
 import os
 from pathlib import Path
 
+from manyquad.cli_args import check_writable_file, device, positive_float, positive_int
+
 REPO_CONFIG_DIR = Path(__file__).resolve().parents[3] / "train" / "configs"
 """``train/configs`` of the source tree (an editable install); ``./train/configs`` is looked at first."""
 NO_CUDA_MESSAGE = "no CUDA device: running the CPU smoke config `quick` (not a real training run)"
@@ -16,16 +18,22 @@ def add_parser(subparsers: argparse._SubParsersAction) -> None:
     """Register ``train`` and ``play`` on the ``manyquad`` command line."""
     train = subparsers.add_parser("train", help="train a policy (PPO, rsl-rl) from a TOML config")
     source = train.add_mutually_exclusive_group(required=True)
-    source.add_argument("--config", help="config file, or a name in train/configs (paper, heldout, hardware, quick)")
+    names = ", ".join(config_names()) or "none found"
+    source.add_argument("--config", help=f"config file, or a name in train/configs ({names})")
     source.add_argument("--auto", action="store_true", help="`paper` on cuda:0 with CUDA, else `quick` on cpu")
     source.add_argument("--resume", type=Path, metavar="RUN_DIR", help="continue a run from its last checkpoint")
-    train.add_argument("--device", help="override the config's device (cpu, cuda, cuda:N)")
-    train.add_argument("--max-iterations", type=int, help="iterations of a new run, or iterations more on --resume")
+    train.add_argument("--device", type=device, help="override the config's device (cpu, cuda, cuda:N)")
+    train.add_argument(
+        "--max-iterations", type=positive_int, help="iterations of a new run, or iterations more on --resume"
+    )
     train.add_argument("--run-dir", type=Path, help="run folder (default: runs/<config>-<timestamp>)")
     train.add_argument("--env-factory", help="env class as module.path:callable (default: manyquad.envs)")
     train.add_argument("--verbose", action="store_true", help="also print rsl-rl's block per iteration")
     train.add_argument(
-        "--time-limit", type=float, metavar="SECONDS", help="stop, checkpointed, after this long (resume later)"
+        "--time-limit",
+        type=positive_float,
+        metavar="SECONDS",
+        help="stop, checkpointed, after this long (resume later)",
     )
     train.add_argument(
         "--check-sync", action="store_true", help="under torchrun: verify all ranks' parameters after each update"
@@ -35,12 +43,15 @@ def add_parser(subparsers: argparse._SubParsersAction) -> None:
     play = subparsers.add_parser("play", help="run a trained policy deterministically and report per robot")
     play.add_argument("--checkpoint", type=Path, required=True, help="a model_<n>.pt of a run")
     play.add_argument("--robots", default=None, help="`all`, or names separated by commas (default: trained robots)")
-    play.add_argument("--seconds", type=float, default=20.0, help="simulated time per robot [s]")
+    play.add_argument("--seconds", type=positive_float, default=20.0, help="simulated time per robot [s]")
     play.add_argument(
-        "--envs", type=int, default=1, help="envs per robot, each from its own initial condition (means over them)"
+        "--envs",
+        type=positive_int,
+        default=8,
+        help="envs per robot, each from its own initial condition (means over them)",
     )
     play.add_argument("--json", type=Path, help="also write the table as JSON to this file")
-    play.add_argument("--device", default="cpu", help="device (cpu, cuda, cuda:N)")
+    play.add_argument("--device", type=device, default="cpu", help="device (cpu, cuda, cuda:N)")
     play.add_argument("--env-factory", help="env class as module.path:callable (default: manyquad.envs)")
     play.set_defaults(func=_play)
 
@@ -52,6 +63,12 @@ def add_parser(subparsers: argparse._SubParsersAction) -> None:
     curves.add_argument("--window", type=int, default=10, help="moving mean over this many iterations")
     curves.add_argument("--json", type=Path, help="also write the last smoothed value of each curve as JSON")
     curves.set_defaults(func=_curves)
+
+
+def config_names() -> list[str]:
+    """The configs ``--config NAME`` finds: the ``*.toml`` of ``./train/configs`` and of the source tree's."""
+    folders = (Path("train") / "configs", REPO_CONFIG_DIR)
+    return sorted({path.stem for folder in folders if folder.is_dir() for path in folder.glob("*.toml")})
 
 
 def resolve_config_path(name_or_path: str) -> Path:
@@ -133,6 +150,8 @@ def _play(args: argparse.Namespace) -> int:
         robots = [name.strip() for name in args.robots.split(",") if name.strip()]
     if not args.checkpoint.is_file():
         raise SystemExit(f"play: no checkpoint {args.checkpoint}")
+    if args.json is not None:
+        check_writable_file(args.json, "--json")
     try:
         rows = play(
             args.checkpoint,
@@ -155,6 +174,7 @@ def _play(args: argparse.Namespace) -> int:
             "device": args.device,
             "robots": rows,
         }
+        args.json.parent.mkdir(parents=True, exist_ok=True)
         args.json.write_text(json.dumps(report, indent=2) + "\n")
     return 0
 
@@ -177,8 +197,8 @@ def _curves(args: argparse.Namespace) -> int:
         print(f"{path}: forward velocity of {len(runs)} runs (last {args.window} iterations)")
         for label, curves in runs.items():
             mean, slowest = robot_velocity_spread(curves, args.window)
-            last = f"mean {mean[-1]:+.2f} m/s, slowest {slowest[-1]:+.2f} m/s"
-            print(f"  {label}: {curves.samples[-1]:,} samples, {last}")
+            summary = f"mean {mean[-1]:+.2f} m/s, slowest {slowest[-1]:+.2f} m/s"
+            print(f"  {label}: {curves.samples[-1]:,} samples, {summary}")
         return 0
     curves = next(iter(runs.values()))
     path = plot_curves(curves, args.out, window=args.window)

@@ -27,6 +27,7 @@ from pathlib import Path
 from typing import Any
 
 from manyquad.envs.config import EnvConfig
+from manyquad.errors import ManyquadError
 
 DEVICE_PATTERN = re.compile(r"cpu|cuda(:\d+)?")
 """Devices a config may name (Warp and torch both accept these spellings)."""
@@ -36,7 +37,7 @@ OPTIMIZERS = ("adam", "adamw", "sgd", "rmsprop")
 """rsl-rl's optimizer names (``rsl_rl.utils.resolve_optimizer``)."""
 
 
-class ConfigError(ValueError):
+class ConfigError(ManyquadError, ValueError):
     """A training config has an unknown section or key, a missing key, or a value of the wrong type or range."""
 
 
@@ -232,7 +233,9 @@ class TrainConfig:
         """PPO updates in the whole run (``runner.max_iterations``, or derived from ``runner.total_samples``)."""
         if self.runner.max_iterations is not None:
             return self.runner.max_iterations
-        return math.ceil(self.runner.total_samples / self.samples_per_update)
+        total = self.runner.total_samples
+        assert total is not None  # RunnerSection requires exactly one of the two
+        return math.ceil(total / self.samples_per_update)
 
     def to_dict(self) -> dict[str, Any]:
         """Plain data (JSON-ready) that ``config_from_dict`` reads back to an equal config."""

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import dataclasses
+import pickle
 from pathlib import Path
 from typing import Any
 
@@ -11,6 +12,7 @@ from rsl_rl.models import MLPModel
 from rsl_rl.utils import resolve_class
 
 from manyquad.envs.config import EnvConfig
+from manyquad.errors import CheckpointError
 from manyquad.kernels.env_step import OBS_VERSION
 from manyquad.training.config import TrainConfig, config_from_dict
 from manyquad.training.env_factory import resolve_env_factory
@@ -27,14 +29,32 @@ COLUMNS = (
 """Table columns: row key, header, format."""
 
 
+def read_checkpoint(path: str | Path, device: str = "cpu") -> dict[str, Any]:
+    """The dict a torch checkpoint file holds; :class:`CheckpointError` naming the file if it is missing, empty,
+    truncated or not a torch file."""
+    path = Path(path)
+    if not path.is_file():
+        raise CheckpointError(f"{path}: no such checkpoint file")
+    if path.stat().st_size == 0:
+        raise CheckpointError(f"{path}: empty file, not a checkpoint")
+    try:
+        state = torch.load(path, map_location=device, weights_only=False)
+    except (EOFError, OSError, RuntimeError, pickle.UnpicklingError, ValueError, AttributeError, ImportError) as exc:
+        first = str(exc).splitlines()[0] if str(exc) else type(exc).__name__
+        raise CheckpointError(f"{path}: unreadable checkpoint (truncated or not a torch file: {first})") from exc
+    if not isinstance(state, dict):
+        raise CheckpointError(f"{path}: not a checkpoint (holds a {type(state).__name__}, not a dict)")
+    return state
+
+
 def load_policy_checkpoint(path: str | Path, device: str) -> tuple[dict[str, Any], TrainConfig]:
     """A checkpoint written by ``manyquad train`` and the typed config stored in it."""
-    state = torch.load(path, map_location=device, weights_only=False)
+    state = read_checkpoint(path, device)
     infos = state.get("infos") or {}
-    if "train_config" not in infos or "rsl_rl_cfg" not in infos:
-        raise ValueError(f"{path}: not a manyquad checkpoint (no train_config / rsl_rl_cfg in its infos)")
+    if "train_config" not in infos or "rsl_rl_cfg" not in infos or "actor_state_dict" not in state:
+        raise CheckpointError(f"{path}: not a manyquad checkpoint (no actor, train_config or rsl_rl_cfg in it)")
     if infos.get("obs_version") != OBS_VERSION:
-        raise ValueError(
+        raise CheckpointError(
             f"{path}: trained on observation version {infos.get('obs_version')}, this env writes version "
             f"{OBS_VERSION} (manyquad.kernels.env_step.OBS_VERSION): retrain, or use the matching manyquad"
         )
@@ -52,8 +72,12 @@ def evaluation_env_config(
     )
 
 
-def build_actor(state: dict[str, Any], obs: Any, num_actions: int, device: str) -> MLPModel:
-    """The checkpoint's actor (MLP, Gaussian head, observation normalizer), in eval mode."""
+def build_actor(
+    state: dict[str, Any], obs: Any, num_actions: int, device: str, source: str = "the checkpoint"
+) -> MLPModel:
+    """The checkpoint's actor (MLP, Gaussian head, observation normalizer), in eval mode; :class:`CheckpointError`
+    if the checkpoint was trained on another observation or action size than the env gives."""
+    check_policy_fits(state["infos"], int(obs["policy"].shape[-1]), num_actions, source)
     rsl_cfg = state["infos"]["rsl_rl_cfg"]
     actor_class, actor_cfg = resolve_class(rsl_cfg["actor"])
     actor = actor_class(obs, rsl_cfg["obs_groups"], "actor", num_actions, **actor_cfg).to(device)
@@ -68,7 +92,7 @@ def play(
     seconds: float = 20.0,
     device: str = "cpu",
     env_factory: str | None = None,
-    envs_per_robot: int = 1,
+    envs_per_robot: int = 8,
 ) -> list[dict[str, Any]]:
     """Run the policy for ``seconds`` of simulated time on ``envs_per_robot`` envs per robot (each from its own
     random initial condition); one row of statistics per robot, means over its envs.
@@ -86,7 +110,7 @@ def play(
     env_cfg = evaluation_env_config(cfg.env, names, envs_per_robot, device)
     env = resolve_env_factory(env_factory)(env_cfg)
     obs = env.get_observations()
-    actor = build_actor(state, obs, env.num_actions, device)
+    actor = build_actor(state, obs, env.num_actions, device, source=str(checkpoint))
     steps = max(1, round(seconds / env_cfg.control_dt))
     sums = {key: torch.zeros(env.num_envs, dtype=torch.float64, device=device) for key, _, _ in COLUMNS}
     del sums["forward_velocity_sd"]  # a spread over envs, computed below
@@ -112,6 +136,18 @@ def play(
         row["forward_velocity_sd"] = per_env.std(correction=0).item()
         rows.append(row)
     return rows
+
+
+def check_policy_fits(infos: dict[str, Any], obs_size: int, num_actions: int, source: str = "the checkpoint") -> None:
+    """:class:`CheckpointError` unless a checkpoint's ``infos`` record the env's observation and action sizes."""
+    trained = int((infos.get("obs_dims") or {}).get("policy", obs_size))
+    actions = int(infos.get("num_actions", num_actions))
+    if trained != obs_size or actions != num_actions:
+        heading = " (observe_heading adds 2)" if abs(trained - obs_size) == 2 else ""
+        raise CheckpointError(
+            f"{source}: trained on {trained} observations and {actions} actions, this env gives {obs_size} and "
+            f"{num_actions}{heading}"
+        )
 
 
 def format_table(rows: list[dict[str, Any]]) -> str:

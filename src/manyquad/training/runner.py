@@ -39,6 +39,8 @@ class _TimeUp(Exception):
 class ManyQuadRunner(OnPolicyRunner):
     """On-policy PPO runner over a run folder (TensorBoard events, checkpoints, the latest pointer)."""
 
+    current_learning_iteration: int  # rsl-rl's attribute (set in its __init__ and learn); rsl-rl has no types
+
     def __init__(
         self,
         env: VecEnv,

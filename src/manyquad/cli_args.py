@@ -1,0 +1,96 @@
+"""Checked command-line arguments: argparse ``type=`` callables, and output paths checked before any work.
+
+A bad value stops the command at parsing with argparse's two lines (usage, then ``argument --x: ...``), before
+anything is simulated or written.
+"""
+
+from __future__ import annotations
+
+import argparse
+import math
+import os
+import re
+from pathlib import Path
+
+DEVICE_PATTERN = re.compile(r"cpu|cuda(:\d+)?")
+
+
+def positive_float(text: str) -> float:
+    value = _number(text)
+    if not value > 0.0:
+        raise argparse.ArgumentTypeError(f"must be a number > 0, got {text}")
+    return value
+
+
+def non_negative_float(text: str) -> float:
+    value = _number(text)
+    if value < 0.0:
+        raise argparse.ArgumentTypeError(f"must be a number >= 0, got {text}")
+    return value
+
+
+def positive_int(text: str) -> int:
+    try:
+        value = int(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"must be a positive integer, got {text!r}") from None
+    if value < 1:
+        raise argparse.ArgumentTypeError(f"must be a positive integer, got {text}")
+    return value
+
+
+def load_list(text: str) -> list[float]:
+    """Loads [kg] separated by commas, each a finite number >= 0."""
+    items = [item.strip() for item in text.split(",") if item.strip()]
+    if not items:
+        raise argparse.ArgumentTypeError(f"must name at least one load [kg], got {text!r}")
+    return [non_negative_float(item) for item in items]
+
+
+def device(text: str) -> str:
+    """``cpu`` or ``cuda[:N]``, and the CUDA device must exist on this machine."""
+    if not DEVICE_PATTERN.fullmatch(text):
+        raise argparse.ArgumentTypeError(f"must be cpu or cuda[:N], got {text!r}")
+    if text.startswith("cuda"):
+        import torch
+
+        index = int(text.split(":")[1]) if ":" in text else 0
+        count = torch.cuda.device_count() if torch.cuda.is_available() else 0
+        if index >= count:
+            raise argparse.ArgumentTypeError(f"{text}: this machine has {count} CUDA device(s); use cpu")
+    return text
+
+
+def _number(text: str) -> float:
+    try:
+        value = float(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"must be a number, got {text!r}") from None
+    if not math.isfinite(value):
+        raise argparse.ArgumentTypeError(f"must be finite, got {text}")
+    return value
+
+
+def check_writable_file(path: Path, what: str) -> None:
+    """Fail now, before the work, if ``path`` cannot be written: a folder, under a file, or in a read-only place.
+    Missing folders are fine (the commands create them)."""
+    from manyquad.errors import ManyquadError
+
+    if path.is_dir():
+        raise ManyquadError(f"{what} {path}: is a folder, not a file")
+    if path.exists() and not os.access(path, os.W_OK):
+        raise ManyquadError(f"{what} {path}: not writable")
+    check_writable_dir(path.parent, what)
+
+
+def check_writable_dir(path: Path, what: str) -> None:
+    """Fail now if the folder ``path`` cannot be created or written."""
+    from manyquad.errors import ManyquadError
+
+    if path.exists() and not path.is_dir():
+        raise ManyquadError(f"{what} {path}: exists and is not a folder")
+    existing = path
+    while not existing.exists():
+        existing = existing.parent
+    if not existing.is_dir() or not os.access(existing, os.W_OK):
+        raise ManyquadError(f"{what} {path}: {existing} is not writable")

@@ -1,0 +1,238 @@
+"""Bad input on the command line: a short message naming the file, field or argument, a non-zero exit, no
+traceback, and nothing simulated or overwritten first. One case per kind of mistake (``CASES``).
+
+Each case runs ``manyquad.cli.main`` in-process (argparse's errors exit with 2 and two lines; the project's own
+errors are printed in one line by the command line's error boundary, also with 2).
+"""
+
+from __future__ import annotations
+
+import json
+import re
+import shutil
+from collections.abc import Callable
+from pathlib import Path
+
+import pytest
+import torch
+
+from manyquad.cli import main
+
+ROOT = Path(__file__).resolve().parents[1]
+POLICY = ROOT / "policies" / "all16_cpu.pt"
+HEADING_POLICY = ROOT / "policies" / "all16_cpu_heading.pt"
+A1_USD = ROOT / "assets_usd" / "a1.usda"
+A1_SPEC = ROOT / "assets_usd" / "specs" / "a1.toml"
+
+
+def _file(tmp: Path, name: str, data: bytes) -> Path:
+    path = tmp / name
+    path.write_bytes(data)
+    return path
+
+
+def _torch_file(tmp: Path, name: str, obj: object) -> Path:
+    torch.save(obj, tmp / name)
+    return tmp / name
+
+
+def _truncated(tmp: Path) -> Path:
+    return _file(tmp, "truncated.pt", POLICY.read_bytes()[:5000])
+
+
+def _usd_without(tmp: Path, pattern: str, name: str) -> Path:
+    """a1.usda with the prim block opened by the first line matching ``pattern`` removed."""
+    lines = A1_USD.read_text().splitlines()
+    start = next(i for i, line in enumerate(lines) if re.search(pattern, line))
+    indent = len(lines[start]) - len(lines[start].lstrip())
+    end = start + 1
+    while not (lines[end].strip() == "}" and len(lines[end]) - len(lines[end].lstrip()) == indent):
+        end += 1
+    path = tmp / name
+    path.write_text("\n".join(lines[:start] + lines[end + 1 :]) + "\n")
+    return path
+
+
+def _spec_with(tmp: Path, old: str, new: str) -> Path:
+    path = tmp / "a1.toml"
+    text = A1_SPEC.read_text()
+    assert old in text
+    path.write_text(text.replace(old, new, 1))
+    return path
+
+
+def _other_observation_size(tmp: Path) -> Path:
+    """The heading policy (55 observations) with its config saying the env has no heading (53)."""
+    state = torch.load(HEADING_POLICY, weights_only=False)
+    state["infos"]["train_config"]["env"]["observe_heading"] = False
+    path = tmp / "mismatch.pt"
+    torch.save(state, path)
+    return path
+
+
+def _run_without_checkpoint(tmp: Path) -> Path:
+    run = tmp / "run"
+    run.mkdir()
+    shutil.copy(ROOT / "policies" / "all16_cpu.config.json", run / "config.json")
+    return run
+
+
+def _run_with_checkpoint(tmp: Path) -> Path:
+    run = _run_without_checkpoint(tmp)
+    shutil.copy(POLICY, run / "model_10.pt")
+    return run
+
+
+def _unwritable_folder(tmp: Path) -> Path:
+    folder = tmp / "locked"
+    folder.mkdir()
+    folder.chmod(0o500)
+    return folder
+
+
+# name -> (argv given the tmp folder, a fragment the message must hold)
+CASES: dict[str, tuple[Callable[[Path], list], str]] = {
+    "play --seconds -5": (lambda t: ["play", "--checkpoint", POLICY, "--seconds", "-5"], "argument --seconds"),
+    "play --seconds 0": (lambda t: ["play", "--checkpoint", POLICY, "--seconds", "0"], "argument --seconds"),
+    "play --envs 0": (lambda t: ["play", "--checkpoint", POLICY, "--envs", "0"], "argument --envs"),
+    "eval --seconds -5": (lambda t: ["eval", "--checkpoint", POLICY, "--seconds", "-5"], "argument --seconds"),
+    "eval --warmup >= --seconds": (
+        lambda t: ["eval", "--checkpoint", POLICY, "--seconds", "2", "--warmup", "2", "--out", t / "e"],
+        "--warmup",
+    ),
+    "record --seconds 0": (
+        lambda t: ["record", "--checkpoint", POLICY, "--robot", "a1", "--seconds", "0", "-o", t / "a.usda"],
+        "argument --seconds",
+    ),
+    "robots check --seconds -2": (lambda t: ["robots", "check", A1_USD, "--seconds", "-2"], "argument --seconds"),
+    "experiment payload --loads -5": (
+        lambda t: ["experiment", "payload", "--checkpoint", POLICY, "--loads", "-5"],
+        "argument --loads",
+    ),
+    "experiment terrain --roughness -0.01": (
+        lambda t: ["experiment", "terrain", "--checkpoint", POLICY, "--roughness", "-0.01"],
+        "argument --roughness",
+    ),
+    "robot spec: a negative mass": (
+        lambda t: ["robots", "author", _spec_with(t, "mass = 12.0", "mass = -12.0"), "-o", t / "a1.usda"],
+        "a1.toml",
+    ),
+    "robot spec: not TOML": (
+        lambda t: ["robots", "author", _spec_with(t, "mass = 12.0", "mass = = 12"), "-o", t / "a1.usda"],
+        "a1.toml: <toml>",
+    ),
+    "robot spec: missing file": (lambda t: ["robots", "author", t / "nope.toml", "-o", t / "x.usda"], "nope.toml"),
+    "robot USD: missing file": (lambda t: ["robots", "check", t / "nope.usda"], "nope.usda"),
+    "robot USD: syntax error": (
+        lambda t: ["robots", "check", _file(t, "bad.usda", b'#usda 1.0\n(\n def Xform "Robot" {\n')],
+        "bad.usda",
+    ),
+    "robot USD: a joint missing": (
+        lambda t: ["robots", "check", _usd_without(t, r'PhysicsRevoluteJoint "FL_knee"', "noknee.usda")],
+        "noknee.usda",
+    ),
+    "robot USD: a foot sphere missing": (
+        lambda t: ["robots", "check", _usd_without(t, r'def Sphere "foot"', "nofoot.usda")],
+        "nofoot.usda",
+    ),
+    "checkpoint: truncated": (lambda t: ["play", "--checkpoint", _truncated(t)], "truncated.pt"),
+    "checkpoint: random bytes": (
+        lambda t: ["play", "--checkpoint", _file(t, "random.pt", bytes(range(256)) * 64)],
+        "random.pt",
+    ),
+    "checkpoint: empty": (lambda t: ["play", "--checkpoint", _file(t, "empty.pt", b"")], "empty.pt"),
+    "checkpoint: not a policy": (
+        lambda t: ["export", "--checkpoint", _torch_file(t, "cfg.pt", {"iter": 3}), "-o", t / "x.onnx"],
+        "cfg.pt: not a manyquad checkpoint",
+    ),
+    "checkpoint: another observation size": (
+        lambda t: ["play", "--checkpoint", _other_observation_size(t), "--seconds", "0.1"],
+        "trained on 55 observations",
+    ),
+    "checkpoint: missing": (lambda t: ["play", "--checkpoint", t / "nope.pt"], "nope.pt"),
+    "resume: no checkpoint": (lambda t: ["train", "--resume", _run_without_checkpoint(t)], "no checkpoint"),
+    "resume: no run folder": (lambda t: ["train", "--resume", t / "nothing"], "nothing"),
+    "bench --envs -4": (lambda t: ["bench", "--envs", "-4"], "argument --envs"),
+    "bench --steps 0": (lambda t: ["bench", "--steps", "0"], "argument --steps"),
+    "--device cuda:0 without CUDA": (lambda t: ["bench", "--device", "cuda:0"], "argument --device"),
+    "play --device foo": (lambda t: ["play", "--checkpoint", POLICY, "--device", "foo"], "argument --device"),
+    "play --json under a file": (
+        lambda t: ["play", "--checkpoint", POLICY, "--json", _file(t, "f", b"x") / "x.json"],
+        "--json",
+    ),
+    "eval --out in a read-only folder": (
+        lambda t: ["eval", "--checkpoint", POLICY, "--out", _unwritable_folder(t) / "eval"],
+        "--out",
+    ),
+    "record -o under a file": (
+        lambda t: ["record", "--checkpoint", POLICY, "--robot", "a1", "-o", _file(t, "f", b"x") / "a.usda"],
+        "-o",
+    ),
+    "eval --out a file": (lambda t: ["eval", "--checkpoint", POLICY, "--out", _file(t, "f", b"x")], "--out"),
+    "train --run-dir holding checkpoints": (
+        lambda t: ["train", "--config", "quick", "--run-dir", _run_with_checkpoint(t)],
+        "--resume",
+    ),
+    "export -o of another kind": (lambda t: ["export", "--checkpoint", POLICY, "-o", t / "x.txt"], "-o"),
+    "train --config missing": (lambda t: ["train", "--config", "no_such_config"], "no_such_config"),
+    "train --time-limit -1": (lambda t: ["train", "--config", "quick", "--time-limit", "-1"], "argument --time-limit"),
+    "play --robots unknown": (lambda t: ["play", "--checkpoint", POLICY, "--robots", "robodog"], "robodog"),
+}
+
+
+def _run(argv: list, capsys) -> tuple[int, str]:
+    try:
+        code = main([str(a) for a in argv])
+    except SystemExit as exc:  # argparse, and the commands' own SystemExit messages
+        code = exc.code if isinstance(exc.code, int) else 1
+        if isinstance(exc.code, str):
+            print(exc.code, file=__import__("sys").stderr)
+    captured = capsys.readouterr()
+    return code, captured.err + captured.out
+
+
+@pytest.mark.parametrize("case", CASES)
+def test_bad_input_gets_a_short_message_and_a_non_zero_exit(case, tmp_path, capsys):
+    if case == "eval --out in a read-only folder" and _root():
+        pytest.skip("root writes into read-only folders")
+    argv, fragment = CASES[case]
+    code, output = _run(argv(tmp_path), capsys)
+    assert code != 0, output
+    assert "Traceback" not in output, output
+    lines = [line for line in output.splitlines() if line.strip() and not line.startswith("Warp CUDA warning")]
+    message = [line for line in lines if not line.startswith(("usage:", " "))]
+    assert 1 <= len(message) <= 2, output
+    assert fragment in output, output
+
+
+def _root() -> bool:
+    import os
+
+    return os.geteuid() == 0
+
+
+def test_debug_shows_the_traceback(tmp_path):
+    from manyquad.robots.usd_reader import RobotUsdError
+
+    with pytest.raises(RobotUsdError, match="no such robot USD file"):
+        main(["--debug", "robots", "check", str(tmp_path / "nope.usda")])
+
+
+def test_a_failed_command_overwrites_nothing(tmp_path, capsys):
+    out = _file(tmp_path, "x.onnx", b"keep")
+    code, _ = _run(["export", "--checkpoint", _truncated(tmp_path), "-o", out], capsys)
+    assert code != 0 and out.read_bytes() == b"keep"
+    usda = _file(tmp_path, "a1.usda", b"keep")
+    code, _ = _run(["robots", "author", _spec_with(tmp_path, "mass = 12.0", "mass = -1.0"), "-o", usda], capsys)
+    assert code != 0 and usda.read_bytes() == b"keep"
+
+
+def test_resume_skips_a_damaged_latest_checkpoint(tmp_path, capsys):
+    from manyquad.training.train import resumable_checkpoint
+
+    run = _run_without_checkpoint(tmp_path)
+    shutil.copy(POLICY, run / "model_10.pt")
+    (run / "model_20.pt").write_bytes(POLICY.read_bytes()[:3000])
+    (run / "checkpoint_latest.json").write_text(json.dumps({"checkpoint": "model_20.pt", "iteration": 20}))
+    assert resumable_checkpoint(run) == run / "model_10.pt"
+    assert "skipped model_20.pt" in capsys.readouterr().out
