@@ -80,7 +80,10 @@ def check_writable_file(path: Path, what: str) -> None:
         raise ManyquadError(f"{what} {path}: is a folder, not a file")
     if path.exists() and not os.access(path, os.W_OK):
         raise ManyquadError(f"{what} {path}: not writable")
-    check_writable_dir(path.parent, what)
+    try:
+        check_writable_dir(path.parent, "its folder")
+    except ManyquadError as exc:
+        raise ManyquadError(f"{what} {path}: {exc}") from None
 
 
 def check_writable_dir(path: Path, what: str) -> None:
