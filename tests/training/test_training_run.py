@@ -134,3 +134,14 @@ def test_a_cuda_config_without_cuda_is_a_clear_error(monkeypatch):
     monkeypatch.setattr(torch.cuda, "is_available", lambda: False)
     with pytest.raises(SystemExit, match=r"paper runs on cuda:0, but torch sees no CUDA device \(--device cpu\)"):
         run_cli(["train", "--config", "paper"])
+
+
+def test_seed_overrides_the_configs_seed(monkeypatch, tmp_path):
+    from manyquad.training import train
+
+    calls = []
+    monkeypatch.setattr(train, "train", lambda cfg, run_dir, **kw: calls.append(cfg))
+    run_cli(["train", "--config", "quick", "--seed", "7", "--run-dir", tmp_path / "run"])
+    assert calls[0].env.seed == 7 and calls[0].name == "quick"
+    with pytest.raises(SystemExit, match="--seed is for new runs"):
+        run_cli(["train", "--resume", tmp_path / "run", "--seed", "3"])

@@ -21,6 +21,8 @@ started=$(date +%s)
 BENCH_ENVS=${BENCH_ENVS:-"4096 8192 16384"}
 FLOORS=${FLOORS:-"plain hetero prune ppo"}   # which floor benchmarks the bench stage runs
 CONFIG=${CONFIG:-paper}
+SEED=${SEED:-}                      # set: train with --seed SEED in .gpu_run/CONFIG_sSEED (to compare seeds)
+RUN=$CONFIG${SEED:+_s$SEED}
 export PYTHONUNBUFFERED=1 NCCL_NVLS_ENABLE=0
 log=$OUT/log.txt
 exec > >(tee -a "$log") 2>&1
@@ -63,7 +65,7 @@ for stage in $STAGES; do
     train)
       TRAIN_SECONDS=$(( CALL_SECONDS - ($(date +%s) - started) - EVAL_SECONDS ))
       [ "$TRAIN_SECONDS" -gt 60 ] || { echo "== no time left to train ($TRAIN_SECONDS s)"; continue; }
-      run=.gpu_run/$CONFIG
+      run=.gpu_run/$RUN
       train_started=$(date +%s)
       if [ -f "$run/checkpoint_latest.json" ]; then
         echo "== manyquad train --resume $run"
@@ -71,18 +73,18 @@ for stage in $STAGES; do
       else
         echo "== manyquad train --config $CONFIG"
         mkdir -p .gpu_run
-        manyquad train --config "train/configs/$CONFIG.toml" --device cuda:0 --run-dir "$run" \
+        manyquad train --config "train/configs/$CONFIG.toml" --device cuda:0 --run-dir "$run" ${SEED:+--seed "$SEED"} \
           --time-limit "$TRAIN_SECONDS"
       fi
       echo "== train stage: $(( $(date +%s) - train_started )) s wall-clock (env set-up included)"
       # Back to this machine: the run without its older checkpoints (the latest is what resumes).
-      tar czf "$OUT/run_$CONFIG.tar.gz" --exclude='*.pt' -C .gpu_run "$CONFIG" && \
+      tar czf "$OUT/run_$RUN.tar.gz" --exclude='*.pt' -C .gpu_run "$RUN" && \
         latest=$(python3 -c "import json;print(json.load(open('$run/checkpoint_latest.json'))['checkpoint'])") && \
-        cp "$run/$latest" "$OUT/${CONFIG}_$latest"
+        cp "$run/$latest" "$OUT/${RUN}_$latest"
       ;;
     eval)
-      ck=$(ls -t .gpu_run/$CONFIG/model_*.pt 2>/dev/null | head -1)
-      [ -n "$ck" ] && manyquad play --checkpoint "$ck" --robots all --seconds 20 --device cuda:0 --json "$OUT/play_$CONFIG.json"
+      ck=$(ls -t .gpu_run/$RUN/model_*.pt 2>/dev/null | head -1)
+      [ -n "$ck" ] && manyquad play --checkpoint "$ck" --robots all --seconds 20 --device cuda:0 --json "$OUT/play_$RUN.json"
       ;;
   esac
 done

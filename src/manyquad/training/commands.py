@@ -26,6 +26,9 @@ def add_parser(subparsers: argparse._SubParsersAction) -> None:
     train.add_argument(
         "--max-iterations", type=positive_int, help="iterations of a new run, or iterations more on --resume"
     )
+    train.add_argument(
+        "--seed", type=int, help="override the config's [env].seed (resets and torch), e.g. to compare seeds"
+    )
     train.add_argument("--run-dir", type=Path, help="run folder (default: runs/<config>-<timestamp>)")
     train.add_argument("--env-factory", help="env class as module.path:callable (default: manyquad.envs)")
     train.add_argument("--verbose", action="store_true", help="also print rsl-rl's block per iteration")
@@ -90,6 +93,8 @@ def _train(args: argparse.Namespace) -> int:
         raise SystemExit(f"train: --max-iterations must be a positive integer, got {args.max_iterations}")
     if args.time_limit is not None and args.time_limit <= 0:
         raise SystemExit(f"train: --time-limit must be positive seconds, got {args.time_limit}")
+    if args.resume and args.seed is not None:
+        raise SystemExit("train: --seed is for new runs; a resumed run keeps its config's seed")
     if args.resume and args.run_dir:
         raise SystemExit("train: --resume RUN_DIR is the run folder; --run-dir is for new runs")
     device = args.device
@@ -110,6 +115,8 @@ def _train(args: argparse.Namespace) -> int:
             cfg = load_config(resolve_config_path(args.config))
         if device:
             cfg = cfg.with_device(device)
+        if args.seed is not None:
+            cfg = cfg.with_seed(args.seed)
     except (ConfigError, FileNotFoundError) as exc:
         raise SystemExit(f"train: {exc}") from None
     if cfg.env.device.startswith("cuda"):

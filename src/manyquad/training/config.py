@@ -241,6 +241,10 @@ class TrainConfig:
         """Plain data (JSON-ready) that ``config_from_dict`` reads back to an equal config."""
         return dataclasses.asdict(self)
 
+    def with_seed(self, seed: int) -> TrainConfig:
+        """The same config with another seed (the env's resets; training seeds torch with it too)."""
+        return dataclasses.replace(self, env=dataclasses.replace(self.env, seed=seed))
+
     def with_device(self, device: str) -> TrainConfig:
         """The same config on another device (``cpu`` or ``cuda[:N]``)."""
         if not DEVICE_PATTERN.fullmatch(device):
