@@ -118,7 +118,8 @@ def test_a_new_run_refuses_a_folder_with_checkpoints(quick_run, env_factory, cap
 
 
 def test_auto_without_cuda_says_it_runs_the_smoke_config(monkeypatch, tmp_path):
-    from manyquad.training import commands, train
+    from manyquad.cli import training as commands
+    from manyquad.training import train
 
     monkeypatch.setattr(torch.cuda, "is_available", lambda: False)
     calls = []

@@ -1,6 +1,6 @@
 """The vectorized multi-robot environment and its rsl-rl adapter (torch lives here).
 
-The env is imported on first use, so that ``manyquad.envs.commands`` (the CLI's parser) loads no physics.
+The env is imported on first use, so that the command line's parser (``manyquad.cli``) loads no physics.
 """
 
 from manyquad.envs.config import EnvConfig, ResetConfig, RewardConfig, TerminationConfig, TerrainConfig

@@ -16,7 +16,7 @@ import torch
 from rsl_rl.models import MLPModel
 from tensordict import TensorDict
 
-from manyquad.training.play import build_actor, load_policy_checkpoint
+from manyquad.training.policy_file import build_actor, load_policy_checkpoint
 
 OPSET = 18
 """ONNX opset (rsl-rl's runner exports with 18 too)."""

@@ -9,20 +9,11 @@ import numpy as np
 
 from manyquad.evaluation.metrics import FRONT_RIGHT
 from manyquad.evaluation.recorder import Recording
+from manyquad.plotting import pyplot
 
 LEG_LABELS = ("FL", "FR", "HL", "HR")
 ROBOTS_PER_PANEL = 3
 """Figure 3 puts a few robots in each column of panels, as the paper does, so that the lines stay readable."""
-
-
-def pyplot():
-    """matplotlib's pyplot on the Agg backend (PNG files, no screen)."""
-    import matplotlib
-
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
-
-    return plt
 
 
 def _first_row(rec: Recording, robot: str) -> int:

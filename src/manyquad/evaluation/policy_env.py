@@ -17,7 +17,7 @@ import torch
 from manyquad.envs.config import EnvConfig
 from manyquad.training.config import TrainConfig
 from manyquad.training.env_factory import resolve_env_factory
-from manyquad.training.play import build_actor, evaluation_env_config, load_policy_checkpoint
+from manyquad.training.policy_file import build_actor, evaluation_env_config, load_policy_checkpoint
 
 
 @dataclass

@@ -1,6 +1,6 @@
 """The ground of a scene: Newton's ground plane, or a random heightfield, and its height grid for the kernels.
 
-:func:`make_ground` turns a :class:`~manyquad.envs.config.TerrainConfig` into the ``ground`` callable that
+:func:`make_ground` turns a :class:`TerrainConfig` into the ``ground`` callable that
 ``sim.groups.build_group`` calls on its scene builder (one static, global shape, so the group's shape indexing
 holds) and a :class:`HeightGrid`: the ground height at grid points, which the env's kernels interpolate
 bilinearly (foot contact, base height and base contact).
@@ -16,14 +16,12 @@ from __future__ import annotations
 
 from collections.abc import Callable
 from dataclasses import dataclass
-from typing import TYPE_CHECKING
 
 import newton
 import numpy as np
 import warp as wp
 
-if TYPE_CHECKING:
-    from manyquad.envs.config import TerrainConfig
+from manyquad.sim.terrain_config import TerrainConfig
 
 Ground = Callable[[newton.ModelBuilder], None]
 """Adds the ground (one static, global shape) to a scene builder."""

@@ -19,7 +19,7 @@ import warp as wp
 from rsl_rl.runners import OnPolicyRunner
 
 from manyquad.envs.env import ManyQuadrupedEnv
-from manyquad.training.config import RunnerSection, TrainConfig, load_config
+from manyquad.training.config import RunnerSection, TrainConfig, load_config, resolve_config_path
 from manyquad.training.rsl_rl_cfg import rsl_rl_train_cfg
 
 
@@ -54,8 +54,6 @@ def paper_ppo_config(env: ManyQuadrupedEnv, steps_per_env: int = 24) -> TrainCon
 
 def config_ppo(env: ManyQuadrupedEnv, config: str) -> TrainConfig:
     """A training config's PPO, networks, steps per env and TF32 setting on ``env``'s mix, one iteration long."""
-    from manyquad.training.commands import resolve_config_path
-
     cfg = load_config(resolve_config_path(config))
     runner = RunnerSection(
         num_steps_per_env=cfg.runner.num_steps_per_env, max_iterations=1, tf32=cfg.runner.tf32, check_for_nan=False

@@ -373,3 +373,24 @@ def _typed(hint: Any, value: Any, where: str, key: str, source: str) -> Any:
         name = getattr(hint, "__name__", str(hint))
         raise ConfigError(f"{source}: [{where}].{key}: must be of type {name}, got {value!r}")
     return float(value) if hint is float else value
+
+
+REPO_CONFIG_DIR = Path(__file__).resolve().parents[3] / "train" / "configs"
+"""``train/configs`` of the source tree (an editable install); ``./train/configs`` is looked at first."""
+
+
+def config_names() -> list[str]:
+    """The configs ``--config NAME`` finds: the ``*.toml`` of ``./train/configs`` and of the source tree's."""
+    folders = (Path("train") / "configs", REPO_CONFIG_DIR)
+    return sorted({path.stem for folder in folders if folder.is_dir() for path in folder.glob("*.toml")})
+
+
+def resolve_config_path(name_or_path: str) -> Path:
+    """A config file path as given, or ``<name>.toml`` in ``./train/configs`` or the source tree's."""
+    path = Path(name_or_path)
+    if path.exists() or path.suffix:
+        return path
+    for folder in (Path("train") / "configs", REPO_CONFIG_DIR):
+        if (folder / f"{name_or_path}.toml").exists():
+            return folder / f"{name_or_path}.toml"
+    raise ConfigError(f"no config {name_or_path!r} (a file, or a name in train/configs: {', '.join(config_names())})")

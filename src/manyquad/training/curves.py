@@ -74,7 +74,7 @@ def smooth(values: np.ndarray, window: int) -> np.ndarray:
 
 def plot_curves(curves: RunCurves, path: str | Path, window: int = 10) -> Path:
     """One column per statistic of :data:`PLOTTED`, one line per robot, smoothed over ``window`` iterations."""
-    from manyquad.evaluation.figures import pyplot
+    from manyquad.plotting import pyplot
 
     plt = pyplot()
     fig, axes = plt.subplots(1, len(PLOTTED), figsize=(5.2 * len(PLOTTED), 5.2), squeeze=False)
@@ -105,7 +105,7 @@ def robot_velocity_spread(curves: RunCurves, window: int) -> tuple[np.ndarray, n
 
 def plot_comparison(runs: dict[str, RunCurves], path: str | Path, window: int = 10) -> Path:
     """One line pair per run: mean forward velocity over the robots (solid), slowest robot (dashed)."""
-    from manyquad.evaluation.figures import pyplot
+    from manyquad.plotting import pyplot
 
     plt = pyplot()
     fig, ax = plt.subplots(figsize=(8.0, 4.8))

@@ -23,7 +23,7 @@ from manyquad.training.checkpoint import (
 )
 from manyquad.training.config import TrainConfig, config_from_dict
 from manyquad.training.env_factory import resolve_env_factory
-from manyquad.training.play import check_policy_fits, read_checkpoint
+from manyquad.training.policy_file import check_policy_fits, read_checkpoint
 from manyquad.training.rsl_rl_cfg import rsl_rl_train_cfg
 from manyquad.training.runner import ManyQuadRunner
 

@@ -1,15 +1,17 @@
-"""The ``manyquad`` command line."""
+"""The ``manyquad`` command line: one module per group of commands (``robots``, ``training``, ``bench``,
+``evaluation``), each a parser and thin handlers that import the work only when a command runs, and one error
+boundary here (:func:`main`)."""
 
 from __future__ import annotations
 
 import argparse
 import sys
 
-from manyquad.envs import commands as env_commands
+from manyquad.cli import bench as env_commands
+from manyquad.cli import evaluation as evaluation_commands
+from manyquad.cli import robots as robot_commands
+from manyquad.cli import training as training_commands
 from manyquad.errors import ManyquadError
-from manyquad.evaluation import commands as evaluation_commands
-from manyquad.robots import commands as robot_commands
-from manyquad.training import commands as training_commands
 
 
 def build_parser() -> argparse.ArgumentParser:
@@ -43,7 +45,3 @@ def _message(exc: BaseException) -> str:
     if isinstance(exc, OSError) and exc.filename is not None:
         return f"{exc.filename}: {exc.strerror or exc}"
     return str(exc)
-
-
-if __name__ == "__main__":
-    sys.exit(main())

@@ -1,10 +1,10 @@
-"""``manyquad bench``: the parser here, the work in :mod:`manyquad.envs.bench` (imported only when run)."""
+"""``manyquad bench``: the parser here, the work in :mod:`manyquad.training.bench` (imported only when run)."""
 
 from __future__ import annotations
 
 import argparse
 
-from manyquad.cli_args import device, positive_int
+from manyquad.cli.args import device, positive_int
 
 
 def add_parser(subparsers: argparse._SubParsersAction) -> None:
@@ -30,6 +30,6 @@ def add_parser(subparsers: argparse._SubParsersAction) -> None:
 
 
 def _bench(args: argparse.Namespace) -> int:
-    from manyquad.envs.bench import bench_command
+    from manyquad.training.bench import bench_command
 
     return bench_command(args)

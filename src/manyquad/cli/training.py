@@ -7,10 +7,9 @@ import json
 import os
 from pathlib import Path
 
-from manyquad.cli_args import check_writable_file, device, positive_float, positive_int
+from manyquad.cli.args import check_writable_file, device, positive_float, positive_int
+from manyquad.training.config import config_names, resolve_config_path
 
-REPO_CONFIG_DIR = Path(__file__).resolve().parents[3] / "train" / "configs"
-"""``train/configs`` of the source tree (an editable install); ``./train/configs`` is looked at first."""
 NO_CUDA_MESSAGE = "no CUDA device: running the CPU smoke config `quick` (not a real training run)"
 
 
@@ -66,23 +65,6 @@ def add_parser(subparsers: argparse._SubParsersAction) -> None:
     curves.add_argument("--window", type=int, default=10, help="moving mean over this many iterations")
     curves.add_argument("--json", type=Path, help="also write the last smoothed value of each curve as JSON")
     curves.set_defaults(func=_curves)
-
-
-def config_names() -> list[str]:
-    """The configs ``--config NAME`` finds: the ``*.toml`` of ``./train/configs`` and of the source tree's."""
-    folders = (Path("train") / "configs", REPO_CONFIG_DIR)
-    return sorted({path.stem for folder in folders if folder.is_dir() for path in folder.glob("*.toml")})
-
-
-def resolve_config_path(name_or_path: str) -> Path:
-    """A config file path as given, or ``<name>.toml`` in ``./train/configs`` or the source tree's."""
-    path = Path(name_or_path)
-    if path.exists() or path.suffix:
-        return path
-    for folder in (Path("train") / "configs", REPO_CONFIG_DIR):
-        if (folder / f"{name_or_path}.toml").exists():
-            return folder / f"{name_or_path}.toml"
-    raise SystemExit(f"train: no config {name_or_path!r} (a file, or a name in train/configs)")
 
 
 def _train(args: argparse.Namespace) -> int:

@@ -6,7 +6,7 @@ from __future__ import annotations
 import argparse
 from pathlib import Path
 
-from manyquad.cli_args import (
+from manyquad.cli.args import (
     check_writable_dir,
     check_writable_file,
     device,

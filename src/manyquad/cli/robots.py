@@ -8,7 +8,7 @@ import sys
 from pathlib import Path
 
 from manyquad.assets import ASSET_DIR, SPEC_DIR
-from manyquad.cli_args import device, positive_float
+from manyquad.cli.args import device, positive_float
 
 
 def add_parser(subparsers: argparse._SubParsersAction) -> None:

@@ -1,0 +1,88 @@
+"""Policy files: read a checkpoint (or an exported policy) with a clear error, rebuild its actor and its env config.
+
+Used by ``play`` and ``train --resume`` (training) and by evaluation, export and deployment alike.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import pickle
+from pathlib import Path
+from typing import Any
+
+import torch
+from rsl_rl.models import MLPModel
+from rsl_rl.utils import resolve_class
+
+from manyquad.envs.config import EnvConfig
+from manyquad.errors import CheckpointError
+from manyquad.kernels.env_step import OBS_VERSION
+from manyquad.training.config import TrainConfig, config_from_dict
+
+
+def read_checkpoint(path: str | Path, device: str = "cpu") -> dict[str, Any]:
+    """The dict a torch checkpoint file holds; :class:`CheckpointError` naming the file if it is missing, empty,
+    truncated or not a torch file."""
+    path = Path(path)
+    if not path.is_file():
+        raise CheckpointError(f"{path}: no such checkpoint file")
+    if path.stat().st_size == 0:
+        raise CheckpointError(f"{path}: empty file, not a checkpoint")
+    try:
+        state = torch.load(path, map_location=device, weights_only=False)
+    except (EOFError, OSError, RuntimeError, pickle.UnpicklingError, ValueError, AttributeError, ImportError) as exc:
+        first = str(exc).splitlines()[0] if str(exc) else type(exc).__name__
+        raise CheckpointError(f"{path}: unreadable checkpoint (truncated or not a torch file: {first})") from exc
+    if not isinstance(state, dict):
+        raise CheckpointError(f"{path}: not a checkpoint (holds a {type(state).__name__}, not a dict)")
+    return state
+
+
+def load_policy_checkpoint(path: str | Path, device: str) -> tuple[dict[str, Any], TrainConfig]:
+    """A checkpoint written by ``manyquad train`` and the typed config stored in it."""
+    state = read_checkpoint(path, device)
+    infos = state.get("infos") or {}
+    if "train_config" not in infos or "rsl_rl_cfg" not in infos or "actor_state_dict" not in state:
+        raise CheckpointError(f"{path}: not a manyquad checkpoint (no actor, train_config or rsl_rl_cfg in it)")
+    if infos.get("obs_version") != OBS_VERSION:
+        raise CheckpointError(
+            f"{path}: trained on observation version {infos.get('obs_version')}, this env writes version "
+            f"{OBS_VERSION} (manyquad.kernels.env_step.OBS_VERSION): retrain, or use the matching manyquad"
+        )
+    return state, config_from_dict(infos["train_config"], source=f"{Path(path).name}: infos.train_config")
+
+
+def evaluation_env_config(
+    cfg: EnvConfig, robots: list[str], envs_per_robot: int, device: str, **overrides: Any
+) -> EnvConfig:
+    """A trained policy's env config for evaluation: ``envs_per_robot`` envs of each robot on ``device``, every
+    episode the full length (training may spread its time-outs: ``ResetConfig.spread_time_outs``)."""
+    reset = dataclasses.replace(cfg.reset, spread_time_outs=False)
+    return dataclasses.replace(
+        cfg, robots=dict.fromkeys(robots, envs_per_robot), device=device, **{"reset": reset, **overrides}
+    )
+
+
+def build_actor(
+    state: dict[str, Any], obs: Any, num_actions: int, device: str, source: str = "the checkpoint"
+) -> MLPModel:
+    """The checkpoint's actor (MLP, Gaussian head, observation normalizer), in eval mode; :class:`CheckpointError`
+    if the checkpoint was trained on another observation or action size than the env gives."""
+    check_policy_fits(state["infos"], int(obs["policy"].shape[-1]), num_actions, source)
+    rsl_cfg = state["infos"]["rsl_rl_cfg"]
+    actor_class, actor_cfg = resolve_class(rsl_cfg["actor"])
+    actor = actor_class(obs, rsl_cfg["obs_groups"], "actor", num_actions, **actor_cfg).to(device)
+    actor.load_state_dict(state["actor_state_dict"])
+    return actor.eval()
+
+
+def check_policy_fits(infos: dict[str, Any], obs_size: int, num_actions: int, source: str = "the checkpoint") -> None:
+    """:class:`CheckpointError` unless a checkpoint's ``infos`` record the env's observation and action sizes."""
+    trained = int((infos.get("obs_dims") or {}).get("policy", obs_size))
+    actions = int(infos.get("num_actions", num_actions))
+    if trained != obs_size or actions != num_actions:
+        heading = " (observe_heading adds 2)" if abs(trained - obs_size) == 2 else ""
+        raise CheckpointError(
+            f"{source}: trained on {trained} observations and {actions} actions, this env gives {obs_size} and "
+            f"{num_actions}{heading}"
+        )
