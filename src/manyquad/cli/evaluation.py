@@ -54,7 +54,7 @@ def add_parser(subparsers: argparse._SubParsersAction) -> None:
     terrain.add_argument("--roughness", type=non_negative_float, default=0.02, help="peak-to-peak bump height [m]")
     terrain.add_argument("--robots", default=None, help="`all`, or names separated by commas (default: trained)")
     terrain.add_argument("--seed", type=int, default=0, help="seed of the heightfield")
-    for p in (held, terrain):
+    for p in (held, terrain, payload):
         _envs(p)
     for p in (held, payload, terrain):
         _checkpoint(p)
@@ -162,7 +162,10 @@ def _payload(args: argparse.Namespace) -> int:
     from manyquad.evaluation.experiments import payload
 
     try:
-        rows = payload(args.checkpoint, robot=args.robot, loads=args.loads, seconds=args.seconds, device=args.device)
+        rows = payload(
+            args.checkpoint, robot=args.robot, loads=args.loads, seconds=args.seconds, device=args.device,
+            envs_per_load=args.envs,
+        )  # fmt: skip
     except ValueError as exc:
         raise SystemExit(f"experiment payload: {exc}") from None
     title = f"payload on {args.robot}'s base: policy {args.checkpoint}, {args.seconds:g} s per load (CoT: mass + load)"

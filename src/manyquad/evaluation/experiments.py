@@ -10,8 +10,6 @@ from collections.abc import Sequence
 from pathlib import Path
 from typing import Any
 
-import numpy as np
-
 from manyquad.evaluation.evaluate import record_rollout
 from manyquad.evaluation.metrics import robot_masses, robot_summary
 from manyquad.evaluation.policy_env import make_policy_env
@@ -52,22 +50,26 @@ def payload(
     loads: Sequence[float] = DEFAULT_LOADS,
     seconds: float = 20.0,
     device: str = "cpu",
+    envs_per_load: int = 8,
 ) -> list[dict[str, Any]]:
-    """One env of ``robot`` per load [kg] on its base (:mod:`manyquad.evaluation.payload`), all in one rollout.
+    """``envs_per_load`` envs of ``robot`` per load [kg] on its base (:mod:`manyquad.evaluation.payload`), all in
+    one rollout; a row per load, means over its envs.
 
     CoT counts the load in the mass: ``m = robot + load``.
     """
     from manyquad.evaluation.payload import add_payload
 
-    policy_env = make_policy_env(checkpoint, [robot], device=device, envs_per_robot=len(loads))
+    n = envs_per_load
+    policy_env = make_policy_env(checkpoint, [robot], device=device, envs_per_robot=len(loads) * n)
     for i, load in enumerate(loads):
         if load > 0.0:
-            add_payload(policy_env.env, robot, float(load), worlds=[i])
+            add_payload(policy_env.env, robot, float(load), worlds=list(range(i * n, (i + 1) * n)))
     rec = record_rollout(policy_env, seconds)
     mass = robot_masses(policy_env.env)[robot]  # the asset's mass, without the load
     rows = []
-    for load, env_row in zip(loads, rec.rows_of(robot), strict=True):
-        row = robot_summary(rec, robot, mass + float(load), rows=np.array([env_row]))
+    rows_of_robot = rec.rows_of(robot)
+    for i, load in enumerate(loads):
+        row = robot_summary(rec, robot, mass + float(load), rows=rows_of_robot[i * n : (i + 1) * n])
         row.update(load_kg=float(load), load_fraction=float(load) / mass)
         rows.append(row)
     return rows
