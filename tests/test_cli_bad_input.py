@@ -234,5 +234,6 @@ def test_resume_skips_a_damaged_latest_checkpoint(tmp_path, capsys):
     shutil.copy(POLICY, run / "model_10.pt")
     (run / "model_20.pt").write_bytes(POLICY.read_bytes()[:3000])
     (run / "checkpoint_latest.json").write_text(json.dumps({"checkpoint": "model_20.pt", "iteration": 20}))
-    assert resumable_checkpoint(run) == run / "model_10.pt"
+    path, state = resumable_checkpoint(run)
+    assert path == run / "model_10.pt" and "actor_state_dict" in state
     assert "skipped model_20.pt" in capsys.readouterr().out

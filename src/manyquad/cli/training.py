@@ -71,10 +71,6 @@ def _train(args: argparse.Namespace) -> int:
     from manyquad.training.config import ConfigError, load_config
     from manyquad.training.train import default_run_dir, load_run_config, train
 
-    if args.max_iterations is not None and args.max_iterations < 1:
-        raise SystemExit(f"train: --max-iterations must be a positive integer, got {args.max_iterations}")
-    if args.time_limit is not None and args.time_limit <= 0:
-        raise SystemExit(f"train: --time-limit must be positive seconds, got {args.time_limit}")
     if args.resume and args.seed is not None:
         raise SystemExit("train: --seed is for new runs; a resumed run keeps its config's seed")
     if args.resume and args.run_dir:

@@ -21,8 +21,6 @@ class GroupStreams:
     def __init__(self, device: wp.Device, branches: int):
         if branches < 1:
             raise ValueError(f"GroupStreams needs at least one branch, got {branches}")
-        self.device = device
-        self.branches = branches
         self.main: wp.Stream | None = None
         self._streams: list[wp.Stream | None] = [None] * branches
         self._side: list[wp.Stream] = []  # branches 1.. (the main stream is branch 0)
@@ -34,9 +32,6 @@ class GroupStreams:
         # One event per fork and per join edge, created once (recording reuses them; no allocation per step).
         self._fork_events = [wp.Event(device) for _ in range(branches - 1)]
         self._join_events = [wp.Event(device) for _ in range(branches - 1)]
-
-    def stream(self, branch: int) -> wp.Stream | None:
-        return self._streams[branch]
 
     def on(self, branch: int) -> contextlib.AbstractContextManager:
         """Make ``branch``'s stream Warp's current one (no implicit synchronization: :meth:`fork` orders it)."""

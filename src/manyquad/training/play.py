@@ -49,8 +49,8 @@ def play(
     obs = env.get_observations()
     actor = build_actor(state, obs, env.num_actions, device, source=str(checkpoint))
     steps = max(1, round(seconds / env_cfg.control_dt))
-    sums = {key: torch.zeros(env.num_envs, dtype=torch.float64, device=device) for key, _, _ in COLUMNS}
-    del sums["forward_velocity_sd"]  # a spread over envs, computed below
+    measured = [key for key, _, _ in COLUMNS if key != "forward_velocity_sd"]  # the sd is over envs, below
+    sums = {key: torch.zeros(env.num_envs, dtype=torch.float64, device=device) for key in measured}
     with torch.inference_mode():
         for _ in range(steps):
             obs, _, _, _ = env.step(actor(obs))

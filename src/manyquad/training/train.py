@@ -16,7 +16,6 @@ from manyquad.kernels.env_step import OBS_VERSION
 from manyquad.training import distributed
 from manyquad.training.checkpoint import (
     atomic_write,
-    checkpoint_iteration,
     latest_checkpoint,
     list_checkpoints,
     remove_partial_files,
@@ -44,21 +43,17 @@ def load_run_config(run_dir: str | Path) -> TrainConfig:
     return config_from_dict(json.loads(path.read_text())["train_config"], source=str(path))
 
 
-def resumable_checkpoint(run_dir: Path) -> Path:
-    """The newest checkpoint of a run that can be read; newer unreadable ones are skipped, with a line each (a
-    file damaged after it was written, say). :class:`CheckpointError` if there is none."""
+def resumable_checkpoint(run_dir: Path) -> tuple[Path, dict[str, Any]]:
+    """The newest checkpoint of a run that can be read, and what it holds; newer unreadable ones are skipped, with
+    a line each (a file damaged after it was written, say). :class:`CheckpointError` if there is none."""
     if not run_dir.is_dir():
         raise CheckpointError(f"{run_dir}: no such run folder")
-    newest = latest_checkpoint(run_dir)
-    candidates = sorted(
-        {*list_checkpoints(run_dir), *([newest] if newest else [])}, key=checkpoint_iteration, reverse=True
-    )
+    candidates = list_checkpoints(run_dir)[::-1]  # newest first; the latest pointer names one of them
     if not candidates:
         raise CheckpointError(f"{run_dir}: no checkpoint to resume from (model_<n>.pt)")
     for path in candidates:
         try:
-            read_checkpoint(path)
-            return path
+            return path, read_checkpoint(path)
         except CheckpointError as exc:
             print(f"skipped {path.name}: {exc}", flush=True)
     raise CheckpointError(f"{run_dir}: none of its {len(candidates)} checkpoints can be read")
@@ -90,7 +85,7 @@ def train(
     if resume:
         for stale in remove_partial_files(run_dir):
             print(f"removed {stale.name} (a partial write of a killed run)")
-        checkpoint = resumable_checkpoint(run_dir)
+        checkpoint, saved = resumable_checkpoint(run_dir)
     else:
         run_dir.mkdir(parents=True, exist_ok=True)
         if list_checkpoints(run_dir):
@@ -102,8 +97,7 @@ def train(
     env = resolve_env_factory(env_factory)(cfg.env)
     obs = env.get_observations()
     if resume:
-        saved = read_checkpoint(checkpoint)["infos"]
-        check_policy_fits(saved, int(obs["policy"].shape[-1]), int(env.num_actions), str(checkpoint))
+        check_policy_fits(saved["infos"], int(obs["policy"].shape[-1]), int(env.num_actions), str(checkpoint))
     infos = {
         "train_config": cfg.to_dict(),
         "rsl_rl_cfg": copy.deepcopy(train_cfg),
