@@ -13,7 +13,8 @@ from manyquad.training.runner import ManyQuadRunner
 from manyquad.training.train import RESOLVED_CONFIG, load_run_config
 
 PROGRESS = re.compile(
-    r"^it (\d+)/(\d+) \| [\d,]+ samples/s \| ETA \d+:\d\d:\d\d \| reward/step [+-]\d+\.\d+ episode \S+ \| "
+    r"^it (\d+)/(\d+) \| [\d,]+ samples/s \| trained \d+\.\d s \| ETA \d+:\d\d:\d\d \| "
+    r"reward/step [+-]\d+\.\d+ episode \S+ \| "
     r"lr \S+ \| v_x\[m/s\] (.*)$"
 )
 

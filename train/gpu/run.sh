@@ -22,6 +22,8 @@ BENCH_ENVS=${BENCH_ENVS:-"4096 8192 16384"}
 FLOORS=${FLOORS:-"plain hetero prune ppo"}   # which floor benchmarks the bench stage runs
 CONFIG=${CONFIG:-paper}
 SEED=${SEED:-}                      # set: train with --seed SEED in .gpu_run/CONFIG_sSEED (to compare seeds)
+MAX_ITERATIONS=${MAX_ITERATIONS:-}  # set: a new run goes this far (past the config's budget: train on)
+KEEP_ITERATIONS=${KEEP_ITERATIONS:-}  # checkpoints that come back beside the latest, e.g. "1425" (the budget's)
 RUN=$CONFIG${SEED:+_s$SEED}
 export PYTHONUNBUFFERED=1 NCCL_NVLS_ENABLE=0
 log=$OUT/log.txt
@@ -74,6 +76,7 @@ for stage in $STAGES; do
         echo "== manyquad train --config $CONFIG"
         mkdir -p .gpu_run
         manyquad train --config "train/configs/$CONFIG.toml" --device cuda:0 --run-dir "$run" ${SEED:+--seed "$SEED"} \
+          ${MAX_ITERATIONS:+--max-iterations "$MAX_ITERATIONS"} \
           --time-limit "$TRAIN_SECONDS"
       fi
       echo "== train stage: $(( $(date +%s) - train_started )) s wall-clock (env set-up included)"
@@ -81,6 +84,7 @@ for stage in $STAGES; do
       tar czf "$OUT/run_$RUN.tar.gz" --exclude='*.pt' -C .gpu_run "$RUN" && \
         latest=$(python3 -c "import json;print(json.load(open('$run/checkpoint_latest.json'))['checkpoint'])") && \
         cp "$run/$latest" "$OUT/${RUN}_$latest"
+      for it in $KEEP_ITERATIONS; do [ -f "$run/model_$it.pt" ] && cp "$run/model_$it.pt" "$OUT/${RUN}_model_$it.pt"; done
       ;;
     eval)
       ck=$(ls -t .gpu_run/$RUN/model_*.pt 2>/dev/null | head -1)

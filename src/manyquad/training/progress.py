@@ -132,6 +132,7 @@ class ProgressLogger(Logger):
         robots = " ".join(f"{name} {velocities.get(name, float('nan')):.2f}" for name in self.robot_names)
         self.last_line = (
             f"it {it + 1}/{total_it} | {samples / (collect_time + learn_time):,.0f} samples/s | "
+            f"trained {self.tot_time:.1f} s | "
             f"ETA {datetime.timedelta(seconds=round(eta))}{limit} | reward/step {reward:+.4f} episode {episode} | "
             f"lr {kwargs['learning_rate']:.1e} | v_x[m/s] {robots}"
         )
