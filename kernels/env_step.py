@@ -44,7 +44,8 @@ OBS_SCALE_OMEGA = 1.0 / (2.0 * 3.141592653589793 * 5.0)
 """omega spans [0, 2 pi 5 Hz]: scaled to [0, 1]."""
 
 # Reward terms, in the order of the per-env ``reward_terms`` rows.
-REWARD_TERMS = ("forward", "orientation", "energy")
+REWARD_TERMS = ("forward", "orientation", "energy", "action_bound", "action_rate")
+"""The last two are written by ``action_terms.action_penalty`` (zero when their weights are)."""
 
 # Why an episode ended, in the per-env ``done_reason`` (0 while running).
 DONE_NONE = wp.constant(0)
@@ -178,6 +179,7 @@ def evaluate_step(
     base_x_in: wp.array[float],
     joint_qd_prev_in: wp.array2d[float],
     rpy_at_reset_in: wp.array[wp.vec3],
+    action_penalty_in: wp.array[float],
     # Data in/out:
     episode_length: wp.array[int],
     nan_count: wp.array[int],
@@ -191,8 +193,9 @@ def evaluate_step(
 ):
     """Reward, termination and time-out of one control step (DESIGN.md).
 
-    ``reward = w_f min(dx, forward_max) - w_o |rpy - rpy_at_reset| - w_e |tau . (q'_t - q'_{t-1})|``, with
-    ``dx`` the base's world-x progress over the step [m] and the yaw difference wrapped to [-pi, pi];
+    ``reward = w_f min(dx, forward_max) - w_o |rpy - rpy_at_reset| - w_e |tau . (q'_t - q'_{t-1})| - p_a``, with
+    ``dx`` the base's world-x progress over the step [m], the yaw difference wrapped to [-pi, pi] and ``p_a`` the
+    step's action penalty (``action_penalty_in``, from ``action_terms.action_penalty``; zeros for the paper's);
     clipped at 0 from below if ``only_positive_total`` (the terms in ``reward_terms_out`` are not).
     The episode times out after ``time_out_length`` control steps (per env: see :func:`reset_done_worlds`).
     A fall: base below ``min_height_fraction`` of its nominal height, tilt above ``max_tilt`` [rad], or the
@@ -233,6 +236,7 @@ def evaluate_step(
     reward_terms_out[w, 1] = -orientation_weight * orientation
     reward_terms_out[w, 2] = -energy_weight * energy
     total = forward_weight * forward - orientation_weight * orientation - energy_weight * energy
+    total = total - action_penalty_in[w]
     if only_positive_total != 0:
         total = wp.max(total, 0.0)
     reward_out[w] = total

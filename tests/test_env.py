@@ -86,17 +86,32 @@ def test_unclipped_reward_total_matches_numpy():
     _check_rewards_against_numpy(env)
 
 
-def _check_rewards_against_numpy(env):
+def test_action_terms_match_numpy():
+    """The action terms (not the paper's): outputs beyond [-1, 1] and the change of the applied action."""
+    reward = RewardConfig(action_bound_weight=0.02, action_rate_weight=0.005)
+    env = ManyQuadrupedEnv(EnvConfig(robots={"a1": 2, "hyq": 1}, seed=5, reward=reward))
+    _check_rewards_against_numpy(env, action_scale=3.0)
+
+
+def _check_rewards_against_numpy(env, action_scale: float = 1.0):
     gen = torch.Generator().manual_seed(1)
     for _ in range(5):
-        env.step(_random_actions(env, gen))
+        env.step(_random_actions(env, gen) * action_scale)
     before = []
     for rt in env._runtimes:
         g = rt.group
         q = g.state_0.joint_q.numpy().reshape(g.world_count, -1).astype(np.float64)
         qd = g.state_0.joint_qd.numpy().reshape(g.world_count, -1).astype(np.float64)
         before.append((q, qd, rt.rpy_at_reset.numpy().astype(np.float64)))
-    _, rew, dones, _ = env.step(_random_actions(env, gen))
+    observed = env.get_observations()["policy"].numpy().astype(np.float64)
+    a0 = sum(size for _, size in k.OBS_LAYOUT[: [name for name, _ in k.OBS_LAYOUT].index("previous_action")])
+    previous = observed[:, a0 : a0 + 8]  # the rate term's a_prev: the action the policy observed
+    raw = _random_actions(env, gen) * action_scale
+    _, rew, dones, _ = env.step(raw)
+    raw = raw.numpy().astype(np.float64)
+    excess = np.clip(np.abs(raw) - 1.0, 0.0, 100.0)
+    bound = -env.cfg.reward.action_bound_weight * np.sum(excess**2, axis=1)
+    rate = -env.cfg.reward.action_rate_weight * np.sum((np.clip(raw, -1.0, 1.0) - previous) ** 2, axis=1)
     cfg = env.cfg
     terms = env._reward_terms_t.numpy()
     for rt, (q0, qd0, rpy0) in zip(env._runtimes, before, strict=True):
@@ -115,8 +130,9 @@ def _check_rewards_against_numpy(env):
             orientation = -cfg.reward.orientation_weight * np.linalg.norm(d)
             power = np.sum(tau[w, dofs[w]] * (qd1[w, dofs[w]] - qd0[w, dofs[w]]))
             energy = -cfg.reward.energy_weight * abs(power)
-            np.testing.assert_allclose(terms[row], [forward, orientation, energy], rtol=1e-4, atol=1e-6)
-            total = forward + orientation + energy
+            expected = [forward, orientation, energy, bound[row], rate[row]]
+            np.testing.assert_allclose(terms[row], expected, rtol=1e-4, atol=1e-6)
+            total = forward + orientation + energy + bound[row] + rate[row]
             if cfg.reward.only_positive_total:
                 total = max(total, 0.0)
             assert rew[row].item() == pytest.approx(total, rel=1e-4, abs=1e-6)

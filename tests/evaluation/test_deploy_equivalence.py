@@ -74,7 +74,7 @@ def test_deployment_controller_matches_the_warp_controller(request, seconds, pol
         deployed.append(pairs)
         rt.stepper.before_substep = _comparing_substep(env, rt, pairs, worst, compared)
 
-    def resync_after_reset(_: int) -> None:
+    def resync_after_reset(_step: int, _action) -> None:
         done = env._done_t.numpy()
         for rt, pairs in zip(env._runtimes, deployed, strict=True):
             for w, pair in enumerate(pairs):

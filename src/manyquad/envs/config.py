@@ -30,8 +30,28 @@ class RewardConfig:
     falling early becomes the best policy: on the 2-core VM, 45 iterations of ``train/configs/cpu.toml`` shortened
     the mean episode from 9.9 s to 4.0 s while the action noise grew from 1.00 to 1.14."""
 
+    action_bound_weight: float = 0.0
+    """Weight of the penalty ``sum_i max(|a_raw_i| - 1, 0)^2`` on the policy's outputs beyond the applied range
+    [-1, 1] (not in the paper; 0 = the paper's reward). Without it the clip hides how far the policy's mean goes
+    past the range, and the trained policies drive every CPG command to one limit or the other (issue 14)."""
+    action_rate_weight: float = 0.0
+    """Weight of the penalty ``sum_i (a_i - a_prev_i)^2`` on the change of the applied action per control step
+    (not in the paper; 0 = the paper's reward): a CPG command that jumps between its limits costs up to 4 per
+    action and step, a steady one nothing."""
+
+    @property
+    def penalizes_actions(self) -> bool:
+        """Whether the action terms (:mod:`manyquad.kernels.action_terms`) are on."""
+        return self.action_bound_weight > 0.0 or self.action_rate_weight > 0.0
+
     def __post_init__(self):
-        for name in ("forward_weight", "orientation_weight", "energy_weight"):
+        for name in (
+            "forward_weight",
+            "orientation_weight",
+            "energy_weight",
+            "action_bound_weight",
+            "action_rate_weight",
+        ):
             value = getattr(self, name)
             if not math.isfinite(value) or value < 0.0:
                 raise ValueError(f"RewardConfig.{name} must be finite and >= 0, got {value}")

@@ -25,6 +25,7 @@ from tensordict import TensorDict
 from manyquad.envs.config import EnvConfig
 from manyquad.envs.torch_handoff import TorchHandoff
 from manyquad.kernels import env_step as k
+from manyquad.kernels.action_terms import action_penalty
 from manyquad.kernels.cpg import ACTION_DIM, MU_MIN
 from manyquad.sim.controller import CpgController
 from manyquad.sim.groups import RobotGroup, SimConfig, build_groups
@@ -35,7 +36,16 @@ from manyquad.sim.terrain import make_ground
 FOOT_CONTACT_HEIGHT = 0.005
 """A foot touches the ground when its sphere's lowest point is within this height of it [m]."""
 
-STATS = ("forward_velocity", "reward_forward", "reward_orientation", "reward_energy", "fall_rate", "episode_length")
+STATS = (
+    "forward_velocity",
+    "reward_forward",
+    "reward_orientation",
+    "reward_energy",
+    "reward_action_bound",
+    "reward_action_rate",
+    "fall_rate",
+    "episode_length",
+)
 """Per-robot statistics in ``extras["log"]`` as ``/robot/<name>/<stat>``."""
 
 
@@ -97,7 +107,10 @@ class ManyQuadrupedEnv(VecEnv):
         self.obs_dim = k.OBS_DIM + (k.HEADING_OBS_DIM if cfg.observe_heading else 0)
 
         n, dev = self.num_envs, self.wp_device
-        self._action = wp.zeros((n, self.num_actions), dtype=float, device=dev)
+        self._action = wp.zeros((n, self.num_actions), dtype=float, device=dev)  # applied, in [-1, 1]
+        self._action_raw = wp.zeros((n, self.num_actions), dtype=float, device=dev)  # the policy's output
+        self._action_prev = wp.zeros((n, self.num_actions), dtype=float, device=dev)  # as last observed
+        self._action_penalty = wp.zeros(n, dtype=float, device=dev)
         self._obs = wp.zeros((n, self.obs_dim), dtype=float, device=dev)
         self._reward = wp.zeros(n, dtype=float, device=dev)
         self._reward_terms = wp.zeros((n, len(k.REWARD_TERMS)), dtype=float, device=dev)
@@ -134,6 +147,7 @@ class ManyQuadrupedEnv(VecEnv):
         # Torch views of the Warp buffers (zero-copy).
         self._obs_t = wp.to_torch(self._obs)
         self._action_t = wp.to_torch(self._action)
+        self._action_raw_t = wp.to_torch(self._action_raw)
         self._reward_t = wp.to_torch(self._reward)
         self._reward_terms_t = wp.to_torch(self._reward_terms)
         self._done_t = wp.to_torch(self._done)
@@ -211,6 +225,21 @@ class ManyQuadrupedEnv(VecEnv):
         joint_f = g.control.joint_f
         assert joint_f is not None  # the robots' joints take forces
         r, t = cfg.reward, cfg.termination
+        if r.penalizes_actions:
+            wp.launch(
+                action_penalty,
+                dim=g.world_count,
+                inputs=[
+                    r.action_bound_weight,
+                    r.action_rate_weight,
+                    k.REWARD_TERMS.index("action_bound"),
+                    self._action_raw[rt.rows],
+                    self._action[rt.rows],
+                    self._action_prev[rt.rows],
+                ],
+                outputs=[self._action_penalty[rt.rows], self._reward_terms[rt.rows]],
+                device=dev,
+            )
         wp.launch(
             k.evaluate_step,
             dim=g.world_count,
@@ -239,6 +268,7 @@ class ManyQuadrupedEnv(VecEnv):
                 rt.base_x,
                 rt.joint_qd_prev,
                 rt.rpy_at_reset,
+                self._action_penalty[rt.rows],
                 self._episode_length[rt.rows],
                 self._nan_count,
             ],
@@ -323,6 +353,8 @@ class ManyQuadrupedEnv(VecEnv):
             outputs=[rt.foot_contact, self._obs[rt.rows]],
             device=dev,
         )
+        if cfg.reward.penalizes_actions:  # the next step's rate is against the action the policy observes now
+            wp.copy(self._action_prev[rt.rows], self._action[rt.rows])
         if cfg.observe_heading:
             wp.launch(
                 k.write_heading_observation,
@@ -385,7 +417,8 @@ class ManyQuadrupedEnv(VecEnv):
         if actions.shape != (self.num_envs, self.num_actions):
             raise ValueError(f"actions must have shape {(self.num_envs, self.num_actions)}, got {tuple(actions.shape)}")
         # The CPG's range: the previous action in the next observation reads as the command applied.
-        self._action_t.copy_(torch.nan_to_num(actions, nan=0.0).clamp_(-1.0, 1.0))
+        self._action_raw_t.copy_(torch.nan_to_num(actions, nan=0.0))
+        self._action_t.copy_(self._action_raw_t.clamp(-1.0, 1.0))
         self._run_control_step()
         dones = self._done_t.to(torch.long)
         time_outs = self._time_out_t.bool()
@@ -403,6 +436,8 @@ class ManyQuadrupedEnv(VecEnv):
                 self._reward_terms_t[:, 0],
                 self._reward_terms_t[:, 1],
                 self._reward_terms_t[:, 2],
+                self._reward_terms_t[:, 3],
+                self._reward_terms_t[:, 4],
                 fell,
                 self._episode_length_t.float() * self.cfg.control_dt,
             ],
@@ -423,6 +458,11 @@ class ManyQuadrupedEnv(VecEnv):
     def nan_resets(self) -> int:
         """How many world resets were caused by a non-finite state, since construction."""
         return int(self._nan_count_t[0].item())
+
+    @property
+    def applied_actions(self) -> torch.Tensor:
+        """The action the CPG applied in the last step, (num_envs, 8) in [-1, 1] (a copy)."""
+        return self._action_t.clone()
 
     def metrics(self) -> dict[str, torch.Tensor]:
         """Per-env quantities of the last step, for evaluation (copies; not for the training loop)."""

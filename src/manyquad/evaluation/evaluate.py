@@ -25,7 +25,7 @@ def record_rollout(policy_env: PolicyEnv, seconds: float) -> Recording:
     """Run the policy for ``seconds`` of simulated time on a fresh env and record every control step."""
     recorder = RolloutRecorder(policy_env.env)
     steps = max(1, round(seconds / policy_env.env_config.control_dt))
-    run_policy(policy_env, steps, after_step=lambda _: recorder.record())
+    run_policy(policy_env, steps, after_step=lambda _, action: recorder.record(action))
     return recorder.finish()
 
 

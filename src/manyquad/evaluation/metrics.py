@@ -15,7 +15,12 @@ Definitions (over the recorded steps after ``warmup_s``, and over the robot's en
   positive (the robot did not go forward: no transport to cost);
 - ``cpg_frequency`` / ``cpg_amplitude``: mean and std over time and the 4 legs of ``omega / 2 pi`` [Hz] and r [-],
   and the front-right leg's mean;
-- ``duty_factor``: fraction of the time each foot is in contact, per leg and its mean over the legs.
+- ``duty_factor``: fraction of the time each foot is in contact, per leg and its mean over the legs;
+- ``action``: how the policy drives the CPG. ``saturated``: fraction of the policy's outputs beyond the applied
+  range [-1, 1] (None where the outputs were not recorded), per action (mu FL..HR, f FL..HR) and overall;
+  ``at_bound``: fraction of applied actions within 0.01 of -1 or 1 (the command pinned at its limit);
+  ``step_change``: mean |a_t - a_{t-1}| of the applied action per control step (0 for a constant command,
+  up to 2 for one that jumps between its limits every step).
 """
 
 from __future__ import annotations
@@ -78,6 +83,20 @@ def robot_summary(
         "cpg_frequency_hz": {**_stats(d["cpg_frequency"]), "fr_mean": float(np.mean(d["cpg_frequency"][..., 1]))},
         "cpg_amplitude": {**_stats(d["cpg_amplitude"]), "fr_mean": float(np.mean(d["cpg_amplitude"][..., 1]))},
         "duty_factor": {"mean": float(np.mean(duty)), "per_leg": [float(x) for x in duty]},
+        "action": _action_stats(d["action"], d["action_raw"]),
+    }
+
+
+def _action_stats(applied: np.ndarray, raw: np.ndarray) -> dict[str, Any]:
+    """``applied``/``raw``: (steps, envs, 8). See the module docstring (``action``)."""
+    beyond = np.abs(raw) > 1.0
+    saturated = None if np.isnan(raw).all() else beyond.mean(axis=(0, 1))
+    change = np.abs(np.diff(applied, axis=0)).mean() if len(applied) > 1 else 0.0
+    return {
+        "saturated": None if saturated is None else float(saturated.mean()),
+        "saturated_per_action": None if saturated is None else [float(x) for x in saturated],
+        "at_bound": float(np.mean(np.abs(applied) > 0.99)),
+        "step_change": float(change),
     }
 
 

@@ -67,12 +67,16 @@ def make_policy_env(
     return PolicyEnv(env=env, actor=actor, train_config=cfg, env_config=env_cfg)
 
 
-def run_policy(policy_env: PolicyEnv, steps: int, after_step: Callable[[int], None] | None = None) -> None:
-    """``steps`` control steps of the actor's mean action; ``after_step(i)`` after each (e.g. a recorder)."""
+def run_policy(
+    policy_env: PolicyEnv, steps: int, after_step: Callable[[int, torch.Tensor], None] | None = None
+) -> None:
+    """``steps`` control steps of the actor's mean action; ``after_step(i, action)`` after each (e.g. a recorder),
+    with the action the actor gave for that step."""
     env, actor = policy_env.env, policy_env.actor
     obs = env.get_observations()
     with torch.inference_mode():
         for i in range(steps):
-            obs, _, _, _ = env.step(actor(obs))
+            action = actor(obs)
+            obs, _, _, _ = env.step(action)
             if after_step is not None:
-                after_step(i)
+                after_step(i, action)

@@ -12,6 +12,7 @@ from __future__ import annotations
 from dataclasses import dataclass, field
 
 import numpy as np
+import torch
 import warp as wp
 
 from manyquad.kernels.evaluation import accumulate_joint_energy
@@ -29,6 +30,8 @@ SERIES = (
     "foot_measured_h",
     "foot_pos_w",
     "energy",
+    "action_raw",
+    "action",
 )
 """Recorded series; each becomes an array (steps, envs, ...) in :attr:`Recording.data`."""
 
@@ -46,7 +49,9 @@ class Recording:
     """``forward_velocity`` [m/s], ``tilt`` [rad], ``fell`` (0/1), ``cpg_frequency`` [Hz] and ``cpg_amplitude``
     (r) (steps, envs, 4), ``foot_contact`` (0/1, 4 legs), ``base_pos_w`` [m], ``foot_target_h`` and
     ``foot_measured_h`` (steps, envs, 4, 3) [m] in each leg's hip (HFE) frame, ``foot_pos_w`` (steps, envs, 4, 3) [m],
-    ``energy`` (steps, envs) [J], cumulative joint work ``sum |tau qd| dt`` since the recorder was attached."""
+    ``energy`` (steps, envs) [J], cumulative joint work ``sum |tau qd| dt`` since the recorder was attached;
+    ``action_raw`` (steps, envs, 8): the policy's output as it was passed to the env (NaN where not given),
+    ``action`` (steps, envs, 8): the action the CPG applied, in [-1, 1]."""
 
     @property
     def steps(self) -> int:
@@ -107,9 +112,13 @@ class RolloutRecorder:
         hip_origin = c.hip_pos.numpy() + c.abd_offset.numpy()  # the HFE joint at zero abduction, base frame
         return {"rt": rt, "energy": energy, "foot_body": shape_body, "foot_offset": shape_offset, "hfe": hip_origin}
 
-    def record(self) -> None:
-        """Copy this step's quantities to the host."""
+    def record(self, action_raw: torch.Tensor | None = None) -> None:
+        """Copy this step's quantities to the host; ``action_raw``: what the policy output for this step."""
         m = {key: value.detach().cpu().numpy() for key, value in self.env.metrics().items()}
+        applied = self.env.applied_actions.detach().cpu().numpy().astype(np.float64)
+        self._series["action"].append(applied)
+        raw = np.full_like(applied, np.nan) if action_raw is None else action_raw.detach().cpu().numpy()
+        self._series["action_raw"].append(raw.astype(np.float64))
         for key in ("forward_velocity", "tilt", "yaw_since_reset", "cpg_frequency", "cpg_amplitude", "foot_contact"):
             self._series[key].append(m[key].astype(np.float64))
         self._series["fell"].append(m["fell"].astype(np.float64))

@@ -55,7 +55,7 @@ def record_usd(policy_env: PolicyEnv, out_path: str | Path, seconds: float, fps:
         frames += 1
 
     log_frame(0)
-    run_policy(policy_env, steps, after_step=lambda i: log_frame(i + 1) if (i + 1) % stride == 0 else None)
+    run_policy(policy_env, steps, after_step=lambda i, _: log_frame(i + 1) if (i + 1) % stride == 0 else None)
     viewer.stage.SetEndTimeCode(frames - 1)
     viewer.close()
     return UsdRecordingInfo(path=out_path, frames=frames, fps=fps, seconds=steps / control_rate)
