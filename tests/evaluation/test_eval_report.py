@@ -62,6 +62,10 @@ def _recording(steps: int = 100) -> Recording:
     rec.data["cpg_frequency"][:, 0] = [1.0, 2.0, 3.0, 4.0]
     rec.data["fell"][50, 1] = 1.0
     rec.data["yaw_since_reset"][:, 1] = np.where(np.arange(steps) % 2, -0.5, 0.3)  # robot b turns both ways
+    rec.data["action_raw"] = np.zeros((steps, 2, 8))
+    rec.data["action_raw"][:, 0, 0] = np.where(np.arange(steps) % 2, 3.0, -3.0)  # a: one output jumps past the clip
+    rec.data["action_raw"][:, 1] = np.nan  # b: outputs not recorded
+    rec.data["action"] = np.clip(np.nan_to_num(rec.data["action_raw"]), -1.0, 1.0)
     return rec
 
 
@@ -76,6 +80,9 @@ def test_summary_definitions():
     b = robot_summary(rec, "b", mass=5.0)
     assert b["falls"] == 1 and b["cost_of_transport"] is None  # no forward distance
     assert math.isclose(b["heading_change_deg"], np.degrees(0.4)) and a["heading_change_deg"] == 0.0
+    assert a["action"]["saturated_per_action"] == [1.0] + [0.0] * 7 and a["action"]["saturated"] == 1 / 8
+    assert a["action"]["at_bound"] == 1 / 8 and math.isclose(a["action"]["step_change"], 2.0 / 8)
+    assert b["action"]["saturated"] is None and b["action"]["step_change"] == 0.0
     late = robot_summary(rec, "a", mass=10.0, warmup_s=0.5)  # energy counted from the warm-up's end
     assert math.isclose(late["seconds"], 0.5) and math.isclose(late["energy_j"], 20.0 - rec.data["energy"][49, 0])
 

@@ -89,8 +89,7 @@ def robot_summary(
 
 def _action_stats(applied: np.ndarray, raw: np.ndarray) -> dict[str, Any]:
     """``applied``/``raw``: (steps, envs, 8). See the module docstring (``action``)."""
-    beyond = np.abs(raw) > 1.0
-    saturated = None if np.isnan(raw).all() else beyond.mean(axis=(0, 1))
+    saturated = None if np.isnan(raw).all() else (np.abs(raw) > 1.0).reshape(-1, raw.shape[-1]).mean(axis=0)
     change = np.abs(np.diff(applied, axis=0)).mean() if len(applied) > 1 else 0.0
     return {
         "saturated": None if saturated is None else float(saturated.mean()),
