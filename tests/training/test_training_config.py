@@ -71,6 +71,23 @@ def test_quick_config_is_a_small_cpu_smoke_run():
     assert "smoke" in (CONFIG_DIR / "quick.toml").read_text().lower()
 
 
+def test_smooth_config_is_the_paper_reward_plus_the_action_terms():
+    cfg = load_config(CONFIG_DIR / "smooth.toml")
+    paper = load_config(CONFIG_DIR / "paper.toml")
+    assert cfg.env.reward.action_bound_weight > 0.0 and cfg.env.reward.action_rate_weight > 0.0
+    assert paper.env.reward.action_bound_weight == paper.env.reward.action_rate_weight == 0.0
+    for key in ("forward_weight", "orientation_weight", "energy_weight", "only_positive_total"):
+        assert getattr(cfg.env.reward, key) == getattr(paper.env.reward, key), key
+    assert cfg.samples_per_update == 98304 and cfg.max_iterations == 1425
+
+
+@pytest.mark.parametrize("path", sorted(CONFIG_DIR.glob("*.toml")), ids=lambda p: p.stem)
+def test_every_shipped_config_loads_and_round_trips(path):
+    cfg = load_config(path)
+    assert cfg.name == path.stem
+    assert config_from_dict(json.loads(json.dumps(cfg.to_dict()))) == cfg
+
+
 @pytest.mark.parametrize("name", ["paper", "heldout", "hardware", "quick"])
 def test_resolved_config_round_trips_through_json(name):
     cfg = load_config(CONFIG_DIR / f"{name}.toml")
@@ -111,6 +128,11 @@ BAD_VALUES = [
     ("env.device", "cuda:x", "bad.toml: [env].device: must be 'cpu' or 'cuda[:N]', got 'cuda:x'"),
     ("env.v_max", 20.0, "bad.toml: [env]: EnvConfig.v_max must be in (0, 10] m/s, got 20.0"),
     ("env.reward.speed_weight", 1.0, "bad.toml: [env.reward].speed_weight: unknown key"),
+    (
+        "env.reward.action_rate_weight",
+        -0.1,
+        "bad.toml: [env.reward]: RewardConfig.action_rate_weight must be finite and >= 0, got -0.1",
+    ),
     ("runner.total_samples", -5, "bad.toml: [runner].total_samples: must be in (0, inf), got -5"),
     ("runner.total_samples", "many", "bad.toml: [runner].total_samples: must be of type float, got 'many'"),
     ("runner.max_iterations", 10, "bad.toml: [runner].max_iterations: give exactly one of max_iterations"),
