@@ -46,7 +46,7 @@ for stage in $STAGES; do
       echo "== pytest exit $?"
       ;;
     bench)
-      kernels=(--kernels)  # kernel-vs-solver timing at the first size only (it builds the models again)
+      kernels=(${BENCH_KERNELS---kernels})  # kernel-vs-solver timing at the first size only (BENCH_KERNELS= skips it)
       for n in $BENCH_ENVS; do
         echo "== manyquad bench --envs $n"
         timeout "${BENCH_TIMEOUT:-180}" python3 -m manyquad.cli bench --device cuda:0 --envs "$n" --steps 200 --train \
