@@ -139,10 +139,13 @@ class EnvConfig:
     def __post_init__(self):
         if not self.robots:
             raise ValueError("EnvConfig.robots must name at least one robot")
-        known = set(library_robot_names())
+        from manyquad.robots.usd_reader import check_robot_ref  # (imports pxr and newton: only when checked)
+
         for name, count in self.robots.items():
-            if name not in known:
-                raise ValueError(f"EnvConfig.robots: unknown robot {name!r} (known: {', '.join(sorted(known))})")
+            try:
+                check_robot_ref(name)
+            except ValueError as err:
+                raise ValueError(f"EnvConfig.robots: {err}") from None
             if not isinstance(count, int) or isinstance(count, bool) or count < 1:
                 raise ValueError(f"EnvConfig.robots[{name!r}] must be a positive integer, got {count!r}")
         if not (self.device == "cpu" or self.device.startswith("cuda")):

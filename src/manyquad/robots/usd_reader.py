@@ -94,9 +94,30 @@ class RobotAsset:
         return float(sum(self.builder.body_mass))
 
 
-def robot_usd_path(name: str) -> Path:
-    """The committed USD file of a library robot."""
-    return ASSET_DIR / f"{name}.usda"
+USD_SUFFIXES = (".usda", ".usd", ".usdc")
+"""File endings that make a robot reference a path (``--robots my_robot.usda``) rather than a library name."""
+
+
+def is_robot_file(ref: str) -> bool:
+    """Whether a robot reference names a USD file (any path ending in :data:`USD_SUFFIXES`)."""
+    return ref.lower().endswith(USD_SUFFIXES)
+
+
+def robot_usd_path(ref: str) -> Path:
+    """The USD file of a robot reference: a library robot's name (its committed file) or a USD file's path."""
+    if is_robot_file(ref):
+        return Path(ref).expanduser()
+    return ASSET_DIR / f"{ref}.usda"
+
+
+def check_robot_ref(ref: str) -> None:
+    """Raise a ``ValueError`` naming ``ref`` unless it is a library robot or an existing USD file."""
+    if is_robot_file(ref):
+        if not robot_usd_path(ref).is_file():
+            raise ValueError(f"robot file {ref!r} does not exist")
+    elif ref not in robot_names():
+        known = ", ".join(robot_names())
+        raise ValueError(f"unknown robot {ref!r} (known: {known}; or give the path of a robot .usda file)")
 
 
 def library_robot_names() -> list[str]:

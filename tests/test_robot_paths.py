@@ -1,0 +1,36 @@
+"""A robot can be named by its USD file as well as by its library name: in the env config and in play."""
+
+import shutil
+
+import pytest
+import torch
+
+from manyquad.assets import ASSET_DIR
+from manyquad.envs import EnvConfig, ManyQuadrupedEnv
+from manyquad.robots.usd_reader import check_robot_ref, robot_usd_path
+
+
+def test_a_usd_path_is_a_robot_reference(tmp_path):
+    path = tmp_path / "my_robot.usda"
+    shutil.copy(ASSET_DIR / "go1.usda", path)
+    assert robot_usd_path(str(path)) == path and robot_usd_path("go1") == ASSET_DIR / "go1.usda"
+    check_robot_ref(str(path))
+    check_robot_ref("go1")
+    with pytest.raises(ValueError, match="does not exist"):
+        check_robot_ref(str(tmp_path / "missing.usda"))
+    with pytest.raises(ValueError, match="unknown robot 'go7'"):
+        check_robot_ref("go7")
+
+
+def test_env_runs_a_robot_from_its_file_beside_a_library_robot(tmp_path):
+    path = tmp_path / "my_go1.usda"
+    shutil.copy(ASSET_DIR / "go1.usda", path)
+    env = ManyQuadrupedEnv(EnvConfig(robots={str(path): 1, "go1": 1}, seed=2))
+    assert sorted(env.robot_names) == sorted([str(path), "go1"])
+    hold = torch.full((env.num_envs, env.num_actions), -1.0)  # the command at rest: both stand
+    for _ in range(50):
+        obs, _, dones, _ = env.step(hold)
+        assert not dones.any()
+    assert torch.isfinite(obs["policy"]).all()
+    with pytest.raises(ValueError, match=r"EnvConfig.robots: robot file .* does not exist"):
+        EnvConfig(robots={str(tmp_path / "none.usda"): 1})
