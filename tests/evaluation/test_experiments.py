@@ -7,6 +7,7 @@ import math
 
 import newton
 import numpy as np
+import pytest
 from evaluation_helpers import run_cli
 
 from manyquad.envs import EnvConfig, ManyQuadrupedEnv, TerrainConfig
@@ -42,6 +43,20 @@ def test_terrain_table(checkpoint, tmp_path):
     run_cli(argv)
     rows = json.loads(out.read_text())["rows"]
     assert [row["ground"] for row in rows] == ["flat", "rough 2 cm"]
+
+
+def test_terrain_levels_and_their_figure(checkpoint, tmp_path):
+    from manyquad.evaluation.experiment_figures import condition_figure
+    from manyquad.evaluation.experiments import terrain
+
+    rows = terrain(checkpoint, ["a1"], roughness=[0.04, 0.02], seconds=0.3, envs_per_robot=1)
+    assert [row["ground"] for row in rows] == ["flat", "rough 2 cm", "rough 4 cm"]
+    assert [row["roughness_m"] for row in rows] == [0.0, 0.02, 0.04]
+    path = condition_figure(rows, "roughness_m", "roughness [m]", tmp_path / "terrain.png")
+    data = path.read_bytes()
+    assert data[:8] == b"\x89PNG\r\n\x1a\n" and len(data) > 10_000
+    with pytest.raises(ValueError, match="no rows"):
+        condition_figure([], "roughness_m", "roughness [m]", tmp_path / "none.png")
 
 
 def test_terrain_heights():

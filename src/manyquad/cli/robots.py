@@ -1,4 +1,4 @@
-"""``manyquad robots ...``: author, list and check the robot USD files."""
+"""``manyquad robots ...``: author, list and check the robot USD files, and import robots from URDF/MJCF."""
 
 from __future__ import annotations
 
@@ -32,6 +32,19 @@ def add_parser(subparsers: argparse._SubParsersAction) -> None:
     check.add_argument("--control", choices=("torque", "drive"), default="torque", help="PD path")
     check.add_argument("--device", type=device, default="cpu", help="Warp device")
     check.set_defaults(func=_check)
+
+    imp = sub.add_parser("import", help="read a URDF or MuJoCo MJCF robot file and write its robot spec (TOML)")
+    imp.add_argument("robot", type=Path, help="robot file: ROBOT.urdf or MuJoCo ROBOT.xml")
+    imp.add_argument("-o", "--output", type=Path, help="spec path (default NAME.toml); its stem is the robot's name")
+    imp.add_argument("--name", help="robot name, a lower-case identifier (default: the output's or the file's stem)")
+    imp.add_argument(
+        "--joint-map",
+        metavar="JSON_OR_FILE",
+        help='what the file cannot tell, e.g. \'{"knee_front": "backward", "knee_hind": "forward"}\'; also '
+        '"FL_abd": "<joint>" ... and "lock": [...] (docs/robots_import.md)',
+    )
+    imp.add_argument("--paper", metavar="KEY=VALUE,...", help="[paper] values instead of the rule's, e.g. h=0.3,kp=100")
+    imp.set_defaults(func=_import)
 
 
 def _author(args: argparse.Namespace) -> int:
@@ -118,3 +131,46 @@ def _check(args: argparse.Namespace) -> int:
     print(f"tilt       {result.tilt_deg:.2f} deg")
     print(f"stood      {'yes' if result.stood else 'NO'}")
     return 0 if result.stood else 1
+
+
+def _import(args: argparse.Namespace) -> int:
+    from manyquad.cli.args import check_writable_file
+    from manyquad.errors import ManyquadError
+    from manyquad.robots.importer import default_name, import_robot, parse_joint_map, parse_paper_overrides
+
+    if args.name and args.output and args.name != args.output.stem:
+        raise ManyquadError(
+            f"--name {args.name}: must match the output file's name {args.output.name} (or leave one out)"
+        )
+    name = args.name or (args.output.stem if args.output else default_name(args.robot))
+    out = args.output or Path(f"{name}.toml")
+    check_writable_file(out, "output")
+    imported = import_robot(
+        args.robot,
+        name=name,
+        joint_map=parse_joint_map(args.joint_map),
+        paper=parse_paper_overrides(args.paper),
+        spec_file=out.name,
+    )
+    spec = imported.spec
+    print(
+        f"robot      {spec.name} ({spec.display_name}), {spec.dof} joints, morphology {spec.morphology}, "
+        f"{spec.total_mass:.3f} kg"
+    )
+    for leg in ("FL", "FR", "HL", "HR"):
+        joints = ", ".join(f"{label[3:]}={joint}" for label, joint in imported.joints.items() if label[:2] == leg)
+        print(f"leg {leg}     {joints}")
+    print(f"knees      front {spec.joints.knee_front}, hind {spec.joints.knee_hind}")
+    p = spec.paper
+    print(
+        f"paper      h={p.h:.3f} step={p.step_length:.3f} clearance={p.clearance:.3f} penetration={p.penetration:.4f} "
+        f"x_offset={p.x_offset:.3f} kp={p.kp:.1f} kd={p.kd:.2f}"
+    )
+    for note in imported.notes:
+        print(f"note       {note}")
+    for item in spec.provenance.estimated:
+        print(f"estimated  {item}")
+    out.parent.mkdir(parents=True, exist_ok=True)
+    out.write_text(imported.toml)
+    print(f"wrote      {out}")
+    return 0

@@ -79,31 +79,33 @@ def terrain(
     checkpoint: str | Path,
     robots: Sequence[str] | None = None,
     *,
-    roughness: float = 0.02,
+    roughness: float | Sequence[float] = 0.02,
     seconds: float = 20.0,
     device: str = "cpu",
     seed: int = 0,
     envs_per_robot: int = 8,
 ) -> list[dict[str, Any]]:
-    """The same robots on flat ground and on a random heightfield (:mod:`manyquad.evaluation.terrain`).
+    """The same robots on flat ground and on random heightfields (:mod:`manyquad.evaluation.terrain`) of each
+    ``roughness`` [m, peak to peak] (one rollout per ground; a roughness of 0 is the flat ground, always run).
 
-    The env on the heightfield flags foot contact (the policy's observation and the duty factor) against the
+    The env on a heightfield flags foot contact (the policy's observation and the duty factor) against the
     field's height under each foot.
     """
     from manyquad.evaluation.terrain import terrain_config
 
+    levels = [float(roughness)] if isinstance(roughness, (int, float)) else [float(r) for r in roughness]
     flat = make_policy_env(checkpoint, robots, device=device, envs_per_robot=envs_per_robot)
     rows = []
     rec = record_rollout(flat, seconds)
     masses = robot_masses(flat.env)
-    for name in rec.robot_names:
-        rows.append({**robot_summary(rec, name, masses[name]), "ground": "flat"})
-    field = terrain_config(roughness, seconds, seed)
-    rough = make_policy_env(
-        checkpoint, list(rec.robot_names), device=device, terrain=field, envs_per_robot=envs_per_robot
-    )
-    rec = record_rollout(rough, seconds)
-    for name in rec.robot_names:
-        row = robot_summary(rec, name, masses[name])
-        rows.append({**row, "ground": f"rough {roughness * 100:g} cm"})
-    return sorted(rows, key=lambda row: (row["robot"], row["ground"] != "flat"))
+    names = list(rec.robot_names)
+    for name in names:
+        rows.append({**robot_summary(rec, name, masses[name]), "ground": "flat", "roughness_m": 0.0})
+    for level in sorted({r for r in levels if r > 0.0}):
+        field = terrain_config(level, seconds, seed)
+        rough = make_policy_env(checkpoint, names, device=device, terrain=field, envs_per_robot=envs_per_robot)
+        rec = record_rollout(rough, seconds)
+        for name in names:
+            row = robot_summary(rec, name, masses[name])
+            rows.append({**row, "ground": f"rough {level * 100:g} cm", "roughness_m": level})
+    return sorted(rows, key=lambda row: (row["robot"], row["roughness_m"]))
