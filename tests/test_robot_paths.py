@@ -34,3 +34,22 @@ def test_env_runs_a_robot_from_its_file_beside_a_library_robot(tmp_path):
     assert torch.isfinite(obs["policy"]).all()
     with pytest.raises(ValueError, match=r"EnvConfig.robots: robot file .* does not exist"):
         EnvConfig(robots={str(tmp_path / "none.usda"): 1})
+
+
+def test_play_takes_a_robot_file(tmp_path, capsys):
+    """``manyquad play --robots path.usda``: a robot outside the library, played with a shipped policy."""
+    import json
+    from pathlib import Path
+
+    from manyquad.cli import main
+
+    path = tmp_path / "my_a1.usda"
+    shutil.copy(ASSET_DIR / "a1.usda", path)
+    policy = Path(__file__).resolve().parents[1] / "policies" / "paper_h200.pt"
+    out = tmp_path / "play.json"
+    argv = ["play", "--checkpoint", str(policy), "--robots", f"{path},a1", "--seconds", "1", "--envs", "1"]
+    assert main([*argv, "--json", str(out)]) == 0
+    rows = {row["robot"]: row for row in json.loads(out.read_text())["robots"]}
+    assert set(rows) == {str(path), "a1"}
+    assert str(path) in capsys.readouterr().out
+    assert rows[str(path)]["forward_velocity"] > 0.3  # A1 from its own file walks with the shipped policy

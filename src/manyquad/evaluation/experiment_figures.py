@@ -31,7 +31,8 @@ def condition_figure(
         ax_v.errorbar(x, v, yerr=sd, marker="o", ms=3, capsize=2, color=color, label=robot)
         ax_f.plot(x, [row["falls"] for row in mine], marker="o", ms=3, color=color, label=robot)
     ax_v.set(xlabel=label, ylabel="forward velocity [m/s] (mean, sd over envs)")
-    ax_f.set(xlabel=label, ylabel="falls in 20 s (all envs)")
+    ax_f.set(xlabel=label, ylabel="falls (all envs)")
+    ax_f.set_ylim(0.0, 1.1 * max(1, max(row["falls"] for row in rows)))  # falls count from 0, even when none
     for ax in (ax_v, ax_f):
         ax.grid(alpha=0.3)
     ax_f.legend(fontsize=7, ncol=2, loc="upper left")

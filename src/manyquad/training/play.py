@@ -77,7 +77,8 @@ def play(
 
 def format_table(rows: list[dict[str, Any]]) -> str:
     """The rows as a text table, one line per robot."""
-    lines = [f"{'robot':14s}" + "".join(f" {header:>{len(fmt.format(0))}s}" for _, header, fmt in COLUMNS)]
+    width = max([14, *(len(str(row["robot"])) for row in rows)])  # a robot given by its file's path is long
+    lines = [f"{'robot':{width}s}" + "".join(f" {header:>{len(fmt.format(0))}s}" for _, header, fmt in COLUMNS)]
     for row in rows:
-        lines.append(f"{row['robot']:14s}" + "".join(f" {fmt.format(row[key])}" for key, _, fmt in COLUMNS))
+        lines.append(f"{row['robot']:{width}s}" + "".join(f" {fmt.format(row[key])}" for key, _, fmt in COLUMNS))
     return "\n".join(lines)
