@@ -15,6 +15,7 @@ from manyquad.cli.args import (
     positive_float,
     positive_int,
 )
+from manyquad.errors import ManyquadError
 
 HELDOUT_COLUMNS = (("trained", "trained", "{}"),)
 PAYLOAD_COLUMNS = (("load_kg", "load [kg]", "{:.1f}"), ("load_fraction", "load/mass", "{:.0%}"))
@@ -66,11 +67,38 @@ def add_parser(subparsers: argparse._SubParsersAction) -> None:
     terrain.set_defaults(func=_terrain)
 
     export = subparsers.add_parser(
-        "export", help="export the policy as ONNX (normalizer + actor mean), or as a small .pt for policies/"
+        "export",
+        help="export the policy as ONNX (normalizer + actor mean) or as a small .pt for policies/ (-o), and/or the"
+        " robots as standalone MuJoCo MJCF files (--mjcf)",
     )
-    _checkpoint(export)
-    export.add_argument("-o", "--out", type=Path, required=True, help="output .onnx, or .pt (actor + infos only)")
+    export.add_argument("--checkpoint", type=Path, help="a model_<n>.pt of a run (needed by -o)")
+    export.add_argument("-o", "--out", type=Path, help="output .onnx, or .pt (actor + infos only)")
+    export.add_argument(
+        "--mjcf",
+        type=Path,
+        metavar="OUT_DIR",
+        help="write each robot of --robots as OUT_DIR/<robot>.xml: the env's Newton model and solver options,"
+        " written by MuJoCo (no actuators: apply joint torques through qfrc_applied); needs no checkpoint",
+    )
+    export.add_argument("--robots", default="all", help="for --mjcf: `all`, or names separated by commas")
     export.set_defaults(func=_export)
+
+    s2s = subparsers.add_parser(
+        "sim2sim", help="the exported ONNX policy in native MuJoCo (CPU) against our env: velocity, falls, tilt"
+    )
+    s2s.add_argument(
+        "--checkpoint", type=Path, help="the policy's model_<n>.pt: runs our env too (and gives the ONNX if no --onnx)"
+    )
+    s2s.add_argument(
+        "--onnx", type=Path, help="the exported policy (default: exported from --checkpoint; else give that one's)"
+    )
+    s2s.add_argument("--robots", default="all", help="`all`, or names separated by commas")
+    s2s.add_argument("--seconds", type=positive_float, default=20.0, help="simulated time per robot [s]")
+    s2s.add_argument(
+        "--mjcf-dir", type=Path, help="folder of <robot>.xml from `manyquad export --mjcf` (default: exported now)"
+    )
+    s2s.add_argument("--json", type=Path, help="also write the rows as JSON to this file")
+    s2s.set_defaults(func=_sim2sim)
 
 
 def _envs(parser: argparse.ArgumentParser) -> None:
@@ -187,16 +215,118 @@ def _terrain(args: argparse.Namespace) -> int:
     return _print_rows(args, title, rows, TERRAIN_COLUMNS)
 
 
+def _library_robots(spec: str) -> list[str]:
+    """``--robots``: ``all`` or names of library robots, separated by commas."""
+    from manyquad.evaluation.policy_env import resolve_robots
+    from manyquad.robots.usd_reader import library_robot_names
+
+    try:
+        names = resolve_robots(spec, [])
+    except ValueError as exc:
+        raise ManyquadError(f"--robots: {exc}") from None
+    known = library_robot_names()
+    for name in names:
+        if name not in known:
+            raise ManyquadError(f"--robots: unknown robot {name!r} (known: {', '.join(known)})")
+    return names
+
+
 def _export(args: argparse.Namespace) -> int:
-    _check(args)
+    """The policy (``-o``, from ``--checkpoint``) and the robots' MJCF (``--mjcf``): either or both."""
+    if args.out is None and args.mjcf is None:
+        raise ManyquadError("give -o (with --checkpoint) for the policy, --mjcf OUT_DIR for the robots, or both")
+    if args.out is not None:
+        if args.checkpoint is None:
+            raise ManyquadError("-o needs --checkpoint")
+        _check(args)
+        if args.out.suffix not in (".onnx", ".pt"):
+            raise SystemExit(f"export: -o must end in .onnx or .pt, got {args.out}")
+    robots = []
+    if args.mjcf is not None:
+        check_writable_dir(args.mjcf, "--mjcf")
+        robots = _library_robots(args.robots)
+    if args.out is not None:
+        _export_policy(args.checkpoint, args.out)
+    if robots:
+        from manyquad.sim.mjcf_export import export_mjcf
+
+        for name in robots:
+            path = export_mjcf(name, args.mjcf / f"{name}.xml")
+            print(f"wrote {path}: MuJoCo MJCF of {name} on the ground plane (no actuators: torques via qfrc_applied)")
+    return 0
+
+
+def _export_policy(checkpoint: Path, out: Path) -> None:
     from manyquad.evaluation.export import export_onnx, export_policy
 
-    if args.out.suffix == ".pt":
-        path = export_policy(args.checkpoint, args.out)
+    if out.suffix == ".pt":
+        path = export_policy(checkpoint, out)
         print(f"wrote {path}: the actor with its normalizer and the run's infos ({path.stat().st_size:,} bytes)")
-        return 0
-    if args.out.suffix != ".onnx":
-        raise SystemExit(f"export: -o must end in .onnx or .pt, got {args.out}")
-    path, obs_size, actions = export_onnx(args.checkpoint, args.out)
+        return
+    path, obs_size, actions = export_onnx(checkpoint, out)
     print(f"wrote {path}: input `obs` (batch, {obs_size}), output `actions` (batch, {actions}), normalizer included")
+
+
+SIM2SIM_COLUMNS = (
+    ("env.forward_velocity", "v_x ours", "{:.3f}"),
+    ("native.forward_velocity", "v_x MuJoCo", "{:.3f}"),
+    ("velocity_ratio", "MuJoCo/ours", "{:.3f}"),
+    ("env.heading_velocity", "v_head ours", "{:.3f}"),
+    ("native.heading_velocity", "v_head MuJoCo", "{:.3f}"),
+    ("env.falls", "falls ours", "{:d}"),
+    ("native.falls", "falls MuJoCo", "{:d}"),
+    ("env.tilt_deg", "tilt ours", "{:.2f}"),
+    ("native.tilt_deg", "tilt MuJoCo", "{:.2f}"),
+    ("env.heading_change_deg", "turned ours", "{:.1f}"),
+    ("native.heading_change_deg", "turned MuJoCo", "{:.1f}"),
+    ("env.cpg_frequency_hz", "f ours", "{:.2f}"),
+    ("native.cpg_frequency_hz", "f MuJoCo", "{:.2f}"),
+)
+"""The sim2sim table, per side: world-x velocity and its ratio, velocity along the heading [m/s], falls, tilt
+[deg], heading change [deg], CPG frequency [Hz]."""
+
+
+def _sim2sim(args: argparse.Namespace) -> int:
+    import json
+
+    from manyquad.evaluation.report import text_table
+    from manyquad.evaluation.sim2sim import SUMMARY_KEYS, check_onnx_policy, sim2sim
+
+    if args.onnx is None and args.checkpoint is None:
+        raise ManyquadError("give --onnx (native MuJoCo only) or --checkpoint (our env too), or both")
+    if args.checkpoint is not None and not args.checkpoint.is_file():
+        raise ManyquadError(f"--checkpoint {args.checkpoint}: no such file")
+    if args.onnx is not None:
+        check_onnx_policy(args.onnx)
+    if args.json is not None:
+        check_writable_file(args.json, "--json")
+    robots = _library_robots(args.robots)
+    if args.mjcf_dir is not None:
+        for name in robots:
+            if not (args.mjcf_dir / f"{name}.xml").is_file():
+                raise ManyquadError(f"--mjcf-dir {args.mjcf_dir}: no {name}.xml (`manyquad export --mjcf` writes it)")
+    rows = sim2sim(
+        robots, onnx=args.onnx, checkpoint=args.checkpoint, seconds=args.seconds, mjcf_dir=args.mjcf_dir,
+        progress=lambda line: print(line, flush=True),
+    )  # fmt: skip
+    policy = args.onnx or args.checkpoint
+    print(f"sim2sim: policy {policy}, {args.seconds:g} s per robot; native MuJoCo {_mujoco_version()} vs our env")
+    table_rows = [{**row, "env": row["env"] or dict.fromkeys(SUMMARY_KEYS)} for row in rows]
+    print(text_table(table_rows, SIM2SIM_COLUMNS))
+    if args.json is not None:
+        report = {
+            "onnx": None if args.onnx is None else str(args.onnx),
+            "checkpoint": None if args.checkpoint is None else str(args.checkpoint),
+            "seconds": args.seconds,
+            "mjcf_dir": None if args.mjcf_dir is None else str(args.mjcf_dir),
+            "rows": rows,
+        }
+        args.json.parent.mkdir(parents=True, exist_ok=True)
+        args.json.write_text(json.dumps(report, indent=2, allow_nan=False) + "\n")
     return 0
+
+
+def _mujoco_version() -> str:
+    import mujoco
+
+    return mujoco.__version__

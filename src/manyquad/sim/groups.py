@@ -15,6 +15,7 @@ import copy
 from collections.abc import Callable, Mapping, Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
+from typing import Any
 
 import newton
 import numpy as np
@@ -151,6 +152,33 @@ def _world_layout(mix: Mapping[str, int], names: list[str]) -> np.ndarray:
     return np.array(order, dtype=np.int32)
 
 
+def solver_options(config: SimConfig) -> dict[str, Any]:
+    """The ``SolverMuJoCo`` keyword arguments of every group (``sim.mjcf_export`` writes that same solver's MJCF)."""
+    return {"separate_worlds": True, "njmax": config.njmax, "nconmax": config.nconmax}
+
+
+def build_model(
+    robots: Sequence[RobotAsset],
+    world_robot: np.ndarray,
+    device: wp.Device | str | None,
+    config: SimConfig,
+    ground: Callable[[newton.ModelBuilder], None] | None = None,
+) -> newton.Model:
+    """The scene of a group: world ``w`` holds ``robots[world_robot[w]]`` (without its drives in torque mode), then
+    the ground (``ground``, default Newton's ground plane), finalized on ``device``."""
+    builders = [a.builder for a in robots]
+    if config.control_mode == "torque":
+        builders = [_without_drives(b) for b in builders]
+    scene = newton.ModelBuilder()
+    for r in world_robot:
+        scene.add_world(builders[r])
+    if ground is None:
+        scene.add_ground_plane()
+    else:
+        ground(scene)
+    return scene.finalize(device=device)
+
+
 def build_group(
     names: list[str],
     mix: Mapping[str, int],
@@ -170,19 +198,9 @@ def build_group(
     if len(keys) != 1:
         raise ValueError(f"robots {names} do not share one topology (bodies, coords, shapes): {sorted(keys)}")
     world_robot = _world_layout(mix, names)
-    robots = [assets[n].builder for n in names]
-    if config.control_mode == "torque":
-        robots = [_without_drives(b) for b in robots]
-    scene = newton.ModelBuilder()
-    for r in world_robot:
-        scene.add_world(robots[r])
-    if ground is None:
-        scene.add_ground_plane()
-    else:
-        ground(scene)
-    model = scene.finalize(device=device)
+    model = build_model([assets[n] for n in names], world_robot, device, config, ground)
     assert model.shape_world is not None and model.joint_q is not None and model.joint_qd is not None  # robots: joints
-    solver = newton.solvers.SolverMuJoCo(model, separate_worlds=True, njmax=config.njmax, nconmax=config.nconmax)
+    solver = newton.solvers.SolverMuJoCo(model, **solver_options(config))
 
     group_assets = [assets[n] for n in names]
     worlds = len(world_robot)
