@@ -113,6 +113,18 @@ CASES: dict[str, tuple[Callable[[Path], list], str]] = {
         lambda t: ["experiment", "terrain", "--checkpoint", POLICY, "--roughness", "-0.01"],
         "argument --roughness",
     ),
+    "experiment terrain --roughness 0.02,x": (
+        lambda t: ["experiment", "terrain", "--checkpoint", POLICY, "--roughness", "0.02,x"],
+        "argument --roughness",
+    ),
+    "experiment zero-shot: a robot file that does not exist": (
+        lambda t: ["experiment", "zero-shot", "--checkpoint", POLICY, "--robots", t / "none.usda", "--seconds", "1"],
+        "none.usda",
+    ),
+    "experiment payload --figure into a file": (
+        lambda t: ["experiment", "payload", "--checkpoint", POLICY, "--figure", _file(t, "f", b"") / "p.png"],
+        "--figure",
+    ),
     "robot spec: a negative mass": (
         lambda t: ["robots", "author", _spec_with(t, "mass = 12.0", "mass = -12.0"), "-o", t / "a1.usda"],
         "a1.toml",

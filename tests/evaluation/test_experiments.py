@@ -45,6 +45,25 @@ def test_terrain_table(checkpoint, tmp_path):
     assert [row["ground"] for row in rows] == ["flat", "rough 2 cm"]
 
 
+def test_zero_shot_table_takes_robot_files_and_plots_payload(checkpoint, tmp_path):
+    import shutil
+
+    from manyquad.assets import ASSET_DIR
+
+    robot = tmp_path / "my_go1.usda"
+    shutil.copy(ASSET_DIR / "go1.usda", robot)
+    out = tmp_path / "zero.json"
+    argv = ["experiment", "zero-shot", "--checkpoint", checkpoint, "--robots", f"{robot},a1", "--seconds", 0.3]
+    stdout = run_cli([*argv, "--envs", 1, "--json", out])
+    rows = json.loads(out.read_text())["rows"]
+    assert {(row["robot"], row["trained"]) for row in rows} == {(str(robot), "held out"), ("a1", "yes")}
+    assert str(robot) in stdout
+    figure = tmp_path / "payload.png"
+    argv = ["experiment", "payload", "--checkpoint", checkpoint, "--loads", "0,5", "--seconds", 0.3, "--envs", 1]
+    run_cli([*argv, "--figure", figure])
+    assert figure.read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
+
+
 def test_terrain_levels_and_their_figure(checkpoint, tmp_path):
     from manyquad.evaluation.experiment_figures import condition_figure
     from manyquad.evaluation.experiments import terrain

@@ -47,6 +47,14 @@ def load_list(text: str) -> list[float]:
     return [non_negative_float(item) for item in items]
 
 
+def roughness_list(text: str) -> list[float]:
+    """Heightfield roughness levels [m, peak to peak] separated by commas, each a finite number >= 0."""
+    items = [item.strip() for item in text.split(",") if item.strip()]
+    if not items:
+        raise argparse.ArgumentTypeError(f"must name at least one roughness [m], got {text!r}")
+    return [non_negative_float(item) for item in items]
+
+
 def device(text: str) -> str:
     """``cpu`` or ``cuda[:N]``, and the CUDA device must exist on this machine."""
     if not DEVICE_PATTERN.fullmatch(text):

@@ -14,6 +14,7 @@ from manyquad.cli.args import (
     non_negative_float,
     positive_float,
     positive_int,
+    roughness_list,
 )
 from manyquad.errors import ManyquadError
 
@@ -45,24 +46,30 @@ def add_parser(subparsers: argparse._SubParsersAction) -> None:
     rec.add_argument("--device", type=device, default="cpu", help="device (cpu, cuda, cuda:N)")
     rec.set_defaults(func=_record)
 
-    ex = subparsers.add_parser("experiment", help="the paper's experiments: heldout, payload, terrain")
+    ex = subparsers.add_parser("experiment", help="the paper's experiments: heldout, payload, terrain, zero-shot")
     which = ex.add_subparsers(dest="experiment", required=True)
     held = which.add_parser("heldout", help="the trained robots and the held-out hyq, dog3, b1")
+    zero = which.add_parser("zero-shot", help="robots the policy was not trained on (USD files or names), as heldout")
+    zero.add_argument("--robots", required=True, help="robot .usda files and/or library names, separated by commas")
     payload = which.add_parser("payload", help="velocity and falls of one robot carrying loads on its base")
     payload.add_argument("--robot", default="a1", help="robot name")
     payload.add_argument("--loads", type=load_list, default="0,5,10,15", help="loads [kg], separated by commas")
-    terrain = which.add_parser("terrain", help="flat ground vs a random heightfield")
-    terrain.add_argument("--roughness", type=non_negative_float, default=0.02, help="peak-to-peak bump height [m]")
+    terrain = which.add_parser("terrain", help="flat ground vs random heightfields")
+    terrain.add_argument(
+        "--roughness", type=roughness_list, default="0.02", help="peak-to-peak bump heights [m], separated by commas"
+    )
     terrain.add_argument("--robots", default=None, help="`all`, or names separated by commas (default: trained)")
     terrain.add_argument("--seed", type=int, default=0, help="seed of the heightfield")
-    for p in (held, terrain, payload):
+    for p in (held, zero, terrain, payload):
         _envs(p)
-    for p in (held, payload, terrain):
         _checkpoint(p)
         p.add_argument("--seconds", type=positive_float, default=20.0, help="simulated time per robot [s]")
         p.add_argument("--device", type=device, default="cpu", help="device (cpu, cuda, cuda:N)")
         p.add_argument("--json", type=Path, help="also write the rows as JSON to this file")
+    for p in (payload, terrain):
+        p.add_argument("--figure", type=Path, help="also plot velocity and falls against the load/roughness (PNG)")
     held.set_defaults(func=_heldout)
+    zero.set_defaults(func=_zero_shot)
     payload.set_defaults(func=_payload)
     terrain.set_defaults(func=_terrain)
 
@@ -124,6 +131,8 @@ def _check(args: argparse.Namespace) -> None:
         check_writable_file(out, "-o")
     if getattr(args, "json", None) is not None:
         check_writable_file(args.json, "--json")
+    if getattr(args, "figure", None) is not None:
+        check_writable_file(args.figure, "--figure")
 
 
 def _robots(args: argparse.Namespace) -> list[str] | None:
@@ -162,7 +171,10 @@ def _record(args: argparse.Namespace) -> int:
     return 0
 
 
-def _print_rows(args: argparse.Namespace, title: str, rows: list, extra: tuple) -> int:
+def _print_rows(
+    args: argparse.Namespace, title: str, rows: list, extra: tuple, figure: tuple[str, str] | None = None
+) -> int:
+    """The table; with ``--json`` its rows; with ``--figure`` and ``figure = (row key, axis label)`` its plot."""
     import json
 
     from manyquad.evaluation.report import TABLE_COLUMNS, text_table
@@ -173,6 +185,11 @@ def _print_rows(args: argparse.Namespace, title: str, rows: list, extra: tuple) 
         report = {"checkpoint": str(args.checkpoint), "seconds": args.seconds, "device": args.device, "rows": rows}
         args.json.parent.mkdir(parents=True, exist_ok=True)
         args.json.write_text(json.dumps(report, indent=2, allow_nan=False) + "\n")
+    if figure is not None and getattr(args, "figure", None) is not None:
+        from manyquad.evaluation.experiment_figures import condition_figure
+
+        path = condition_figure(rows, figure[0], figure[1], args.figure, title.split(":")[0])
+        print(f"wrote {path}")
     return 0
 
 
@@ -197,7 +214,7 @@ def _payload(args: argparse.Namespace) -> int:
     except ValueError as exc:
         raise SystemExit(f"experiment payload: {exc}") from None
     title = f"payload on {args.robot}'s base: policy {args.checkpoint}, {args.seconds:g} s per load (CoT: mass + load)"
-    return _print_rows(args, title, rows, PAYLOAD_COLUMNS)
+    return _print_rows(args, title, rows, PAYLOAD_COLUMNS, ("load_kg", "load on the base [kg]"))
 
 
 def _terrain(args: argparse.Namespace) -> int:
@@ -208,11 +225,26 @@ def _terrain(args: argparse.Namespace) -> int:
         args.checkpoint, _robots(args), roughness=args.roughness, seconds=args.seconds, device=args.device,
         seed=args.seed, envs_per_robot=args.envs,
     )  # fmt: skip
+    levels = ", ".join(f"{r * 100:g}" for r in sorted(set(args.roughness)) if r > 0.0) or "none"
     title = (
-        f"flat vs uneven ground (heightfield, {args.roughness * 100:g} cm peak to peak): policy {args.checkpoint},"
+        f"flat vs uneven ground (heightfields, {levels} cm peak to peak): policy {args.checkpoint},"
         f" {args.seconds:g} s per robot; duty on rough ground against the field's height"
     )
-    return _print_rows(args, title, rows, TERRAIN_COLUMNS)
+    return _print_rows(args, title, rows, TERRAIN_COLUMNS, ("roughness_m", "roughness, peak to peak [m]"))
+
+
+def _zero_shot(args: argparse.Namespace) -> int:
+    _check(args)
+    from manyquad.evaluation.experiments import zero_shot
+
+    try:
+        rows = zero_shot(
+            args.checkpoint, _robots(args) or [], seconds=args.seconds, device=args.device, envs_per_robot=args.envs
+        )
+    except ValueError as exc:
+        raise SystemExit(f"experiment zero-shot: {exc}") from None
+    title = f"zero-shot robots: policy {args.checkpoint}, {args.seconds:g} s per robot"
+    return _print_rows(args, title, rows, HELDOUT_COLUMNS)
 
 
 def _library_robots(spec: str) -> list[str]:

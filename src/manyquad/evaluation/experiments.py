@@ -43,6 +43,29 @@ def heldout(
     return sorted(rows, key=lambda row: (row["trained"] == "held out", row["robot"]))
 
 
+def zero_shot(
+    checkpoint: str | Path,
+    robots: Sequence[str],
+    *,
+    seconds: float = 20.0,
+    device: str = "cpu",
+    envs_per_robot: int = 8,
+) -> list[dict[str, Any]]:
+    """Robots given by USD file or name (an imported or authored robot, say, beside its nearest training robot),
+    evaluated as :func:`heldout` does; ``trained`` says whether the policy was trained on each."""
+    if not robots:
+        raise ValueError("name at least one robot (a .usda file or a library name)")
+    _, cfg = load_policy_checkpoint(checkpoint, device)
+    trained = set(cfg.env.robots)
+    policy_env = make_policy_env(checkpoint, list(robots), device=device, envs_per_robot=envs_per_robot)
+    rec = record_rollout(policy_env, seconds)
+    masses = robot_masses(policy_env.env)
+    rows = [robot_summary(rec, name, masses[name]) for name in rec.robot_names]
+    for row in rows:
+        row["trained"] = "yes" if row["robot"] in trained else "held out"
+    return rows
+
+
 def payload(
     checkpoint: str | Path,
     *,
