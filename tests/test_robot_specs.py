@@ -83,6 +83,7 @@ MALFORMED = [
     ("a1", "joints.max_torque", [20.0, 55.0, 55.0, 55.0], "[joints].max_torque", "must have 3 entries"),
     ("dog1", "nominal.q_front", [0.0, 0.6, -1.6], "[nominal].q_front", "must have 4 entries"),
     ("a1", "paper.h", 0.36, "[paper].h", "not reachable"),
+    ("a1", "paper.step_length", 0.6, "[paper]", "of the stride's foot targets are missed"),
     ("a1", "nominal.q_front", [0.1, 0.8, -0.5], "[nominal].q_front", "outside the joint limits"),
     ("a1", "dof", 16, "dof", "morphology 1 has 12 joints"),
     ("a1", "joints.knee_hind", "forward", "[joints].knee_hind", "morphology 1 needs 'backward'"),

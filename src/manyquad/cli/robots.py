@@ -130,6 +130,9 @@ def _check(args: argparse.Namespace) -> int:
     print(f"base z     {result.base_z:.4f} m (expected {result.expected_z:.4f} m, {ratio:.1%})")
     print(f"tilt       {result.tilt_deg:.2f} deg")
     print(f"stood      {'yes' if result.stood else 'NO'}")
+    from manyquad.robots.stride_check import describe, stride_reach
+
+    print(f"stride     {describe(stride_reach(asset.geometry, asset.params))}")
     return 0 if result.stood else 1
 
 

@@ -464,6 +464,12 @@ def validate(spec: RobotSpec) -> None:
             f"knee limits, and h must stay below {REACH_MARGIN:.0%} of that ({REACH_MARGIN * reach:.4f} m)",
         )
 
+    from manyquad.robots.stride_check import MAX_MISSED_FRACTION, describe, stride_reach  # (it imports this module)
+
+    reach_of_stride = stride_reach(spec.leg_geometry(), spec.paper)
+    if reach_of_stride.missed_fraction > MAX_MISSED_FRACTION:
+        raise SpecError(src, "[paper]", f"{describe(reach_of_stride)}: more than {MAX_MISSED_FRACTION:.0%}")
+
     height = spec.standing_height()
     if abs(height - spec.nominal.base_z) > STANDING_HEIGHT_TOLERANCE * spec.nominal.base_z:
         raise SpecError(
