@@ -112,9 +112,13 @@ class LegParams:
     hind_mirror_x: bool
     """Hind legs negate the x of abd/thigh/calf/foot vectors (not only of hip_pos)."""
     foot_radius: float
+    """Foot-sphere radius [m]."""
     hip_mass: float
+    """Hip link (HAA -> HFE) mass [kg]."""
     thigh_mass: float
+    """Thigh link (HFE -> KFE) mass [kg]."""
     calf_mass: float
+    """Calf link (KFE -> foot, or -> ankle) mass [kg]."""
     foot_mass: float
     """Foot-sphere mass, lumped into the last link (the calf, or the foot segment)."""
     foot_segment_mass: float | None = None
@@ -126,12 +130,19 @@ class JointParams:
     """Joint limits (left legs, rad), and per-joint [abd, hip, knee(, ankle)] actuator limits."""
 
     abd_limits: tuple[float, float]
+    """Abduction (HAA) range of the left legs [rad]; the right legs mirror it."""
     hip_limits_front: tuple[float, float]
+    """Hip-pitch (HFE) range of the front legs [rad]."""
     hip_limits_hind: tuple[float, float]
+    """Hip-pitch (HFE) range of the hind legs [rad]."""
     knee_limits_front: tuple[float, float]
+    """Knee (KFE) range of the front legs [rad] (< 0: knee back)."""
     knee_limits_hind: tuple[float, float]
+    """Knee (KFE) range of the hind legs [rad]."""
     ankle_limits_front: tuple[float, float] | None = None
+    """Ankle range of the front legs [rad] (16-DoF robots only)."""
     ankle_limits_hind: tuple[float, float] | None = None
+    """Ankle range of the hind legs [rad] (16-DoF robots only)."""
     max_torque: tuple[float, ...]
     """Torque limit per leg joint [N m]."""
     max_velocity: tuple[float, ...]
@@ -141,8 +152,11 @@ class JointParams:
     knee_front: str
     """Knee apex direction of the front legs: "backward" (knee < 0, elbow-up) or "forward"."""
     knee_hind: str
+    """Knee apex direction of the hind legs: "backward" or "forward" (morphology 2: forward)."""
     ankle_front: str | None = None
+    """Ankle apex direction of the front legs (16-DoF robots only): "backward" or "forward"."""
     ankle_hind: str | None = None
+    """Ankle apex direction of the hind legs (16-DoF robots only)."""
 
 
 @dataclass(frozen=True, kw_only=True)
@@ -160,9 +174,11 @@ class NominalPose:
 @dataclass(frozen=True, kw_only=True)
 class Provenance:
     sources: tuple[str, ...]
+    """Where the numbers come from (repository@commit:path, paper tables, datasheets)."""
     estimated: tuple[str, ...]
     """Fields that are estimates, not read from a source: kept visible for every user of the spec."""
     notes: str = ""
+    """Free text: decisions and caveats of this spec."""
     leg_scale_applied: float = 1.0
     """Leg vectors already scaled by this factor from the source (LittleDog: 1.25)."""
 
@@ -195,9 +211,13 @@ class LegGeometry:
 @dataclass(frozen=True, kw_only=True)
 class RobotSpec:
     name: str
+    """Identifier: lower case, the file's stem (``a1``)."""
     display_name: str
+    """Human-readable name (``Unitree A1``)."""
     morphology: int
+    """1: 3-DoF legs, knees back; 2: front knees back, hind knees forward (ANYmal's X); 3: 4-DoF legs."""
     dof: int
+    """Leg joints in all: 12 (morphologies 1 and 2) or 16 (morphology 3)."""
     paper: PaperParams
     base: BaseParams
     leg: LegParams
@@ -205,6 +225,7 @@ class RobotSpec:
     nominal: NominalPose
     provenance: Provenance
     source: str = field(default="<memory>", compare=False)
+    """The file it was read from (for error messages; not a TOML key)."""
 
     @property
     def joints_per_leg(self) -> int:
