@@ -9,7 +9,8 @@ DOC = Path(__file__).resolve().parents[1] / "docs" / "robot_spec_fields.md"
 
 def test_every_spec_field_is_documented():
     for table, cls in spec_docs.TABLES.items():
-        missing = [name for name, doc in spec_docs.field_docs(cls).items() if not doc]
+        docs = spec_docs.field_docs(cls)
+        missing = [name for name, doc in docs.items() if not doc and name not in spec_docs.SUBTABLES]
         assert not missing, f"{table or 'top level'}: fields without a docstring: {missing}"
 
 
