@@ -27,13 +27,18 @@ misses 0.9 % of its stride, by up to 54 mm, at the front of the stride where the
 
 
 class StrideParams(Protocol):
-    """The pattern formation's numbers: a spec's ``[paper]`` table or a USD file's ``RobotParams``."""
+    """The pattern formation's numbers [m]: a spec's ``[paper]`` table or a USD file's ``RobotParams``."""
 
-    h: float
-    step_length: float
-    clearance: float
-    penetration: float
-    x_offset: float
+    @property
+    def h(self) -> float: ...
+    @property
+    def step_length(self) -> float: ...
+    @property
+    def clearance(self) -> float: ...
+    @property
+    def penetration(self) -> float: ...
+    @property
+    def x_offset(self) -> float: ...
 
 
 @dataclass(frozen=True)
