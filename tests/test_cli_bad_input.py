@@ -176,6 +176,14 @@ CASES: dict[str, tuple[Callable[[Path], list], str]] = {
         lambda t: ["eval", "--checkpoint", POLICY, "--out", _unwritable_folder(t) / "eval"],
         "--out",
     ),
+    "record with no output": (
+        lambda t: ["record", "--checkpoint", POLICY, "--robot", "a1"],
+        "give -o OUT.usda, --mp4 OUT.mp4",
+    ),
+    "record --mp4 not an mp4": (
+        lambda t: ["record", "--checkpoint", POLICY, "--robots", "a1", "--mp4", t / "a.avi"],
+        "must end in .mp4",
+    ),
     "record -o under a file": (
         lambda t: ["record", "--checkpoint", POLICY, "--robot", "a1", "-o", _file(t, "f", b"x") / "a.usda"],
         "-o",

@@ -37,12 +37,20 @@ def add_parser(subparsers: argparse._SubParsersAction) -> None:
     ev.add_argument("--device", type=device, default="cpu", help="device (cpu, cuda, cuda:N)")
     ev.set_defaults(func=_eval)
 
-    rec = subparsers.add_parser("record", help="write a policy rollout of one robot as a time-sampled USD animation")
+    rec = subparsers.add_parser(
+        "record", help="a policy rollout as a USD animation (-o), an MP4 video (--mp4) and/or a PNG still (--still)"
+    )
     _checkpoint(rec)
-    rec.add_argument("--robot", required=True, help="robot name")
+    rec.add_argument("--robot", help="robot name or .usda file (the USD animation takes one robot)")
+    rec.add_argument("--robots", help="for --mp4/--still: `all`, or robots separated by commas (a grid)")
     rec.add_argument("--seconds", type=positive_float, default=10.0, help="simulated time [s]")
-    rec.add_argument("-o", "--out", type=Path, required=True, help="output .usda file")
-    rec.add_argument("--fps", type=positive_int, default=50, help="frames per second (divides 100)")
+    rec.add_argument("-o", "--out", type=Path, help="output .usda file (time-sampled USD animation)")
+    rec.add_argument("--mp4", type=Path, help="output .mp4 (H.264, rendered off-screen by MuJoCo from our env)")
+    rec.add_argument("--still", type=Path, help="output .png: one frame at --still-at seconds")
+    rec.add_argument("--still-at", type=non_negative_float, default=3.0, help="time of the still [s]")
+    rec.add_argument("--fps", type=positive_int, help="frames per second (USD: divides 100, default 50; MP4: 30)")
+    rec.add_argument("--width", type=positive_int, default=640, help="MP4/still frame width [px] (a grid shares it)")
+    rec.add_argument("--height", type=positive_int, default=480, help="MP4/still frame height [px]")
     rec.add_argument("--device", type=device, default="cpu", help="device (cpu, cuda, cuda:N)")
     rec.set_defaults(func=_record)
 
@@ -160,15 +168,49 @@ def _eval(args: argparse.Namespace) -> int:
 
 
 def _record(args: argparse.Namespace) -> int:
+    if args.out is None and args.mp4 is None and args.still is None:
+        raise ManyquadError("give -o OUT.usda, --mp4 OUT.mp4 and/or --still OUT.png")
+    if args.out is not None and args.robot is None:
+        raise ManyquadError("-o (the USD animation) needs --robot")
+    robots = args.robots or args.robot
+    if (args.mp4 is not None or args.still is not None) and robots is None:
+        raise ManyquadError("--mp4/--still need --robots (or --robot)")
     _check(args)
-    from manyquad.evaluation.usd_recording import record_checkpoint
+    for path, flag, suffix in ((args.mp4, "--mp4", ".mp4"), (args.still, "--still", ".png")):
+        if path is not None:
+            if path.suffix.lower() != suffix:
+                raise ManyquadError(f"{flag} {path}: must end in {suffix}")
+            check_writable_file(path, flag)
+    if args.out is not None:
+        from manyquad.evaluation.usd_recording import record_checkpoint
 
-    try:
-        info = record_checkpoint(args.checkpoint, args.robot, args.out, args.seconds, args.fps, args.device)
-    except ValueError as exc:
-        raise SystemExit(f"record: {exc}") from None
-    print(f"wrote {info.path}: {args.robot}, {info.seconds:g} s, {info.frames} frames at {info.fps} fps")
+        try:
+            info = record_checkpoint(args.checkpoint, args.robot, args.out, args.seconds, args.fps or 50, args.device)
+        except ValueError as exc:
+            raise SystemExit(f"record: {exc}") from None
+        print(f"wrote {info.path}: {args.robot}, {info.seconds:g} s, {info.frames} frames at {info.fps} fps")
+    if args.mp4 is not None or args.still is not None:
+        _record_video(args, robots)
     return 0
+
+
+def _record_video(args: argparse.Namespace, robots: str) -> None:
+    from manyquad.evaluation.video import check_rendering, record_mp4, write_still
+
+    check_rendering()
+    size = {"width": args.width, "height": args.height, "device": args.device}
+    try:
+        if args.mp4 is not None:
+            video = record_mp4(args.checkpoint, robots, args.mp4, seconds=args.seconds, fps=args.fps or 30, **size)
+            print(
+                f"wrote {video.path}: {', '.join(video.robots)}, {video.seconds:g} s, {video.frames} frames at"
+                f" {video.fps} fps, {video.width}x{video.height}"
+            )
+        if args.still is not None:
+            path = write_still(args.checkpoint, robots, args.still, at_seconds=args.still_at, **size)
+            print(f"wrote {path}: {robots} at {args.still_at:g} s")
+    except ValueError as exc:  # an unknown robot
+        raise SystemExit(f"record: {exc}") from None
 
 
 def _print_rows(
