@@ -53,3 +53,33 @@ def test_play_takes_a_robot_file(tmp_path, capsys):
     assert set(rows) == {str(path), "a1"}
     assert str(path) in capsys.readouterr().out
     assert rows[str(path)]["forward_velocity"] > 0.3  # A1 from its own file walks with the shipped policy
+
+
+def test_a_config_can_name_robots_from_its_robot_folders(tmp_path):
+    folder = tmp_path / "my_robots"
+    folder.mkdir()
+    shutil.copy(ASSET_DIR / "go1.usda", folder / "my_go1.usda")
+    env = ManyQuadrupedEnv(EnvConfig(robots={"my_go1": 1, "a1": 1}, robot_dirs=[str(folder)], seed=1))
+    assert sorted(env.robot_names) == ["a1", "my_go1"]
+    hold = torch.full((env.num_envs, env.num_actions), -1.0)
+    for _ in range(20):
+        _, _, dones, _ = env.step(hold)
+        assert not dones.any()
+    with pytest.raises(ValueError, match=r"unknown robot 'my_go2' .*nor my_go2.usda in"):
+        EnvConfig(robots={"my_go2": 1}, robot_dirs=[str(folder)])
+    with pytest.raises(ValueError, match=r"robot_dirs: .* is not a folder"):
+        EnvConfig(robots={"a1": 1}, robot_dirs=[str(tmp_path / "none")])
+
+
+def test_robot_folders_in_a_training_config(tmp_path):
+    from manyquad.training.config import config_from_dict
+
+    folder = tmp_path / "robots"
+    folder.mkdir()
+    shutil.copy(ASSET_DIR / "a1.usda", folder / "my_a1.usda")
+    data = {
+        "env": {"robots": ["my_a1", "go1"], "envs_per_robot": 1, "device": "cpu", "robot_dirs": [str(folder)]},
+        "runner": {"num_steps_per_env": 4, "total_samples": 100},
+    }
+    cfg = config_from_dict(data, name="mine", source="mine.toml")
+    assert cfg.env.robot_dirs == [str(folder)] and set(cfg.env.robots) == {"my_a1", "go1"}

@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass, field
+from pathlib import Path
 
 from manyquad.assets import robot_names as library_robot_names
 from manyquad.sim.terrain_config import TERRAIN_KINDS, TerrainConfig  # noqa: F401 (the env config's terrain)
@@ -131,6 +132,9 @@ class EnvConfig:
     ``HEADING_OBS_DIM``; our addition: the paper's observation has no heading)."""
     use_graph: bool = True
     """Capture the whole control step as one graph (CUDA graph on GPU, Warp's replay on CPU)."""
+    robot_dirs: list[str] = field(default_factory=list)
+    """Folders of robot ``.usda`` files: a name in ``robots`` that is not a library robot is ``<dir>/<name>.usda``
+    in the first folder that holds it (a robot can also be named by its file's path directly)."""
     reward: RewardConfig = field(default_factory=RewardConfig)
     termination: TerminationConfig = field(default_factory=TerminationConfig)
     reset: ResetConfig = field(default_factory=ResetConfig)
@@ -141,9 +145,12 @@ class EnvConfig:
             raise ValueError("EnvConfig.robots must name at least one robot")
         from manyquad.robots.usd_reader import check_robot_ref  # (imports pxr and newton: only when checked)
 
+        for folder in self.robot_dirs:
+            if not Path(folder).expanduser().is_dir():
+                raise ValueError(f"EnvConfig.robot_dirs: {folder!r} is not a folder")
         for name, count in self.robots.items():
             try:
-                check_robot_ref(name)
+                check_robot_ref(name, self.robot_dirs)
             except ValueError as err:
                 raise ValueError(f"EnvConfig.robots: {err}") from None
             if not isinstance(count, int) or isinstance(count, bool) or count < 1:

@@ -98,7 +98,7 @@ class ManyQuadrupedEnv(VecEnv):
         self.device = str(self.wp_device) if not self.wp_device.is_cpu else "cpu"
         sim_config = SimConfig(physics_dt=cfg.physics_dt, control_mode="torque")
         ground, self.ground_grid = make_ground(cfg.terrain)
-        self.groups = build_groups(cfg.robots, self.wp_device, sim_config, ground=ground)
+        self.groups = build_groups(cfg.robots, self.wp_device, sim_config, ground=ground, robot_dirs=cfg.robot_dirs)
         self._ground_heights = self.ground_grid.to_device(self.wp_device)
         self.num_envs = sum(g.world_count for g in self.groups)
         self.num_actions = ACTION_DIM

@@ -7,6 +7,7 @@ kinematics cannot disagree. Errors name the file and the prim or attribute at fa
 
 from __future__ import annotations
 
+from collections.abc import Sequence
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -103,21 +104,32 @@ def is_robot_file(ref: str) -> bool:
     return ref.lower().endswith(USD_SUFFIXES)
 
 
-def robot_usd_path(ref: str) -> Path:
-    """The USD file of a robot reference: a library robot's name (its committed file) or a USD file's path."""
+def robot_usd_path(ref: str, dirs: Sequence[str | Path] = ()) -> Path:
+    """The USD file of a robot reference: a USD file's path, else a library robot's committed file, else
+    ``<dir>/<ref>.usda`` in the first of ``dirs`` (a config's ``robot_dirs``) that holds one. The library comes
+    first, so a folder cannot silently replace a library robot."""
     if is_robot_file(ref):
         return Path(ref).expanduser()
-    return ASSET_DIR / f"{ref}.usda"
+    library = ASSET_DIR / f"{ref}.usda"
+    if library.is_file():
+        return library
+    for folder in dirs:
+        path = Path(folder).expanduser() / f"{ref}.usda"
+        if path.is_file():
+            return path
+    return library
 
 
-def check_robot_ref(ref: str) -> None:
-    """Raise a ``ValueError`` naming ``ref`` unless it is a library robot or an existing USD file."""
+def check_robot_ref(ref: str, dirs: Sequence[str | Path] = ()) -> None:
+    """Raise a ``ValueError`` naming ``ref`` unless it is an existing USD file, a library robot, or a robot
+    ``<ref>.usda`` in one of ``dirs``."""
     if is_robot_file(ref):
         if not robot_usd_path(ref).is_file():
             raise ValueError(f"robot file {ref!r} does not exist")
-    elif ref not in robot_names():
+    elif not robot_usd_path(ref, dirs).is_file():
         known = ", ".join(robot_names())
-        raise ValueError(f"unknown robot {ref!r} (known: {known}; or give the path of a robot .usda file)")
+        where = f"; nor {ref}.usda in {', '.join(str(d) for d in dirs)}" if dirs else ""
+        raise ValueError(f"unknown robot {ref!r} (known: {known}{where}; or give the path of a robot .usda file)")
 
 
 def library_robot_names() -> list[str]:

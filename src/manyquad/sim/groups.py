@@ -125,13 +125,17 @@ class RobotGroup:
 
 
 def load_assets(
-    names: Sequence[str], usd_dir: str | Path | None = None, config: SimConfig | None = None
+    names: Sequence[str],
+    usd_dir: str | Path | None = None,
+    config: SimConfig | None = None,
+    robot_dirs: Sequence[str | Path] = (),
 ) -> dict[str, RobotAsset]:
-    """Import each named robot once (from ``usd_dir``, default the committed library)."""
+    """Import each named robot once: from ``usd_dir`` if given, else as :func:`robot_usd_path` finds it (a USD
+    path, the committed library, or a folder of ``robot_dirs``)."""
     lift = (config or SimConfig()).fixed_base_lift
     assets = {}
     for name in names:
-        path = Path(usd_dir) / f"{name}.usda" if usd_dir else robot_usd_path(name)
+        path = Path(usd_dir) / f"{name}.usda" if usd_dir else robot_usd_path(name, robot_dirs)
         height = None
         if lift is not None:
             params = read_robot_params(path)
@@ -261,16 +265,18 @@ def build_groups(
     usd_dir: str | Path | None = None,
     groups: Sequence[Sequence[str]] | None = None,
     ground: Callable[[newton.ModelBuilder], None] | None = None,
+    robot_dirs: Sequence[str | Path] = (),
 ) -> list[RobotGroup]:
     """One :class:`RobotGroup` per topology group of ``mix`` ({robot name: world count}).
 
-    ``ground``: passed to each :func:`build_group` (default: Newton's ground plane).
+    ``ground``: passed to each :func:`build_group` (default: Newton's ground plane); ``robot_dirs``: folders of
+    robot ``.usda`` files that names may refer to (:func:`load_assets`).
     """
     for name, count in mix.items():
         if not isinstance(count, int) or count < 1:
             raise ValueError(f"robot mix: {name!r} needs a positive integer world count, got {count!r}")
     if not mix:
         raise ValueError("robot mix is empty")
-    assets = load_assets(list(mix), usd_dir, config)
+    assets = load_assets(list(mix), usd_dir, config, robot_dirs)
     groups = groups or group_by_topology(assets)
     return [build_group(list(g), mix, assets, device, config, ground) for g in groups]
