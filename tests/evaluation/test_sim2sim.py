@@ -149,6 +149,22 @@ def test_sim2sim_cli_without_a_checkpoint_writes_native_rows(mjcf_dir, paper_onn
     assert np.isfinite(row["native"]["forward_velocity"]) and row["native"]["falls"] == 0
 
 
+def test_a_robot_file_exports_and_runs_in_native_mujoco(paper_onnx, tmp_path):
+    """``--robots path.usda`` in export --mjcf and sim2sim: the file's stem names the MJCF."""
+    import shutil
+
+    robot = tmp_path / "my_a1.usda"
+    shutil.copy(robot_usd_path("a1"), robot)
+    out = tmp_path / "mjcf"
+    run_cli(["export", "--mjcf", out, "--robots", robot])
+    assert (out / "my_a1.xml").is_file()
+    report = tmp_path / "s2s.json"
+    run_cli(["sim2sim", "--onnx", paper_onnx, "--robots", robot, "--seconds", "0.2", "--mjcf-dir", out,
+             "--json", report])  # fmt: skip
+    (row,) = json.loads(report.read_text())["rows"]
+    assert row["robot"] == str(robot) and np.isfinite(row["native"]["forward_velocity"])
+
+
 @pytest.mark.parametrize(
     ("make", "fragment"),
     [

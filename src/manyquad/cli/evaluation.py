@@ -289,19 +289,17 @@ def _zero_shot(args: argparse.Namespace) -> int:
     return _print_rows(args, title, rows, HELDOUT_COLUMNS)
 
 
-def _library_robots(spec: str) -> list[str]:
-    """``--robots``: ``all`` or names of library robots, separated by commas."""
+def _robot_refs(spec: str) -> list[str]:
+    """``--robots``: ``all`` (the library), or library names and robot ``.usda`` files, separated by commas."""
     from manyquad.evaluation.policy_env import resolve_robots
-    from manyquad.robots.usd_reader import library_robot_names
+    from manyquad.robots.usd_reader import check_robot_ref
 
     try:
         names = resolve_robots(spec, [])
+        for name in names:
+            check_robot_ref(name)
     except ValueError as exc:
         raise ManyquadError(f"--robots: {exc}") from None
-    known = library_robot_names()
-    for name in names:
-        if name not in known:
-            raise ManyquadError(f"--robots: unknown robot {name!r} (known: {', '.join(known)})")
     return names
 
 
@@ -318,14 +316,15 @@ def _export(args: argparse.Namespace) -> int:
     robots = []
     if args.mjcf is not None:
         check_writable_dir(args.mjcf, "--mjcf")
-        robots = _library_robots(args.robots)
+        robots = _robot_refs(args.robots)
     if args.out is not None:
         _export_policy(args.checkpoint, args.out)
     if robots:
+        from manyquad.robots.usd_reader import robot_stem
         from manyquad.sim.mjcf_export import export_mjcf
 
         for name in robots:
-            path = export_mjcf(name, args.mjcf / f"{name}.xml")
+            path = export_mjcf(name, args.mjcf / f"{robot_stem(name)}.xml")
             print(f"wrote {path}: MuJoCo MJCF of {name} on the ground plane (no actuators: torques via qfrc_applied)")
     return 0
 
@@ -374,11 +373,15 @@ def _sim2sim(args: argparse.Namespace) -> int:
         check_onnx_policy(args.onnx)
     if args.json is not None:
         check_writable_file(args.json, "--json")
-    robots = _library_robots(args.robots)
+    robots = _robot_refs(args.robots)
     if args.mjcf_dir is not None:
+        from manyquad.robots.usd_reader import robot_stem
+
         for name in robots:
-            if not (args.mjcf_dir / f"{name}.xml").is_file():
-                raise ManyquadError(f"--mjcf-dir {args.mjcf_dir}: no {name}.xml (`manyquad export --mjcf` writes it)")
+            if not (args.mjcf_dir / f"{robot_stem(name)}.xml").is_file():
+                raise ManyquadError(
+                    f"--mjcf-dir {args.mjcf_dir}: no {robot_stem(name)}.xml (`manyquad export --mjcf` writes it)"
+                )
     rows = sim2sim(
         robots, onnx=args.onnx, checkpoint=args.checkpoint, seconds=args.seconds, mjcf_dir=args.mjcf_dir,
         progress=lambda line: print(line, flush=True),

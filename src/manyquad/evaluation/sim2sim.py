@@ -402,7 +402,7 @@ def sim2sim(
     of ``manyquad export --mjcf`` (default: exported to a temporary folder first).
     """
     from manyquad.envs.config import EnvConfig
-    from manyquad.robots.usd_reader import load_robot_usd, robot_usd_path
+    from manyquad.robots.usd_reader import load_robot_usd, robot_stem, robot_usd_path
 
     if onnx is None and checkpoint is None:
         raise ManyquadError("sim2sim needs --onnx or --checkpoint")
@@ -432,9 +432,9 @@ def sim2sim(
             if mjcf_dir is None:
                 from manyquad.sim.mjcf_export import export_mjcf
 
-                path = export_mjcf(name, Path(tmp) / f"{name}.xml", physics_dt=settings.physics_dt)
+                path = export_mjcf(name, Path(tmp) / f"{robot_stem(name)}.xml", physics_dt=settings.physics_dt)
             else:
-                path = Path(mjcf_dir) / f"{name}.xml"
+                path = Path(mjcf_dir) / f"{robot_stem(name)}.xml"
             robot = load_mjcf_robot(path, asset.params.dof, settings.physics_dt)
             native = run_native(robot, asset, onnx, seconds, settings)
             env = ours.get(name)

@@ -120,6 +120,11 @@ def robot_usd_path(ref: str, dirs: Sequence[str | Path] = ()) -> Path:
     return library
 
 
+def robot_stem(ref: str) -> str:
+    """A robot reference as a file name: a USD file's stem (``my/robot.usda`` -> ``robot``), else the name."""
+    return Path(ref).stem if is_robot_file(ref) else ref
+
+
 def check_robot_ref(ref: str, dirs: Sequence[str | Path] = ()) -> None:
     """Raise a ``ValueError`` naming ``ref`` unless it is an existing USD file, a library robot, or a robot
     ``<ref>.usda`` in one of ``dirs``."""

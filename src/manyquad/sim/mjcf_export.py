@@ -71,12 +71,13 @@ def base_geom_label() -> str:
 def export_mjcf(
     robot: str, out_path: str | Path, *, physics_dt: float = 0.001, usd_dir: str | Path | None = None
 ) -> Path:
-    """Write ``robot`` (a library name, or a ``.usda`` in ``usd_dir``) standing on the ground plane as a standalone
-    MJCF file at ``out_path``, with the env's solver options and ``physics_dt`` [s] as its timestep. Returns the
-    path."""
+    """Write ``robot`` (a library name, a ``.usda`` path, or a ``.usda`` in ``usd_dir``) standing on the ground
+    plane as a standalone MJCF file at ``out_path``, with the env's solver options and ``physics_dt`` [s] as its
+    timestep. Returns the path."""
     import mujoco
     import newton
 
+    from manyquad.robots.usd_reader import robot_stem
     from manyquad.sim.groups import SimConfig, build_model, load_assets, solver_options
 
     config = SimConfig(physics_dt=physics_dt, control_mode="torque")
@@ -87,13 +88,13 @@ def export_mjcf(
     solver_logger.setLevel(logging.WARNING)  # not its "Saved mujoco model to <temporary file>"
     try:
         with tempfile.TemporaryDirectory() as tmp:
-            saved = Path(tmp) / f"{robot}.xml"
+            saved = Path(tmp) / f"{robot_stem(robot)}.xml"
             solver = newton.solvers.SolverMuJoCo(model, **solver_options(config), save_to_mjcf=str(saved))
             spec = mujoco.MjSpec.from_file(str(saved))
     finally:
         solver_logger.setLevel(level)
     compiled = solver.mj_model
-    spec.modelname = robot
+    spec.modelname = robot_stem(robot)
     spec.option.timestep = physics_dt
     for joint in spec.joints:
         index = mujoco.mj_name2id(compiled, mujoco.mjtObj.mjOBJ_JOINT, joint.name)
