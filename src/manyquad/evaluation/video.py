@@ -287,9 +287,10 @@ def make_view(
     import mujoco
 
     from manyquad.evaluation.sim2sim import load_mjcf_robot
+    from manyquad.robots.usd_reader import robot_stem
     from manyquad.sim.mjcf_export import export_mjcf
 
-    path = export_mjcf(name, tmp / f"{name}.xml", physics_dt=physics_dt)
+    path = export_mjcf(name, tmp / f"{robot_stem(name)}.xml", physics_dt=physics_dt)
     robot = load_mjcf_robot(path, dof, physics_dt)
     box_half = robot.model.geom_size[robot.base_geom]
     size = max(2.0 * float(box_half[0]), nominal_height)
