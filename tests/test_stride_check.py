@@ -47,8 +47,6 @@ def test_the_check_agrees_with_the_ik_clamp():
     target[:, 1] = g.foot_lateral
     target[:, 2] = -spec.paper.h
     target[leg] = (x, y, z)
-    geometry = {key: np.asarray(getattr(g, key), dtype=np.float64) for key in ("abd_offset", "thigh", "calf", "foot")}
-    geometry |= {"segments": np.asarray(g.segments), "knee_sign": np.asarray(g.knee_sign, dtype=np.float64)}
-    q = nc.leg_ik(geometry, target, g.joint_lower.reshape(-1), g.joint_upper.reshape(-1)).reshape(4, -1)[leg]
+    q = nc.leg_ik(nc.leg_arrays(g), target, g.joint_lower.reshape(-1), g.joint_upper.reshape(-1)).reshape(4, -1)[leg]
     at_limit = np.isclose(q, g.joint_lower[leg]) | np.isclose(q, g.joint_upper[leg])
     assert at_limit.any(), (q, g.joint_lower[leg], g.joint_upper[leg])

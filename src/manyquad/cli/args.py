@@ -41,17 +41,18 @@ def positive_int(text: str) -> int:
 
 def load_list(text: str) -> list[float]:
     """Loads [kg] separated by commas, each a finite number >= 0."""
-    items = [item.strip() for item in text.split(",") if item.strip()]
-    if not items:
-        raise argparse.ArgumentTypeError(f"must name at least one load [kg], got {text!r}")
-    return [non_negative_float(item) for item in items]
+    return _non_negative_list(text, "load [kg]")
 
 
 def roughness_list(text: str) -> list[float]:
     """Heightfield roughness levels [m, peak to peak] separated by commas, each a finite number >= 0."""
+    return _non_negative_list(text, "roughness [m]")
+
+
+def _non_negative_list(text: str, what: str) -> list[float]:
     items = [item.strip() for item in text.split(",") if item.strip()]
     if not items:
-        raise argparse.ArgumentTypeError(f"must name at least one roughness [m], got {text!r}")
+        raise argparse.ArgumentTypeError(f"must name at least one {what}, got {text!r}")
     return [non_negative_float(item) for item in items]
 
 

@@ -81,12 +81,7 @@ class DeploymentController:
         self.h, self.step_length = float(params.h), float(params.step_length)
         self.clearance, self.penetration = float(params.clearance), float(params.penetration)
         self.x_offset = float(params.x_offset)
-        self.geometry = {
-            key: f(getattr(geometry, key)).reshape(nc.LEG_COUNT, 3)
-            for key in ("hip_pos", "abd_offset", "thigh", "calf", "foot")
-        }
-        self.geometry["segments"] = np.asarray(geometry.segments, dtype=np.int32)
-        self.geometry["knee_sign"] = f(geometry.knee_sign)
+        self.geometry = nc.leg_arrays(geometry, self.dtype)
         self.joint_lower = f(geometry.joint_lower).reshape(-1)
         self.joint_upper = f(geometry.joint_upper).reshape(-1)
         self.y_lateral = f(geometry.foot_lateral)  # as sim/controller.py

@@ -31,15 +31,9 @@ def heldout(
 ) -> list[dict[str, Any]]:
     """Every robot the policy was trained on and the held-out ones, ``envs_per_robot`` envs each (means);
     ``trained`` marks which is which."""
-    _, cfg = load_policy_checkpoint(checkpoint, device)
-    trained = list(cfg.env.robots)
+    trained = list(load_policy_checkpoint(checkpoint, device)[1].env.robots)
     names = trained + [name for name in held_out if name not in trained]
-    policy_env = make_policy_env(checkpoint, names, device=device, envs_per_robot=envs_per_robot)
-    rec = record_rollout(policy_env, seconds)
-    masses = robot_masses(policy_env.env)
-    rows = [robot_summary(rec, name, masses[name]) for name in rec.robot_names]
-    for row in rows:
-        row["trained"] = "yes" if row["robot"] in trained else "held out"
+    rows = _marked_rows(checkpoint, names, trained, seconds, device, envs_per_robot)
     return sorted(rows, key=lambda row: (row["trained"] == "held out", row["robot"]))
 
 
@@ -55,9 +49,16 @@ def zero_shot(
     evaluated as :func:`heldout` does; ``trained`` says whether the policy was trained on each."""
     if not robots:
         raise ValueError("name at least one robot (a .usda file or a library name)")
-    _, cfg = load_policy_checkpoint(checkpoint, device)
-    trained = set(cfg.env.robots)
-    policy_env = make_policy_env(checkpoint, list(robots), device=device, envs_per_robot=envs_per_robot)
+    trained = list(load_policy_checkpoint(checkpoint, device)[1].env.robots)
+    return _marked_rows(checkpoint, list(robots), trained, seconds, device, envs_per_robot)
+
+
+def _marked_rows(
+    checkpoint: str | Path, names: list[str], trained: list[str], seconds: float, device: str, envs_per_robot: int
+) -> list[dict[str, Any]]:
+    """One rollout of ``names`` (``envs_per_robot`` envs each), a summary row per robot with ``trained`` set to
+    "yes" or "held out" by whether it is among ``trained``."""
+    policy_env = make_policy_env(checkpoint, names, device=device, envs_per_robot=envs_per_robot)
     rec = record_rollout(policy_env, seconds)
     masses = robot_masses(policy_env.env)
     rows = [robot_summary(rec, name, masses[name]) for name in rec.robot_names]

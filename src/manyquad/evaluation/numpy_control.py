@@ -13,7 +13,7 @@ The constants repeat the kernels' (numpy cannot import Warp modules); ``tests/ev
 
 from __future__ import annotations
 
-from typing import cast
+from typing import Any, cast
 
 import numpy as np
 
@@ -153,6 +153,18 @@ def clamp_angle(q: np.ndarray, lower: np.ndarray, upper: np.ndarray) -> np.ndarr
     """Clamp angles [rad] to [lower, upper] modulo 2 pi, via the representative nearest the range's centre."""
     mid = _c(0.5, q) * (lower + upper)
     return np.clip(mid + wrap_pi(q - mid), lower, upper)
+
+
+def leg_arrays(geometry: Any, dtype: Any = np.float64) -> dict[str, np.ndarray]:
+    """The ``geometry`` dict of :func:`leg_fk` and :func:`leg_ik` from a ``LegGeometry``: the link vectors (4, 3)
+    and the knee signs (4,) in ``dtype``, the segment counts (4,) as int32."""
+    arrays = {
+        key: np.asarray(getattr(geometry, key), dtype=dtype).reshape(LEG_COUNT, 3)
+        for key in ("hip_pos", "abd_offset", "thigh", "calf", "foot")
+    }
+    arrays["segments"] = np.asarray(geometry.segments, dtype=np.int32)
+    arrays["knee_sign"] = np.asarray(geometry.knee_sign, dtype=dtype)
+    return arrays
 
 
 def leg_fk(geometry: dict[str, np.ndarray], joint_q: np.ndarray) -> np.ndarray:

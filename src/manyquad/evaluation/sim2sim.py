@@ -80,24 +80,25 @@ legs)."""
 
 @dataclass(frozen=True, kw_only=True)
 class LoopSettings:
-    """The env's timing, PD law, reset and fall criteria that the native loop reproduces (``EnvConfig``)."""
+    """The env's timing, PD law, reset and fall criteria that the native loop reproduces: built from the policy's
+    ``EnvConfig`` (:meth:`from_env_config`), so that the two sides cannot disagree."""
 
-    physics_dt: float = 0.001
+    physics_dt: float
     """Physics, CPG and PD period [s]; the MJCF's timestep must equal it."""
-    control_dt: float = 0.01
+    control_dt: float
     """Policy period [s]."""
-    velocity_feedforward: bool = True
+    velocity_feedforward: bool
     """The PD tracks the IK targets' rate (``EnvConfig.pd_velocity_feedforward``)."""
-    drop_height: float = 0.01
+    drop_height: float
     """The base starts this far above its nominal height [m]."""
-    episode_length_s: float = 20.0
+    episode_length_s: float
     """Time-out [s]: the robot is reset, no fall counted."""
-    min_height_fraction: float = 0.5
-    max_tilt: float = 1.0
+    min_height_fraction: float
+    max_tilt: float
     """[rad]"""
-    base_contact_height: float = 0.005
+    base_contact_height: float
     """[m]"""
-    foot_contact_height: float = 0.005
+    foot_contact_height: float
     """A foot touches the ground when its sphere's lowest point is this close to it [m]."""
 
     @property

@@ -833,7 +833,7 @@ def _joint_table(
 
 def _paper_and_nominal(raw: dict[str, Any], mass: float, overrides: dict[str, float]) -> tuple[dict, dict]:
     """``[paper]`` by the rule (with overrides) and the nominal pose by IK of each foot under its hip at h."""
-    from manyquad.evaluation.numpy_control import leg_ik
+    from manyquad.evaluation.numpy_control import leg_arrays, leg_ik
 
     tup: dict[str, Any] = {
         k: tuple(v) if isinstance(v, list | tuple | np.ndarray) else v for k, v in raw["leg"].items()
@@ -862,8 +862,9 @@ def _paper_and_nominal(raw: dict[str, Any], mass: float, overrides: dict[str, fl
     paper = {"mass": mass, **rounded, **overrides}
     geometry = draft.leg_geometry()
     target = np.stack([np.zeros(LEG_COUNT), geometry.foot_lateral, np.full(LEG_COUNT, -paper["h"])], axis=1)
-    arrays = {k: getattr(geometry, k) for k in ("abd_offset", "thigh", "calf", "foot", "segments", "knee_sign")}
-    q = leg_ik(arrays, target, geometry.joint_lower.reshape(-1), geometry.joint_upper.reshape(-1)).reshape(LEG_COUNT, n)
+    q = leg_ik(
+        leg_arrays(geometry), target, geometry.joint_lower.reshape(-1), geometry.joint_upper.reshape(-1)
+    ).reshape(LEG_COUNT, n)
     q_front, q_hind = q[0], q[2]  # the left legs, FL and HL
     posed = dataclasses.replace(
         draft, nominal=dataclasses.replace(draft.nominal, q_front=tuple(q_front), q_hind=tuple(q_hind))

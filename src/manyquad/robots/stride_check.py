@@ -59,10 +59,7 @@ class StrideReach:
 
 def stride_reach(g: LegGeometry, p: StrideParams, fractions: int = 11, phases: int = 72) -> StrideReach:
     """Sample ``fractions`` stride fractions in [0, 1] and ``phases`` phases per leg, solve the IK, measure."""
-    geometry = {key: np.asarray(getattr(g, key), dtype=np.float64) for key in ("hip_pos", "abd_offset")}
-    geometry |= {key: np.asarray(getattr(g, key), dtype=np.float64) for key in ("thigh", "calf", "foot")}
-    geometry["segments"] = np.asarray(g.segments, dtype=np.int32)
-    geometry["knee_sign"] = np.asarray(g.knee_sign, dtype=np.float64)
+    geometry = nc.leg_arrays(g)
     lower = np.asarray(g.joint_lower, dtype=np.float64).reshape(-1)
     upper = np.asarray(g.joint_upper, dtype=np.float64).reshape(-1)
     hfe = geometry["hip_pos"] + geometry["abd_offset"]  # the HFE joint at zero abduction, base frame
