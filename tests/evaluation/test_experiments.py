@@ -27,6 +27,20 @@ def test_heldout_table(checkpoint, tmp_path):
     assert "held out" in stdout
 
 
+def test_heldout_baseline_plays_the_same_initial_states(checkpoint, tmp_path):
+    """The baseline policy plays the same robots from the same initial states: against itself, every ratio is 1."""
+    out = tmp_path / "heldout.json"
+    argv = ["experiment", "heldout", "--checkpoint", checkpoint, "--baseline", checkpoint, "--seconds", 0.3]
+    stdout = run_cli([*argv, "--envs", 1, "--json", out])
+    rows = json.loads(out.read_text())["rows"]
+    assert len(rows) == 5 and "v / baseline" in stdout
+    for row in rows:
+        assert row["baseline_forward_velocity"] == pytest.approx(row["forward_velocity"], abs=1e-9)
+        assert row["baseline_falls"] == row["falls"]
+        if abs(row["forward_velocity"]) > 1e-6:
+            assert row["velocity_ratio"] == pytest.approx(1.0)
+
+
 def test_payload_table(checkpoint, tmp_path):
     out = tmp_path / "payload.json"
     argv = ["experiment", "payload", "--checkpoint", checkpoint, "--loads", "0,15", "--seconds", 0.5, "--json", out]

@@ -19,6 +19,11 @@ from manyquad.cli.args import (
 from manyquad.errors import ManyquadError
 
 HELDOUT_COLUMNS = (("trained", "trained", "{}"),)
+HELDOUT_BASELINE_COLUMNS = (
+    ("baseline_forward_velocity", "v baseline [m/s]", "{:.2f}"),
+    ("velocity_ratio", "v / baseline", "{:.0%}"),
+    ("baseline_falls", "falls baseline", "{}"),
+)
 PAYLOAD_COLUMNS = (("load_kg", "load [kg]", "{:.1f}"), ("load_fraction", "load/mass", "{:.0%}"))
 TERRAIN_COLUMNS = (("ground", "ground", "{}"),)
 
@@ -57,6 +62,13 @@ def add_parser(subparsers: argparse._SubParsersAction) -> None:
     ex = subparsers.add_parser("experiment", help="the paper's experiments: heldout, payload, terrain, zero-shot")
     which = ex.add_subparsers(dest="experiment", required=True)
     held = which.add_parser("heldout", help="the trained robots and the held-out hyq, dog3, b1")
+    held.add_argument(
+        "--baseline",
+        type=Path,
+        default=None,
+        help="a policy trained on every robot (e.g. policies/fast_h200.pt): its figures on the same robots, and"
+        " the velocity ratio",
+    )
     zero = which.add_parser("zero-shot", help="robots the policy was not trained on (USD files or names), as heldout")
     zero.add_argument("--robots", required=True, help="robot .usda files and/or library names, separated by commas")
     payload = which.add_parser("payload", help="velocity and falls of one robot carrying loads on its base")
@@ -239,9 +251,14 @@ def _heldout(args: argparse.Namespace) -> int:
     _check(args)
     from manyquad.evaluation.experiments import heldout
 
-    rows = heldout(args.checkpoint, seconds=args.seconds, device=args.device, envs_per_robot=args.envs)
+    rows = heldout(
+        args.checkpoint, seconds=args.seconds, device=args.device, envs_per_robot=args.envs, baseline=args.baseline
+    )
     title = f"held-out robots: policy {args.checkpoint}, {args.seconds:g} s per robot"
-    return _print_rows(args, title, rows, HELDOUT_COLUMNS)
+    if args.baseline is None:
+        return _print_rows(args, title, rows, HELDOUT_COLUMNS)
+    title += f"; baseline (every robot trained) {args.baseline}"
+    return _print_rows(args, title, rows, HELDOUT_COLUMNS + HELDOUT_BASELINE_COLUMNS)
 
 
 def _payload(args: argparse.Namespace) -> int:

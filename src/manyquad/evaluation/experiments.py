@@ -28,13 +28,34 @@ def heldout(
     device: str = "cpu",
     held_out: Sequence[str] = HELD_OUT,
     envs_per_robot: int = 8,
+    baseline: str | Path | None = None,
 ) -> list[dict[str, Any]]:
     """Every robot the policy was trained on and the held-out ones, ``envs_per_robot`` envs each (means);
-    ``trained`` marks which is which."""
+    ``trained`` marks which is which.
+
+    With a ``baseline`` checkpoint (the policy trained on every robot), each row also gets that policy's figures on
+    the same robots from the same initial states (``baseline_forward_velocity``, ``baseline_falls``,
+    ``baseline_tilt_deg``) and ``velocity_ratio``: this policy's velocity over the baseline's, the cost of
+    generalization (the paper's claim: a held-out robot keeps most of it).
+    """
     trained = list(load_policy_checkpoint(checkpoint, device)[1].env.robots)
     names = trained + [name for name in held_out if name not in trained]
     rows = _marked_rows(checkpoint, names, trained, seconds, device, envs_per_robot)
+    if baseline is not None:
+        base_rows = _marked_rows(baseline, names, [], seconds, device, envs_per_robot)
+        _add_baseline(rows, {row["robot"]: row for row in base_rows})
     return sorted(rows, key=lambda row: (row["trained"] == "held out", row["robot"]))
+
+
+def _add_baseline(rows: list[dict[str, Any]], base: dict[str, dict[str, Any]]) -> None:
+    """Copy the baseline policy's velocity, falls and tilt into each row, with the velocity ratio."""
+    for row in rows:
+        other = base[row["robot"]]
+        v_base = other["forward_velocity"]
+        row["baseline_forward_velocity"] = v_base
+        row["baseline_falls"] = other["falls"]
+        row["baseline_tilt_deg"] = other["tilt_deg"]
+        row["velocity_ratio"] = row["forward_velocity"] / v_base if abs(v_base) > 1e-6 else None
 
 
 def zero_shot(
