@@ -269,7 +269,7 @@ def test_cli_import_then_author(tmp_path, capsys):
     usda = tmp_path / "my_anymal.usda"
     assert main(["robots", "author", str(out), "-o", str(usda)]) == 0
     params = read_robot_params(usda)
-    assert (params.name, params.dof, params.kp) == ("my_anymal", 12, 430.0)
+    assert (params.name, params.dof, params.paper.kp) == ("my_anymal", 12, 430.0)
     assert main([*argv, "--name", "other"]) == 2
     assert "must match the output file's name" in capsys.readouterr().err
 

@@ -45,16 +45,14 @@ def test_imported_model_matches_spec(name):
     np.testing.assert_allclose(np.array(b.joint_effort_limit)[dofs], np.tile(spec.joints.max_torque, 4), rtol=1e-6)
     np.testing.assert_allclose(np.array(b.joint_armature)[dofs], np.tile(spec.joints.armature, 4), atol=1e-7)
     np.testing.assert_allclose(np.array(b.joint_target_ke)[dofs], spec.paper.kp, rtol=1e-5)
-    # Parameters read back from the manyquad:* attributes.
+    # Parameters read back from the manyquad:* attributes, in the controller's per-leg form.
     p = asset.params
-    assert (p.h, p.step_length, p.clearance, p.penetration, p.x_offset) == (
-        spec.paper.h,
-        spec.paper.step_length,
-        spec.paper.clearance,
-        spec.paper.penetration,
-        spec.paper.x_offset,
-    )
-    np.testing.assert_allclose(p.nominal_q, np.stack([spec.nominal_q(i) for i in range(4)]))
+    assert p.paper == spec.paper
+    assert (p.foot_radius, p.nominal_base_z) == (spec.leg.foot_radius, spec.nominal.base_z)
+    np.testing.assert_array_equal(p.knee_sign, [spec.knee_sign(i) for i in range(4)])
+    np.testing.assert_array_equal(p.nominal_q, np.stack([spec.nominal_q(i) for i in range(4)]))
+    np.testing.assert_array_equal(p.max_torque, np.tile(spec.joints.max_torque, (4, 1)))
+    np.testing.assert_array_equal(p.max_velocity, np.tile(spec.joints.max_velocity, (4, 1)))
 
 
 def test_inertia_is_positive_definite_and_aligned():

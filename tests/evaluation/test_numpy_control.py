@@ -90,7 +90,7 @@ def test_pattern_ik_and_fk_match(controllers):
         c.compute_targets()
         r, theta = c.r.numpy(), c.theta.numpy()
         for w in range(n):
-            p = c.group.assets[c.group.world_robot_np[w]].params
+            p = c.group.assets[c.group.world_robot_np[w]].params.paper
             target = nc.foot_target_hip(
                 r[w], theta[w], p.h, p.step_length, p.clearance, p.penetration, p.x_offset, c.y_lateral.numpy()[w]
             )

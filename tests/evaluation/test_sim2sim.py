@@ -106,7 +106,7 @@ def test_exported_mjcf_steps_like_newton(mjcf_dir, name):
     tau_max = p.max_torque.reshape(-1)
 
     def pd(target, q, qd):
-        return np.clip(p.kp * (target - q) - p.kd * qd, -tau_max, tau_max)
+        return np.clip(p.paper.kp * (target - q) - p.paper.kd * qd, -tau_max, tau_max)
 
     worst = 0.0
     for k in range(300):

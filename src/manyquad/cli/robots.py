@@ -80,9 +80,9 @@ def robot_rows(usd_dir: Path) -> list[dict]:
                 "morphology": p.morphology,
                 "dof": p.dof,
                 "mass_kg": round(_usd_mass(path), 3),
-                "h_m": p.h,
-                "kp": p.kp,
-                "kd": p.kd,
+                "h_m": p.paper.h,
+                "kp": p.paper.kp,
+                "kd": p.paper.kd,
                 "path": str(path),
             }
         )
@@ -124,7 +124,7 @@ def _check(args: argparse.Namespace) -> int:
     group = build_group([name], {name: 1}, {name: asset}, args.device, SimConfig(control_mode=args.control))
     result = hold_standing_pose(group, args.seconds)[0]
     print(f"robot      {name} ({asset.params.display_name}), {asset.params.dof} joints, {asset.total_mass:.3f} kg")
-    gains = f"Kp={asset.params.kp}, Kd={asset.params.kd}"
+    gains = f"Kp={asset.params.paper.kp}, Kd={asset.params.paper.kd}"
     print(f"held       nominal pose for {args.seconds:.1f} s with {gains} ({args.control})")
     ratio = result.base_z / result.expected_z
     print(f"base z     {result.base_z:.4f} m (expected {result.expected_z:.4f} m, {ratio:.1%})")
@@ -132,7 +132,7 @@ def _check(args: argparse.Namespace) -> int:
     print(f"stood      {'yes' if result.stood else 'NO'}")
     from manyquad.robots.stride_check import describe, stride_reach
 
-    print(f"stride     {describe(stride_reach(asset.geometry, asset.params))}")
+    print(f"stride     {describe(stride_reach(asset.geometry, asset.params.paper))}")
     return 0 if result.stood else 1
 
 

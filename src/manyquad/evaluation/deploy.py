@@ -78,9 +78,9 @@ class DeploymentController:
         self.decimation = int(decimation)
         f = self._array
         self.joint_count = int(params.dof)
-        self.h, self.step_length = float(params.h), float(params.step_length)
-        self.clearance, self.penetration = float(params.clearance), float(params.penetration)
-        self.x_offset = float(params.x_offset)
+        self.h, self.step_length = float(params.paper.h), float(params.paper.step_length)
+        self.clearance, self.penetration = float(params.paper.clearance), float(params.paper.penetration)
+        self.x_offset = float(params.paper.x_offset)
         self.geometry = nc.leg_arrays(geometry, self.dtype)
         self.joint_lower = f(geometry.joint_lower).reshape(-1)
         self.joint_upper = f(geometry.joint_upper).reshape(-1)

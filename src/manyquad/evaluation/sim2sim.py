@@ -215,7 +215,7 @@ class NativeLoop:
         self.controller = DeploymentController(
             asset.params, asset.geometry, onnx_path, physics_dt=settings.physics_dt, decimation=settings.substeps
         )
-        self.kp, self.kd = float(asset.params.kp), float(asset.params.kd)
+        self.kp, self.kd = float(asset.params.paper.kp), float(asset.params.paper.kd)
         self.tau_max = asset.params.max_torque.reshape(-1)
         self.feedforward = 1.0 if settings.velocity_feedforward else 0.0
         self.com_b = m.body_ipos[robot.base_body].copy()  # the base's centre of mass in its frame

@@ -3,8 +3,8 @@
 Layout of every file (the loader checks it):
 
 - ``/Robot``: ``UsdPhysics.ArticulationRootAPI``, self-collision off, and the robot's parameters
-  as ``manyquad:*`` custom attributes (see :data:`ROBOT_ATTRIBUTES`), so that the file alone
-  carries everything the tool needs.
+  as ``manyquad:*`` custom attributes (:data:`ROBOT_ATTRIBUTES`: the spec fields declared with a ``usd``
+  attribute in :mod:`manyquad.robots.spec`), so that the file alone carries everything the tool needs.
 - Bodies, flat siblings under ``/Robot``: ``base``, then per leg ``<LEG>_hip``, ``<LEG>_thigh``,
   ``<LEG>_calf`` (and ``<LEG>_foot`` on 16-joint robots), LEG in FL, FR, HL, HR. Each body's
   origin is its parent joint; all frames are aligned with the base at zero joint angles.
@@ -19,47 +19,97 @@ The robot is placed with straight legs standing on z = 0, so a USD viewer shows 
 
 from __future__ import annotations
 
+import dataclasses
 import math
+from collections.abc import Mapping
 from pathlib import Path
+from typing import Any
 
 import newton_usd_schemas  # noqa: F401  (registers Newton's schemas: their attributes are then not "custom")
 import numpy as np
 from pxr import Gf, Sdf, Usd, UsdGeom, UsdPhysics
 
 from manyquad.robots import inertia
-from manyquad.robots.spec import JOINT_NAMES, LEG_COUNT, LEG_NAMES, RobotSpec
+from manyquad.robots.spec import (
+    FRONT_LEGS,
+    JOINT_NAMES,
+    KNEE_DIRECTIONS,
+    LEFT_LEGS,
+    LEG_COUNT,
+    LEG_NAMES,
+    SPEC_FIELDS,
+    RobotSpec,
+    SpecField,
+)
 
 USD_SCHEMA_VERSION = 1
 ROOT_PATH = "/Robot"
 NAMESPACE = "manyquad"
 
-# Robot prim attributes: name -> (USD type, reader of the spec). Lists are leg-major (FL, FR, HL, HR).
-ROBOT_ATTRIBUTES = {
-    "schemaVersion": (Sdf.ValueTypeNames.Int, lambda s: USD_SCHEMA_VERSION),
-    "name": (Sdf.ValueTypeNames.String, lambda s: s.name),
-    "displayName": (Sdf.ValueTypeNames.String, lambda s: s.display_name),
-    "morphology": (Sdf.ValueTypeNames.Int, lambda s: s.morphology),
-    "dof": (Sdf.ValueTypeNames.Int, lambda s: s.dof),
-    "paperMass": (Sdf.ValueTypeNames.Double, lambda s: s.paper.mass),
-    "pattern:height": (Sdf.ValueTypeNames.Double, lambda s: s.paper.h),
-    "pattern:stepLength": (Sdf.ValueTypeNames.Double, lambda s: s.paper.step_length),
-    "pattern:clearance": (Sdf.ValueTypeNames.Double, lambda s: s.paper.clearance),
-    "pattern:penetration": (Sdf.ValueTypeNames.Double, lambda s: s.paper.penetration),
-    "pattern:xOffset": (Sdf.ValueTypeNames.Double, lambda s: s.paper.x_offset),
-    "gains:kp": (Sdf.ValueTypeNames.Double, lambda s: s.paper.kp),
-    "gains:kd": (Sdf.ValueTypeNames.Double, lambda s: s.paper.kd),
-    "footRadius": (Sdf.ValueTypeNames.Double, lambda s: s.leg.foot_radius),
-    "kneeSign": (Sdf.ValueTypeNames.DoubleArray, lambda s: [s.knee_sign(i) for i in range(LEG_COUNT)]),
-    "nominal:jointQ": (
-        Sdf.ValueTypeNames.DoubleArray,
-        lambda s: np.concatenate([s.nominal_q(i) for i in range(LEG_COUNT)]).tolist(),
-    ),
-    "nominal:baseZ": (Sdf.ValueTypeNames.Double, lambda s: s.nominal.base_z),
-    "joint:maxTorque": (Sdf.ValueTypeNames.DoubleArray, lambda s: list(s.joints.max_torque) * LEG_COUNT),
-    "joint:maxVelocity": (Sdf.ValueTypeNames.DoubleArray, lambda s: list(s.joints.max_velocity) * LEG_COUNT),
-    "provenance:sources": (Sdf.ValueTypeNames.StringArray, lambda s: list(s.provenance.sources)),
-    "provenance:estimated": (Sdf.ValueTypeNames.StringArray, lambda s: list(s.provenance.estimated)),
+USD_TYPES = {
+    "str": Sdf.ValueTypeNames.String,
+    "int": Sdf.ValueTypeNames.Int,
+    "float": Sdf.ValueTypeNames.Double,
+    "tuple[str, ...]": Sdf.ValueTypeNames.StringArray,
+    "tuple[float, ...]": Sdf.ValueTypeNames.DoubleArray,
 }
+"""A robot-prim attribute's USD type by its spec field's annotation; per-leg attributes are ``double[]``."""
+
+
+def _robot_attributes() -> dict[str, tuple[SpecField, ...]]:
+    attributes: dict[str, list[SpecField]] = {}
+    for f in SPEC_FIELDS:
+        if f.schema.usd is not None:
+            attributes.setdefault(f.schema.usd, []).append(f)
+    return {name: tuple(fields) for name, fields in attributes.items()}
+
+
+ROBOT_ATTRIBUTES: dict[str, tuple[SpecField, ...]] = _robot_attributes()
+"""The robot prim's attributes ``manyquad:<name>`` and the spec fields each carries (one, or a per-leg front/hind
+pair), from the spec's declaration (``schema(usd=...)`` in :mod:`manyquad.robots.spec`), in spec order. The prim
+also carries ``manyquad:schemaVersion`` (:data:`USD_SCHEMA_VERSION`)."""
+
+
+def usd_type(f: SpecField) -> Sdf.ValueTypeName:
+    """The USD type of the attribute that carries ``f``."""
+    if f.schema.legs is not None:
+        return Sdf.ValueTypeNames.DoubleArray
+    if f.type_name not in USD_TYPES:
+        raise TypeError(f"{f.where}: no USD type for a {f.type_name} attribute (add one to USD_TYPES)")
+    return USD_TYPES[f.type_name]
+
+
+def leg_rows(values: Mapping[str, Any], fields: tuple[SpecField, ...]) -> np.ndarray:
+    """(4, k) values of a per-leg attribute, legs FL, FR, HL, HR, from its fields' values in ``values`` (a spec as
+    nested mapping, ``dataclasses.asdict(spec)``): the layout :attr:`Schema.legs` describes."""
+    by_legs = {f.schema.legs: f.get(values) for f in fields}
+    rows = []
+    for leg in range(LEG_COUNT):
+        pair = "all" not in by_legs
+        value = by_legs["all"] if not pair else by_legs["front" if leg in FRONT_LEGS else "hind"]
+        if isinstance(value, str):
+            rows.append([KNEE_DIRECTIONS[value]])
+            continue
+        row = [float(v) for v in value]
+        if pair and leg not in LEFT_LEGS:  # joint angles: the right legs negate the abduction
+            row[0] = -row[0]
+        rows.append(row)
+    return np.array(rows, dtype=np.float64)
+
+
+def usd_values(values: Mapping[str, Any]) -> dict[str, Any]:
+    """The robot prim's ``manyquad:*`` attribute values of a spec given as nested mapping (``dataclasses.asdict``):
+    name -> value, lists for arrays. A field at its default is left out: the reader gives the default back."""
+    out: dict[str, Any] = {}
+    for name, fields in ROBOT_ATTRIBUTES.items():
+        f = fields[0]
+        value = f.get(values)
+        if f.schema.legs is not None:
+            out[name] = leg_rows(values, fields).reshape(-1).tolist()
+        elif value != f.default:
+            out[name] = list(value) if isinstance(value, tuple) else value
+    return out
+
 
 THIGH_RADIUS_FRACTION = 0.08
 """Capsule radius as a fraction of the link length (thigh capped at 1.5 foot radii)."""
@@ -93,12 +143,11 @@ def author_stage(spec: RobotSpec) -> Usd.Stage:
     root_prim.AddAppliedSchema("NewtonArticulationRootAPI")
     root_prim.CreateAttribute("newton:selfCollisionEnabled", Sdf.ValueTypeNames.Bool).Set(False)
     root_prim.SetDocumentation(f"{spec.display_name}, authored by manyquad from {spec.source}")
-    for name, (value_type, read) in ROBOT_ATTRIBUTES.items():
-        root_prim.CreateAttribute(f"{NAMESPACE}:{name}", value_type, custom=True).Set(read(spec))
-    if spec.provenance.notes:
-        root_prim.CreateAttribute(f"{NAMESPACE}:provenance:notes", Sdf.ValueTypeNames.String, custom=True).Set(
-            spec.provenance.notes
-        )
+    version = root_prim.CreateAttribute(f"{NAMESPACE}:schemaVersion", Sdf.ValueTypeNames.Int, custom=True)
+    version.Set(USD_SCHEMA_VERSION)
+    for name, value in usd_values(dataclasses.asdict(spec)).items():
+        value_type = usd_type(ROBOT_ATTRIBUTES[name][0])
+        root_prim.CreateAttribute(f"{NAMESPACE}:{name}", value_type, custom=True).Set(value)
 
     origin = np.array([0.0, 0.0, straight_leg_height(spec)])
     base_props = inertia.box(spec.base.mass, np.array(spec.base.box), np.array(spec.base.box_offset))

@@ -13,9 +13,10 @@ from __future__ import annotations
 import dataclasses
 import math
 import tomllib
+from collections.abc import Mapping
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import Any, TypedDict
+from typing import Any, Literal, TypedDict
 
 import numpy as np
 
@@ -63,33 +64,70 @@ class SpecError(ManyquadError, ValueError):
         super().__init__(f"{source}: {field_name}: {message}")
 
 
+# ---------------------------------------------------------------------------------------------
+# The schema: each field of the spec dataclasses below declares, once, what the rest of the tool reads of it.
+# Name, type and default are the dataclass field's; meaning and unit its docstring (docs/robot_spec_fields.md);
+# the TOML key is its name, in the table of its class (TABLES); the metadata of ``field(metadata=schema(...))``
+# gives its range (checked by the loader and the USD reader) and its attribute in a robot USD file (written by
+# robots/authoring.py, read by robots/usd_reader.py).
+
+Bound = Literal["positive", "non-negative"]
+Legs = Literal["all", "front", "hind"]
+
+
+@dataclass(frozen=True)
+class Schema:
+    """What a spec field declares beyond its name, type, default and docstring."""
+
+    bound: Bound | None = None
+    """The value (each entry of a list) must be > 0 ("positive") or >= 0 ("non-negative")."""
+    usd: str | None = None
+    """The robot prim's attribute ``manyquad:<usd>`` that carries the field in a robot USD file; None: the file
+    carries it in its physics prims only (geometry, masses, limits, armature), or not at all."""
+    legs: Legs | None = None
+    """A per-leg attribute: one value, or one row of joint values, per leg (FL, FR, HL, HR). "all": every leg has
+    the field's value; "front"/"hind": the front (hind) legs have this field's value and the other two legs that of
+    the field with the other ``_front``/``_hind`` suffix and the same attribute. Joint angles negate the abduction
+    on the right legs (:meth:`RobotSpec.nominal_q`); knee directions are written as their signs
+    (:data:`KNEE_DIRECTIONS`)."""
+
+
+def schema(*, bound: Bound | None = None, usd: str | None = None, legs: Legs | None = None) -> dict[str, Schema]:
+    """The metadata of a spec field: ``h: float = field(metadata=schema(bound="positive", usd="pattern:height"))``."""
+    return {"schema": Schema(bound=bound, usd=usd, legs=legs)}
+
+
+POSITIVE = schema(bound="positive")
+NON_NEGATIVE = schema(bound="non-negative")
+
+
 @dataclass(frozen=True, kw_only=True)
 class PaperParams:
     """The paper's Table I for one robot, in SI units; fixed during training."""
 
-    mass: float
+    mass: float = field(metadata=schema(bound="positive", usd="paperMass"))
     """Robot mass the paper reports [kg]."""
-    h: float
+    h: float = field(metadata=schema(bound="positive", usd="pattern:height"))
     """Nominal height: hip-pitch axis to foot-sphere centre [m]."""
-    step_length: float
+    step_length: float = field(metadata=schema(bound="positive", usd="pattern:stepLength"))
     """Nominal step length L_step [m]."""
-    clearance: float
+    clearance: float = field(metadata=schema(bound="positive", usd="pattern:clearance"))
     """Maximum foot clearance in swing L_clrnc [m]."""
-    penetration: float
+    penetration: float = field(metadata=schema(bound="non-negative", usd="pattern:penetration"))
     """Maximum ground penetration in stance L_pntr [m]."""
-    x_offset: float
+    x_offset: float = field(metadata=schema(bound="non-negative", usd="pattern:xOffset"))
     """Outward x offset of the oscillation's centre x_off [m] (+ front legs, - hind legs)."""
-    kp: float
+    kp: float = field(metadata=schema(bound="positive", usd="gains:kp"))
     """Joint stiffness [N m/rad]."""
-    kd: float
+    kd: float = field(metadata=schema(bound="positive", usd="gains:kd"))
     """Joint damping [N m s/rad]."""
 
 
 @dataclass(frozen=True, kw_only=True)
 class BaseParams:
-    mass: float
+    mass: float = field(metadata=POSITIVE)
     """Base (trunk) mass [kg]."""
-    box: tuple[float, float, float]
+    box: tuple[float, float, float] = field(metadata=POSITIVE)
     """Collision and inertia box, full extents (x, y, z) [m]."""
     box_offset: tuple[float, float, float] = (0.0, 0.0, 0.0)
     """Box centre in the base frame [m]; also the base's centre of mass."""
@@ -111,17 +149,17 @@ class LegParams:
     """Ankle -> foot-sphere centre (16-DoF robots only)."""
     hind_mirror_x: bool
     """Hind legs negate the x of abd/thigh/calf/foot vectors (not only of hip_pos)."""
-    foot_radius: float
+    foot_radius: float = field(metadata=schema(bound="positive", usd="footRadius"))
     """Foot-sphere radius [m]."""
-    hip_mass: float
+    hip_mass: float = field(metadata=POSITIVE)
     """Hip link (HAA -> HFE) mass [kg]."""
-    thigh_mass: float
+    thigh_mass: float = field(metadata=POSITIVE)
     """Thigh link (HFE -> KFE) mass [kg]."""
-    calf_mass: float
+    calf_mass: float = field(metadata=POSITIVE)
     """Calf link (KFE -> foot, or -> ankle) mass [kg]."""
-    foot_mass: float
+    foot_mass: float = field(metadata=NON_NEGATIVE)
     """Foot-sphere mass, lumped into the last link (the calf, or the foot segment)."""
-    foot_segment_mass: float | None = None
+    foot_segment_mass: float | None = field(default=None, metadata=POSITIVE)
     """Mass of the foot segment between ankle and foot (16-DoF robots only)."""
 
 
@@ -143,15 +181,15 @@ class JointParams:
     """Ankle range of the front legs [rad] (16-DoF robots only)."""
     ankle_limits_hind: tuple[float, float] | None = None
     """Ankle range of the hind legs [rad] (16-DoF robots only)."""
-    max_torque: tuple[float, ...]
+    max_torque: tuple[float, ...] = field(metadata=schema(bound="positive", usd="joint:maxTorque", legs="all"))
     """Torque limit per leg joint [N m]."""
-    max_velocity: tuple[float, ...]
+    max_velocity: tuple[float, ...] = field(metadata=schema(bound="positive", usd="joint:maxVelocity", legs="all"))
     """Velocity limit per leg joint [rad/s]."""
-    armature: tuple[float, ...]
+    armature: tuple[float, ...] = field(metadata=NON_NEGATIVE)
     """Reflected rotor inertia per leg joint [kg m^2] (keeps explicit PD stable on light links)."""
-    knee_front: str
+    knee_front: str = field(metadata=schema(usd="kneeSign", legs="front"))
     """Knee apex direction of the front legs: "backward" (knee < 0, elbow-up) or "forward"."""
-    knee_hind: str
+    knee_hind: str = field(metadata=schema(usd="kneeSign", legs="hind"))
     """Knee apex direction of the hind legs: "backward" or "forward" (morphology 2: forward)."""
     ankle_front: str | None = None
     """Ankle apex direction of the front legs (16-DoF robots only): "backward" or "forward"."""
@@ -161,11 +199,11 @@ class JointParams:
 
 @dataclass(frozen=True, kw_only=True)
 class NominalPose:
-    q_front: tuple[float, ...]
+    q_front: tuple[float, ...] = field(metadata=schema(usd="nominal:jointQ", legs="front"))
     """Standing joint angles of the front-left leg [rad]."""
-    q_hind: tuple[float, ...]
+    q_hind: tuple[float, ...] = field(metadata=schema(usd="nominal:jointQ", legs="hind"))
     """Standing joint angles of the hind-left leg [rad]."""
-    base_z: float
+    base_z: float = field(metadata=schema(bound="positive", usd="nominal:baseZ"))
     """Base height when standing in this pose [m]."""
     origin: str
     """Where the pose comes from (a source, or derived by IK at the paper's h)."""
@@ -173,13 +211,13 @@ class NominalPose:
 
 @dataclass(frozen=True, kw_only=True)
 class Provenance:
-    sources: tuple[str, ...]
+    sources: tuple[str, ...] = field(metadata=schema(usd="provenance:sources"))
     """Where the numbers come from (repository@commit:path, paper tables, datasheets)."""
-    estimated: tuple[str, ...]
+    estimated: tuple[str, ...] = field(metadata=schema(usd="provenance:estimated"))
     """Fields that are estimates, not read from a source: kept visible for every user of the spec."""
-    notes: str = ""
+    notes: str = field(default="", metadata=schema(usd="provenance:notes"))
     """Free text: decisions and caveats of this spec."""
-    leg_scale_applied: float = 1.0
+    leg_scale_applied: float = field(default=1.0, metadata=POSITIVE)
     """Leg vectors already scaled by this factor from the source (LittleDog: 1.25)."""
 
 
@@ -210,13 +248,13 @@ class LegGeometry:
 
 @dataclass(frozen=True, kw_only=True)
 class RobotSpec:
-    name: str
+    name: str = field(metadata=schema(usd="name"))
     """Identifier: lower case, the file's stem (``a1``)."""
-    display_name: str
+    display_name: str = field(metadata=schema(usd="displayName"))
     """Human-readable name (``Unitree A1``)."""
-    morphology: int
+    morphology: int = field(metadata=schema(usd="morphology"))
     """1: 3-DoF legs, knees back; 2: front knees back, hind knees forward (ANYmal's X); 3: 4-DoF legs."""
-    dof: int
+    dof: int = field(metadata=schema(usd="dof"))
     """Leg joints in all: 12 (morphologies 1 and 2) or 16 (morphology 3)."""
     paper: PaperParams
     base: BaseParams
@@ -336,7 +374,7 @@ def _rot_y(a: float) -> np.ndarray:
 # Parsing and validation
 
 
-_TABLES: dict[str, type] = {
+TABLES: dict[str, type] = {
     "paper": PaperParams,
     "base": BaseParams,
     "leg": LegParams,
@@ -344,25 +382,85 @@ _TABLES: dict[str, type] = {
     "nominal": NominalPose,
     "provenance": Provenance,
 }
-_TOP_LEVEL = {"name", "display_name", "morphology", "dof", *_TABLES}
+"""Each table of a spec file and the dataclass it is read into, in file order."""
+
+
+@dataclass(frozen=True)
+class SpecField:
+    """One key of a spec file: a field of :class:`RobotSpec` (``table == ""``) or of the class of one of its tables."""
+
+    table: str
+    field: dataclasses.Field
+
+    @property
+    def name(self) -> str:
+        return self.field.name
+
+    @property
+    def where(self) -> str:
+        """How messages name the field: ``[paper].h``, or ``name`` at the top level."""
+        return f"[{self.table}].{self.name}" if self.table else self.name
+
+    @property
+    def type_name(self) -> str:
+        """The annotation as written (this module defers annotations), e.g. ``tuple[float, ...]``."""
+        return str(self.field.type)
+
+    @property
+    def schema(self) -> Schema:
+        return self.field.metadata.get("schema", Schema())
+
+    @property
+    def default(self) -> Any:
+        """The default value, or ``dataclasses.MISSING`` for a required field."""
+        if self.field.default_factory is not dataclasses.MISSING:
+            return self.field.default_factory()
+        return self.field.default
+
+    def get(self, values: Mapping[str, Any]) -> Any:
+        """The field's value in a nested mapping of a spec: parsed TOML, or ``dataclasses.asdict(spec)``."""
+        return (values[self.table] if self.table else values)[self.name]
+
+
+SPEC_FIELDS: tuple[SpecField, ...] = (
+    *(SpecField("", f) for f in dataclasses.fields(RobotSpec) if f.name not in TABLES and f.compare),
+    *(SpecField(table, f) for table, cls in TABLES.items() for f in dataclasses.fields(cls)),
+)
+"""Every key of a spec file, in file order: the top-level keys (not ``source``), then each table's."""
+
+
+def bound_error(bound: Bound | None, value: Any) -> str | None:
+    """What breaks ``bound`` in ``value`` (a number or a list of numbers; None passes), or None if nothing does."""
+    if bound is None or value is None:
+        return None
+    entries = value if isinstance(value, tuple | list) else (value,)
+    if bound == "positive" and any(v <= 0.0 for v in entries):
+        return f"must be positive, got {value}"
+    if bound == "non-negative" and any(v < 0.0 for v in entries):
+        return f"must not be negative, got {value}"
+    return None
+
+
+def _base_type(f: SpecField) -> str:
+    """The annotation without ``| None`` (a field that may be None is the ankle's: 16-joint robots only)."""
+    return f.type_name.removesuffix(" | None")
 
 
 def _parse_table(source: str, table: str, cls: type, raw: Any) -> Any:
     if not isinstance(raw, dict):
         raise SpecError(source, f"[{table}]", "must be a table")
-    fields = {f.name: f for f in dataclasses.fields(cls)}
-    unknown = sorted(set(raw) - set(fields))
+    fields = [f for f in SPEC_FIELDS if f.table == table]
+    unknown = sorted(set(raw) - {f.name for f in fields})
     if unknown:
-        raise SpecError(source, f"[{table}].{unknown[0]}", f"unknown field (known: {', '.join(fields)})")
+        known = ", ".join(f.name for f in fields)
+        raise SpecError(source, f"[{table}].{unknown[0]}", f"unknown field (known: {known})")
     values = {}
-    for name, f in fields.items():
-        where = f"[{table}].{name}"
-        if name not in raw:
-            has_default = f.default is not dataclasses.MISSING or f.default_factory is not dataclasses.MISSING
-            if not has_default:
-                raise SpecError(source, where, "missing required field")
+    for f in fields:
+        if f.name not in raw:
+            if f.default is dataclasses.MISSING:
+                raise SpecError(source, f.where, "missing required field")
             continue
-        values[name] = _coerce(source, where, raw[name], str(f.type))
+        values[f.name] = _coerce(source, f.where, raw[f.name], f.type_name)
     return cls(**values)
 
 
@@ -399,31 +497,25 @@ def _coerce(source: str, where: str, value: Any, type_name: str) -> Any:
 
 def spec_from_dict(raw: dict[str, Any], source: str = "<memory>") -> RobotSpec:
     """Build and validate a spec from parsed TOML; ``source`` names the file in errors."""
-    unknown = sorted(set(raw) - _TOP_LEVEL)
+    top_level = [f for f in SPEC_FIELDS if not f.table]
+    unknown = sorted(set(raw) - {f.name for f in top_level} - set(TABLES))
     if unknown:
         raise SpecError(source, unknown[0], "unknown field")
-    for key in ("name", "display_name", "morphology", "dof"):
-        if key not in raw:
-            raise SpecError(source, key, "missing required field")
-    for key in ("name", "display_name"):
-        if not isinstance(raw[key], str) or not raw[key]:
-            raise SpecError(source, key, "must be a non-empty string")
-    for key in ("morphology", "dof"):
-        if not isinstance(raw[key], int) or isinstance(raw[key], bool):
-            raise SpecError(source, key, f"must be an integer, got {raw[key]!r}")
+    for f in top_level:
+        if f.name not in raw:
+            raise SpecError(source, f.name, "missing required field")
+    for f in top_level:
+        value = raw[f.name]
+        if f.type_name == "str" and (not isinstance(value, str) or not value):
+            raise SpecError(source, f.name, "must be a non-empty string")
+        if f.type_name == "int" and (not isinstance(value, int) or isinstance(value, bool)):
+            raise SpecError(source, f.name, f"must be an integer, got {value!r}")
     tables = {}
-    for table, cls in _TABLES.items():
+    for table, cls in TABLES.items():
         if table not in raw:
             raise SpecError(source, f"[{table}]", "missing required table")
         tables[table] = _parse_table(source, table, cls, raw[table])
-    spec = RobotSpec(
-        name=raw["name"],
-        display_name=raw["display_name"],
-        morphology=raw["morphology"],
-        dof=raw["dof"],
-        source=source,
-        **tables,
-    )
+    spec = RobotSpec(**{f.name: raw[f.name] for f in top_level}, **tables, source=source)
     validate(spec)
     return spec
 
@@ -440,8 +532,9 @@ def validate(spec: RobotSpec) -> None:
         raise SpecError(src, "dof", f"morphology {spec.morphology} has {morph['dof']} joints, got {spec.dof}")
     n = spec.joints_per_leg
 
-    _validate_positive(spec)
-    _validate_shapes(spec, n)
+    values = dataclasses.asdict(spec)
+    _validate_bounds(spec, values)
+    _validate_shapes(spec, values, n)
 
     j = spec.joints
     for where, direction, expected in (
@@ -457,10 +550,10 @@ def validate(spec: RobotSpec) -> None:
             if ankle not in KNEE_DIRECTIONS:
                 raise SpecError(src, where, f"must be 'backward' or 'forward', got {ankle!r}")
 
-    for name in (f.name for f in dataclasses.fields(JointParams) if f.name.endswith("limits") or "_limits_" in f.name):
-        lim = getattr(j, name)
-        if lim is not None and lim[0] >= lim[1]:
-            raise SpecError(src, f"[joints].{name}", f"lower limit {lim[0]} must be below upper limit {lim[1]}")
+    for f in SPEC_FIELDS:
+        lim = f.get(values)
+        if _base_type(f) == "tuple[float, float]" and lim is not None and lim[0] >= lim[1]:
+            raise SpecError(src, f.where, f"lower limit {lim[0]} must be below upper limit {lim[1]}")
 
     # The nominal pose lies inside the limits, on the knee branch of its leg.
     for leg, table_key in ((0, "q_front"), (2, "q_hind")):
@@ -500,81 +593,39 @@ def validate(spec: RobotSpec) -> None:
         )
 
 
-def _validate_positive(spec: RobotSpec) -> None:
-    src = spec.source
-    checks = [
-        ("[paper].mass", spec.paper.mass),
-        ("[paper].h", spec.paper.h),
-        ("[paper].step_length", spec.paper.step_length),
-        ("[paper].clearance", spec.paper.clearance),
-        ("[paper].kp", spec.paper.kp),
-        ("[paper].kd", spec.paper.kd),
-        ("[base].mass", spec.base.mass),
-        ("[leg].foot_radius", spec.leg.foot_radius),
-        ("[leg].hip_mass", spec.leg.hip_mass),
-        ("[leg].thigh_mass", spec.leg.thigh_mass),
-        ("[leg].calf_mass", spec.leg.calf_mass),
-        ("[nominal].base_z", spec.nominal.base_z),
-    ]
-    if spec.leg.foot_segment_mass is not None:
-        checks.append(("[leg].foot_segment_mass", spec.leg.foot_segment_mass))
-    for where, value in checks:
-        if value <= 0.0:
-            raise SpecError(src, where, f"must be positive, got {value}")
-    for where, value in (
-        ("[paper].penetration", spec.paper.penetration),
-        ("[paper].x_offset", spec.paper.x_offset),
-        ("[leg].foot_mass", spec.leg.foot_mass),
-    ):
-        if value < 0.0:
-            raise SpecError(src, where, f"must not be negative, got {value}")
-    if any(v <= 0.0 for v in spec.base.box):
-        raise SpecError(src, "[base].box", f"extents must be positive, got {spec.base.box}")
+def _validate_bounds(spec: RobotSpec, values: Mapping[str, Any]) -> None:
+    """The ranges the fields declare (``schema(bound=...)``), and positive link lengths."""
+    for f in SPEC_FIELDS:
+        message = bound_error(f.schema.bound, f.get(values))
+        if message is not None:
+            raise SpecError(spec.source, f.where, message)
     for key in ("thigh", "calf", "foot"):
         vec = getattr(spec.leg, key)
         if vec is not None and math.hypot(vec[0], vec[2]) <= 0.0:
-            raise SpecError(src, f"[leg].{key}", f"link length (x-z norm) must be positive, got {vec}")
-    for key in ("max_torque", "max_velocity"):
-        if any(v <= 0.0 for v in getattr(spec.joints, key)):
-            raise SpecError(src, f"[joints].{key}", f"must be positive, got {getattr(spec.joints, key)}")
-    if any(v < 0.0 for v in spec.joints.armature):
-        raise SpecError(src, "[joints].armature", f"must not be negative, got {spec.joints.armature}")
-    if spec.provenance.leg_scale_applied <= 0.0:
-        raise SpecError(src, "[provenance].leg_scale_applied", "must be positive")
+            raise SpecError(spec.source, f"[leg].{key}", f"link length (x-z norm) must be positive, got {vec}")
 
 
-def _validate_shapes(spec: RobotSpec, n: int) -> None:
+def _validate_shapes(spec: RobotSpec, values: Mapping[str, Any], n: int) -> None:
+    """List lengths by annotation: 3-vectors, [lower, upper] pairs and per-joint lists (``tuple[float, ...]``, n
+    entries); a field that may be None is the ankle's: 16-joint robots need it, 12-joint robots must not have it."""
     src = spec.source
-    three = [("[base].box", spec.base.box), ("[base].box_offset", spec.base.box_offset)]
-    three += [(f"[leg].{k}", getattr(spec.leg, k)) for k in ("hip_pos", "abd_offset", "thigh", "calf", "foot")]
-    for where, vec in three:
-        if vec is not None and len(vec) != 3:
-            raise SpecError(src, where, f"must have 3 entries, got {len(vec)}")
-    for key in ("max_torque", "max_velocity", "armature"):
-        if len(getattr(spec.joints, key)) != n:
-            raise SpecError(src, f"[joints].{key}", f"must have {n} entries for a {spec.dof}-joint robot")
-    for key in ("q_front", "q_hind"):
-        if len(getattr(spec.nominal, key)) != n:
-            raise SpecError(src, f"[nominal].{key}", f"must have {n} entries for a {spec.dof}-joint robot")
-    limit_fields = [f.name for f in dataclasses.fields(JointParams) if "limits" in f.name]
-    for key in limit_fields:
-        lim = getattr(spec.joints, key)
-        if lim is not None and len(lim) != 2:
-            raise SpecError(src, f"[joints].{key}", f"must be [lower, upper], got {len(lim)} entries")
-    # 16-DoF robots need the ankle fields; 12-DoF robots must not carry them.
-    sixteen_only = [
-        ("[leg].foot", spec.leg.foot),
-        ("[leg].foot_segment_mass", spec.leg.foot_segment_mass),
-        ("[joints].ankle_limits_front", spec.joints.ankle_limits_front),
-        ("[joints].ankle_limits_hind", spec.joints.ankle_limits_hind),
-        ("[joints].ankle_front", spec.joints.ankle_front),
-        ("[joints].ankle_hind", spec.joints.ankle_hind),
-    ]
-    for where, value in sixteen_only:
-        if spec.dof == 16 and value is None:
-            raise SpecError(src, where, "missing required field for a 16-joint robot")
-        if spec.dof == 12 and value is not None:
-            raise SpecError(src, where, "only 16-joint robots have an ankle")
+    for f in SPEC_FIELDS:
+        value, kind = f.get(values), _base_type(f)
+        if value is None:
+            continue
+        if kind == "tuple[float, float, float]" and len(value) != 3:
+            raise SpecError(src, f.where, f"must have 3 entries, got {len(value)}")
+        if kind == "tuple[float, float]" and len(value) != 2:
+            raise SpecError(src, f.where, f"must be [lower, upper], got {len(value)} entries")
+        if kind == "tuple[float, ...]" and len(value) != n:
+            raise SpecError(src, f.where, f"must have {n} entries for a {spec.dof}-joint robot")
+    for f in SPEC_FIELDS:
+        if f.type_name == _base_type(f):
+            continue
+        if spec.dof == 16 and f.get(values) is None:
+            raise SpecError(src, f.where, "missing required field for a 16-joint robot")
+        if spec.dof == 12 and f.get(values) is not None:
+            raise SpecError(src, f.where, "only 16-joint robots have an ankle")
 
 
 def load_spec(path: str | Path) -> RobotSpec:

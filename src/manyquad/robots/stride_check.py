@@ -27,7 +27,7 @@ misses 0.9 % of its stride, by up to 54 mm, at the front of the stride where the
 
 
 class StrideParams(Protocol):
-    """The pattern formation's numbers [m]: a spec's ``[paper]`` table or a USD file's ``RobotParams``."""
+    """The pattern formation's numbers [m]: a ``[paper]`` table (``PaperParams``), of a spec or of a USD file."""
 
     @property
     def h(self) -> float: ...

@@ -7,14 +7,16 @@ kinematics cannot disagree. Errors name the file and the prim or attribute at fa
 
 from __future__ import annotations
 
+import dataclasses
 from collections.abc import Sequence
 from dataclasses import dataclass
 from pathlib import Path
+from typing import Any
 
 import newton
 import numpy as np
 import warp as wp
-from pxr import Tf, Usd
+from pxr import Sdf, Tf, Usd
 
 from manyquad.assets import ASSET_DIR, robot_names
 from manyquad.errors import ManyquadError
@@ -24,9 +26,23 @@ from manyquad.robots.authoring import (
     ROOT_PATH,
     USD_SCHEMA_VERSION,
     joint_label,
+    leg_rows,
     link_names,
+    usd_type,
 )
-from manyquad.robots.spec import JOINT_NAMES, LEG_COUNT, LEG_NAMES, LegGeometry
+from manyquad.robots.spec import (
+    JOINT_NAMES,
+    KNEE_DIRECTIONS,
+    LEG_COUNT,
+    LEG_NAMES,
+    TABLES,
+    LegGeometry,
+    PaperParams,
+    SpecField,
+    bound_error,
+)
+
+FRONT_LEFT, HIND_LEFT = LEG_NAMES.index("FL"), LEG_NAMES.index("HL")
 
 
 class RobotUsdError(ManyquadError, ValueError):
@@ -40,32 +56,31 @@ class RobotUsdError(ManyquadError, ValueError):
 
 @dataclass(frozen=True, kw_only=True)
 class RobotParams:
-    """Everything the controller and the env need of one robot, as read from its USD file."""
+    """What the controller and the env need of one robot, as read from its USD file: the spec fields its robot prim
+    carries (those declared with a ``usd`` attribute in :mod:`manyquad.robots.spec`; see there for meaning and
+    units), by their spec names, and the per-leg ones per leg (FL, FR, HL, HR)."""
 
     name: str
     display_name: str
     morphology: int
     dof: int
-    paper_mass: float
-    h: float
-    step_length: float
-    clearance: float
-    penetration: float
-    x_offset: float
-    kp: float
-    kd: float
+    paper: PaperParams
+    """The spec's ``[paper]`` table: the file carries all of it."""
     foot_radius: float
+    """``[leg].foot_radius`` [m]."""
     knee_sign: np.ndarray
-    """(4,) -1 knee backward (elbow-up), +1 forward."""
+    """(4,) ``[joints].knee_front``/``knee_hind`` as signs: -1 knee backward (elbow-up), +1 forward."""
     nominal_q: np.ndarray
-    """(4, joints_per_leg) standing pose [rad]."""
+    """(4, joints_per_leg) ``[nominal].q_front``/``q_hind``, mirrored for the right legs [rad]."""
     nominal_base_z: float
+    """``[nominal].base_z`` [m]."""
     max_torque: np.ndarray
-    """(4, joints_per_leg) [N m]."""
+    """(4, joints_per_leg) ``[joints].max_torque`` for each leg [N m]."""
     max_velocity: np.ndarray
-    """(4, joints_per_leg) [rad/s]."""
+    """(4, joints_per_leg) ``[joints].max_velocity`` for each leg [rad/s]."""
     sources: tuple[str, ...]
     estimated: tuple[str, ...]
+    notes: str
 
     @property
     def joints_per_leg(self) -> int:
@@ -141,22 +156,6 @@ def library_robot_names() -> list[str]:
     return robot_names()
 
 
-def _read_attributes(path: Path, prim: Usd.Prim) -> dict:
-    values = {}
-    for name, (value_type, _) in ROBOT_ATTRIBUTES.items():
-        attr = prim.GetAttribute(f"{NAMESPACE}:{name}")
-        where = f"{ROOT_PATH}.{NAMESPACE}:{name}"
-        if not attr or not attr.HasAuthoredValue():
-            raise RobotUsdError(path, where, "missing attribute")
-        if attr.GetTypeName() != value_type:
-            raise RobotUsdError(path, where, f"must be {value_type}, got {attr.GetTypeName()}")
-        value = attr.Get()
-        if value_type.isArray:
-            value = list(value)
-        values[name] = value
-    return values
-
-
 def _usd_error_detail(err: Exception) -> str:
     """The first quoted detail of a USD error ("file:line:col: Expected ...") without the C++ location."""
     for line in str(err).splitlines():
@@ -165,9 +164,7 @@ def _usd_error_detail(err: Exception) -> str:
     return str(err).strip() or type(err).__name__
 
 
-def read_robot_params(path: str | Path) -> RobotParams:
-    """The ``manyquad:*`` parameters of a robot USD file, checked."""
-    path = Path(path)
+def _robot_prim(path: Path) -> tuple[Usd.Stage, Usd.Prim]:
     if not path.is_file():
         raise RobotUsdError(path, "<file>", "no such robot USD file")
     try:
@@ -179,47 +176,122 @@ def read_robot_params(path: str | Path) -> RobotParams:
     prim = stage.GetPrimAtPath(ROOT_PATH)
     if not prim or not prim.IsValid():
         raise RobotUsdError(path, ROOT_PATH, "missing robot prim")
-    a = _read_attributes(path, prim)
-    if a["schemaVersion"] != USD_SCHEMA_VERSION:
-        raise RobotUsdError(path, f"{ROOT_PATH}.manyquad:schemaVersion", f"unsupported version {a['schemaVersion']}")
-    dof = a["dof"]
-    if dof not in (12, 16):
-        raise RobotUsdError(path, f"{ROOT_PATH}.manyquad:dof", f"must be 12 or 16, got {dof}")
-    n = dof // LEG_COUNT
+    return stage, prim  # the prim is valid only while its stage lives
 
-    def per_leg(key: str, count: int) -> np.ndarray:
-        arr = np.asarray(a[key], dtype=np.float64)
-        if arr.size != LEG_COUNT * count:
-            raise RobotUsdError(path, f"{ROOT_PATH}.manyquad:{key}", f"must have {LEG_COUNT * count} entries")
-        if not np.all(np.isfinite(arr)):
-            raise RobotUsdError(path, f"{ROOT_PATH}.manyquad:{key}", "must be finite")
-        return arr.reshape(LEG_COUNT, count) if count > 1 else arr
 
-    scalars = ("paperMass", "pattern:height", "pattern:stepLength", "pattern:clearance", "gains:kp", "gains:kd")
-    for key in (*scalars, "footRadius", "nominal:baseZ"):
-        if not np.isfinite(a[key]) or a[key] <= 0.0:
-            raise RobotUsdError(path, f"{ROOT_PATH}.manyquad:{key}", f"must be positive, got {a[key]}")
+def _attribute(path: Path, prim: Usd.Prim, name: str, value_type: Sdf.ValueTypeName, required: bool) -> Any:
+    """The value of ``manyquad:<name>`` (arrays as lists), checked for its type; None where it may be missing."""
+    attr = prim.GetAttribute(f"{NAMESPACE}:{name}")
+    where = f"{ROOT_PATH}.{NAMESPACE}:{name}"
+    if not attr or not attr.HasAuthoredValue():
+        if not required:
+            return None
+        raise RobotUsdError(path, where, "missing attribute")
+    if attr.GetTypeName() != value_type:
+        raise RobotUsdError(path, where, f"must be {value_type}, got {attr.GetTypeName()}")
+    value = attr.Get()
+    return list(value) if value_type.isArray else value
+
+
+def read_spec_values(path: str | Path) -> dict[str, Any]:
+    """The spec fields a robot USD file's robot prim carries (:data:`ROBOT_ATTRIBUTES`), checked: nested like
+    ``dataclasses.asdict(spec)`` (top-level keys, then a dict per table), in the spec's form (a front/hind pair from
+    its per-leg attribute's FL and HL rows, knee signs as directions); a missing optional field gets its default."""
+    path = Path(path)
+    _stage, prim = _robot_prim(path)
+    version = _attribute(path, prim, "schemaVersion", Sdf.ValueTypeNames.Int, required=True)
+    if version != USD_SCHEMA_VERSION:
+        raise RobotUsdError(path, f"{ROOT_PATH}.{NAMESPACE}:schemaVersion", f"unsupported version {version}")
+    raw = {  # a field with a default may be missing: authoring leaves out a field at its default
+        name: _attribute(path, prim, name, usd_type(fields[0]), required=_required(fields[0]))
+        for name, fields in ROBOT_ATTRIBUTES.items()
+    }
+    if raw["dof"] not in (12, 16):
+        raise RobotUsdError(path, f"{ROOT_PATH}.{NAMESPACE}:dof", f"must be 12 or 16, got {raw['dof']}")
+    joints_per_leg = raw["dof"] // LEG_COUNT
+    values: dict[str, Any] = {table: {} for table in TABLES}
+
+    def put(f: SpecField, value: Any) -> None:
+        (values[f.table] if f.table else values)[f.name] = value
+
+    for name, fields in ROBOT_ATTRIBUTES.items():
+        where = f"{ROOT_PATH}.{NAMESPACE}:{name}"
+        value = raw[name]
+        if fields[0].schema.legs is not None:
+            for f, field_value in _per_leg(path, where, fields, value, joints_per_leg).items():
+                put(f, field_value)
+            if not np.array_equal(leg_rows(values, fields).reshape(-1), value):
+                raise RobotUsdError(path, where, "legs disagree with FL and HL (the right legs mirror the left ones)")
+            continue
+        f = fields[0]
+        if value is None:
+            value = f.default
+        if f.type_name in ("float", "tuple[float, ...]") and not np.all(np.isfinite(value)):
+            raise RobotUsdError(path, where, "must be finite")
+        message = bound_error(f.schema.bound, value)
+        if message is not None:
+            raise RobotUsdError(path, where, message)
+        put(f, tuple(value) if isinstance(value, list) else value)
+    return values
+
+
+def _required(f: SpecField) -> bool:
+    """Whether the attribute of ``f`` must be in the file: per-leg attributes and fields without a default."""
+    return f.schema.legs is not None or f.default is dataclasses.MISSING
+
+
+def _per_leg(
+    path: Path, where: str, fields: tuple[SpecField, ...], value: list[float], joints_per_leg: int
+) -> dict[SpecField, Any]:
+    """The fields of a per-leg attribute: FL's row for "all" and "front" fields, HL's for "hind" ones."""
+    directions = all(f.type_name == "str" for f in fields)
+    count = 1 if directions else joints_per_leg
+    rows = np.asarray(value, dtype=np.float64)
+    if rows.size != LEG_COUNT * count:
+        raise RobotUsdError(path, where, f"must have {LEG_COUNT * count} entries")
+    if not np.all(np.isfinite(rows)):
+        raise RobotUsdError(path, where, "must be finite")
+    rows = rows.reshape(LEG_COUNT, count)
+    out: dict[SpecField, Any] = {}
+    for f in fields:
+        row = rows[HIND_LEFT if f.schema.legs == "hind" else FRONT_LEFT]
+        if directions:
+            direction = {sign: name for name, sign in KNEE_DIRECTIONS.items()}.get(float(row[0]))
+            if direction is None:
+                raise RobotUsdError(path, where, f"must hold signs -1 or +1, got {row[0]}")
+            out[f] = direction
+        else:
+            message = bound_error(f.schema.bound, row.tolist())
+            if message is not None:
+                raise RobotUsdError(path, where, message)
+            out[f] = tuple(float(v) for v in row)
+    return out
+
+
+def read_robot_params(path: str | Path) -> RobotParams:
+    """The ``manyquad:*`` parameters of a robot USD file, checked."""
+    v = read_spec_values(path)
+
+    def per_leg(where: str) -> np.ndarray:
+        """(4, k) rows of the per-leg attribute that carries the field ``where`` (``[joints].max_torque``)."""
+        (fields,) = [fields for fields in ROBOT_ATTRIBUTES.values() if where in {f.where for f in fields}]
+        return leg_rows(v, fields)
+
     return RobotParams(
-        name=a["name"],
-        display_name=a["displayName"],
-        morphology=a["morphology"],
-        dof=dof,
-        paper_mass=a["paperMass"],
-        h=a["pattern:height"],
-        step_length=a["pattern:stepLength"],
-        clearance=a["pattern:clearance"],
-        penetration=a["pattern:penetration"],
-        x_offset=a["pattern:xOffset"],
-        kp=a["gains:kp"],
-        kd=a["gains:kd"],
-        foot_radius=a["footRadius"],
-        knee_sign=per_leg("kneeSign", 1),
-        nominal_q=per_leg("nominal:jointQ", n),
-        nominal_base_z=a["nominal:baseZ"],
-        max_torque=per_leg("joint:maxTorque", n),
-        max_velocity=per_leg("joint:maxVelocity", n),
-        sources=tuple(a["provenance:sources"]),
-        estimated=tuple(a["provenance:estimated"]),
+        name=v["name"],
+        display_name=v["display_name"],
+        morphology=v["morphology"],
+        dof=v["dof"],
+        paper=PaperParams(**v["paper"]),
+        foot_radius=v["leg"]["foot_radius"],
+        knee_sign=per_leg("[joints].knee_front")[:, 0],
+        nominal_q=per_leg("[nominal].q_front"),
+        nominal_base_z=v["nominal"]["base_z"],
+        max_torque=per_leg("[joints].max_torque"),
+        max_velocity=per_leg("[joints].max_velocity"),
+        sources=v["provenance"]["sources"],
+        estimated=v["provenance"]["estimated"],
+        notes=v["provenance"]["notes"],
     )
 
 

@@ -119,7 +119,7 @@ class RobotGroup:
         return np.flatnonzero(self.world_robot_np == self.robots.index(robot))
 
     def world_param(self, read) -> np.ndarray:
-        """A per-world numpy array of ``read(asset)``, e.g. ``group.world_param(lambda a: a.params.h)``."""
+        """A per-world numpy array of ``read(asset)``, e.g. ``group.world_param(lambda a: a.params.paper.h)``."""
         per_robot = [np.asarray(read(a)) for a in self.assets]
         return np.stack([per_robot[r] for r in self.world_robot_np])
 
@@ -139,7 +139,7 @@ def load_assets(
         height = None
         if lift is not None:
             params = read_robot_params(path)
-            height = params.nominal_base_z + lift * params.h
+            height = params.nominal_base_z + lift * params.paper.h
         assets[name] = load_robot_usd(path, fixed_base_height=height)
     return assets
 

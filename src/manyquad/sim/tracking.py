@@ -79,5 +79,5 @@ def track_cpg(
     for w in range(group.world_count):
         params = group.assets[group.world_robot_np[w]].params
         rms = float(np.sqrt(np.mean(errors[:, w] ** 2)))
-        results.append(TrackingResult(params.name, rms, params.step_length))
+        results.append(TrackingResult(params.name, rms, params.paper.step_length))
     return results
