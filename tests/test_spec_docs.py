@@ -3,15 +3,15 @@
 from pathlib import Path
 
 from manyquad.robots import spec_docs
+from manyquad.robots.spec import SPEC_FIELDS
 
 DOC = Path(__file__).resolve().parents[1] / "docs" / "robot_spec_fields.md"
 
 
 def test_every_spec_field_is_documented():
-    for table, cls in spec_docs.TABLES.items():
-        docs = spec_docs.field_docs(cls)
-        missing = [name for name, doc in docs.items() if not doc and name not in spec_docs.SUBTABLES]
-        assert not missing, f"{table or 'top level'}: fields without a docstring: {missing}"
+    docs = {table.strip("[]"): spec_docs.field_docs(cls) for table, cls in spec_docs.TABLES.items()}
+    missing = [f.where for f in SPEC_FIELDS if not docs[f.table].get(f.name)]
+    assert not missing, f"fields without a docstring: {missing}"
 
 
 def test_the_reference_is_up_to_date():
