@@ -75,6 +75,8 @@ from manyquad.robots.spec import (
     LEFT_LEGS,
     LEG_COUNT,
     LEG_NAMES,
+    SPEC_FIELDS,
+    TABLES,
     BaseParams,
     JointParams,
     LegParams,
@@ -993,12 +995,16 @@ def spec_toml(raw: dict[str, Any], source: str) -> str:
         "# `manyquad robots import`; check the [provenance] notes and estimates before training.",
         f"# `manyquad robots author {raw['name']}.toml -o {raw['name']}.usda` writes it as USD.",
     ]
-    for key in ("name", "display_name", "morphology", "dof"):
+    declared = {table: [f.name for f in SPEC_FIELDS if f.table == table] for table in ("", *TABLES)}
+    for key in declared[""]:
         lines.append(f"{key} = {_toml_value(raw[key])}")
-    for table in ("paper", "base", "leg", "joints", "nominal", "provenance"):
+    for table in TABLES:
         comment = f"  # {_COMMENTS[table]}" if table in _COMMENTS else ""
         lines += ["", f"[{table}]{comment}"]
-        for key, value in raw[table].items():
+        unknown = set(raw[table]) - set(declared[table])
+        assert not unknown, f"[{table}]: the importer wrote keys the spec does not declare: {sorted(unknown)}"
+        for key in (k for k in declared[table] if k in raw[table]):
+            value = raw[table][key]
             if isinstance(value, list | tuple) and value and isinstance(value[0], str):
                 lines.append(f"{key} = [")
                 lines += [f"    {_toml_value(v)}," for v in value]

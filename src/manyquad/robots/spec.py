@@ -157,10 +157,10 @@ class LegParams:
     """Thigh link (HFE -> KFE) mass [kg]."""
     calf_mass: float = field(metadata=POSITIVE)
     """Calf link (KFE -> foot, or -> ankle) mass [kg]."""
-    foot_mass: float = field(metadata=NON_NEGATIVE)
-    """Foot-sphere mass, lumped into the last link (the calf, or the foot segment)."""
     foot_segment_mass: float | None = field(default=None, metadata=POSITIVE)
     """Mass of the foot segment between ankle and foot (16-DoF robots only)."""
+    foot_mass: float = field(metadata=NON_NEGATIVE)
+    """Foot-sphere mass, lumped into the last link (the calf, or the foot segment)."""
 
 
 @dataclass(frozen=True, kw_only=True)
@@ -426,7 +426,8 @@ SPEC_FIELDS: tuple[SpecField, ...] = (
     *(SpecField("", f) for f in dataclasses.fields(RobotSpec) if f.name not in TABLES and f.compare),
     *(SpecField(table, f) for table, cls in TABLES.items() for f in dataclasses.fields(cls)),
 )
-"""Every key of a spec file, in file order: the top-level keys (not ``source``), then each table's."""
+"""Every key of a spec file, in the order of the library's files: the top-level keys (not ``source``), then each
+table's."""
 
 
 def bound_error(bound: Bound | None, value: Any) -> str | None:
