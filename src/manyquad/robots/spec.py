@@ -5,6 +5,11 @@ tables (``[paper]``, ``[base]``, ``[leg]``, ``[joints]``, ``[nominal]``, ``[prov
 vectors are given for the front-left leg at zero joint angles (leg straight down) in the base
 frame; the other legs follow by mirroring (``robots/NOTES.md``). SI units throughout.
 
+The dataclasses below are the robot's one schema: each field declares its name, type, default, meaning and unit,
+and (``field(metadata=schema(...))``) its range and its attribute in a robot USD file. The loader here, USD
+authoring and reading (``robots/authoring.py``, ``robots/usd_reader.py``), the importer's spec writer and the
+field reference (``docs/robot_spec_fields.md``) iterate that declaration (:data:`SPEC_FIELDS`).
+
 Every error names the file and the field: ``a1.toml: [paper].h: ...``.
 """
 
@@ -65,11 +70,8 @@ class SpecError(ManyquadError, ValueError):
 
 
 # ---------------------------------------------------------------------------------------------
-# The schema: each field of the spec dataclasses below declares, once, what the rest of the tool reads of it.
-# Name, type and default are the dataclass field's; meaning and unit its docstring (docs/robot_spec_fields.md);
-# the TOML key is its name, in the table of its class (TABLES); the metadata of ``field(metadata=schema(...))``
-# gives its range (checked by the loader and the USD reader) and its attribute in a robot USD file (written by
-# robots/authoring.py, read by robots/usd_reader.py).
+# The schema: what a spec field declares beyond its dataclass field (name, type, default) and its docstring (meaning,
+# unit). Its TOML key is its name, in the table of its class (TABLES).
 
 Bound = Literal["positive", "non-negative"]
 Legs = Literal["all", "front", "hind"]
@@ -86,10 +88,10 @@ class Schema:
     carries it in its physics prims only (geometry, masses, limits, armature), or not at all."""
     legs: Legs | None = None
     """A per-leg attribute: one value, or one row of joint values, per leg (FL, FR, HL, HR). "all": every leg has
-    the field's value; "front"/"hind": the front (hind) legs have this field's value and the other two legs that of
-    the field with the other ``_front``/``_hind`` suffix and the same attribute. Joint angles negate the abduction
-    on the right legs (:meth:`RobotSpec.nominal_q`); knee directions are written as their signs
-    (:data:`KNEE_DIRECTIONS`)."""
+    the field's value; "front"/"hind": the front (hind) legs have this field's value, the other two legs that of the
+    field declared with the same attribute and the other of "front"/"hind". In such a pair, joint angles negate the
+    abduction on the right legs (:meth:`RobotSpec.nominal_q`) and knee directions are written as their signs
+    (:data:`KNEE_DIRECTIONS`). The reader takes a field back from FL's row ("all", "front") or HL's ("hind")."""
 
 
 def schema(*, bound: Bound | None = None, usd: str | None = None, legs: Legs | None = None) -> dict[str, Schema]:
