@@ -270,6 +270,12 @@ def test_cli_import_then_author(tmp_path, capsys):
     assert main(["robots", "author", str(out), "-o", str(usda)]) == 0
     params = read_robot_params(usda)
     assert (params.name, params.dof, params.paper.kp) == ("my_anymal", 12, 430.0)
+    in_one_go = tmp_path / "one_go.usda"
+    assert main([*argv, "--joint-map", knees, "--paper", "kp=430,kd=20.7", "--usd", str(in_one_go)]) == 0
+    assert f"wrote      {in_one_go}" in capsys.readouterr().out
+    assert in_one_go.read_text() == usda.read_text()  # the same file as import, then author
+    assert main([*argv, "--joint-map", knees, "--usd", str(tmp_path)]) == 2  # a folder: refused before the work
+    assert "--usd" in capsys.readouterr().err
     assert main([*argv, "--name", "other"]) == 2
     assert "must match the output file's name" in capsys.readouterr().err
 

@@ -44,6 +44,9 @@ def add_parser(subparsers: argparse._SubParsersAction) -> None:
         '"FL_abd": "<joint>" ... and "lock": [...] (docs/robots_import.md)',
     )
     imp.add_argument("--paper", metavar="KEY=VALUE,...", help="[paper] values instead of the rule's, e.g. h=0.3,kp=100")
+    imp.add_argument(
+        "--usd", type=Path, metavar="OUT.usda", help="also author the robot's USD file from the spec (as `author`)"
+    )
     imp.set_defaults(func=_import)
 
 
@@ -148,6 +151,8 @@ def _import(args: argparse.Namespace) -> int:
     name = args.name or (args.output.stem if args.output else default_name(args.robot))
     out = args.output or Path(f"{name}.toml")
     check_writable_file(out, "output")
+    if args.usd is not None:
+        check_writable_file(args.usd, "--usd")
     imported = import_robot(
         args.robot,
         name=name,
@@ -176,4 +181,9 @@ def _import(args: argparse.Namespace) -> int:
     out.parent.mkdir(parents=True, exist_ok=True)
     out.write_text(imported.toml)
     print(f"wrote      {out}")
+    if args.usd is not None:
+        from manyquad.robots.authoring import write_usda
+        from manyquad.robots.spec import load_spec
+
+        print(f"wrote      {write_usda(load_spec(out), args.usd)}")  # the written file, read as `author` reads it
     return 0
