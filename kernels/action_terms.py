@@ -2,12 +2,14 @@
 
 Not in the paper (issue 14): the paper's policy output is clipped to [-1, 1] with no cost beyond it, and a policy
 trained that way pushes its mean far past the clip (median |output| about 15 for ``paper_h200.pt``), which makes
-every CPG command bang-bang. Both terms are zero with zero weights, and the reward is then the paper's, bit for bit.
+every CPG command bang-bang. Both terms are off with zero weights (not launched), and the reward is then the
+paper's, bit for bit. They are the omni config's smoothness terms too (issue 15).
 
-    bound = sum_i min(max(|a_raw_i| - 1, 0), EXCESS_CAP)^2,     rate = sum_i (a_i - a_prev_i)^2,
+    action_bound = -sum_i min(max(|a_raw_i| - 1, 0), EXCESS_CAP)^2,     action_rate = -sum_i (a_i - a_prev_i)^2,
 
 with ``a_raw`` the policy's output, ``a`` the applied (clipped) action and ``a_prev`` the previous step's (the
-action the policy observed; zero after a reset).
+action the policy observed; the rest action after a reset). Each kernel writes ``weight * value`` into its column
+of ``reward_terms_out``, like the terms of ``reward_terms.py``; launch with ``dim = world_count``.
 """
 
 import warp as wp
@@ -18,31 +20,50 @@ EXCESS_CAP = wp.constant(100.0)
 """Cap on |a_raw| - 1 per action: keeps the bound term finite for any float the policy can output."""
 
 
+@wp.func
+def action_excess_sq(action_raw: wp.array2d[float], w: int) -> float:
+    """``sum_i min(max(|a_raw_i| - 1, 0), EXCESS_CAP)^2`` over world ``w``'s action."""
+    bound = float(0.0)
+    for i in range(action_raw.shape[1]):
+        excess = wp.clamp(wp.abs(action_raw[w, i]) - 1.0, 0.0, EXCESS_CAP)
+        bound += excess * excess
+    return bound
+
+
+@wp.func
+def action_change_sq(action: wp.array2d[float], action_prev: wp.array2d[float], w: int) -> float:
+    """``sum_i (a_i - a_prev_i)^2`` over world ``w``'s action."""
+    rate = float(0.0)
+    for i in range(action.shape[1]):
+        change = action[w, i] - action_prev[w, i]
+        rate += change * change
+    return rate
+
+
 @wp.kernel
-def action_penalty(
-    # Model:
-    bound_weight: float,
-    rate_weight: float,
-    term_column: int,
+def action_bound_term(
+    weight: float,
+    column: int,
     # Data in:
     action_raw_in: wp.array2d[float],
+    # Data out:
+    reward_terms_out: wp.array2d[float],
+):
+    """``action_bound``: ``-weight * sum_i min(max(|a_raw_i| - 1, 0), EXCESS_CAP)^2``."""
+    w = wp.tid()
+    reward_terms_out[w, column] = -weight * action_excess_sq(action_raw_in, w)
+
+
+@wp.kernel
+def action_rate_term(
+    weight: float,
+    column: int,
+    # Data in:
     action_in: wp.array2d[float],
     action_prev_in: wp.array2d[float],
     # Data out:
-    penalty_out: wp.array[float],
     reward_terms_out: wp.array2d[float],
 ):
-    """``penalty_out = bound_weight * bound + rate_weight * rate`` (subtracted from the step's reward); the signed
-    terms ``-bound_weight * bound`` and ``-rate_weight * rate`` into columns ``term_column`` and ``term_column + 1``
-    of ``reward_terms_out``. Launch with ``dim = world_count``."""
+    """``action_rate``: ``-weight * sum_i (a_i - a_prev_i)^2`` (applied actions, this step's and the observed one)."""
     w = wp.tid()
-    bound = float(0.0)
-    rate = float(0.0)
-    for i in range(action_in.shape[1]):
-        excess = wp.clamp(wp.abs(action_raw_in[w, i]) - 1.0, 0.0, EXCESS_CAP)
-        bound += excess * excess
-        change = action_in[w, i] - action_prev_in[w, i]
-        rate += change * change
-    penalty_out[w] = bound_weight * bound + rate_weight * rate
-    reward_terms_out[w, term_column] = -bound_weight * bound
-    reward_terms_out[w, term_column + 1] = -rate_weight * rate
+    reward_terms_out[w, column] = -weight * action_change_sq(action_in, action_prev_in, w)

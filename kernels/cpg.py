@@ -4,12 +4,15 @@ One oscillator per leg, no coupling (DESIGN.md, "Rhythm generator"):
 
     r'' = a (a/4 (mu - r) - r'),    theta' = omega,    a = CONVERGENCE_A = 150 [1/s].
 
-The policy's 8 raw outputs per world, ``[mu_FL, mu_FR, mu_HL, mu_HR, f_FL, f_FR, f_HL, f_HR]``, are clipped
-to [-1, 1] and mapped linearly to ``mu in [MU_MIN, MU_MAX]`` and ``f in [F_MIN_HZ, F_MAX_HZ]``,
-``omega = 2 pi f``. Arrays are world-major, legs ordered FL, FR, HL, HR.
+The policy's amplitude and frequency entries per world (``kernels/action_layout.py``: the paper's 8 actions
+``[mu_FL, mu_FR, mu_HL, mu_HR, f_FL, f_FR, f_HL, f_HR]``, which later layouts extend) are clipped to [-1, 1] and
+mapped linearly to ``mu in [MU_MIN, MU_MAX]`` and ``f in [F_MIN_HZ, F_MAX_HZ]``, ``omega = 2 pi f``. Arrays are
+world-major, legs ordered FL, FR, HL, HR.
 """
 
 import warp as wp
+
+from .action_layout import AMPLITUDE_OFFSET, FREQUENCY_OFFSET, PAPER_ACTION_LAYOUT, action_dim
 
 wp.set_module_options({"enable_backward": False})
 
@@ -30,8 +33,8 @@ TWO_PI = wp.constant(6.283185307179586)
 
 LEG_COUNT = wp.constant(4)
 """Legs per robot, ordered FL, FR, HL, HR."""
-ACTION_DIM = 2 * LEG_COUNT
-"""Action size per world: 4 amplitudes then 4 frequencies."""
+ACTION_DIM = action_dim(PAPER_ACTION_LAYOUT)
+"""The paper's action size per world: 4 amplitudes then 4 frequencies (``action_layout.PAPER_ACTION_LAYOUT``)."""
 
 
 @wp.func
@@ -82,14 +85,15 @@ def action_to_cpg_command(
     ``omega = 2 pi (F_MIN_HZ + (clip(a_4+leg, -1, 1) + 1) / 2 (F_MAX_HZ - F_MIN_HZ))`` [rad/s].
 
     Args:
-        action_in: raw policy output, shape (world_count, 8): ``[mu_FL, mu_FR, mu_HL, mu_HR, f_FL, .., f_HR]``.
+        action_in: raw policy output, shape (world_count, action size): ``[mu_FL, .., mu_HR, f_FL, .., f_HR, ..]``
+            (the blocks at ``AMPLITUDE_OFFSET`` and ``FREQUENCY_OFFSET``; other blocks are not read here).
         mu_out: amplitude command mu, shape (world_count, 4) [-].
         omega_out: phase rate command, shape (world_count, 4) [rad/s].
     """
     worldid = wp.tid()
     for legid in range(LEG_COUNT):
-        mu_out[worldid, legid] = map_unit_interval(action_in[worldid, legid], MU_MIN, MU_MAX)
-        f_hz = map_unit_interval(action_in[worldid, LEG_COUNT + legid], F_MIN_HZ, F_MAX_HZ)
+        mu_out[worldid, legid] = map_unit_interval(action_in[worldid, AMPLITUDE_OFFSET + legid], MU_MIN, MU_MAX)
+        f_hz = map_unit_interval(action_in[worldid, FREQUENCY_OFFSET + legid], F_MIN_HZ, F_MAX_HZ)
         omega_out[worldid, legid] = TWO_PI * f_hz
 
 

@@ -131,7 +131,8 @@ def _check_rewards_against_numpy(env, action_scale: float = 1.0):
             power = np.sum(tau[w, dofs[w]] * (qd1[w, dofs[w]] - qd0[w, dofs[w]]))
             energy = -cfg.reward.energy_weight * abs(power)
             expected = [forward, orientation, energy, bound[row], rate[row]]
-            np.testing.assert_allclose(terms[row], expected, rtol=1e-4, atol=1e-6)
+            np.testing.assert_allclose(terms[row, :5], expected, rtol=1e-4, atol=1e-6)
+            assert (terms[row, 5:] == 0.0).all()  # the terms the paper does not have are off
             total = forward + orientation + energy + bound[row] + rate[row]
             if cfg.reward.only_positive_total:
                 total = max(total, 0.0)

@@ -3,7 +3,20 @@
 import subprocess
 import sys
 
-MODULES = ("cpg", "pattern", "leg_kinematics", "joint_pd")
+MODULES = (
+    "cpg",
+    "pattern",
+    "leg_kinematics",
+    "joint_pd",
+    "action_layout",
+    "action_terms",
+    "base_state",
+    "base_motion",
+    "observation",
+    "reward_terms",
+    "termination",
+    "env_step",
+)
 
 
 def test_kernel_modules_pull_in_neither_torch_nor_newton():

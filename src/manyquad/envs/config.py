@@ -3,7 +3,7 @@
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, fields
 from pathlib import Path
 
 from manyquad.assets import robot_names as library_robot_names
@@ -16,7 +16,13 @@ def _all_robots() -> dict[str, int]:
 
 @dataclass(kw_only=True)
 class RewardConfig:
-    """The paper's reward terms and weights (DESIGN.md)."""
+    """The env's reward as named terms (``kernels/reward_terms.py``): one weight per term, 0 = off (not launched).
+
+    Each name in ``manyquad.kernels.reward_terms.REWARD_TERMS`` has a field ``<name>_weight`` here, and each such
+    field a term (``manyquad.envs.rewards`` checks both ways). All weights are >= 0; the terms carry their own sign
+    (rewards positive, penalties negative), and each is per control step. The defaults are the paper's reward
+    (DESIGN.md): ``forward``, ``orientation`` and ``energy`` with its weights, everything else off.
+    """
 
     forward_weight: float = 8.0
     """Weight of ``min(dx, v_max * dt)``, the base's forward progress in world x per control step [1/m]."""
@@ -40,22 +46,23 @@ class RewardConfig:
     (not in the paper; 0 = the paper's reward): a CPG command that jumps between its limits costs up to 4 per
     action and step, a steady one nothing."""
 
+    def weight(self, term: str) -> float:
+        """The weight of reward term ``term`` (a name of ``REWARD_TERMS``)."""
+        return float(getattr(self, f"{term}_weight"))
+
     @property
-    def penalizes_actions(self) -> bool:
-        """Whether the action terms (:mod:`manyquad.kernels.action_terms`) are on."""
-        return self.action_bound_weight > 0.0 or self.action_rate_weight > 0.0
+    def active_terms(self) -> tuple[str, ...]:
+        """The terms with a positive weight, in column order (the ones the env launches)."""
+        from manyquad.kernels.reward_terms import REWARD_TERMS
+
+        return tuple(term for term in REWARD_TERMS if self.weight(term) > 0.0)
 
     def __post_init__(self):
-        for name in (
-            "forward_weight",
-            "orientation_weight",
-            "energy_weight",
-            "action_bound_weight",
-            "action_rate_weight",
-        ):
-            value = getattr(self, name)
-            if not math.isfinite(value) or value < 0.0:
-                raise ValueError(f"RewardConfig.{name} must be finite and >= 0, got {value}")
+        for f in fields(self):
+            if f.name.endswith("_weight") or f.name.endswith("_sigma"):
+                value = getattr(self, f.name)
+                if not isinstance(value, (int, float)) or not math.isfinite(value) or value < 0.0:
+                    raise ValueError(f"RewardConfig.{f.name} must be finite and >= 0, got {value}")
 
 
 @dataclass(kw_only=True)
@@ -128,7 +135,7 @@ class EnvConfig:
     """Joint PD tracks the IK targets' rate as well as their angle (our choice; False: the paper's
     ``Kp (q* - q) - Kd q'``, which lags a moving target by Kd / Kp, up to 0.1 s on Dog3)."""
     observe_heading: bool = False
-    """Append the yaw turned since reset, as (cos, sin), to the observation (``kernels/env_step.py``,
+    """Append the yaw turned since reset, as (cos, sin), to the observation (``kernels/observation.py``,
     ``HEADING_OBS_DIM``; our addition: the paper's observation has no heading)."""
     use_graph: bool = True
     """Capture the whole control step as one graph (CUDA graph on GPU, Warp's replay on CPU)."""

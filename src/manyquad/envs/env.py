@@ -1,8 +1,9 @@
 """``ManyQuadrupedEnv``: every robot of a mix in one vectorized env, behind rsl-rl's ``VecEnv``.
 
 One control step (100 Hz) runs, for each topology group: a snapshot of the base and joints, the
-CPG-RL control layer and SolverMuJoCo for ``substeps`` physics steps, reward and termination,
-the reset of the done worlds (in kernels, masked), and the observation. Each group's step is
+CPG-RL control layer and SolverMuJoCo for ``substeps`` physics steps, the base's motion over the step, the
+reward terms (``manyquad.envs.rewards``) and their sum, the termination terms, the reset of the done worlds (in
+kernels, masked), and the observation. Each group's step is
 captured as a graph after a warm-up step (a CUDA graph on the GPU, Warp's CPU replay on the CPU, or
 eager); on the GPU the groups run concurrently, each on its own stream (``manyquad.sim.streams``),
 and the env's streams are ordered with torch's by events (``manyquad.envs.torch_handoff``). The
@@ -23,10 +24,15 @@ from rsl_rl.env import VecEnv
 from tensordict import TensorDict
 
 from manyquad.envs.config import EnvConfig
+from manyquad.envs.rewards import TermInputs, reward_launches
 from manyquad.envs.torch_handoff import TorchHandoff
 from manyquad.kernels import env_step as k
-from manyquad.kernels.action_terms import action_penalty
-from manyquad.kernels.cpg import ACTION_DIM, MU_MIN
+from manyquad.kernels.action_layout import PAPER_ACTION_LAYOUT, action_dim, rest_action
+from manyquad.kernels.base_motion import MOTION_COLUMN, MOTION_DIM, measure_base_motion, snapshot_before_step
+from manyquad.kernels.cpg import MU_MIN
+from manyquad.kernels.observation import layout_dim, obs_offsets, observation_layout, write_observation
+from manyquad.kernels.reward_terms import REWARD_TERMS, sum_reward_terms
+from manyquad.kernels.termination import evaluate_termination
 from manyquad.sim.controller import CpgController
 from manyquad.sim.groups import RobotGroup, SimConfig, build_groups
 from manyquad.sim.stepping import GroupStepper
@@ -46,7 +52,8 @@ STATS = (
     "fall_rate",
     "episode_length",
 )
-"""Per-robot statistics in ``extras["log"]`` as ``/robot/<name>/<stat>``."""
+"""Per-robot statistics in ``extras["log"]`` as ``/robot/<name>/<stat>`` in every env; an env also logs its other
+active reward terms (``reward_<term>``) (:meth:`ManyQuadrupedEnv.stat_names`)."""
 
 
 def world_seed_keys(group: RobotGroup) -> np.ndarray:
@@ -74,7 +81,8 @@ class _GroupRuntime:
     nominal_height: wp.array
     nominal_q: wp.array
     foot_radius: wp.array
-    base_x: wp.array
+    base_pose: wp.array
+    """(worlds,) vec3: the base's (x, y, yaw) at the start of the control step."""
     joint_qd_prev: wp.array
     rpy_at_reset: wp.array
     seed_key: wp.array
@@ -86,6 +94,8 @@ class _GroupRuntime:
     foot_contact: wp.array
     yaw_since_reset: wp.array
     """(worlds,) the yaw turned since reset, written by :meth:`ManyQuadrupedEnv.metrics`."""
+    reward_launches: list
+    """(kernel, inputs) of the group's active reward terms (``manyquad.envs.rewards.reward_launches``)."""
 
 
 class ManyQuadrupedEnv(VecEnv):
@@ -101,23 +111,29 @@ class ManyQuadrupedEnv(VecEnv):
         self.groups = build_groups(cfg.robots, self.wp_device, sim_config, ground=ground, robot_dirs=cfg.robot_dirs)
         self._ground_heights = self.ground_grid.to_device(self.wp_device)
         self.num_envs = sum(g.world_count for g in self.groups)
-        self.num_actions = ACTION_DIM
+        self.action_layout = PAPER_ACTION_LAYOUT
+        """(name, size, rest) of the action's blocks (``kernels/action_layout.py``)."""
+        self.num_actions = action_dim(self.action_layout)
         self.max_episode_length = cfg.max_episode_length
         self.robot_names = [name for g in self.groups for name in g.robots]
-        self.obs_dim = k.OBS_DIM + (k.HEADING_OBS_DIM if cfg.observe_heading else 0)
+        self.obs_layout = observation_layout(self.num_actions, cfg.observe_heading)
+        """(name, size) of the observation's blocks (``kernels/observation.py``)."""
+        self.obs_dim = layout_dim(self.obs_layout)
+        self._obs_offsets = obs_offsets(self.obs_layout)
 
         n, dev = self.num_envs, self.wp_device
         self._action = wp.zeros((n, self.num_actions), dtype=float, device=dev)  # applied, in [-1, 1]
         self._action_raw = wp.zeros((n, self.num_actions), dtype=float, device=dev)  # the policy's output
         self._action_prev = wp.zeros((n, self.num_actions), dtype=float, device=dev)  # as last observed
-        self._action_penalty = wp.zeros(n, dtype=float, device=dev)
+        rest = np.asarray(rest_action(self.action_layout), dtype=np.float32)
+        self._action_rest: wp.array = wp.array(rest, dtype=float, device=dev)
         self._obs = wp.zeros((n, self.obs_dim), dtype=float, device=dev)
         self._reward = wp.zeros(n, dtype=float, device=dev)
-        self._reward_terms = wp.zeros((n, len(k.REWARD_TERMS)), dtype=float, device=dev)
+        self._reward_terms = wp.zeros((n, len(REWARD_TERMS)), dtype=float, device=dev)  # inactive columns stay 0
         self._done = wp.ones(n, dtype=int, device=dev)  # everything starts with a reset
         self._time_out = wp.zeros(n, dtype=int, device=dev)
         self._done_reason = wp.zeros(n, dtype=int, device=dev)
-        self._metrics = wp.zeros((n, 2), dtype=float, device=dev)
+        self._motion = wp.zeros((n, MOTION_DIM), dtype=float, device=dev)
         self._episode_length = wp.zeros(n, dtype=int, device=dev)
         self._nan_count = wp.zeros(1, dtype=int, device=dev)
         self._rng_counter = wp.zeros(1, dtype=int, device=dev)
@@ -129,7 +145,10 @@ class ManyQuadrupedEnv(VecEnv):
         for g in self.groups:
             rows = slice(offset, offset + g.world_count)
             controller = CpgController(
-                g, cfg.physics_dt, action=self._action[rows], velocity_feedforward=cfg.pd_velocity_feedforward
+                g,
+                cfg.physics_dt,
+                action=self._action[rows],
+                velocity_feedforward=cfg.pd_velocity_feedforward,
             )
             stepper = GroupStepper(
                 g,
@@ -152,11 +171,14 @@ class ManyQuadrupedEnv(VecEnv):
         self._reward_terms_t = wp.to_torch(self._reward_terms)
         self._done_t = wp.to_torch(self._done)
         self._time_out_t = wp.to_torch(self._time_out)
-        self._metrics_t = wp.to_torch(self._metrics)
+        self._motion_t = wp.to_torch(self._motion)
         self._episode_length_t = wp.to_torch(self._episode_length)
         self._nan_count_t = wp.to_torch(self._nan_count)
         self.env_robot = torch.as_tensor(np.concatenate(env_robot), dtype=torch.long, device=self.device)
         self._robot_env_count = torch.bincount(self.env_robot, minlength=len(self.robot_names)).clamp(min=1)
+        extra_terms = [t for t in cfg.reward.active_terms if f"reward_{t}" not in STATS]
+        self.stat_names: tuple[str, ...] = STATS + tuple(f"reward_{t}" for t in extra_terms)
+        """The per-robot statistics this env logs (:data:`STATS`, then its other active terms)."""
 
         self._streams = GroupStreams(self.wp_device, len(self._runtimes))
         self._handoff = TorchHandoff(self.wp_device, self._streams.main)
@@ -176,6 +198,15 @@ class ManyQuadrupedEnv(VecEnv):
         def f32(values) -> wp.array:
             return wp.array(np.asarray(values, dtype=np.float32), dtype=float, device=dev)
 
+        rpy_at_reset = wp.zeros(worlds, dtype=wp.vec3, device=dev)
+        terms = TermInputs(
+            cfg=self.cfg,
+            motion=self._motion[rows],
+            rpy_at_reset=rpy_at_reset,
+            action_raw=self._action_raw[rows],
+            action=self._action[rows],
+            action_prev=self._action_prev[rows],
+        )
         return _GroupRuntime(
             group=g,
             controller=controller,
@@ -184,14 +215,15 @@ class ManyQuadrupedEnv(VecEnv):
             nominal_height=f32(g.world_param(lambda a: a.params.nominal_base_z)),
             nominal_q=f32(g.world_param(lambda a: a.params.nominal_q.reshape(-1))),
             foot_radius=f32(g.world_param(lambda a: a.params.foot_radius)),
-            base_x=wp.zeros(worlds, dtype=float, device=dev),
+            base_pose=wp.zeros(worlds, dtype=wp.vec3, device=dev),
             joint_qd_prev=wp.zeros((worlds, g.joint_count), dtype=float, device=dev),
-            rpy_at_reset=wp.zeros(worlds, dtype=wp.vec3, device=dev),
+            rpy_at_reset=rpy_at_reset,
             seed_key=wp.array(world_seed_keys(g), dtype=int, device=dev),
             time_out_length=wp.full(worlds, self.cfg.max_episode_length, dtype=int, device=dev),
             world_mask=wp.zeros(worlds + 1, dtype=bool, device=dev),
             foot_contact=wp.zeros((worlds, 4), dtype=float, device=dev),
             yaw_since_reset=wp.zeros(worlds, dtype=float, device=dev),
+            reward_launches=reward_launches(terms, self._reward_terms[rows]),
         )
 
     # ------------------------------------------------------------------------------------------
@@ -214,72 +246,62 @@ class ManyQuadrupedEnv(VecEnv):
         g, cfg, dev = rt.group, self.cfg, self.wp_device
         joint_q, joint_qd = self._views(g, g.state_0)
         wp.launch(
-            k.snapshot_before_step,
+            snapshot_before_step,
             dim=g.world_count,
             inputs=[g.qd_index, joint_q, joint_qd],
-            outputs=[rt.base_x, rt.joint_qd_prev],
+            outputs=[rt.base_pose, rt.joint_qd_prev],
             device=dev,
         )
         rt.stepper.step()
         joint_q, joint_qd = self._views(g, g.state_0)
         joint_f = g.control.joint_f
         assert joint_f is not None  # the robots' joints take forces
-        r, t = cfg.reward, cfg.termination
-        if r.penalizes_actions:
-            wp.launch(
-                action_penalty,
-                dim=g.world_count,
-                inputs=[
-                    r.action_bound_weight,
-                    r.action_rate_weight,
-                    k.REWARD_TERMS.index("action_bound"),
-                    self._action_raw[rt.rows],
-                    self._action[rt.rows],
-                    self._action_prev[rt.rows],
-                ],
-                outputs=[self._action_penalty[rt.rows], self._reward_terms[rt.rows]],
-                device=dev,
-            )
+        motion = self._motion[rt.rows]
         wp.launch(
-            k.evaluate_step,
+            measure_base_motion,
             dim=g.world_count,
             inputs=[
                 g.qd_index,
-                rt.nominal_height,
                 g.base_body,
                 g.base_shape,
                 g.model.shape_transform,
                 g.model.shape_scale,
                 *self._ground_args(),
-                rt.time_out_length,
-                cfg.v_max * cfg.control_dt,
-                r.forward_weight,
-                r.orientation_weight,
-                r.energy_weight,
-                int(r.only_positive_total),
-                t.min_height_fraction,
-                t.max_tilt,
-                t.base_contact_height,
                 cfg.control_dt,
                 joint_q,
                 joint_qd,
                 joint_f.reshape((g.world_count, g.dof_stride)),
                 g.state_0.body_q,
-                rt.base_x,
+                rt.base_pose,
                 rt.joint_qd_prev,
-                rt.rpy_at_reset,
-                self._action_penalty[rt.rows],
+            ],
+            outputs=[motion],
+            device=dev,
+        )
+        for kernel, inputs in rt.reward_launches:
+            wp.launch(kernel, dim=g.world_count, inputs=inputs, device=dev)
+        wp.launch(
+            sum_reward_terms,
+            dim=g.world_count,
+            inputs=[int(cfg.reward.only_positive_total), motion, self._reward_terms[rt.rows]],
+            outputs=[self._reward[rt.rows]],
+            device=dev,
+        )
+        t = cfg.termination
+        wp.launch(
+            evaluate_termination,
+            dim=g.world_count,
+            inputs=[
+                rt.nominal_height,
+                rt.time_out_length,
+                t.min_height_fraction,
+                t.max_tilt,
+                t.base_contact_height,
+                motion,
                 self._episode_length[rt.rows],
                 self._nan_count,
             ],
-            outputs=[
-                self._reward[rt.rows],
-                self._reward_terms[rt.rows],
-                self._done[rt.rows],
-                self._time_out[rt.rows],
-                self._done_reason[rt.rows],
-                self._metrics[rt.rows],
-            ],
+            outputs=[self._done[rt.rows], self._time_out[rt.rows], self._done_reason[rt.rows]],
             device=dev,
         )
 
@@ -303,6 +325,7 @@ class ManyQuadrupedEnv(VecEnv):
                 cfg.max_episode_length,
                 int(reset.spread_time_outs),
                 rt.seed_key,
+                self._action_rest,
                 self._done[rt.rows],
                 self._time_out[rt.rows],
                 self._rng_counter,
@@ -331,9 +354,10 @@ class ManyQuadrupedEnv(VecEnv):
         newton.eval_fk(g.model, q_flat, qd_flat, g.state_0, mask=rt.world_mask[: g.world_count])
         c.measure_feet(g.state_0)
         wp.launch(
-            k.write_observation,
+            write_observation,
             dim=g.world_count,
             inputs=[
+                self._obs_offsets,
                 g.foot_shape,
                 rt.foot_radius,
                 g.model.shape_body,
@@ -349,20 +373,13 @@ class ManyQuadrupedEnv(VecEnv):
                 c.dr,
                 c.theta,
                 c.omega,
+                rt.rpy_at_reset,
             ],
             outputs=[rt.foot_contact, self._obs[rt.rows]],
             device=dev,
         )
-        if cfg.reward.penalizes_actions:  # the next step's rate is against the action the policy observes now
+        if cfg.reward.action_rate_weight > 0.0:  # the next step's rate is against the action the policy observes now
             wp.copy(self._action_prev[rt.rows], self._action[rt.rows])
-        if cfg.observe_heading:
-            wp.launch(
-                k.write_heading_observation,
-                dim=g.world_count,
-                inputs=[joint_q, rt.rpy_at_reset, k.OBS_DIM],
-                outputs=[self._obs[rt.rows]],
-                device=dev,
-            )
 
     def _group_step(self, rt: _GroupRuntime) -> None:
         self._simulate_and_evaluate(rt)
@@ -430,29 +447,27 @@ class ManyQuadrupedEnv(VecEnv):
 
     def _log(self, dones: torch.Tensor, time_outs: torch.Tensor) -> dict[str, torch.Tensor]:
         fell = (dones.bool() & ~time_outs).float()
-        columns = torch.stack(
-            [
-                self._metrics_t[:, 0],
-                self._reward_terms_t[:, 0],
-                self._reward_terms_t[:, 1],
-                self._reward_terms_t[:, 2],
-                self._reward_terms_t[:, 3],
-                self._reward_terms_t[:, 4],
-                fell,
-                self._episode_length_t.float() * self.cfg.control_dt,
-            ],
-            dim=1,
-        )
-        sums = torch.zeros(len(self.robot_names), len(STATS), device=columns.device)
+        columns = torch.stack([self._stat_column(stat, fell) for stat in self.stat_names], dim=1)
+        sums = torch.zeros(len(self.robot_names), len(self.stat_names), device=columns.device)
         sums.index_add_(0, self.env_robot, columns)
         means = sums / self._robot_env_count[:, None]
         log = {
             f"/robot/{name}/{stat}": means[i, j]
             for i, name in enumerate(self.robot_names)
-            for j, stat in enumerate(STATS)
+            for j, stat in enumerate(self.stat_names)
         }
         log["/env/nan_resets"] = self._nan_count_t[0].float()
         return log
+
+    def _stat_column(self, stat: str, fell: torch.Tensor) -> torch.Tensor:
+        """Per-env values of one of :attr:`stat_names` for the last step."""
+        if stat == "forward_velocity":
+            return self._motion_t[:, MOTION_COLUMN["forward_velocity"]]
+        if stat == "fall_rate":
+            return fell
+        if stat == "episode_length":
+            return self._episode_length_t.float() * self.cfg.control_dt
+        return self._reward_terms_t[:, REWARD_TERMS.index(stat.removeprefix("reward_"))]
 
     @property
     def nan_resets(self) -> int:
@@ -461,8 +476,29 @@ class ManyQuadrupedEnv(VecEnv):
 
     @property
     def applied_actions(self) -> torch.Tensor:
-        """The action the CPG applied in the last step, (num_envs, 8) in [-1, 1] (a copy)."""
+        """The action the CPG applied in the last step, (num_envs, num_actions) in [-1, 1] (a copy)."""
         return self._action_t.clone()
+
+    # ------------------------------------------------------------------------------------------
+    # The measured base velocities and the observation's layout
+
+    def obs_layout_slice(self, block: str) -> slice:
+        """The observation columns of ``block`` (a name of :attr:`obs_layout`)."""
+        from manyquad.kernels.observation import layout_slice
+
+        return layout_slice(self.obs_layout, block)
+
+    @property
+    def base_lin_vel_h(self) -> torch.Tensor:
+        """The base's mean horizontal velocity over the last step in its heading frame, (num_envs, 2) (v_x, v_y)
+        [m/s] (a view: the next step overwrites it; 0 for a world whose state was not finite)."""
+        c = MOTION_COLUMN["lin_vel_h"]
+        return self._motion_t[:, c : c + 2]
+
+    @property
+    def base_yaw_rate(self) -> torch.Tensor:
+        """The base's mean yaw rate over the last step, (num_envs,) [rad/s] (a view, like :attr:`base_lin_vel_h`)."""
+        return self._motion_t[:, MOTION_COLUMN["yaw_rate"]]
 
     def metrics(self) -> dict[str, torch.Tensor]:
         """Per-env quantities of the last step, for evaluation (copies; not for the training loop)."""
@@ -471,8 +507,11 @@ class ManyQuadrupedEnv(VecEnv):
             for rt in self._runtimes:
                 self._measure_yaw_since_reset(rt)
         return {
-            "forward_velocity": self._metrics_t[:, 0].clone(),
-            "tilt": self._metrics_t[:, 1].clone(),
+            "forward_velocity": self._motion_t[:, MOTION_COLUMN["forward_velocity"]].clone(),
+            "lateral_velocity": self.base_lin_vel_h[:, 1].clone(),
+            "lin_vel_h": self.base_lin_vel_h.clone(),
+            "yaw_rate": self.base_yaw_rate.clone(),
+            "tilt": self._motion_t[:, MOTION_COLUMN["tilt"]].clone(),
             "cpg_frequency": torch.cat([wp.to_torch(x.omega) for x in c]) / (2.0 * np.pi),
             "cpg_amplitude": torch.cat([wp.to_torch(x.r) for x in c]),
             "fell": (self._done_t.bool() & ~self._time_out_t.bool()).clone(),

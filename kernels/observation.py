@@ -1,0 +1,183 @@
+"""The policy's observation: one layout table per env, and the kernel that writes it.
+
+:func:`observation_layout` gives an env's blocks in order; :func:`obs_offsets` turns them into the
+:class:`ObsOffsets` struct the kernel reads (each block's first column, -1 when the env has no such block), so no
+offset is written twice. The paper's 53 entries (:data:`OBS_LAYOUT`) come first, in the paper's order, whatever
+else the env observes; the optional blocks follow: the heading since reset (``EnvConfig.observe_heading``).
+"""
+
+import warp as wp
+
+from .base_state import base_quat, ground_height, yaw_since_reset
+
+wp.set_module_options({"enable_backward": False})
+
+OBS_VERSION = 2
+"""Bump when the observation's layout or scaling changes: checkpoints record it, and loading checks it. The optional
+blocks change the layout only through the config, which checkpoints record too."""
+
+ObsLayout = tuple[tuple[str, int], ...]
+"""(name, size) of each observation block, in order."""
+
+OBS_LAYOUT: ObsLayout = (
+    ("projected_gravity_b", 3),
+    ("root_lin_vel_b", 3),
+    ("root_ang_vel_b", 3),
+    ("foot_contact", 4),
+    ("foot_pos_b", 12),
+    ("previous_action", 8),
+    ("cpg_r", 4),
+    ("cpg_dr", 4),
+    ("cpg_cos_theta", 4),
+    ("cpg_sin_theta", 4),
+    ("cpg_omega", 4),
+)
+"""The paper's observation (``previous_action`` of the paper's 8 actions): gravity and velocities in the base
+frame [-, m/s, rad/s], foot contacts (0/1), foot positions in the base frame [m], the previous raw action, the CPG
+amplitudes r, their rates r' times :data:`OBS_SCALE_DR` [s], the phases as (cos, sin), the phase rates omega times
+:data:`OBS_SCALE_OMEGA` [s/rad]."""
+OBS_DIM = sum(size for _, size in OBS_LAYOUT)
+"""The paper's observation size (53), the same for every robot."""
+
+HEADING_OBS_DIM = 2
+"""The ``heading`` block (``EnvConfig.observe_heading``; our addition, not the paper's): the yaw turned since the
+episode's reset, as (cos, sin). Without it the policy cannot see that it turns, while the paper's reward pays
+progress along the world x axis."""
+
+OBS_SCALE_DR = 0.01
+"""r' reaches about 100 /s after a full amplitude command step (a = 150): scaled to order 1."""
+OBS_SCALE_OMEGA = 1.0 / (2.0 * 3.141592653589793 * 5.0)
+"""omega spans [0, 2 pi 5 Hz]: scaled to [0, 1]."""
+
+
+def observation_layout(action_size: int = 8, heading: bool = False) -> ObsLayout:
+    """An env's observation blocks: the paper's, with ``previous_action`` of ``action_size`` entries, then the
+    heading block if observed."""
+    layout = tuple((name, action_size if name == "previous_action" else size) for name, size in OBS_LAYOUT)
+    if heading:
+        layout += (("heading", HEADING_OBS_DIM),)
+    return layout
+
+
+@wp.struct
+class ObsOffsets:
+    """First column of each observation block (-1: not observed), and the size of ``previous_action``."""
+
+    projected_gravity_b: int
+    root_lin_vel_b: int
+    root_ang_vel_b: int
+    foot_contact: int
+    foot_pos_b: int
+    previous_action: int
+    cpg_r: int
+    cpg_dr: int
+    cpg_cos_theta: int
+    cpg_sin_theta: int
+    cpg_omega: int
+    heading: int
+    action_size: int
+
+
+OPTIONAL_BLOCKS = ("heading",)
+"""Blocks an env may leave out (their offset is then -1); every other block of :class:`ObsOffsets` is required."""
+
+
+def obs_offsets(layout: ObsLayout) -> ObsOffsets:
+    """The kernel's :class:`ObsOffsets` for ``layout`` (ValueError on an unknown, missing or repeated block)."""
+    names = [name for name, _ in layout]
+    fields = [name for name in ObsOffsets.vars if name != "action_size"]
+    unknown = sorted(set(names) - set(fields))
+    missing = sorted(set(fields) - set(names) - set(OPTIONAL_BLOCKS))
+    if unknown or missing or len(set(names)) != len(names):
+        raise ValueError(f"observation layout {names}: unknown {unknown}, missing {missing}, or repeated blocks")
+    offsets = ObsOffsets()
+    for name in fields:
+        setattr(offsets, name, -1)
+    column = 0
+    for name, size in layout:
+        setattr(offsets, name, column)
+        column += size
+    offsets.action_size = dict(layout)["previous_action"]
+    return offsets
+
+
+def layout_dim(layout: ObsLayout) -> int:
+    """Entries in an observation of ``layout``."""
+    return sum(size for _, size in layout)
+
+
+def layout_slice(layout: ObsLayout, name: str) -> slice:
+    """The columns of block ``name`` in an observation of ``layout``."""
+    column = 0
+    for block, size in layout:
+        if block == name:
+            return slice(column, column + size)
+        column += size
+    raise KeyError(f"no observation block {name!r} in {[block for block, _ in layout]}")
+
+
+@wp.kernel
+def write_observation(
+    # Model:
+    offsets: ObsOffsets,
+    foot_shape: wp.array2d[int],
+    foot_radius: wp.array[float],
+    shape_body: wp.array[int],
+    shape_transform: wp.array[wp.transform],
+    ground_heights: wp.array2d[float],
+    ground_origin_x: float,
+    ground_origin_y: float,
+    ground_spacing: float,
+    contact_height: float,
+    # Data in:
+    joint_q_in: wp.array2d[float],
+    joint_qd_in: wp.array2d[float],
+    body_q_in: wp.array[wp.transform],
+    foot_pos_b_in: wp.array2d[wp.vec3],
+    action_in: wp.array2d[float],
+    cpg_r_in: wp.array2d[float],
+    cpg_dr_in: wp.array2d[float],
+    cpg_theta_in: wp.array2d[float],
+    cpg_omega_in: wp.array2d[float],
+    rpy_at_reset_in: wp.array[wp.vec3],
+    # Data out:
+    foot_contact_out: wp.array2d[float],
+    obs_out: wp.array2d[float],
+):
+    """Assemble one observation row per world, each block at its column in ``offsets`` (:func:`obs_offsets`).
+
+    A foot is in contact when its sphere's lowest point is within ``contact_height`` [m] of the ground under
+    the sphere's centre (``ground_height`` of the grid ``ground_heights``, origin and spacing [m]).
+    Velocities are rotated into the base frame; gravity is the base-frame unit vector. The optional block
+    ``heading`` = (cos, sin) of the yaw since reset (against ``rpy_at_reset_in``).
+    """
+    w = wp.tid()
+    q = base_quat(joint_q_in, w)
+    g = wp.quat_rotate_inv(q, wp.vec3(0.0, 0.0, -1.0))
+    v = wp.quat_rotate_inv(q, wp.vec3(joint_qd_in[w, 0], joint_qd_in[w, 1], joint_qd_in[w, 2]))
+    om = wp.quat_rotate_inv(q, wp.vec3(joint_qd_in[w, 3], joint_qd_in[w, 4], joint_qd_in[w, 5]))
+    for k in range(3):
+        obs_out[w, offsets.projected_gravity_b + k] = g[k]
+        obs_out[w, offsets.root_lin_vel_b + k] = v[k]
+        obs_out[w, offsets.root_ang_vel_b + k] = om[k]
+    for leg in range(4):
+        s = foot_shape[w, leg]
+        p = wp.transform_point(body_q_in[shape_body[s]], wp.transform_get_translation(shape_transform[s]))
+        ground = ground_height(ground_heights, ground_origin_x, ground_origin_y, ground_spacing, p[0], p[1])
+        contact = wp.where(p[2] - foot_radius[w] - ground < contact_height, 1.0, 0.0)
+        foot_contact_out[w, leg] = contact
+        obs_out[w, offsets.foot_contact + leg] = contact
+        f = foot_pos_b_in[w, leg]
+        for k in range(3):
+            obs_out[w, offsets.foot_pos_b + 3 * leg + k] = f[k]
+        obs_out[w, offsets.cpg_r + leg] = cpg_r_in[w, leg]
+        obs_out[w, offsets.cpg_dr + leg] = OBS_SCALE_DR * cpg_dr_in[w, leg]
+        obs_out[w, offsets.cpg_cos_theta + leg] = wp.cos(cpg_theta_in[w, leg])
+        obs_out[w, offsets.cpg_sin_theta + leg] = wp.sin(cpg_theta_in[w, leg])
+        obs_out[w, offsets.cpg_omega + leg] = OBS_SCALE_OMEGA * cpg_omega_in[w, leg]
+    for k in range(offsets.action_size):
+        obs_out[w, offsets.previous_action + k] = action_in[w, k]
+    if offsets.heading >= 0:
+        turned = yaw_since_reset(joint_q_in, rpy_at_reset_in, w)
+        obs_out[w, offsets.heading] = wp.cos(turned)
+        obs_out[w, offsets.heading + 1] = wp.sin(turned)
