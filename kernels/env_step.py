@@ -2,8 +2,8 @@
 
 The step's pieces live in their own modules, and their names are importable from here as well (tools and
 checkpoints name them here): the base's motion over the step (``base_motion``), the reward terms
-(``reward_terms``, ``action_terms``), the termination terms (``termination``) and the observation
-(``observation``). All kernels are launched per topology group with
+(``reward_terms``, ``action_terms``), the termination terms (``termination``), the velocity commands
+(``commands``) and the observation (``observation``). All kernels are launched per topology group with
 ``dim = world_count`` (one thread per world) and write their per-env results into rows of the env's global buffers
 (views of the group's rows). Newton layouts: ``joint_q`` per world is [px, py, pz, qx, qy, qz, qw, joints...]
 (base origin, quaternion xyzw), ``joint_qd`` is [v_com (world), omega (world), joints...]; ``body_q`` holds
@@ -23,6 +23,7 @@ from .base_state import (  # noqa: F401 (re-exported)
     yaw_since_reset,
 )
 from .observation import (  # noqa: F401 (re-exported)
+    COMMAND_OBS_DIM,
     HEADING_OBS_DIM,
     OBS_DIM,
     OBS_LAYOUT,

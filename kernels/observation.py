@@ -3,7 +3,8 @@
 :func:`observation_layout` gives an env's blocks in order; :func:`obs_offsets` turns them into the
 :class:`ObsOffsets` struct the kernel reads (each block's first column, -1 when the env has no such block), so no
 offset is written twice. The paper's 53 entries (:data:`OBS_LAYOUT`) come first, in the paper's order, whatever
-else the env observes; the optional blocks follow: the heading since reset (``EnvConfig.observe_heading``).
+else the env observes; the optional blocks follow: the heading since reset (``EnvConfig.observe_heading``), then
+the velocity command (``EnvConfig.commands``).
 """
 
 import warp as wp
@@ -43,6 +44,9 @@ HEADING_OBS_DIM = 2
 """The ``heading`` block (``EnvConfig.observe_heading``; our addition, not the paper's): the yaw turned since the
 episode's reset, as (cos, sin). Without it the policy cannot see that it turns, while the paper's reward pays
 progress along the world x axis."""
+COMMAND_OBS_DIM = 3
+"""The ``command`` block (``EnvConfig.commands``; issue 15): the velocity command (v_x [m/s], v_y [m/s], yaw rate
+[rad/s]) in the base's heading frame, unscaled (the policy normalizes its observations)."""
 
 OBS_SCALE_DR = 0.01
 """r' reaches about 100 /s after a full amplitude command step (a = 150): scaled to order 1."""
@@ -50,12 +54,14 @@ OBS_SCALE_OMEGA = 1.0 / (2.0 * 3.141592653589793 * 5.0)
 """omega spans [0, 2 pi 5 Hz]: scaled to [0, 1]."""
 
 
-def observation_layout(action_size: int = 8, heading: bool = False) -> ObsLayout:
+def observation_layout(action_size: int = 8, heading: bool = False, command: bool = False) -> ObsLayout:
     """An env's observation blocks: the paper's, with ``previous_action`` of ``action_size`` entries, then the
-    heading block if observed."""
+    heading and the command blocks if observed."""
     layout = tuple((name, action_size if name == "previous_action" else size) for name, size in OBS_LAYOUT)
     if heading:
         layout += (("heading", HEADING_OBS_DIM),)
+    if command:
+        layout += (("command", COMMAND_OBS_DIM),)
     return layout
 
 
@@ -75,10 +81,11 @@ class ObsOffsets:
     cpg_sin_theta: int
     cpg_omega: int
     heading: int
+    command: int
     action_size: int
 
 
-OPTIONAL_BLOCKS = ("heading",)
+OPTIONAL_BLOCKS = ("heading", "command")
 """Blocks an env may leave out (their offset is then -1); every other block of :class:`ObsOffsets` is required."""
 
 
@@ -140,6 +147,7 @@ def write_observation(
     cpg_theta_in: wp.array2d[float],
     cpg_omega_in: wp.array2d[float],
     rpy_at_reset_in: wp.array[wp.vec3],
+    command_in: wp.array2d[float],
     # Data out:
     foot_contact_out: wp.array2d[float],
     obs_out: wp.array2d[float],
@@ -148,8 +156,9 @@ def write_observation(
 
     A foot is in contact when its sphere's lowest point is within ``contact_height`` [m] of the ground under
     the sphere's centre (``ground_height`` of the grid ``ground_heights``, origin and spacing [m]).
-    Velocities are rotated into the base frame; gravity is the base-frame unit vector. The optional block
-    ``heading`` = (cos, sin) of the yaw since reset (against ``rpy_at_reset_in``).
+    Velocities are rotated into the base frame; gravity is the base-frame unit vector. The optional blocks:
+    ``heading`` = (cos, sin) of the yaw since reset (against ``rpy_at_reset_in``), ``command`` = ``command_in``'s
+    row (v_x [m/s], v_y [m/s], yaw rate [rad/s]).
     """
     w = wp.tid()
     q = base_quat(joint_q_in, w)
@@ -181,3 +190,6 @@ def write_observation(
         turned = yaw_since_reset(joint_q_in, rpy_at_reset_in, w)
         obs_out[w, offsets.heading] = wp.cos(turned)
         obs_out[w, offsets.heading + 1] = wp.sin(turned)
+    if offsets.command >= 0:
+        for k in range(3):
+            obs_out[w, offsets.command + k] = command_in[w, k]

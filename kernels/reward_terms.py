@@ -4,7 +4,8 @@ Every term kernel writes ``weight * value`` into its own column of the per-env `
 is the term's index in :data:`REWARD_TERMS`); the env launches only the terms whose weight is positive (the other
 columns stay 0) and then :func:`sum_reward_terms`. Values are signed: rewards positive, penalties negative, so the
 weights (``[env.reward]`` in a TOML config, ``RewardConfig``) are all >= 0. Launch every kernel with
-``dim = world_count``. The motion row is ``base_motion.measure_base_motion``'s.
+``dim = world_count``. The motion row is ``base_motion.measure_base_motion``'s; commands are (v_x [m/s], v_y [m/s],
+yaw rate [rad/s]) in the heading frame.
 
 The paper's reward (DESIGN.md) is ``forward + orientation + energy`` with its weights, the others at 0; summed in
 column order it is today's float32 total bit for bit (``tests/test_env_paper_bit_equal.py``).
@@ -12,7 +13,7 @@ column order it is today's float32 total bit for bit (``tests/test_env_paper_bit
 
 import warp as wp
 
-from .base_motion import M_FINITE, M_POWER, M_PROGRESS_X, M_RPY
+from .base_motion import M_ANG_VEL_B, M_FINITE, M_LIN_VEL_H, M_LIN_VEL_Z, M_POWER, M_PROGRESS_X, M_RPY, M_YAW_RATE
 from .base_state import wrap_to_pi
 
 wp.set_module_options({"enable_backward": False})
@@ -23,6 +24,11 @@ REWARD_TERMS = (
     "energy",
     "action_bound",
     "action_rate",
+    "lin_vel_tracking",
+    "yaw_rate_tracking",
+    "roll_pitch",
+    "lin_vel_z",
+    "ang_vel_xy",
 )
 """The terms' names, in the order of the ``reward_terms`` columns (the paper's first). Each has a weight
 ``RewardConfig.<name>_weight`` and a kernel (``manyquad.envs.rewards``); ``action_bound`` and ``action_rate`` are
@@ -44,6 +50,19 @@ def orientation_error(rpy: wp.vec3, rpy_at_reset: wp.vec3) -> float:
     """``|rpy - rpy_at_reset|`` [rad] (Euclidean; the yaw difference wrapped to [-pi, pi])."""
     d = rpy - rpy_at_reset
     return wp.length(wp.vec3(d[0], d[1], wrap_to_pi(d[2])))
+
+
+@wp.func
+def tracking_kernel(error_sq: float, sigma: float) -> float:
+    """``exp(-error_sq / sigma)``: 1 on the command, 1/e at a squared error of ``sigma``."""
+    return wp.exp(-error_sq / sigma)
+
+
+@wp.func
+def lin_vel_error_sq(lin_vel_h: wp.vec2, command: wp.vec2) -> float:
+    """``|v_xy - c_xy|^2`` [m^2/s^2] in the heading frame."""
+    e = lin_vel_h - command
+    return wp.dot(e, e)
 
 
 # ----------------------------------------------------------------------------------------------
@@ -93,6 +112,89 @@ def energy_term(
     """``energy``: ``-weight * |tau . (q'_t - q'_{t-1})|`` over the leg joints (the paper's)."""
     w = wp.tid()
     reward_terms_out[w, column] = weight * -wp.abs(motion_in[w, M_POWER])
+
+
+@wp.kernel
+def lin_vel_tracking_term(
+    weight: float,
+    column: int,
+    sigma: float,
+    # Data in:
+    motion_in: wp.array2d[float],
+    command_in: wp.array2d[float],
+    # Data out:
+    reward_terms_out: wp.array2d[float],
+):
+    """``lin_vel_tracking``: ``weight * exp(-|v_xy - c_xy|^2 / sigma)``, the step's mean horizontal velocity against
+    the command in the heading frame (``sigma`` [m^2/s^2])."""
+    w = wp.tid()
+    v = wp.vec2(motion_in[w, M_LIN_VEL_H], motion_in[w, M_LIN_VEL_H + 1])
+    c = wp.vec2(command_in[w, 0], command_in[w, 1])
+    reward_terms_out[w, column] = weight * tracking_kernel(lin_vel_error_sq(v, c), sigma)
+
+
+@wp.kernel
+def yaw_rate_tracking_term(
+    weight: float,
+    column: int,
+    sigma: float,
+    # Data in:
+    motion_in: wp.array2d[float],
+    command_in: wp.array2d[float],
+    # Data out:
+    reward_terms_out: wp.array2d[float],
+):
+    """``yaw_rate_tracking``: ``weight * exp(-(yaw_rate - c_yaw)^2 / sigma)`` (``sigma`` [rad^2/s^2])."""
+    w = wp.tid()
+    e = motion_in[w, M_YAW_RATE] - command_in[w, 2]
+    reward_terms_out[w, column] = weight * tracking_kernel(e * e, sigma)
+
+
+@wp.kernel
+def roll_pitch_term(
+    weight: float,
+    column: int,
+    # Data in:
+    motion_in: wp.array2d[float],
+    # Data out:
+    reward_terms_out: wp.array2d[float],
+):
+    """``roll_pitch``: ``-weight * |(roll, pitch)|`` [rad]: the paper's orientation penalty without its yaw, for
+    commands that turn the base."""
+    w = wp.tid()
+    tilt = wp.length(wp.vec2(motion_in[w, M_RPY], motion_in[w, M_RPY + 1]))
+    reward_terms_out[w, column] = weight * -tilt
+
+
+@wp.kernel
+def lin_vel_z_term(
+    weight: float,
+    column: int,
+    # Data in:
+    motion_in: wp.array2d[float],
+    # Data out:
+    reward_terms_out: wp.array2d[float],
+):
+    """``lin_vel_z``: ``-weight * v_z^2`` [m^2/s^2]: the base bouncing."""
+    w = wp.tid()
+    vz = motion_in[w, M_LIN_VEL_Z]
+    reward_terms_out[w, column] = weight * -(vz * vz)
+
+
+@wp.kernel
+def ang_vel_xy_term(
+    weight: float,
+    column: int,
+    # Data in:
+    motion_in: wp.array2d[float],
+    # Data out:
+    reward_terms_out: wp.array2d[float],
+):
+    """``ang_vel_xy``: ``-weight * (omega_x^2 + omega_y^2)`` in the base frame [rad^2/s^2]: the base rocking."""
+    w = wp.tid()
+    wx = motion_in[w, M_ANG_VEL_B]
+    wy = motion_in[w, M_ANG_VEL_B + 1]
+    reward_terms_out[w, column] = weight * -(wx * wx + wy * wy)
 
 
 # ----------------------------------------------------------------------------------------------

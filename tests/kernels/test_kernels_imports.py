@@ -15,6 +15,7 @@ MODULES = (
     "observation",
     "reward_terms",
     "termination",
+    "commands",
     "env_step",
 )
 

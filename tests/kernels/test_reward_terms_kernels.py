@@ -62,7 +62,16 @@ def _reference(name: str, m: np.ndarray, command: np.ndarray, rpy0: np.ndarray, 
 
 @pytest.mark.parametrize(
     "name",
-    ["forward", "orientation", "energy"],
+    [
+        "forward",
+        "orientation",
+        "energy",
+        "lin_vel_tracking",
+        "yaw_rate_tracking",
+        "roll_pitch",
+        "lin_vel_z",
+        "ang_vel_xy",
+    ],
 )
 def test_reward_term_matches_numpy(device, rng, name):
     g = rng.gen

@@ -3,9 +3,24 @@
 The env is imported on first use, so that the command line's parser (``manyquad.cli``) loads no physics.
 """
 
-from manyquad.envs.config import EnvConfig, ResetConfig, RewardConfig, TerminationConfig, TerrainConfig
+from manyquad.envs.config import (
+    CommandConfig,
+    EnvConfig,
+    ResetConfig,
+    RewardConfig,
+    TerminationConfig,
+    TerrainConfig,
+)
 
-__all__ = ["EnvConfig", "ManyQuadrupedEnv", "ResetConfig", "RewardConfig", "TerminationConfig", "TerrainConfig"]
+__all__ = [
+    "CommandConfig",
+    "EnvConfig",
+    "ManyQuadrupedEnv",
+    "ResetConfig",
+    "RewardConfig",
+    "TerminationConfig",
+    "TerrainConfig",
+]
 
 
 def __getattr__(name: str):

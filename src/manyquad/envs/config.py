@@ -27,7 +27,8 @@ class RewardConfig:
     forward_weight: float = 8.0
     """Weight of ``min(dx, v_max * dt)``, the base's forward progress in world x per control step [1/m]."""
     orientation_weight: float = 0.25
-    """Weight of the penalty ``|rpy - rpy_at_reset|`` (Euclidean norm, yaw difference wrapped) [1/rad]."""
+    """Weight of the penalty ``|rpy - rpy_at_reset|`` (Euclidean norm, yaw difference wrapped) [1/rad]. It penalizes
+    any turn: configs with yaw commands use ``roll_pitch`` instead."""
     energy_weight: float = 1e-5
     """Weight of the penalty ``|tau . (q'_t - q'_{t-1})|`` over the leg joints."""
     only_positive_total: bool = True
@@ -46,6 +47,23 @@ class RewardConfig:
     (not in the paper; 0 = the paper's reward): a CPG command that jumps between its limits costs up to 4 per
     action and step, a steady one nothing."""
 
+    lin_vel_tracking_weight: float = 0.0
+    """Weight of ``exp(-|v_xy - c_xy|^2 / lin_vel_sigma)``, the step's mean horizontal base velocity in the heading
+    frame against the command (issue 15; needs ``EnvConfig.commands``)."""
+    yaw_rate_tracking_weight: float = 0.0
+    """Weight of ``exp(-(yaw_rate - c_yaw)^2 / yaw_rate_sigma)`` (issue 15; needs ``EnvConfig.commands``)."""
+    roll_pitch_weight: float = 0.0
+    """Weight of the penalty ``|(roll, pitch)|`` [1/rad]: the orientation term without its yaw."""
+    lin_vel_z_weight: float = 0.0
+    """Weight of the penalty ``v_z^2`` on the base's vertical velocity [s^2/m^2]."""
+    ang_vel_xy_weight: float = 0.0
+    """Weight of the penalty ``omega_x^2 + omega_y^2`` on the base's roll and pitch rates [s^2/rad^2]."""
+
+    lin_vel_sigma: float = 0.25
+    """Width of the linear tracking term [m^2/s^2]: it pays 1/e at a squared error of this (legged_gym's 0.25)."""
+    yaw_rate_sigma: float = 0.25
+    """Width of the yaw-rate tracking term [rad^2/s^2]."""
+
     def weight(self, term: str) -> float:
         """The weight of reward term ``term`` (a name of ``REWARD_TERMS``)."""
         return float(getattr(self, f"{term}_weight"))
@@ -63,6 +81,53 @@ class RewardConfig:
                 value = getattr(self, f.name)
                 if not isinstance(value, (int, float)) or not math.isfinite(value) or value < 0.0:
                     raise ValueError(f"RewardConfig.{f.name} must be finite and >= 0, got {value}")
+        for name in ("lin_vel_sigma", "yaw_rate_sigma"):
+            if getattr(self, name) <= 0.0:
+                raise ValueError(f"RewardConfig.{name} must be > 0, got {getattr(self, name)}")
+
+
+COMMAND_TERMS = ("lin_vel_tracking", "yaw_rate_tracking")
+"""Reward terms that read the velocity command: on only with ``EnvConfig.commands``."""
+
+
+@dataclass(kw_only=True)
+class CommandConfig:
+    """Velocity commands (v_x, v_y, yaw rate) per env in the base's heading frame (issue 15; not in the paper).
+
+    With ``enabled``, each env draws a command at the start of its episode and every ``resampling_time_s``
+    (``kernels/commands.py``), the command is in the observation (its last 3 entries) and the tracking terms can
+    read it. Off (the default): no command, the paper's observation.
+    """
+
+    enabled: bool = False
+    """Draw commands, observe them."""
+    resampling_time_s: float = 5.0
+    """A new command this often [s] (and at every reset): four per 20 s episode."""
+    lin_vel_x: list[float] = field(default_factory=lambda: [-1.0, 1.5])
+    """Range [lo, hi] of the forward command v_x [m/s] (issue 15's goal)."""
+    lin_vel_y: list[float] = field(default_factory=lambda: [-0.5, 0.5])
+    """Range [lo, hi] of the lateral command v_y [m/s] (+ left)."""
+    yaw_rate: list[float] = field(default_factory=lambda: [-1.0, 1.0])
+    """Range [lo, hi] of the yaw-rate command [rad/s] (+ counter-clockwise seen from above)."""
+    zero_fraction: float = 0.1
+    """Probability that a draw is the zero command (stand or step in place): uniform ranges alone almost never give
+    it, and a user needs it to work."""
+
+    def __post_init__(self):
+        if not math.isfinite(self.resampling_time_s) or self.resampling_time_s <= 0.0:
+            raise ValueError(f"CommandConfig.resampling_time_s must be > 0 s, got {self.resampling_time_s}")
+        for name in ("lin_vel_x", "lin_vel_y", "yaw_rate"):
+            pair = getattr(self, name)
+            if (
+                not isinstance(pair, (list, tuple))
+                or len(pair) != 2
+                or not all(isinstance(x, (int, float)) and math.isfinite(x) for x in pair)
+                or pair[0] > pair[1]
+            ):
+                raise ValueError(f"CommandConfig.{name} must be a range [lo, hi] with lo <= hi, got {pair!r}")
+            setattr(self, name, [float(pair[0]), float(pair[1])])
+        if not 0.0 <= self.zero_fraction <= 1.0:
+            raise ValueError(f"CommandConfig.zero_fraction must be in [0, 1], got {self.zero_fraction}")
 
 
 @dataclass(kw_only=True)
@@ -146,6 +211,7 @@ class EnvConfig:
     termination: TerminationConfig = field(default_factory=TerminationConfig)
     reset: ResetConfig = field(default_factory=ResetConfig)
     terrain: TerrainConfig = field(default_factory=TerrainConfig)
+    commands: CommandConfig = field(default_factory=CommandConfig)
 
     def __post_init__(self):
         if not self.robots:
@@ -171,6 +237,10 @@ class EnvConfig:
         ratio = self.control_dt / self.physics_dt
         if abs(ratio - round(ratio)) > 1e-6:
             raise ValueError(f"EnvConfig.control_dt ({self.control_dt}) must be a multiple of physics_dt")
+        if not self.commands.enabled:
+            needing = [term for term in COMMAND_TERMS if self.reward.weight(term) > 0.0]
+            if needing:
+                raise ValueError(f"EnvConfig.reward: {', '.join(needing)} track a command: set commands.enabled")
         if self.episode_length_s < self.control_dt:
             raise ValueError(
                 f"EnvConfig.episode_length_s must be at least one control step, got {self.episode_length_s}"
@@ -184,6 +254,11 @@ class EnvConfig:
     def max_episode_length(self) -> int:
         """Time-out in control steps."""
         return round(self.episode_length_s / self.control_dt)
+
+    @property
+    def command_resample_steps(self) -> int:
+        """Control steps between two command draws (at least 1)."""
+        return max(1, round(self.commands.resampling_time_s / self.control_dt))
 
     @property
     def num_envs(self) -> int:

@@ -3,7 +3,7 @@
 One control step (100 Hz) runs, for each topology group: a snapshot of the base and joints, the
 CPG-RL control layer and SolverMuJoCo for ``substeps`` physics steps, the base's motion over the step, the
 reward terms (``manyquad.envs.rewards``) and their sum, the termination terms, the reset of the done worlds (in
-kernels, masked), and the observation. Each group's step is
+kernels, masked), the velocity commands' draws (with ``EnvConfig.commands``), and the observation. Each group's step is
 captured as a graph after a warm-up step (a CUDA graph on the GPU, Warp's CPU replay on the CPU, or
 eager); on the GPU the groups run concurrently, each on its own stream (``manyquad.sim.streams``),
 and the env's streams are ordered with torch's by events (``manyquad.envs.torch_handoff``). The
@@ -29,6 +29,7 @@ from manyquad.envs.torch_handoff import TorchHandoff
 from manyquad.kernels import env_step as k
 from manyquad.kernels.action_layout import PAPER_ACTION_LAYOUT, action_dim, rest_action
 from manyquad.kernels.base_motion import MOTION_COLUMN, MOTION_DIM, measure_base_motion, snapshot_before_step
+from manyquad.kernels.commands import COMMAND_DIM, resample_commands
 from manyquad.kernels.cpg import MU_MIN
 from manyquad.kernels.observation import layout_dim, obs_offsets, observation_layout, write_observation
 from manyquad.kernels.reward_terms import REWARD_TERMS, sum_reward_terms
@@ -53,7 +54,8 @@ STATS = (
     "episode_length",
 )
 """Per-robot statistics in ``extras["log"]`` as ``/robot/<name>/<stat>`` in every env; an env also logs its other
-active reward terms (``reward_<term>``) (:meth:`ManyQuadrupedEnv.stat_names`)."""
+active reward terms (``reward_<term>``) and, with commands, ``lin_vel_error`` [m/s] and ``yaw_rate_error``
+[rad/s] (:meth:`ManyQuadrupedEnv.stat_names`)."""
 
 
 def world_seed_keys(group: RobotGroup) -> np.ndarray:
@@ -94,6 +96,8 @@ class _GroupRuntime:
     foot_contact: wp.array
     yaw_since_reset: wp.array
     """(worlds,) the yaw turned since reset, written by :meth:`ManyQuadrupedEnv.metrics`."""
+    command_steps_left: wp.array
+    """(worlds,) control steps until the next command draw."""
     reward_launches: list
     """(kernel, inputs) of the group's active reward terms (``manyquad.envs.rewards.reward_launches``)."""
 
@@ -116,7 +120,7 @@ class ManyQuadrupedEnv(VecEnv):
         self.num_actions = action_dim(self.action_layout)
         self.max_episode_length = cfg.max_episode_length
         self.robot_names = [name for g in self.groups for name in g.robots]
-        self.obs_layout = observation_layout(self.num_actions, cfg.observe_heading)
+        self.obs_layout = observation_layout(self.num_actions, cfg.observe_heading, cfg.commands.enabled)
         """(name, size) of the observation's blocks (``kernels/observation.py``)."""
         self.obs_dim = layout_dim(self.obs_layout)
         self._obs_offsets = obs_offsets(self.obs_layout)
@@ -134,6 +138,8 @@ class ManyQuadrupedEnv(VecEnv):
         self._time_out = wp.zeros(n, dtype=int, device=dev)
         self._done_reason = wp.zeros(n, dtype=int, device=dev)
         self._motion = wp.zeros((n, MOTION_DIM), dtype=float, device=dev)
+        self._command = wp.zeros((n, COMMAND_DIM), dtype=float, device=dev)  # stays 0 without commands
+        self._command_hold = wp.zeros(1, dtype=int, device=dev)  # 1: set_command's commands, no draws
         self._episode_length = wp.zeros(n, dtype=int, device=dev)
         self._nan_count = wp.zeros(1, dtype=int, device=dev)
         self._rng_counter = wp.zeros(1, dtype=int, device=dev)
@@ -172,13 +178,17 @@ class ManyQuadrupedEnv(VecEnv):
         self._done_t = wp.to_torch(self._done)
         self._time_out_t = wp.to_torch(self._time_out)
         self._motion_t = wp.to_torch(self._motion)
+        self._command_t = wp.to_torch(self._command)
         self._episode_length_t = wp.to_torch(self._episode_length)
         self._nan_count_t = wp.to_torch(self._nan_count)
         self.env_robot = torch.as_tensor(np.concatenate(env_robot), dtype=torch.long, device=self.device)
         self._robot_env_count = torch.bincount(self.env_robot, minlength=len(self.robot_names)).clamp(min=1)
         extra_terms = [t for t in cfg.reward.active_terms if f"reward_{t}" not in STATS]
         self.stat_names: tuple[str, ...] = STATS + tuple(f"reward_{t}" for t in extra_terms)
-        """The per-robot statistics this env logs (:data:`STATS`, then its other active terms)."""
+        """The per-robot statistics this env logs (:data:`STATS`, then its other active terms and, with commands,
+        the tracking errors)."""
+        if cfg.commands.enabled:
+            self.stat_names += ("lin_vel_error", "yaw_rate_error")
 
         self._streams = GroupStreams(self.wp_device, len(self._runtimes))
         self._handoff = TorchHandoff(self.wp_device, self._streams.main)
@@ -202,6 +212,7 @@ class ManyQuadrupedEnv(VecEnv):
         terms = TermInputs(
             cfg=self.cfg,
             motion=self._motion[rows],
+            command=self._command[rows],
             rpy_at_reset=rpy_at_reset,
             action_raw=self._action_raw[rows],
             action=self._action[rows],
@@ -223,6 +234,7 @@ class ManyQuadrupedEnv(VecEnv):
             world_mask=wp.zeros(worlds + 1, dtype=bool, device=dev),
             foot_contact=wp.zeros((worlds, 4), dtype=float, device=dev),
             yaw_since_reset=wp.zeros(worlds, dtype=float, device=dev),
+            command_steps_left=wp.zeros(worlds, dtype=int, device=dev),
             reward_launches=reward_launches(terms, self._reward_terms[rows]),
         )
 
@@ -353,6 +365,27 @@ class ManyQuadrupedEnv(VecEnv):
         assert q_flat is not None and qd_flat is not None  # robots have joints
         newton.eval_fk(g.model, q_flat, qd_flat, g.state_0, mask=rt.world_mask[: g.world_count])
         c.measure_feet(g.state_0)
+        if cfg.commands.enabled:  # after the resets: a new episode starts with a new command
+            commands = cfg.commands
+            wp.launch(
+                resample_commands,
+                dim=g.world_count,
+                inputs=[
+                    cfg.seed,
+                    cfg.command_resample_steps,
+                    commands.zero_fraction,
+                    wp.vec2(*commands.lin_vel_x),
+                    wp.vec2(*commands.lin_vel_y),
+                    wp.vec2(*commands.yaw_rate),
+                    rt.seed_key,
+                    self._done[rt.rows],
+                    self._rng_counter,
+                    self._command_hold,
+                    rt.command_steps_left,
+                ],
+                outputs=[self._command[rt.rows]],
+                device=dev,
+            )
         wp.launch(
             write_observation,
             dim=g.world_count,
@@ -374,6 +407,7 @@ class ManyQuadrupedEnv(VecEnv):
                 c.theta,
                 c.omega,
                 rt.rpy_at_reset,
+                self._command[rt.rows],
             ],
             outputs=[rt.foot_contact, self._obs[rt.rows]],
             device=dev,
@@ -467,6 +501,10 @@ class ManyQuadrupedEnv(VecEnv):
             return fell
         if stat == "episode_length":
             return self._episode_length_t.float() * self.cfg.control_dt
+        if stat == "lin_vel_error":
+            return (self.base_lin_vel_h - self._command_t[:, :2]).norm(dim=1)
+        if stat == "yaw_rate_error":
+            return (self.base_yaw_rate - self._command_t[:, 2]).abs()
         return self._reward_terms_t[:, REWARD_TERMS.index(stat.removeprefix("reward_"))]
 
     @property
@@ -480,7 +518,38 @@ class ManyQuadrupedEnv(VecEnv):
         return self._action_t.clone()
 
     # ------------------------------------------------------------------------------------------
-    # The measured base velocities and the observation's layout
+    # Velocity commands and the measured base velocities (EnvConfig.commands; issue 15)
+
+    @property
+    def commands(self) -> torch.Tensor:
+        """The velocity command each env observes now, (num_envs, 3): (v_x [m/s], v_y [m/s], yaw rate [rad/s]) in
+        the base's heading frame (a copy; zeros without ``EnvConfig.commands``)."""
+        return self._command_t.clone()
+
+    def set_command(self, commands: torch.Tensor) -> None:
+        """Command every env from outside (e.g. ``play --command``): ``commands`` (num_envs, 3) or (3,) for all,
+        (v_x [m/s], v_y [m/s], yaw rate [rad/s]) in the heading frame. The env stops drawing commands (resets
+        included) until :meth:`resume_command_sampling`; the next observation shows the new command. Between
+        steps only (it writes the env's buffers from the host)."""
+        if not self.cfg.commands.enabled:
+            raise ValueError("set_command: this env takes no commands (EnvConfig.commands.enabled is off)")
+        commands = torch.as_tensor(commands, dtype=torch.float32, device=self.device)
+        if commands.shape == (COMMAND_DIM,):
+            commands = commands.expand(self.num_envs, COMMAND_DIM)
+        if commands.shape != (self.num_envs, COMMAND_DIM):
+            raise ValueError(
+                f"set_command: commands must have shape (3,) or {(self.num_envs, 3)}, got {commands.shape}"
+            )
+        with self._handoff():
+            self._command_t.copy_(commands)
+            self._command_hold.fill_(1)
+            column = self.obs_layout_slice("command")
+            self._obs_t[:, column] = self._command_t  # what the policy sees next
+
+    def resume_command_sampling(self) -> None:
+        """Draw commands again (each env at its next reset or timer), after :meth:`set_command`."""
+        with self._handoff():
+            self._command_hold.zero_()
 
     def obs_layout_slice(self, block: str) -> slice:
         """The observation columns of ``block`` (a name of :attr:`obs_layout`)."""
@@ -511,6 +580,7 @@ class ManyQuadrupedEnv(VecEnv):
             "lateral_velocity": self.base_lin_vel_h[:, 1].clone(),
             "lin_vel_h": self.base_lin_vel_h.clone(),
             "yaw_rate": self.base_yaw_rate.clone(),
+            "command": self._command_t.clone(),
             "tilt": self._motion_t[:, MOTION_COLUMN["tilt"]].clone(),
             "cpg_frequency": torch.cat([wp.to_torch(x.omega) for x in c]) / (2.0 * np.pi),
             "cpg_amplitude": torch.cat([wp.to_torch(x.r) for x in c]),

@@ -27,6 +27,8 @@ class TermInputs:
     cfg: EnvConfig
     motion: wp.array
     """(worlds, MOTION_DIM): ``base_motion.measure_base_motion``'s rows."""
+    command: wp.array
+    """(worlds, 3): the velocity command observed at the start of the step."""
     rpy_at_reset: wp.array
     """(worlds,) vec3: the base's roll, pitch, yaw at the episode's reset."""
     action_raw: wp.array
@@ -51,6 +53,15 @@ TERMS: dict[str, RewardTerm] = {
     "energy": RewardTerm(rt.energy_term, lambda x: [x.motion]),
     "action_bound": RewardTerm(at.action_bound_term, lambda x: [x.action_raw]),
     "action_rate": RewardTerm(at.action_rate_term, lambda x: [x.action, x.action_prev]),
+    "lin_vel_tracking": RewardTerm(
+        rt.lin_vel_tracking_term, lambda x: [x.cfg.reward.lin_vel_sigma, x.motion, x.command]
+    ),
+    "yaw_rate_tracking": RewardTerm(
+        rt.yaw_rate_tracking_term, lambda x: [x.cfg.reward.yaw_rate_sigma, x.motion, x.command]
+    ),
+    "roll_pitch": RewardTerm(rt.roll_pitch_term, lambda x: [x.motion]),
+    "lin_vel_z": RewardTerm(rt.lin_vel_z_term, lambda x: [x.motion]),
+    "ang_vel_xy": RewardTerm(rt.ang_vel_xy_term, lambda x: [x.motion]),
 }
 """Every reward term by name (keys: exactly ``REWARD_TERMS``)."""
 
