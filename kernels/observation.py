@@ -4,7 +4,7 @@
 :class:`ObsOffsets` struct the kernel reads (each block's first column, -1 when the env has no such block), so no
 offset is written twice. The paper's 53 entries (:data:`OBS_LAYOUT`) come first, in the paper's order, whatever
 else the env observes; the optional blocks follow: the heading since reset (``EnvConfig.observe_heading``), then
-the velocity command (``EnvConfig.commands``).
+the velocity command (``EnvConfig.commands``). With steering, ``previous_action`` holds the 16-entry action.
 """
 
 import warp as wp

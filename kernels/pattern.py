@@ -10,10 +10,26 @@ abduction, axes aligned with the base: x forward, y left, z up):
     y = y_lateral                                             (nominal lateral foot offset of the leg)
 
 ``x_off_signed = +x_off`` for the front legs (0, 1), ``-x_off`` for the hind legs (2, 3).
+
+Steering (not in the paper; issue 15, ``EnvConfig.steering``): each leg strides along its own horizontal direction
+``u = (u_x, u_y)``, a vector in the unit disk that the policy sets per leg and control step
+(:func:`stride_direction`), and the stride term moves the foot along ``u`` instead of x:
+
+    x = x_off_signed - L_step s u_x cos(theta),    y = y_lateral - L_step s u_y cos(theta),    z as above.
+
+``u = (1, 0)`` is the paper's pattern; ``u = (-1, 0)`` walks backward, ``(0, +-1)`` sideways; front and hind legs
+striding sideways in opposite directions turn the body in place; ``u = 0`` steps in place at any amplitude.
+Why a Cartesian vector and not an angle ``phi`` (``u = (cos phi, sin phi)``): the phase runs one way only
+(f >= 0), so covering every direction with an angle takes ``phi`` in [-pi, pi], and the two ends are the same
+direction (backward): a command that turns from backward-left to backward-right would need the action to jump
+across its whole range, which the action-rate term punishes and a hardware user cannot use. The vector map is
+continuous everywhere, linear in the action (uniform gradients), and its magnitude lets a leg shorten its stride
+in one direction without touching the amplitude oscillator.
 """
 
 import warp as wp
 
+from .action_layout import STRIDE_X_OFFSET, STRIDE_Y_OFFSET
 from .cpg import MU_MAX, MU_MIN
 
 wp.set_module_options({"enable_backward": False})
@@ -102,4 +118,83 @@ def foot_target(
         penetration[worldid],
         leg_x_offset_sign(legid) * x_offset[worldid],
         y_lateral[worldid, legid],
+    )
+
+
+@wp.func
+def stride_direction(a_x: float, a_y: float) -> wp.vec2:
+    """A leg's stride direction ``u`` from its two raw action entries: each clipped to [-1, 1], then the vector
+    scaled into the unit disk, ``u = d / max(1, |d|)`` (so the stride never exceeds L_step in any direction)."""
+    d = wp.vec2(wp.clamp(a_x, -1.0, 1.0), wp.clamp(a_y, -1.0, 1.0))
+    return d / wp.max(1.0, wp.length(d))
+
+
+@wp.kernel
+def action_to_stride_direction(
+    # Data in:
+    action_in: wp.array2d[float],
+    # Data out:
+    direction_out: wp.array2d[wp.vec2],
+):
+    """Each leg's stride direction (:func:`stride_direction`) from the steering blocks of the raw action
+    (``action_layout.STEERING_ACTION_LAYOUT``: ``stride_x`` then ``stride_y``). Launch with ``dim = (world_count,
+    4)``; ``direction_out`` (world_count, 4) [-], in the base's horizontal axes (x forward, y left)."""
+    worldid, legid = wp.tid()
+    direction_out[worldid, legid] = stride_direction(
+        action_in[worldid, STRIDE_X_OFFSET + legid], action_in[worldid, STRIDE_Y_OFFSET + legid]
+    )
+
+
+@wp.func
+def foot_target_hip_steered(
+    r: float,
+    theta: float,
+    h: float,
+    step_length: float,
+    clearance: float,
+    penetration: float,
+    x_off_signed: float,
+    y_lateral: float,
+    direction: wp.vec2,
+) -> wp.vec3:
+    """Foot target in the leg's HFE frame [m] with the stride along ``direction`` (unit disk, base axes):
+    ``(x_off_signed - L_step s u_x cos(theta), y_lateral - L_step s u_y cos(theta), foot_height(theta))``."""
+    stride = step_length * stride_fraction(r) * wp.cos(theta)
+    return wp.vec3(
+        x_off_signed - stride * direction[0],
+        y_lateral - stride * direction[1],
+        foot_height(theta, h, clearance, penetration),
+    )
+
+
+@wp.kernel
+def foot_target_steered(
+    # Model:
+    height: wp.array[float],
+    step_length: wp.array[float],
+    clearance: wp.array[float],
+    penetration: wp.array[float],
+    x_offset: wp.array[float],
+    y_lateral: wp.array2d[float],
+    # Data in:
+    r_in: wp.array2d[float],
+    theta_in: wp.array2d[float],
+    direction_in: wp.array2d[wp.vec2],
+    # Data out:
+    foot_pos_h_out: wp.array2d[wp.vec3],
+):
+    """:func:`foot_target` with each leg's stride along ``direction_in`` (world_count, 4) [-]
+    (``foot_target_hip_steered``). Launch with ``dim = (world_count, 4)``; the other arguments as
+    :func:`foot_target`'s."""
+    worldid, legid = wp.tid()
+    foot_pos_h_out[worldid, legid] = foot_target_hip_steered(
+        r_in[worldid, legid],
+        theta_in[worldid, legid],
+        height[worldid],
+        step_length[worldid],
+        clearance[worldid],
+        penetration[worldid],
+        leg_x_offset_sign(legid) * x_offset[worldid],
+        y_lateral[worldid, legid],
+        direction_in[worldid, legid],
     )

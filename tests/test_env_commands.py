@@ -1,7 +1,8 @@
-"""Velocity commands and the tracking terms in the env (issue 15): what the policy observes, how the commands are
-drawn and held, and the heading-frame velocities and terms against numpy."""
+"""Velocity commands, the tracking terms and steering in the env (issue 15): what the policy observes, how the
+commands are drawn and held, the heading-frame velocities and terms against numpy, and the action layout."""
 
 import itertools
+import math
 
 import numpy as np
 import pytest
@@ -31,6 +32,7 @@ def _omni(**commands) -> EnvConfig:
     return EnvConfig(
         robots=dict(ROBOTS),
         seed=13,
+        steering=True,
         commands=CommandConfig(enabled=True, **commands),
         reward=OMNI_REWARD,
     )
@@ -45,12 +47,12 @@ def _actions(env, gen):
     return torch.rand(env.num_envs, env.num_actions, generator=gen) * 2.0 - 1.0
 
 
-def test_the_command_env_observes_its_command(env):
-    assert env.num_actions == 8 and env.obs_dim == 53 + 3
+def test_the_omni_env_observes_its_command_and_acts_with_16_entries(env):
+    assert env.num_actions == 16 and env.obs_dim == 53 + 8 + 3
     obs = env.get_observations()["policy"]
     torch.testing.assert_close(obs[:, env.obs_layout_slice("command")], env.commands, rtol=0, atol=0)
     previous = obs[:, env.obs_layout_slice("previous_action")]
-    torch.testing.assert_close(previous, torch.full((env.num_envs, 8), -1.0))
+    torch.testing.assert_close(previous, torch.tensor([[-1.0] * 8 + [0.0] * 8]).expand(env.num_envs, 16))
     ranges = env.cfg.commands
     c = env.commands
     for k, (lo, hi) in enumerate((ranges.lin_vel_x, ranges.lin_vel_y, ranges.yaw_rate)):
@@ -157,3 +159,36 @@ def test_tracking_terms_need_commands():
         CommandConfig(lin_vel_x=[1.0, -1.0])
     with pytest.raises(ValueError, match="commands"):
         ManyQuadrupedEnv(EnvConfig(robots={"a1": 1})).set_command(torch.zeros(3))
+
+
+DIRECTIONS = {
+    "forward": (1.0, 0.0, 1.0, 0.0),
+    "backward": (-1.0, 0.0, -1.0, 0.0),
+    "left": (0.0, 1.0, 0.0, 1.0),
+    "turn": (0.0, 1.0, 0.0, -1.0),  # front legs stride left, hind legs right: counter-clockwise
+}
+"""Stride directions (u_x, u_y) of the front legs, then of the hind legs."""
+
+
+def test_steering_walks_backward_sideways_and_turns_open_loop():
+    """With the stride directions alone (no policy), a trotting a1 goes where its legs point: four a1 at 2 Hz,
+    amplitude mu = 1.375 (a quarter of the range), diagonal legs in phase, for 1.5 s (the last second measured)."""
+    from manyquad.envs import ResetConfig
+
+    reset = ResetConfig(random_phase=False, yaw_range=0.0)
+    env = ManyQuadrupedEnv(EnvConfig(robots={"a1": len(DIRECTIONS)}, seed=0, steering=True, reset=reset))
+    trot = np.tile(np.array([0.0, math.pi, math.pi, 0.0], dtype=np.float32), (env.num_envs, 1))  # FL+HR, FR+HL
+    env._runtimes[0].controller.theta.assign(trot)
+    action = torch.tensor([[-0.5] * 4 + [-0.2] * 4 + [fx, fx, hx, hx] + [fy, fy, hy, hy]
+                           for fx, fy, hx, hy in DIRECTIONS.values()])  # fmt: skip
+    velocities = []
+    for step in range(150):
+        _, _, dones, _ = env.step(action)
+        assert not dones.any()
+        if step >= 50:
+            velocities.append(torch.cat([env.base_lin_vel_h, env.base_yaw_rate[:, None]], dim=1))
+    v = dict(zip(DIRECTIONS, torch.stack(velocities).mean(dim=0).tolist(), strict=True))
+    print({name: [round(x, 3) for x in value] for name, value in v.items()})
+    assert v["forward"][0] > 0.1 and v["backward"][0] < -0.1
+    assert v["left"][1] > 0.1 and abs(v["left"][0]) < 0.5 * v["left"][1]
+    assert v["turn"][2] > 0.5 and abs(v["turn"][2]) > 3.0 * abs(v["forward"][2])

@@ -51,3 +51,54 @@ def test_foot_target_matches_the_equations(device, rng):
     assert (sin > 0.1).any() and (sin < -0.1).any(), "both swing and stance branches must be exercised"
     s = (r - MU_MIN) / (MU_MAX - MU_MIN)
     assert (s < 0.0).any() and (s > 1.0).any() and ((s > 0.1) & (s < 0.9)).any(), "s must hit both clips"
+
+
+def _unit_disk(ax: np.ndarray, ay: np.ndarray) -> np.ndarray:
+    d = np.stack([np.clip(ax, -1.0, 1.0), np.clip(ay, -1.0, 1.0)], axis=-1)
+    return d / np.maximum(1.0, np.linalg.norm(d, axis=-1, keepdims=True))
+
+
+def test_stride_direction_matches_numpy(device, rng):
+    g = rng.gen
+    action = g.uniform(-2.0, 2.0, (W, 16)).astype(np.float32)
+    action[0, 8:] = 0.0  # no direction: stepping in place
+    out = wp.zeros((W, 4), dtype=wp.vec2, device=device)
+    wp.launch(
+        pattern.action_to_stride_direction, dim=(W, 4), inputs=[_arr(action, device)], outputs=[out], device=device
+    )
+    a = action.astype(np.float64)
+    expected = _unit_disk(a[:, 8:12], a[:, 12:16])
+    np.testing.assert_allclose(out.numpy(), expected, atol=1e-6, err_msg=rng.msg)
+    assert (np.linalg.norm(out.numpy(), axis=-1) <= 1.0 + 1e-6).all() and (out.numpy()[0] == 0.0).all()
+    assert (np.linalg.norm(expected, axis=-1) > 0.999).any() and (np.linalg.norm(expected, axis=-1) < 0.9).any()
+
+
+def test_steered_foot_target_matches_the_equations_and_the_paper_s_along_x(device, rng):
+    g = rng.gen
+    r = g.uniform(0.0, 5.0, (W, 4))
+    theta = g.uniform(0.0, 2.0 * np.pi, (W, 4))
+    h, step = g.uniform(0.15, 1.0, W), g.uniform(0.0, 0.3, W)
+    clearance, penetration = g.uniform(0.02, 0.15, W), g.uniform(0.0, 0.03, W)
+    x_off = g.uniform(0.0, 0.15, W)
+    y_lateral = g.uniform(0.0, 0.2, (W, 4)) * np.array([1.0, -1.0, 1.0, -1.0])
+    u = _unit_disk(g.uniform(-1.5, 1.5, (W, 4)), g.uniform(-1.5, 1.5, (W, 4)))
+    u[0] = [1.0, 0.0]  # the paper's direction
+    inputs32 = [x.astype(np.float32) for x in (r, theta, h, step, clearance, penetration, x_off, y_lateral, u)]
+    r, theta, h, step, clearance, penetration, x_off, y_lateral, u = (x.astype(np.float64) for x in inputs32)
+    params = [_arr(x, device) for x in (h, step, clearance, penetration, x_off, y_lateral, r, theta)]
+
+    out = wp.zeros((W, 4), dtype=wp.vec3, device=device)
+    direction = wp.array(u.astype(np.float32), dtype=wp.vec2, device=device)
+    wp.launch(pattern.foot_target_steered, dim=(W, 4), inputs=[*params, direction], outputs=[out], device=device)
+    base = _reference(r, theta, h, step, clearance, penetration, x_off, y_lateral)
+    s = np.clip((r - MU_MIN) / (MU_MAX - MU_MIN), 0.0, 1.0)
+    stride = step[:, None] * s * np.cos(theta)
+    sign = np.array([1.0, 1.0, -1.0, -1.0])
+    expected = base.copy()
+    expected[..., 0] = sign * x_off[:, None] - stride * u[..., 0]
+    expected[..., 1] = y_lateral - stride * u[..., 1]
+    np.testing.assert_allclose(out.numpy(), expected, atol=2e-6, rtol=0.0, err_msg=rng.msg)
+
+    paper = wp.zeros((W, 4), dtype=wp.vec3, device=device)
+    wp.launch(pattern.foot_target, dim=(W, 4), inputs=params, outputs=[paper], device=device)
+    np.testing.assert_array_equal(out.numpy()[0], paper.numpy()[0])  # u = (1, 0): the paper's targets, bit for bit

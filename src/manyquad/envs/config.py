@@ -202,6 +202,10 @@ class EnvConfig:
     observe_heading: bool = False
     """Append the yaw turned since reset, as (cos, sin), to the observation (``kernels/observation.py``,
     ``HEADING_OBS_DIM``; our addition: the paper's observation has no heading)."""
+    steering: bool = False
+    """Pattern formation that steers (issue 15; not the paper's): each leg strides along its own horizontal direction,
+    set by 8 more action entries (``kernels/action_layout.py``, ``kernels/pattern.py``). Off: the paper's 8 actions,
+    every foot striding along x."""
     use_graph: bool = True
     """Capture the whole control step as one graph (CUDA graph on GPU, Warp's replay on CPU)."""
     robot_dirs: list[str] = field(default_factory=list)

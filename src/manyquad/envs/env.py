@@ -27,7 +27,7 @@ from manyquad.envs.config import EnvConfig
 from manyquad.envs.rewards import TermInputs, reward_launches
 from manyquad.envs.torch_handoff import TorchHandoff
 from manyquad.kernels import env_step as k
-from manyquad.kernels.action_layout import PAPER_ACTION_LAYOUT, action_dim, rest_action
+from manyquad.kernels.action_layout import action_dim, action_layout, rest_action
 from manyquad.kernels.base_motion import MOTION_COLUMN, MOTION_DIM, measure_base_motion, snapshot_before_step
 from manyquad.kernels.commands import COMMAND_DIM, resample_commands
 from manyquad.kernels.cpg import MU_MIN
@@ -115,7 +115,7 @@ class ManyQuadrupedEnv(VecEnv):
         self.groups = build_groups(cfg.robots, self.wp_device, sim_config, ground=ground, robot_dirs=cfg.robot_dirs)
         self._ground_heights = self.ground_grid.to_device(self.wp_device)
         self.num_envs = sum(g.world_count for g in self.groups)
-        self.action_layout = PAPER_ACTION_LAYOUT
+        self.action_layout = action_layout(cfg.steering)
         """(name, size, rest) of the action's blocks (``kernels/action_layout.py``)."""
         self.num_actions = action_dim(self.action_layout)
         self.max_episode_length = cfg.max_episode_length
@@ -155,6 +155,7 @@ class ManyQuadrupedEnv(VecEnv):
                 cfg.physics_dt,
                 action=self._action[rows],
                 velocity_feedforward=cfg.pd_velocity_feedforward,
+                steering=cfg.steering,
             )
             stepper = GroupStepper(
                 g,

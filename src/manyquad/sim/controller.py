@@ -13,10 +13,11 @@ import newton
 import numpy as np
 import warp as wp
 
-from manyquad.kernels.cpg import ACTION_DIM, MU_MIN, action_to_cpg_command, oscillator_step
+from manyquad.kernels.action_layout import action_dim, action_layout
+from manyquad.kernels.cpg import MU_MIN, action_to_cpg_command, oscillator_step
 from manyquad.kernels.joint_pd import joint_pd
 from manyquad.kernels.leg_kinematics import foot_position_base, leg_ik
-from manyquad.kernels.pattern import foot_target
+from manyquad.kernels.pattern import action_to_stride_direction, foot_target, foot_target_steered
 from manyquad.robots.spec import LEG_COUNT
 from manyquad.sim.groups import RobotGroup
 
@@ -24,12 +25,23 @@ from manyquad.sim.groups import RobotGroup
 class CpgController:
     """Owns the group's per-world robot parameters and CPG state; launches the control kernels in order."""
 
-    def __init__(self, group: RobotGroup, dt: float, action: wp.array | None = None, velocity_feedforward: bool = True):
-        """``action``: a (worlds, 8) array the policy writes into (e.g. rows of the env's buffer); else owned.
+    def __init__(
+        self,
+        group: RobotGroup,
+        dt: float,
+        action: wp.array | None = None,
+        velocity_feedforward: bool = True,
+        steering: bool = False,
+    ):
+        """``action``: a (worlds, actions) array the policy writes into (e.g. rows of the env's buffer); else owned.
 
         ``velocity_feedforward``: the PD tracks the IK targets' rate too (see ``kernels/joint_pd.py``);
         False gives the paper's law ``Kp (q* - q) - Kd q'``, which lags a moving target by Kd / Kp.
+        ``steering``: the steering action layout (16 actions, ``kernels/action_layout.py``) and pattern formation
+        (each leg's stride along its own direction, ``kernels/pattern.py``); False: the paper's 8 actions.
         """
+        self.steering = steering
+        self.action_dim = action_dim(action_layout(steering))
         self.group = group
         self.dt = float(dt)
         self.feedforward = 1.0 if velocity_feedforward else 0.0
@@ -65,14 +77,17 @@ class CpgController:
         self.foot = vec3("foot")
 
         # Data: the policy's raw actions (written by the env), CPG commands and states, targets.
-        self.action = action if action is not None else wp.zeros((worlds, ACTION_DIM), dtype=float, device=device)
-        if self.action.shape != (worlds, ACTION_DIM):
-            raise ValueError(f"action buffer must have shape {(worlds, ACTION_DIM)}, got {self.action.shape}")
+        actions = self.action_dim
+        self.action = action if action is not None else wp.zeros((worlds, actions), dtype=float, device=device)
+        if self.action.shape != (worlds, actions):
+            raise ValueError(f"action buffer must have shape {(worlds, actions)}, got {self.action.shape}")
         self.mu = wp.full((worlds, LEG_COUNT), MU_MIN, dtype=float, device=device)
         self.omega = wp.zeros((worlds, LEG_COUNT), dtype=float, device=device)
         self.r = wp.full((worlds, LEG_COUNT), MU_MIN, dtype=float, device=device)
         self.dr = wp.zeros((worlds, LEG_COUNT), dtype=float, device=device)
         self.theta = wp.zeros((worlds, LEG_COUNT), dtype=float, device=device)
+        self.stride_direction = wp.zeros((worlds, LEG_COUNT), dtype=wp.vec2, device=device)
+        """Each leg's stride direction (unit disk, base axes) with steering; unused without."""
         self.foot_pos_h = wp.zeros((worlds, LEG_COUNT), dtype=wp.vec3, device=device)
         self.q_des = wp.zeros((worlds, joints), dtype=float, device=device)
         self.q_des_prev = wp.zeros((worlds, joints), dtype=float, device=device)
@@ -87,6 +102,14 @@ class CpgController:
             outputs=[self.mu, self.omega],
             device=self.group.device,
         )
+        if self.steering:
+            wp.launch(
+                action_to_stride_direction,
+                dim=(self.world_count, LEG_COUNT),
+                inputs=[self.action],
+                outputs=[self.stride_direction],
+                device=self.group.device,
+            )
 
     def substep(self, state: newton.State, control: newton.Control) -> None:
         """Oscillators, foot targets, IK and PD for one physics step on ``state``; torques into ``control``."""
@@ -126,22 +149,20 @@ class CpgController:
         """Foot targets from the current oscillator states, and their joint targets by IK."""
         device = self.group.device
         dims = (self.world_count, LEG_COUNT)
-        wp.launch(
-            foot_target,
-            dim=dims,
-            inputs=[
-                self.height,
-                self.step_length,
-                self.clearance,
-                self.penetration,
-                self.x_offset,
-                self.y_lateral,
-                self.r,
-                self.theta,
-            ],
-            outputs=[self.foot_pos_h],
-            device=device,
-        )
+        params = [self.height, self.step_length, self.clearance, self.penetration, self.x_offset, self.y_lateral]
+        if self.steering:
+            # The stride direction is the last control step's (r = MU_MIN after a reset: no stride, any direction).
+            wp.launch(
+                foot_target_steered,
+                dim=dims,
+                inputs=[*params, self.r, self.theta, self.stride_direction],
+                outputs=[self.foot_pos_h],
+                device=device,
+            )
+        else:
+            wp.launch(
+                foot_target, dim=dims, inputs=[*params, self.r, self.theta], outputs=[self.foot_pos_h], device=device
+            )
         wp.launch(
             leg_ik,
             dim=dims,
