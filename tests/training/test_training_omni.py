@@ -1,0 +1,66 @@
+"""The omni env (issue 15: commands, tracking terms, steering) trains end to end through rsl-rl on the CPU, and its
+checkpoint rebuilds an actor of the right size: ``omni_cpu.toml`` with two robots, one env each, a few iterations."""
+
+import re
+
+import torch
+from training_helpers import CONFIG_DIR, run_cli
+
+from manyquad.envs import ManyQuadrupedEnv
+from manyquad.training.checkpoint import list_checkpoints
+from manyquad.training.policy_file import build_actor, evaluation_env_config, load_policy_checkpoint
+
+
+def _tiny_omni(folder) -> str:
+    """omni_cpu.toml, shrunk: a 12-joint and a 16-joint robot, 1 env each, 16 steps per env, a small MLP."""
+    text = (CONFIG_DIR / "omni_cpu.toml").read_text()
+    text = re.sub(r"robots = \[.*?\]\n", 'robots = ["a1", "dog1"]\n', text, flags=re.S)
+    text = text.replace("envs_per_robot = 16", "envs_per_robot = 1")
+    text = text.replace("[512, 256, 128]", "[64, 64]").replace("num_mini_batches = 4", "num_mini_batches = 2")
+    text = text.replace("num_steps_per_env = 48", "num_steps_per_env = 16")
+    text = re.sub(r"total_samples = .*\n", "max_iterations = 3\n", text)
+    path = folder / "omni_tiny.toml"
+    path.write_text(text)
+    return str(path)
+
+
+def test_omni_trains_three_iterations_and_its_checkpoint_plays(tmp_path):
+    out = run_cli(["train", "--config", _tiny_omni(tmp_path), "--run-dir", tmp_path / "run"])
+    assert "it 3/3" in out
+    (checkpoint,) = list_checkpoints(tmp_path / "run")[-1:]
+    state, cfg = load_policy_checkpoint(checkpoint, "cpu")
+    assert cfg.env.steering and cfg.env.commands.enabled and state["infos"]["num_actions"] == 16
+    env = ManyQuadrupedEnv(evaluation_env_config(cfg.env, ["a1", "dog1"], 1, "cpu"))
+    obs = env.get_observations()
+    actor = build_actor(state, obs, env.num_actions, "cpu")
+    env.set_command(torch.tensor([0.5, 0.0, 0.0]))
+    for _ in range(5):
+        with torch.no_grad():
+            obs, *_ = env.step(actor(env.get_observations()))
+    assert obs["policy"].shape == (2, 64) and torch.isfinite(obs["policy"]).all()
+
+
+def test_omni_configs_are_the_issue_s_task_in_fast_s_layout():
+    from manyquad.training.config import load_config
+
+    gpu, cpu = load_config(CONFIG_DIR / "omni.toml"), load_config(CONFIG_DIR / "omni_cpu.toml")
+    assert gpu.env.num_envs == 16 * 1024 and gpu.runner.num_steps_per_env == 12 and gpu.max_iterations == 3052
+    env = gpu.env
+    assert env.steering and env.commands.enabled
+    assert (env.commands.lin_vel_x, env.commands.lin_vel_y, env.commands.yaw_rate) == (
+        [-1.0, 1.5],
+        [-0.5, 0.5],
+        [-1.0, 1.0],
+    )
+    assert "forward" not in env.reward.active_terms and "orientation" not in env.reward.active_terms
+    assert {"lin_vel_tracking", "yaw_rate_tracking", "roll_pitch", "action_rate", "action_bound"} <= set(
+        env.reward.active_terms
+    )
+    # The CPU config differs in its batch layout and device only.
+    assert (cpu.env.reward, cpu.env.commands, cpu.env.reset, cpu.env.steering) == (
+        env.reward,
+        env.commands,
+        env.reset,
+        env.steering,
+    )
+    assert set(cpu.env.robots) == set(env.robots) and cpu.env.device == "cpu"
