@@ -31,7 +31,7 @@ from manyquad.kernels.action_layout import action_dim, action_layout, rest_actio
 from manyquad.kernels.base_motion import MOTION_COLUMN, MOTION_DIM, measure_base_motion, snapshot_before_step
 from manyquad.kernels.commands import COMMAND_DIM, resample_commands
 from manyquad.kernels.cpg import MU_MIN
-from manyquad.kernels.observation import layout_dim, obs_offsets, observation_layout, write_observation
+from manyquad.kernels.observation import layout_dim, layout_slice, obs_offsets, observation_layout, write_observation
 from manyquad.kernels.reward_terms import REWARD_TERMS, sum_reward_terms
 from manyquad.kernels.termination import evaluate_termination
 from manyquad.sim.controller import CpgController
@@ -55,7 +55,7 @@ STATS = (
 )
 """Per-robot statistics in ``extras["log"]`` as ``/robot/<name>/<stat>`` in every env; an env also logs its other
 active reward terms (``reward_<term>``) and, with commands, ``lin_vel_error`` [m/s] and ``yaw_rate_error``
-[rad/s] (:meth:`ManyQuadrupedEnv.stat_names`)."""
+[rad/s] (:attr:`ManyQuadrupedEnv.stat_names`)."""
 
 
 def world_seed_keys(group: RobotGroup) -> np.ndarray:
@@ -554,8 +554,6 @@ class ManyQuadrupedEnv(VecEnv):
 
     def obs_layout_slice(self, block: str) -> slice:
         """The observation columns of ``block`` (a name of :attr:`obs_layout`)."""
-        from manyquad.kernels.observation import layout_slice
-
         return layout_slice(self.obs_layout, block)
 
     @property
