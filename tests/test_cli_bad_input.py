@@ -197,6 +197,35 @@ CASES: dict[str, tuple[Callable[[Path], list], str]] = {
     "train --config missing": (lambda t: ["train", "--config", "no_such_config"], "no_such_config"),
     "train --time-limit -1": (lambda t: ["train", "--config", "quick", "--time-limit", "-1"], "argument --time-limit"),
     "play --robots unknown": (lambda t: ["play", "--checkpoint", POLICY, "--robots", "robodog"], "robodog"),
+    "play --command two numbers": (lambda t: ["play", "--checkpoint", POLICY, "--command", "1,2"], "three numbers"),
+    "play --command NaN": (lambda t: ["play", "--checkpoint", POLICY, "--command", "0,nan,0"], "vy in '0,nan,0'"),
+    "play --command word": (lambda t: ["play", "--checkpoint", POLICY, "--command", "fast"], "argument --command"),
+    "play --command, policy without commands": (
+        lambda t: ["play", "--checkpoint", POLICY, "--command", "0.5,0,0"],
+        "all16_cpu.pt was trained without velocity commands",
+    ),
+    "play --command-file, negative duration": (
+        lambda t: [
+            "play",
+            "--checkpoint",
+            POLICY,
+            "--command-file",
+            _file(t, "seq.toml", b"[[segment]]\nduration = -2\n"),
+        ],
+        "seq.toml: segment[0].duration: must be > 0",
+    ),
+    "play --command-file missing": (
+        lambda t: ["play", "--checkpoint", POLICY, "--command-file", t / "none.toml"],
+        "none.toml: no such command file",
+    ),
+    "play --command and --command-file": (
+        lambda t: ["play", "--checkpoint", POLICY, "--command", "zero", "--command-file", t / "x.toml"],
+        "not allowed with",
+    ),
+    "play --figure, policy without commands": (
+        lambda t: ["play", "--checkpoint", POLICY, "--figure", t / "f.png"],
+        "takes no commands",
+    ),
 }
 
 

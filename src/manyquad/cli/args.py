@@ -56,6 +56,22 @@ def _non_negative_list(text: str, what: str) -> list[float]:
     return [non_negative_float(item) for item in items]
 
 
+COMMAND_WORDS = ("zero", "random", "goal")
+"""The words ``play --command`` takes besides ``VX,VY,WZ``."""
+
+
+def play_command(text: str) -> tuple[float, float, float] | str:
+    """``VX,VY,WZ`` (v_x [m/s], v_y [m/s], yaw rate [rad/s], finite) or one of :data:`COMMAND_WORDS`."""
+    from manyquad.evaluation.commands import CommandError, parse_command
+
+    if text.strip() in COMMAND_WORDS:
+        return text.strip()
+    try:
+        return parse_command(text)
+    except CommandError as exc:
+        raise argparse.ArgumentTypeError(f"{exc} (or one of {', '.join(COMMAND_WORDS)})") from None
+
+
 def device(text: str) -> str:
     """``cpu`` or ``cuda[:N]``, and the CUDA device must exist on this machine."""
     if not DEVICE_PATTERN.fullmatch(text):

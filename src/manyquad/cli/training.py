@@ -7,7 +7,7 @@ import json
 import os
 from pathlib import Path
 
-from manyquad.cli.args import check_writable_file, device, positive_float, positive_int
+from manyquad.cli.args import check_writable_file, device, play_command, positive_float, positive_int
 from manyquad.training.config import config_names, resolve_config_path
 
 NO_CUDA_MESSAGE = "no CUDA device: running the CPU smoke config `quick` (not a real training run)"
@@ -45,14 +45,35 @@ def add_parser(subparsers: argparse._SubParsersAction) -> None:
     play = subparsers.add_parser("play", help="run a trained policy deterministically and report per robot")
     play.add_argument("--checkpoint", type=Path, required=True, help="a model_<n>.pt of a run")
     play.add_argument("--robots", default=None, help="`all`, or names separated by commas (default: trained robots)")
-    play.add_argument("--seconds", type=positive_float, default=20.0, help="simulated time per robot [s]")
+    play.add_argument(
+        "--seconds",
+        type=positive_float,
+        help="simulated time per robot [s] (default 20; with --command-file the file's length)",
+    )
     play.add_argument(
         "--envs",
         type=positive_int,
         default=8,
         help="envs per robot, each from its own initial condition (means over them)",
     )
+    commands = play.add_mutually_exclusive_group()
+    commands.add_argument(
+        "--command",
+        type=play_command,
+        metavar="VX,VY,WZ|zero|random|goal",
+        help="velocity command of a commanded policy: v_x [m/s], v_y [m/s], yaw rate [rad/s] in the heading frame;"
+        " `zero`; `random` (the env draws as in training, seeded); `goal` (issue 15's goal: random, then zero)",
+    )
+    commands.add_argument(
+        "--command-file", type=Path, metavar="TOML", help="a timed sequence of commands ([[segment]] duration, vx...)"
+    )
+    play.add_argument("--seed", type=int, help="override the checkpoint's env seed (initial conditions, draws)")
     play.add_argument("--json", type=Path, help="also write the table as JSON to this file")
+    play.add_argument(
+        "--figure",
+        type=Path,
+        help="commanded vs measured velocity per robot (PNG; default with --json: next to it, <json stem>.png)",
+    )
     play.add_argument("--device", type=device, default="cpu", help="device (cpu, cuda, cuda:N)")
     play.add_argument("--env-factory", help="env class as module.path:callable (default: manyquad.envs)")
     play.set_defaults(func=_play)
@@ -124,7 +145,7 @@ def _train(args: argparse.Namespace) -> int:
 
 
 def _play(args: argparse.Namespace) -> int:
-    from manyquad.training.play import format_table, play
+    from manyquad.evaluation.command_play import check_takes_commands
 
     robots = None
     if args.robots == "all":
@@ -135,30 +156,136 @@ def _play(args: argparse.Namespace) -> int:
         robots = [name.strip() for name in args.robots.split(",") if name.strip()]
     if not args.checkpoint.is_file():
         raise SystemExit(f"play: no checkpoint {args.checkpoint}")
-    if args.json is not None:
-        check_writable_file(args.json, "--json")
+    for path, flag in ((args.json, "--json"), (args.figure, "--figure")):
+        if path is not None:
+            check_writable_file(path, flag)
+    segments = None
+    if args.command_file is not None:  # the file's mistakes first: they are the caller's whatever the policy
+        from manyquad.evaluation.commands import CommandError, load_command_file
+
+        try:
+            segments = load_command_file(args.command_file)
+        except CommandError as exc:
+            raise SystemExit(f"play: --command-file: {exc}") from None
+    try:
+        commanded = check_takes_commands(args.checkpoint, args.device)
+    except ValueError as exc:  # a file that is not a manyquad checkpoint
+        raise SystemExit(f"play: {exc}") from None
+    if commanded or args.command is not None or args.command_file is not None:
+        return _play_commands(args, robots, commanded, segments)
+    if args.figure is not None:
+        raise SystemExit(f"play: --figure plots commanded velocities; {args.checkpoint} takes no commands")
+    return _play_plain(args, robots)
+
+
+def _play_plain(args: argparse.Namespace, robots: list[str] | None) -> int:
+    from manyquad.training.play import format_table, play
+
+    seconds = args.seconds or 20.0
     try:
         rows = play(
             args.checkpoint,
             robots=robots,
-            seconds=args.seconds,
+            seconds=seconds,
             device=args.device,
             env_factory=args.env_factory,
             envs_per_robot=args.envs,
+            seed=args.seed,
         )
-    except ValueError as exc:  # an unknown robot, a file that is not a manyquad checkpoint
+    except ValueError as exc:  # an unknown robot
         raise SystemExit(f"play: {exc}") from None
     envs = f", means over {args.envs} envs per robot" if args.envs > 1 else ""
-    print(f"policy {args.checkpoint}, {args.seconds:g} s per robot, deterministic (actor mean){envs}")
+    print(f"policy {args.checkpoint}, {seconds:g} s per robot, deterministic (actor mean){envs}")
     print(format_table(rows))
     if args.json:
         report = {
             "checkpoint": str(args.checkpoint),
-            "seconds": args.seconds,
+            "seconds": seconds,
             "envs_per_robot": args.envs,
             "device": args.device,
             "robots": rows,
         }
+        args.json.parent.mkdir(parents=True, exist_ok=True)
+        args.json.write_text(json.dumps(report, indent=2) + "\n")
+    return 0
+
+
+def _play_commands(args: argparse.Namespace, robots: list[str] | None, commanded: bool, segments: list | None) -> int:
+    from manyquad.evaluation.command_play import CommandPlan, play_commands
+    from manyquad.evaluation.commands import CommandSegment, total_duration
+    from manyquad.evaluation.tracking import GOAL, GOAL_COLUMNS, format_rows
+    from manyquad.evaluation.tracking_figure import plot_tracking
+
+    if not commanded:
+        flag = "--command" if args.command is not None else "--command-file"
+        raise SystemExit(
+            f"play: {flag}: {args.checkpoint} was trained without velocity commands ([env.commands] enabled ="
+            " false): it cannot follow one (train a commanded policy, e.g. --config omni)"
+        )
+    seconds = args.seconds
+    if segments is not None:
+        plan = CommandPlan("file", segments, source=str(args.command_file))
+        seconds = seconds or total_duration(segments)
+    elif args.command is None or args.command == "random":
+        plan = CommandPlan("random", source="random" if args.command else "none given")
+        if args.command is None:
+            print("no --command: the env draws commands as in training (as --command random)")
+    elif args.command == "goal":
+        plan = CommandPlan("goal", source="goal")
+        seconds = seconds or GOAL.seconds
+    else:
+        mode, value = ("zero", (0.0, 0.0, 0.0)) if args.command == "zero" else ("fixed", args.command)
+        plan = CommandPlan(mode, [CommandSegment(seconds or 20.0, value)], source=",".join(f"{x:g}" for x in value))
+    seconds = seconds or 20.0
+    try:
+        result = play_commands(
+            args.checkpoint,
+            plan,
+            robots=robots,
+            seconds=seconds,
+            device=args.device,
+            env_factory=args.env_factory,
+            envs_per_robot=args.envs,
+            seed=args.seed,
+        )
+    except ValueError as exc:  # an unknown robot
+        raise SystemExit(f"play: {exc}") from None
+    envs = f", means over {args.envs} envs per robot" if args.envs > 1 else ""
+    print(f"policy {args.checkpoint}, {seconds:g} s per robot, deterministic (actor mean){envs}, seed {result.seed}")
+    print(plan.describe())
+    if plan.mode == "goal":
+        print(format_rows(result.rows, GOAL_COLUMNS))
+        met = sum(row["meets_goal"] for row in result.rows)
+        print(
+            f"goal (err_v < {GOAL.tracking_error} m/s, err_wz < {GOAL.yaw_rate_error} rad/s, no falls, zero-command"
+            f" |v| < {GOAL.zero_speed} m/s): {met} of {len(result.rows)} robots meet it"
+        )
+        for row in result.rows:
+            if row["misses"]:
+                print(f"  {row['robot']}: " + "; ".join(row["misses"]))
+    else:
+        print(format_rows(result.rows))
+    figure = args.figure or (args.json.with_suffix(".png") if args.json else None)
+    if figure is not None:
+        plot_tracking(result.run, figure, title=f"{args.checkpoint.name}: {plan.describe()}")
+        print(f"figure {figure}")
+    if args.json:
+        report = {
+            "checkpoint": str(args.checkpoint),
+            "seconds": seconds,
+            "envs_per_robot": args.envs,
+            "device": args.device,
+            "seed": result.seed,
+            "command": plan.as_json(),
+            "figure": str(figure),
+            "robots": result.rows,
+        }
+        if plan.mode == "goal":
+            report["goal"] = {
+                **{k: (list(v) if isinstance(v, tuple) else v) for k, v in vars(GOAL).items()},
+                "robots_meeting_it": sum(row["meets_goal"] for row in result.rows),
+            }
+            report["zero_command"] = result.zero_rows
         args.json.parent.mkdir(parents=True, exist_ok=True)
         args.json.write_text(json.dumps(report, indent=2) + "\n")
     return 0

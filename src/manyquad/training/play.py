@@ -20,6 +20,8 @@ COLUMNS = (
     ("forward_velocity_sd", "sd(v_x)", "{:7.3f}"),
 )
 """Table columns: row key, header, format."""
+HEADING_FRAME_KEYS = ("lateral_velocity", "yaw_rate")
+"""Metrics in the JSON rows but not the table: v_y [m/s] and yaw rate [rad/s] in the heading frame."""
 
 
 def play(
@@ -30,6 +32,7 @@ def play(
     device: str = "cpu",
     env_factory: str | None = None,
     envs_per_robot: int = 8,
+    seed: int | None = None,
 ) -> list[dict[str, Any]]:
     """Run the policy for ``seconds`` of simulated time on ``envs_per_robot`` envs per robot (each from its own
     random initial condition); one row of statistics per robot, means over its envs.
@@ -38,13 +41,17 @@ def play(
     forward velocities [m/s]; 0 for one env), mean ``tilt_deg`` [deg], mean ``heading_change_deg`` (the
     absolute yaw turned since the episode's reset [deg]: how far the robot strays from walking along x), ``falls``
     (count), mean ``cpg_frequency`` [Hz] and mean ``cpg_amplitude`` (r) over the four legs. ``robots=None``: the
-    robots the policy was trained on (any library robot may be named, e.g. the held-out ones).
+    robots the policy was trained on (any library robot may be named, e.g. the held-out ones). Where the env
+    measures them (``ManyQuadrupedEnv``), rows also hold the mean ``lateral_velocity`` [m/s] and ``yaw_rate``
+    [rad/s] in the heading frame. ``seed``: the env's seed instead of the checkpoint's (other initial conditions).
+    A commanded policy (``[env.commands]``) is played by :mod:`manyquad.evaluation.command_play` instead.
     """
     if not isinstance(envs_per_robot, int) or envs_per_robot < 1:
         raise ValueError(f"envs per robot must be a positive integer, got {envs_per_robot!r}")
     state, cfg = load_policy_checkpoint(checkpoint, device)
     names = robots or list(cfg.env.robots)
-    env_cfg = evaluation_env_config(cfg.env, names, envs_per_robot, device)
+    overrides = {} if seed is None else {"seed": seed}
+    env_cfg = evaluation_env_config(cfg.env, names, envs_per_robot, device, **overrides)
     env = resolve_env_factory(env_factory)(env_cfg)
     obs = env.get_observations()
     actor = build_actor(state, obs, env.num_actions, device, source=str(checkpoint))
@@ -61,6 +68,10 @@ def play(
             sums["falls"] += m["fell"].double()
             sums["cpg_frequency"] += m["cpg_frequency"].mean(dim=-1)
             sums["cpg_amplitude"] += m["cpg_amplitude"].mean(dim=-1)
+            for key in HEADING_FRAME_KEYS:
+                if key in m:  # the project's env measures them; a test env may not
+                    sums.setdefault(key, torch.zeros_like(sums["falls"]))
+                    sums[key] += m[key]
     env_robot = env.env_robot.to(device)
     rows = []
     for index, name in enumerate(env.robot_names):

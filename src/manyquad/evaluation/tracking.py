@@ -1,0 +1,203 @@
+"""Velocity tracking of a commanded policy (issue 15): run it under given or drawn commands, record commanded and
+measured velocities per control step, and measure per robot how well it follows them, and against the goal.
+
+Measured velocities are the env's (``ManyQuadrupedEnv.base_lin_vel_h``, ``base_yaw_rate``): the base's mean
+velocity over each control step in its heading frame. The command recorded for a step is the one the policy saw
+before it. Errors are means over every control step of every env of a robot, transients after a command change
+and after a fall's reset included:
+
+- ``tracking_error`` [m/s]: mean ``|(v_x, v_y)_cmd - (v_x, v_y)|`` (the norm of the horizontal difference);
+- ``yaw_rate_error`` [rad/s]: mean ``|wz_cmd - wz|``;
+- ``speed`` [m/s]: mean ``|(v_x, v_y)|`` (under the zero command: how much the base drifts).
+"""
+
+from __future__ import annotations
+
+import dataclasses
+from dataclasses import dataclass
+from typing import Any
+
+import numpy as np
+import torch
+
+from manyquad.evaluation.policy_env import PolicyEnv
+
+
+@dataclass(frozen=True)
+class TrackingGoal:
+    """Issue 15's goal for a commanded policy."""
+
+    lin_vel_x: tuple[float, float] = (-1.0, 1.5)
+    """Range of the drawn forward commands [m/s]."""
+    lin_vel_y: tuple[float, float] = (-0.5, 0.5)
+    """Range of the drawn lateral commands [m/s]."""
+    yaw_rate: tuple[float, float] = (-1.0, 1.0)
+    """Range of the drawn yaw-rate commands [rad/s]."""
+    seconds: float = 20.0
+    """Length of the random-command run [s]."""
+    tracking_error: float = 0.15
+    """Largest mean linear tracking error [m/s]."""
+    yaw_rate_error: float = 0.2
+    """Largest mean yaw-rate error [rad/s]."""
+    zero_speed: float = 0.05
+    """Largest mean base speed under the zero command [m/s]."""
+
+
+GOAL = TrackingGoal()
+
+
+@dataclass
+class CommandRun:
+    """What one commanded rollout recorded, per control step and env (the env's row order)."""
+
+    robots: list[str]
+    """Robot names, in the env's order."""
+    env_robot: np.ndarray
+    """(envs,) index into ``robots`` of each env."""
+    control_dt: float
+    """Control period [s]: step ``i`` spans ``[i dt, (i + 1) dt]``."""
+    command: np.ndarray
+    """(steps, envs, 3) the command the policy saw before each step (v_x [m/s], v_y [m/s], yaw rate [rad/s])."""
+    lin_vel_h: np.ndarray
+    """(steps, envs, 2) measured (v_x, v_y) over each step, heading frame [m/s]."""
+    yaw_rate: np.ndarray
+    """(steps, envs) measured yaw rate over each step [rad/s]."""
+    fell: np.ndarray
+    """(steps, envs) True where the env fell in that step (and was reset)."""
+
+    @property
+    def time_s(self) -> np.ndarray:
+        """(steps,) the end of each step [s]."""
+        return (np.arange(self.command.shape[0]) + 1) * self.control_dt
+
+
+def goal_env_overrides(policy_cfg: Any, goal: TrackingGoal = GOAL) -> dict[str, Any]:
+    """EnvConfig overrides that make the env draw the goal's commands: its ranges, no zero draws (the zero command
+    is a run of its own), the checkpoint's resampling time."""
+    commands = dataclasses.replace(
+        policy_cfg.commands,
+        lin_vel_x=list(goal.lin_vel_x),
+        lin_vel_y=list(goal.lin_vel_y),
+        yaw_rate=list(goal.yaw_rate),
+        zero_fraction=0.0,
+    )
+    return {"commands": commands}
+
+
+def run_commands(policy_env: PolicyEnv, steps: int, schedule: np.ndarray | None = None) -> CommandRun:
+    """``steps`` control steps of the policy's mean action. ``schedule`` (steps, 3): the command of each step, held
+    (``env.set_command``); None: the env draws its commands as in training (its config's ranges and timer)."""
+    env, actor = policy_env.env, policy_env.actor
+    if schedule is not None and schedule.shape != (steps, 3):
+        raise ValueError(f"schedule must have shape ({steps}, 3), got {schedule.shape}")
+    n = env.num_envs
+    command = np.empty((steps, n, 3))
+    lin_vel_h = np.empty((steps, n, 2))
+    yaw_rate = np.empty((steps, n))
+    fell = np.empty((steps, n), dtype=bool)
+    if schedule is None:
+        env.resume_command_sampling()
+    with torch.inference_mode():
+        for i in range(steps):
+            if schedule is not None and (i == 0 or not np.array_equal(schedule[i], schedule[i - 1])):
+                env.set_command(torch.as_tensor(schedule[i], dtype=torch.float32))
+            command[i] = env.commands.cpu().numpy()
+            env.step(actor(env.get_observations()))
+            m = env.metrics()
+            lin_vel_h[i] = m["lin_vel_h"].cpu().numpy()
+            yaw_rate[i] = m["yaw_rate"].cpu().numpy()
+            fell[i] = m["fell"].cpu().numpy()
+    return CommandRun(
+        robots=list(env.robot_names),
+        env_robot=env.env_robot.cpu().numpy().copy(),
+        control_dt=float(policy_env.env_config.control_dt),
+        command=command,
+        lin_vel_h=lin_vel_h,
+        yaw_rate=yaw_rate,
+        fell=fell,
+    )
+
+
+def tracking_rows(run: CommandRun) -> list[dict[str, Any]]:
+    """One row per robot (means over its envs and steps): ``forward_velocity``, ``lateral_velocity`` [m/s] and
+    ``yaw_rate`` [rad/s] measured in the heading frame, ``command`` (the mean command), ``tracking_error`` [m/s],
+    ``yaw_rate_error`` [rad/s], ``speed`` [m/s] (module docstring), ``falls`` (count)."""
+    linear_error = np.linalg.norm(run.command[..., :2] - run.lin_vel_h, axis=-1)
+    yaw_error = np.abs(run.command[..., 2] - run.yaw_rate)
+    speed = np.linalg.norm(run.lin_vel_h, axis=-1)
+    rows = []
+    for index, name in enumerate(run.robots):
+        mask = run.env_robot == index
+        rows.append(
+            {
+                "robot": name,
+                "forward_velocity": float(run.lin_vel_h[:, mask, 0].mean()),
+                "lateral_velocity": float(run.lin_vel_h[:, mask, 1].mean()),
+                "yaw_rate": float(run.yaw_rate[:, mask].mean()),
+                "command": [float(x) for x in run.command[:, mask].mean(axis=(0, 1))],
+                "tracking_error": float(linear_error[:, mask].mean()),
+                "yaw_rate_error": float(yaw_error[:, mask].mean()),
+                "speed": float(speed[:, mask].mean()),
+                "falls": int(run.fell[:, mask].sum()),
+            }
+        )
+    return rows
+
+
+def goal_rows(random_rows: list[dict[str, Any]], zero_rows: list[dict[str, Any]], goal: TrackingGoal = GOAL):
+    """Per robot, the goal's numbers and whether it is met: ``tracking_error``, ``yaw_rate_error``, ``falls`` (of
+    both runs), ``zero_speed`` (mean speed under the zero command) [m/s], ``meets_goal`` and ``misses`` (what
+    failed, in words)."""
+    zero = {row["robot"]: row for row in zero_rows}
+    rows = []
+    for row in random_rows:
+        z = zero[row["robot"]]
+        checks = {
+            f"tracking_error {row['tracking_error']:.3f} >= {goal.tracking_error} m/s": row["tracking_error"]
+            < goal.tracking_error,
+            f"yaw_rate_error {row['yaw_rate_error']:.3f} >= {goal.yaw_rate_error} rad/s": row["yaw_rate_error"]
+            < goal.yaw_rate_error,
+            f"{row['falls'] + z['falls']} falls": row["falls"] + z["falls"] == 0,
+            f"zero-command speed {z['speed']:.3f} >= {goal.zero_speed} m/s": z["speed"] < goal.zero_speed,
+        }
+        misses = [what for what, ok in checks.items() if not ok]
+        rows.append(
+            {
+                **row,
+                "falls": row["falls"] + z["falls"],
+                "random_falls": row["falls"],
+                "zero_falls": z["falls"],
+                "zero_speed": z["speed"],
+                "meets_goal": not misses,
+                "misses": misses,
+            }
+        )
+    return rows
+
+
+TABLE_COLUMNS = (
+    ("forward_velocity", "v_x[m/s]", "{:9.3f}"),
+    ("lateral_velocity", "v_y[m/s]", "{:9.3f}"),
+    ("yaw_rate", "wz[rad/s]", "{:10.3f}"),
+    ("tracking_error", "err_v[m/s]", "{:11.3f}"),
+    ("yaw_rate_error", "err_wz[rad/s]", "{:14.3f}"),
+    ("speed", "|v|[m/s]", "{:9.3f}"),
+    ("falls", "falls", "{:6d}"),
+)
+"""Table columns of a commanded run: row key, header, format."""
+GOAL_COLUMNS = (
+    *(column for column in TABLE_COLUMNS if column[0] != "speed"),
+    ("zero_speed", "zero|v|[m/s]", "{:13.3f}"),
+    ("meets_goal", "goal", "{!s:>6}"),
+)
+"""Table columns of a goal run."""
+
+
+def format_rows(rows: list[dict[str, Any]], columns=TABLE_COLUMNS) -> str:
+    """The rows as a text table, one line per robot."""
+    width = max([14, *(len(str(row["robot"])) for row in rows)])
+    header = f"{'robot':{width}s}" + "".join(f" {title:>{len(fmt.format(0))}s}" for _, title, fmt in columns)
+    lines = [header]
+    for row in rows:
+        lines.append(f"{row['robot']:{width}s}" + "".join(f" {fmt.format(row[key])}" for key, _, fmt in columns))
+    return "\n".join(lines)

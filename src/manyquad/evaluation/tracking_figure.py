@@ -1,0 +1,64 @@
+"""The figure of a commanded run: per robot, commanded and measured v_x, v_y and yaw rate over time (PNG)."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import numpy as np
+from matplotlib.lines import Line2D
+
+from manyquad.evaluation.tracking import CommandRun
+from manyquad.plotting import pyplot
+
+QUANTITIES = (("v_x [m/s]", 0), ("v_y [m/s]", 1), ("yaw rate [rad/s]", 2))
+"""Column title and command component of each panel."""
+SMOOTH_S = 0.5
+"""Window of the moving mean drawn over the measured velocity [s] (the gait makes it oscillate within a stride)."""
+
+
+def _moving_mean(x: np.ndarray, window: int) -> np.ndarray:
+    if window <= 1 or x.size < window:
+        return x
+    kernel = np.ones(window) / window
+    padded = np.concatenate([np.full(window - 1, x[0]), x])
+    return np.convolve(padded, kernel, mode="valid")
+
+
+def plot_tracking(run: CommandRun, path: str | Path, title: str = "") -> Path:
+    """One row per robot (its first env), three panels: the command (black) and the measured velocity (thin: each
+    control step; bold: its moving mean over :data:`SMOOTH_S`); a fall is a red line. Returns the path."""
+    plt = pyplot()
+    robots = run.robots
+    fig, axes = plt.subplots(
+        len(robots), 3, figsize=(13, 1.7 * len(robots) + 0.8), sharex=True, squeeze=False, layout="constrained"
+    )
+    t = run.time_s
+    window = max(1, round(SMOOTH_S / run.control_dt))
+    for row, name in enumerate(robots):
+        env = int(np.flatnonzero(run.env_robot == row)[0])
+        measured = np.concatenate([run.lin_vel_h[:, env], run.yaw_rate[:, env, None]], axis=1)
+        for col, (label, k) in enumerate(QUANTITIES):
+            ax = axes[row, col]
+            ax.plot(t, measured[:, k], color="tab:blue", lw=0.5, alpha=0.45)
+            ax.plot(t, _moving_mean(measured[:, k], window), color="tab:blue", lw=1.5, label="measured")
+            ax.step(t, run.command[:, env, k], where="pre", color="black", lw=1.2, label="command")
+            for when in t[run.fell[:, env]]:
+                ax.axvline(when, color="tab:red", lw=1.0)
+            ax.grid(alpha=0.3)
+            if row == 0:
+                ax.set_title(label)
+            if col == 0:
+                ax.set_ylabel(name, rotation=0, ha="right", va="center", fontsize=10)
+    for ax in axes[-1]:
+        ax.set_xlabel("time [s]")
+    handles, labels = axes[0, 0].get_legend_handles_labels()
+    handles.append(Line2D([], [], color="tab:red", lw=1.0))
+    labels.append("fall (reset)")
+    fig.legend(handles, labels, loc="outside upper right", ncols=3, frameon=False)
+    if title:
+        fig.suptitle(title, fontsize=11)
+    path = Path(path)
+    path.parent.mkdir(parents=True, exist_ok=True)
+    fig.savefig(path, dpi=90)
+    plt.close(fig)
+    return path

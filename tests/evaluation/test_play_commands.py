@@ -1,0 +1,205 @@
+"""``manyquad play`` of a commanded policy (issue 15): fixed commands, command files, the env's own draws and the
+goal; the recorded velocities against the base's displacement, the errors recomputed from the recorded arrays."""
+
+from __future__ import annotations
+
+import json
+import math
+
+import numpy as np
+import pytest
+from evaluation_helpers import run_cli
+
+from manyquad.evaluation.command_play import CommandPlan, play_commands
+from manyquad.evaluation.commands import (
+    CommandError,
+    CommandSegment,
+    command_per_step,
+    load_command_file,
+    parse_command,
+)
+from manyquad.evaluation.policy_env import make_policy_env
+from manyquad.evaluation.tracking import GOAL, run_commands, tracking_rows
+
+ROBOTS = ["a1", "dog1"]
+
+
+def test_play_with_a_command_writes_the_issue_s_keys_and_a_figure(omni_checkpoint, tmp_path):
+    report = tmp_path / "out.json"
+    argv = ["play", "--checkpoint", omni_checkpoint, "--robots", "a1,dog1", "--command", "0,0.4,0"]
+    out = run_cli([*argv, "--seconds", 0.3, "--envs", 2, "--json", report])
+    assert "command (0, 0.4, 0)" in out and "err_v[m/s]" in out
+    data = json.loads(report.read_text())
+    assert data["command"]["mode"] == "fixed" and data["seed"] == 0 and data["envs_per_robot"] == 2
+    assert [row["robot"] for row in data["robots"]] == ROBOTS
+    for row in data["robots"]:
+        for key in ("forward_velocity", "lateral_velocity", "yaw_rate", "tracking_error", "yaw_rate_error"):
+            assert math.isfinite(row[key]), (key, row)
+        assert row["tracking_error"] > 0.0 and row["command"] == pytest.approx([0.0, 0.4, 0.0])
+    figure = tmp_path / "out.png"
+    assert data["figure"] == str(figure) and figure.read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
+
+
+class _PoseRecorder:
+    """The env, recording each world's base (x, y, yaw) before and after every step (the env's row order)."""
+
+    def __init__(self, env):
+        self._env, self.before, self.after = env, [], []
+
+    def __getattr__(self, name):
+        return getattr(self._env, name)
+
+    def _poses(self) -> np.ndarray:
+        rows = []
+        for rt in self._env._runtimes:
+            g = rt.group
+            q = g.state_0.joint_q.numpy().reshape(g.world_count, g.coord_stride).astype(np.float64)
+            x, y, z, w = q[:, 3], q[:, 4], q[:, 5], q[:, 6]
+            yaw = np.arctan2(2.0 * (w * z + x * y), 1.0 - 2.0 * (y * y + z * z))
+            rows.append(np.stack([q[:, 0], q[:, 1], yaw], axis=1))
+        return np.concatenate(rows)
+
+    def step(self, actions):
+        self.before.append(self._poses())
+        out = self._env.step(actions)
+        self.after.append(self._poses())
+        return out
+
+
+def test_recorded_velocities_are_the_base_s_displacement_and_the_errors_their_means(omni_checkpoint):
+    policy_env = make_policy_env(omni_checkpoint, ROBOTS, envs_per_robot=2)
+    recorder = _PoseRecorder(policy_env.env)
+    policy_env.env = recorder
+    steps, dt = 40, policy_env.env_config.control_dt
+    schedule = command_per_step(
+        [CommandSegment(0.2, (0.3, -0.2, 0.5)), CommandSegment(1.0, (0.0, 0.0, 0.0))], steps, dt
+    )
+    run = run_commands(policy_env, steps, schedule)
+    # The command each step saw is the schedule's (the env holds it as float32).
+    np.testing.assert_allclose(run.command, np.broadcast_to(schedule[:, None], run.command.shape), atol=1e-7)
+    assert (run.command[:20, :, 0] == np.float32(0.3)).all() and (run.command[20:] == 0.0).all()
+    # Measured velocity: the displacement over the step in the heading frame of the step's middle.
+    before, after = np.stack(recorder.before), np.stack(recorder.after)
+    turned = (after[..., 2] - before[..., 2] + np.pi) % (2.0 * np.pi) - np.pi
+    mid = before[..., 2] + 0.5 * turned
+    dx, dy = after[..., 0] - before[..., 0], after[..., 1] - before[..., 1]
+    v_h = np.stack([np.cos(mid) * dx + np.sin(mid) * dy, -np.sin(mid) * dx + np.cos(mid) * dy], axis=-1) / dt
+    ok = ~run.fell  # a fall resets the pose
+    assert ok.sum() > 0.9 * ok.size
+    np.testing.assert_allclose(run.lin_vel_h[ok], v_h[ok], atol=2e-4)
+    np.testing.assert_allclose(run.yaw_rate[ok], (turned / dt)[ok], atol=2e-4)
+    # The rows: plain loops over the recorded arrays.
+    for index, row in enumerate(tracking_rows(run)):
+        envs = [e for e in range(run.env_robot.size) if run.env_robot[e] == index]
+        lin, yaw = [], []
+        for i in range(steps):
+            for e in envs:
+                c, v = run.command[i, e], run.lin_vel_h[i, e]
+                lin.append(math.hypot(c[0] - v[0], c[1] - v[1]))
+                yaw.append(abs(c[2] - run.yaw_rate[i, e]))
+        assert row["tracking_error"] == pytest.approx(sum(lin) / len(lin), rel=1e-12)
+        assert row["yaw_rate_error"] == pytest.approx(sum(yaw) / len(yaw), rel=1e-12)
+        assert row["falls"] == int(run.fell[:, envs].sum())
+        assert row["forward_velocity"] == pytest.approx(np.mean(run.lin_vel_h[:, envs, 0]), rel=1e-12)
+
+
+def test_a_command_file_sets_each_segment_at_its_time(omni_checkpoint, tmp_path):
+    path = tmp_path / "seq.toml"
+    path.write_text("[[segment]]\nduration = 0.1\nvx = 0.5\n\n[[segment]]\nduration = 0.15\nwz = -0.8\n")
+    segments = load_command_file(path)
+    assert segments == [CommandSegment(0.1, (0.5, 0.0, 0.0)), CommandSegment(0.15, (0.0, 0.0, -0.8))]
+    result = play_commands(
+        omni_checkpoint, CommandPlan("file", segments, str(path)), robots=["a1"], seconds=0.25, envs_per_robot=1
+    )
+    command = result.run.command[:, 0]
+    assert command.shape == (25, 3)
+    np.testing.assert_allclose(command[:10], [[0.5, 0.0, 0.0]] * 10, atol=1e-7)
+    np.testing.assert_allclose(command[10:], [[0.0, 0.0, -0.8]] * 15, atol=1e-7)
+    out = run_cli(["play", "--checkpoint", omni_checkpoint, "--robots", "a1", "--envs", 1, "--command-file", path])
+    assert "policy" in out and "0.25 s per robot" in out and "(0.5, 0, 0) for 0.1 s, then (0, 0, -0.8)" in out
+
+
+def test_random_draws_from_the_checkpoint_s_ranges_and_are_seeded(omni_checkpoint):
+    def draw(seed):
+        return play_commands(
+            omni_checkpoint, CommandPlan("random"), robots=ROBOTS, seconds=0.1, envs_per_robot=3, seed=seed
+        ).run
+
+    first, again, other = draw(5), draw(5), draw(6)
+    np.testing.assert_array_equal(first.command, again.command)
+    np.testing.assert_array_equal(first.lin_vel_h, again.lin_vel_h)
+    assert not np.array_equal(first.command, other.command)
+    c = first.command[0]
+    nonzero = np.any(c != 0.0, axis=1)
+    assert nonzero.any()
+    assert ((-1.0 <= c[nonzero, 0]) & (c[nonzero, 0] <= 1.5)).all() and (np.abs(c[:, 1:]) <= 1.0).all()
+    assert (first.command == first.command[:1]).all()  # 0.1 s: no resampling (every 5 s)
+
+
+def test_goal_runs_random_then_zero_and_says_what_each_robot_misses(omni_checkpoint, tmp_path):
+    report = tmp_path / "goal.json"
+    argv = ["play", "--checkpoint", omni_checkpoint, "--robots", "a1,dog1", "--envs", 2, "--command", "goal"]
+    out = run_cli([*argv, "--seconds", 0.2, "--json", report])
+    assert "robots meet it" in out
+    data = json.loads(report.read_text())
+    assert data["goal"]["tracking_error"] == GOAL.tracking_error and data["goal"]["lin_vel_x"] == [-1.0, 1.5]
+    zero = {row["robot"]: row for row in data["zero_command"]}
+    for row in data["robots"]:
+        assert (
+            row["zero_speed"] == zero[row["robot"]]["speed"]
+            and row["falls"] == row["random_falls"] + zero[row["robot"]]["falls"]
+        )
+        expect = row["tracking_error"] < 0.15 and row["yaw_rate_error"] < 0.2 and row["falls"] == 0
+        expect = expect and row["zero_speed"] < 0.05
+        assert row["meets_goal"] == expect and row["meets_goal"] == (not row["misses"])
+    result = play_commands(omni_checkpoint, CommandPlan("goal"), robots=["a1"], seconds=0.1, envs_per_robot=4, seed=3)
+    c = result.run.command[0]
+    assert (np.abs(c) > 0.0).all(), "the goal's random run draws no zero command"
+    assert ((-1.0 <= c[:, 0]) & (c[:, 0] <= 1.5)).all() and (np.abs(c[:, 1]) <= 0.5).all()
+    assert result.zero_run is not None and (result.zero_run.command == 0.0).all()
+
+
+def test_a_commanded_policy_without_a_command_draws_as_in_training(omni_checkpoint):
+    out = run_cli(["play", "--checkpoint", omni_checkpoint, "--robots", "a1", "--envs", 1, "--seconds", 0.05])
+    assert "no --command: the env draws commands as in training" in out and "err_wz[rad/s]" in out
+
+
+@pytest.mark.parametrize(
+    ("text", "message"),
+    [
+        ("1,2", "three numbers"),
+        ("1,2,3,4", "three numbers"),
+        ("nan,0,0", "vx in 'nan,0,0': must be finite"),
+        ("0,inf,0", "vy in '0,inf,0': must be finite"),
+        ("0,0,fast", "wz in '0,0,fast': not a number"),
+    ],
+)
+def test_a_malformed_command_is_named(text, message):
+    with pytest.raises(CommandError, match=message):
+        parse_command(text)
+
+
+@pytest.mark.parametrize(
+    ("body", "message"),
+    [
+        ("[[segment]]\nduration = -1.0\nvx = 0.5\n", r"segment\[0\]\.duration: must be > 0"),
+        ("[[segment]]\nduration = 1.0\n[[segment]]\nvx = 0.5\n", r"segment\[1\]\.duration: missing"),
+        ("[[segment]]\nduration = 1.0\nvz = 0.5\n", r"segment\[0\]\.vz: unknown key"),
+        ("[[segment]]\nduration = 1.0\nvx = nan\n", r"segment\[0\]\.vx: must be finite"),
+        ("[[segment]]\nduration = 1.0\nvx = '1'\n", r"segment\[0\]\.vx: must be a number"),
+        ("speed = 1\n", "unknown key 'speed'"),
+        ("", r"no \[\[segment\]\]"),
+        ("[[segment]\n", "not valid TOML"),
+    ],
+)
+def test_a_malformed_command_file_is_named_with_its_field(tmp_path, body, message):
+    path = tmp_path / "bad.toml"
+    path.write_text(body)
+    with pytest.raises(CommandError, match=rf"bad\.toml: .*{message}|bad\.toml: {message}"):
+        load_command_file(path)
+
+
+def test_command_per_step_holds_the_last_segment_past_the_end():
+    steps = command_per_step([CommandSegment(0.03, (1.0, 0.0, 0.0)), CommandSegment(0.02, (0.0, 1.0, 0.0))], 8, 0.01)
+    assert steps[:, 0].tolist() == [1.0, 1.0, 1.0, 0.0, 0.0, 0.0, 0.0, 0.0]
+    assert steps[:, 1].tolist() == [0.0, 0.0, 0.0, 1.0, 1.0, 1.0, 1.0, 1.0]
