@@ -9,13 +9,15 @@ rotated into the base frame, joint angles) and the env's last observation (foot 
 - ``mirror``: the same controller fed the env's (torch) action instead of its ONNX output, which isolates the
   numpy CPG, pattern formation and IK from the policy's float32 differences.
 
-Resets after a fall re-sync the oscillators (the env draws random phases).
+Resets after a fall re-sync the oscillators (the env draws random phases). The omni policy (commands, steering:
+16 actions, 64 observations) runs with a different held command per env, given to each controller as well.
 """
 
 from __future__ import annotations
 
 import numpy as np
 import pytest
+import torch
 
 from manyquad.evaluation import numpy_control as nc
 from manyquad.evaluation.deploy import DeploymentController, SensorReadings
@@ -40,6 +42,16 @@ TOLERANCE = {
 (observed: 7e-7)."""
 
 
+POLICIES = {
+    # name: (checkpoint fixture, ONNX fixture, observation size, action count)
+    "paper_obs": ("checkpoint", "onnx_policy", 53, 8),
+    "heading_obs": ("heading_checkpoint", "heading_onnx_policy", 55, 8),
+    "omni": ("omni_checkpoint", "omni_onnx_policy", 64, 16),
+}
+COMMANDS = ((0.5, 0.0, 0.0), (0.0, 0.3, 0.2), (-0.4, 0.1, -0.5))
+"""The omni run's command of each env (a1, anymal_c, dog1): different, so that a row mixed up shows."""
+
+
 def _sync(controller: DeploymentController, rt, world: int) -> None:
     c = rt.controller
     controller.reset(
@@ -49,15 +61,23 @@ def _sync(controller: DeploymentController, rt, world: int) -> None:
 
 @pytest.mark.parametrize(
     ("seconds", "policy"),
-    [(SECONDS, "paper_obs"), (SECONDS, "heading_obs"), pytest.param(5.0, "paper_obs", marks=pytest.mark.slow)],
+    [
+        (SECONDS, "paper_obs"),
+        (SECONDS, "heading_obs"),
+        (SECONDS, "omni"),
+        pytest.param(5.0, "paper_obs", marks=pytest.mark.slow),
+    ],
 )
 def test_deployment_controller_matches_the_warp_controller(request, seconds, policy):
-    prefix = "heading_" if policy == "heading_obs" else ""
-    checkpoint = request.getfixturevalue(f"{prefix}checkpoint")
-    onnx_policy = request.getfixturevalue(f"{prefix}onnx_policy")
+    checkpoint_fixture, onnx_fixture, obs_dim, action_dim = POLICIES[policy]
+    checkpoint = request.getfixturevalue(checkpoint_fixture)
+    onnx_policy = request.getfixturevalue(onnx_fixture)
     policy_env = make_policy_env(checkpoint, ROBOTS, use_graph=False)
-    assert policy_env.env.obs_dim == (55 if prefix else 53)
     env = policy_env.env
+    assert (env.obs_dim, env.num_actions) == (obs_dim, action_dim)
+    commanded = policy == "omni"
+    if commanded:
+        env.set_command(torch.tensor(COMMANDS))
     worst = {kind: dict.fromkeys(limits, 0.0) for kind, limits in TOLERANCE.items()}
     compared = {"substeps": 0}
     deployed = []
@@ -69,6 +89,9 @@ def test_deployment_controller_matches_the_warp_controller(request, seconds, pol
             row = rt.rows.start + w
             pair["mirror"].policy = lambda _obs, row=row: env._action_t[row].numpy().copy()
             for controller in pair.values():
+                assert (controller.steering, controller.observes_command) == (commanded, commanded)
+                if commanded:
+                    controller.set_command(COMMANDS[row])
                 _sync(controller, rt, w)
             pairs.append(pair)
         deployed.append(pairs)
@@ -129,22 +152,65 @@ def _comparing_substep(env, rt, pairs, worst, compared):
     return compare
 
 
-def test_a_policy_of_another_observation_size_is_named(tmp_path):
+def _linear_policy(path, obs_dim: int, action_dim: int):
     import onnx
     from onnx import TensorProto, helper, numpy_helper
 
-    from manyquad.robots.usd_reader import load_robot_usd, robot_usd_path
-
-    weight = numpy_helper.from_array(np.zeros((40, nc.ACTION_DIM), dtype=np.float32), name="w")
+    weight = numpy_helper.from_array(np.zeros((obs_dim, action_dim), dtype=np.float32), name="w")
     graph = helper.make_graph(
         [helper.make_node("MatMul", ["obs", "w"], ["actions"])],
-        "wrong_size",
-        [helper.make_tensor_value_info("obs", TensorProto.FLOAT, ["batch", 40])],
-        [helper.make_tensor_value_info("actions", TensorProto.FLOAT, ["batch", nc.ACTION_DIM])],
+        "linear",
+        [helper.make_tensor_value_info("obs", TensorProto.FLOAT, ["batch", obs_dim])],
+        [helper.make_tensor_value_info("actions", TensorProto.FLOAT, ["batch", action_dim])],
         initializer=[weight],
     )
-    path = tmp_path / "wrong.onnx"
     onnx.save(helper.make_model(graph, opset_imports=[helper.make_opsetid("", 17)]), path)
+    return path
+
+
+@pytest.mark.parametrize(
+    ("obs_dim", "action_dim", "message"),
+    [
+        (40, 8, r"wrong\.onnx: the policy takes 40 observation entries; with 8 actions this controller assembles 53"),
+        (55, 16, r"wrong\.onnx: the policy takes 55 observation entries; with 16 actions .* 61, 63, 64, 66"),
+        (64, 12, r"wrong\.onnx: the policy gives 12 actions"),
+    ],
+)
+def test_a_policy_of_another_size_is_named(tmp_path, obs_dim, action_dim, message):
+    from manyquad.robots.usd_reader import load_robot_usd, robot_usd_path
+
+    path = _linear_policy(tmp_path / "wrong.onnx", obs_dim, action_dim)
     asset = load_robot_usd(robot_usd_path("a1"))
-    with pytest.raises(ValueError, match=r"wrong\.onnx: the policy takes 40 observation entries"):
+    with pytest.raises(ValueError, match=message):
         DeploymentController(asset.params, asset.geometry, path)
+
+
+def test_the_layout_follows_the_policy_s_sizes_and_the_command_is_observed_last(tmp_path):
+    from manyquad.robots.usd_reader import load_robot_usd, robot_usd_path
+
+    asset = load_robot_usd(robot_usd_path("a1"))
+    sizes = {(53, 8): (False, False, False), (58, 8): (False, True, True), (64, 16): (True, False, True)}
+    for (obs_dim, action_dim), (steering, heading, command) in sizes.items():
+        path = _linear_policy(tmp_path / f"p{obs_dim}.onnx", obs_dim, action_dim)
+        controller = DeploymentController(asset.params, asset.geometry, path)
+        assert (controller.steering, controller.observes_heading, controller.observes_command) == (
+            steering, heading, command,
+        )  # fmt: skip
+        assert controller.action.tolist() == [-1.0] * 8 + [0.0] * (action_dim - 8)
+        sensors = SensorReadings(
+            base_quat=np.array([0.0, 0.0, 0.0, 1.0]),
+            base_lin_vel_b=np.zeros(3),
+            base_ang_vel_b=np.zeros(3),
+            joint_q=np.zeros(12),
+            foot_contact=np.ones(4),
+        )
+        if not command:
+            with pytest.raises(ValueError, match="observes no velocity command"):
+                controller.set_command((0.5, 0.0, 0.0))
+            continue
+        with pytest.raises(ValueError, match="3 finite numbers"):
+            controller.set_command((0.5, float("nan"), 0.0))
+        controller.set_command((0.5, -0.25, 0.75))
+        obs = controller.observe(sensors)
+        assert obs.shape == (obs_dim,) and obs[-3:].tolist() == [0.5, -0.25, 0.75]
+        assert obs[25 : 25 + action_dim].tolist() == controller.action.tolist()  # previous_action of 16 entries

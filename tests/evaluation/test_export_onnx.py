@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import numpy as np
 import onnxruntime
+import pytest
 import torch
 from tensordict import TensorDict
 
@@ -12,8 +13,15 @@ from manyquad.evaluation.export import load_actor
 ATOL = 1e-5
 
 
-def test_onnx_matches_torch_on_random_observations(checkpoint, onnx_policy):
+@pytest.mark.parametrize(
+    ("policy", "sizes"), [(("checkpoint", "onnx_policy"), (53, 8)), (("omni_checkpoint", "omni_onnx_policy"), (64, 16))]
+)
+def test_onnx_matches_torch_on_random_observations(request, policy, sizes):
+    """The paper's policy, and the omni one: the velocity command is the observation's last 3 entries, the 16
+    actions end with the stride directions (``kernels/observation.py``, ``kernels/action_layout.py``)."""
+    checkpoint, onnx_policy = (request.getfixturevalue(name) for name in policy)
     actor, obs_dim, num_actions = load_actor(checkpoint)
+    assert (obs_dim, num_actions) == sizes
     session = onnxruntime.InferenceSession(str(onnx_policy), providers=["CPUExecutionProvider"])
     (inp,), (out,) = session.get_inputs(), session.get_outputs()
     assert (inp.name, out.name) == ("obs", "actions")

@@ -16,7 +16,7 @@ import warp as wp
 
 from manyquad.evaluation import deploy
 from manyquad.evaluation import numpy_control as nc
-from manyquad.kernels import cpg, env_step, leg_kinematics
+from manyquad.kernels import action_layout, cpg, env_step, leg_kinematics, observation
 from manyquad.sim.controller import CpgController
 
 TOL = 2e-6
@@ -32,6 +32,15 @@ def test_constants_match_the_kernels():
     assert (deploy.OBS_DIM, deploy.HEADING_OBS_DIM, deploy.OBS_SCALE_DR, deploy.OBS_SCALE_OMEGA) == (
         env_step.OBS_DIM, env_step.HEADING_OBS_DIM, env_step.OBS_SCALE_DR, env_step.OBS_SCALE_OMEGA,
     )  # fmt: skip
+    assert deploy.COMMAND_OBS_DIM == observation.COMMAND_OBS_DIM
+    layout = action_layout.STEERING_ACTION_LAYOUT
+    assert nc.STEERING_ACTION_DIM == action_layout.action_dim(layout)
+    assert (nc.ACTION_DIM, nc.ACTION_DIM + nc.LEG_COUNT) == (
+        action_layout.block_offset(layout, "stride_x"), action_layout.block_offset(layout, "stride_y"),
+    )  # fmt: skip
+    for steering in (False, True):
+        rest = [value for _, size, value in action_layout.action_layout(steering) for _ in range(size)]
+        assert nc.ACTION_REST[len(rest)].tolist() == rest
     k = leg_kinematics
     assert (nc.REACH_MARGIN, nc.FOLD_MARGIN, nc.LATERAL_MARGIN, nc.TINY) == (
         k.REACH_MARGIN, k.FOLD_MARGIN, k.LATERAL_MARGIN, k.TINY,
@@ -117,6 +126,35 @@ def test_pattern_ik_and_fk_match(controllers):
         feet = c.measure_feet(g.state_0).numpy()
         for w in range(n):
             np.testing.assert_allclose(nc.leg_fk(_geometry(c, w), joint_q[w, q_index[w]]), feet[w], atol=TOL, rtol=0)
+
+
+def test_steering_stride_direction_and_foot_targets_match(library_groups):
+    rng = np.random.default_rng(3)
+    for g in library_groups:
+        c = CpgController(g, 0.001, steering=True)
+        n = c.world_count
+        action = rng.uniform(-1.5, 1.5, (n, nc.STEERING_ACTION_DIM)).astype(np.float32)
+        c.action.assign(action)
+        c.begin_control_step()
+        c.r.assign(rng.uniform(0.0, 4.5, (n, 4)).astype(np.float32))
+        c.theta.assign(rng.uniform(0.0, 2 * np.pi, (n, 4)).astype(np.float32))
+        c.compute_targets()
+        r, theta, direction = c.r.numpy(), c.theta.numpy(), c.stride_direction.numpy()
+        assert (np.linalg.norm(direction, axis=-1) > 0.99).any()  # some directions clamped onto the unit circle
+        for w in range(n):
+            u = nc.stride_direction(action[w])
+            np.testing.assert_allclose(u, direction[w], atol=TOL, rtol=0)
+            p = g.assets[g.world_robot_np[w]].params.paper
+            pattern = (r[w], theta[w], p.h, p.step_length, p.clearance, p.penetration, p.x_offset)
+            target = nc.foot_target_hip_steered(*pattern, c.y_lateral.numpy()[w], u)
+            np.testing.assert_allclose(target, c.foot_pos_h.numpy()[w], atol=TOL, rtol=0)
+            q = nc.leg_ik(_geometry(c, w), target, c.joint_lower.numpy()[w], c.joint_upper.numpy()[w])
+            np.testing.assert_allclose(q, c.q_des.numpy()[w], atol=IK_TOL, rtol=0)
+    # u = (1, 0) is the paper's pattern.
+    r, theta = np.array([0.5, 1.5, 3.0, 4.0]), np.array([0.1, 1.7, 3.3, 5.0])
+    args = (r, theta, 0.3, 0.08, 0.07, 0.01, 0.02, np.array([0.1, -0.1, 0.1, -0.1]))
+    forward = np.tile([1.0, 0.0], (4, 1))
+    np.testing.assert_array_equal(nc.foot_target_hip_steered(*args, forward), nc.foot_target_hip(*args))
 
 
 def test_float64_port_is_close_to_float32():

@@ -6,6 +6,11 @@ runs the policy (actor mean, observation normalizer inside the ONNX graph) and m
 commands; every call then advances the oscillators by one physics step, forms the foot targets and solves the IK
 (:mod:`manyquad.evaluation.numpy_control`). No warp, no torch, no newton: numpy and onnxruntime only.
 
+The policy's sizes say its layout (``kernels/observation.py``, ``kernels/action_layout.py``): 8 actions (the
+paper's) or 16 (steering: each leg's stride direction too, ``kernels/pattern.py``); the observation is the paper's
+53 entries (``previous_action`` of the action's size), then the heading (2, ``observe_heading``) and the velocity
+command (3, ``[env.commands]``; set it with :meth:`DeploymentController.set_command`) if the policy takes them.
+
 Timing, as in the env: the policy call at step ``k`` (``k % decimation == 0``) sees the sensors of that instant,
 the oscillators' state before this step's update, the previous raw action and the previous frequency command.
 """
@@ -28,6 +33,16 @@ OBS_DIM = 53
 """Observation size (``kernels.env_step.OBS_DIM``; the layout is ``OBS_LAYOUT`` there)."""
 HEADING_OBS_DIM = 2
 """Entries appended for a policy trained with ``observe_heading`` (``kernels.env_step.HEADING_OBS_DIM``)."""
+COMMAND_OBS_DIM = 3
+"""Entries appended (after the heading) for a policy trained with commands (``kernels.observation.COMMAND_OBS_DIM``):
+(v_x [m/s], v_y [m/s], yaw rate [rad/s]) in the heading frame."""
+OPTIONAL_BLOCKS = {
+    0: (False, False),
+    HEADING_OBS_DIM: (True, False),
+    COMMAND_OBS_DIM: (False, True),
+    HEADING_OBS_DIM + COMMAND_OBS_DIM: (True, True),
+}
+"""Entries beyond the paper's block -> (observes the heading, observes the command)."""
 OBS_SCALE_DR = 0.01
 """The observation holds r' times this [s] (``kernels.env_step.OBS_SCALE_DR``)."""
 OBS_SCALE_OMEGA = 1.0 / (2.0 * 3.141592653589793 * 5.0)
@@ -88,13 +103,26 @@ class DeploymentController:
         self.session = onnxruntime.InferenceSession(str(onnx_path), providers=["CPUExecutionProvider"])
         policy_input = self.session.get_inputs()[0]
         self.input_name = policy_input.name
-        self.obs_dim = policy_input.shape[-1]
-        if self.obs_dim not in (OBS_DIM, OBS_DIM + HEADING_OBS_DIM):
+        self.obs_dim = int(policy_input.shape[-1])
+        probe = np.zeros((1, self.obs_dim), dtype=np.float32)
+        self.action_dim = int(self.session.run(None, {self.input_name: probe})[0].shape[-1])
+        if self.action_dim not in nc.ACTION_REST:
             raise ValueError(
-                f"{onnx_path}: the policy takes {self.obs_dim} observation entries; this controller assembles"
-                f" {OBS_DIM} (or {OBS_DIM + HEADING_OBS_DIM} with the heading)"
+                f"{onnx_path}: the policy gives {self.action_dim} actions; this controller drives"
+                f" {nc.ACTION_DIM} (the paper's) or {nc.STEERING_ACTION_DIM} (steering)"
             )
-        self.observes_heading = self.obs_dim == OBS_DIM + HEADING_OBS_DIM
+        self.steering = self.action_dim == nc.STEERING_ACTION_DIM
+        """The policy sets each leg's stride direction too (``kernels/pattern.py``, steering)."""
+        base = OBS_DIM - nc.ACTION_DIM + self.action_dim
+        if self.obs_dim - base not in OPTIONAL_BLOCKS:
+            sizes = ", ".join(str(base + extra) for extra in OPTIONAL_BLOCKS)
+            raise ValueError(
+                f"{onnx_path}: the policy takes {self.obs_dim} observation entries; with {self.action_dim} actions"
+                f" this controller assembles {sizes} (the paper's, + heading 2, + command 3, + both)"
+            )
+        self.observes_heading, self.observes_command = OPTIONAL_BLOCKS[self.obs_dim - base]
+        self.command = self._array(np.zeros(COMMAND_OBS_DIM))
+        """The velocity command the policy observes (v_x [m/s], v_y [m/s], yaw rate [rad/s]), heading frame."""
         self.reset(theta=initial_phase)
 
     def _array(self, values) -> np.ndarray:
@@ -117,7 +145,8 @@ class DeploymentController:
         self.theta = self._array(np.zeros(legs) if theta is None else theta)
         self.omega = self._array(np.zeros(legs) if omega is None else omega)
         self.mu = self._array(np.full(legs, nc.MU_MIN))
-        self.action = self._array(np.full(nc.ACTION_DIM, -1.0))  # the command at rest, as the env's reset
+        self.action = self._array(nc.ACTION_REST[self.action_dim])  # the command at rest, as the env's reset
+        self.stride_direction = self._array(np.zeros((legs, 2)))
         self.observation = self._array(np.zeros(self.obs_dim))
         self.yaw_at_reset: np.floating | None = None
         """The base's yaw [rad] at the first observation of the episode (the heading's zero), in ``dtype``."""
@@ -125,22 +154,35 @@ class DeploymentController:
         self._targets()  # the targets of the initial state, with no rate (as CpgController.restart_targets)
         self.q_des_prev = self.q_des
 
+    def set_command(self, command) -> None:
+        """The velocity command (v_x [m/s], v_y [m/s], yaw rate [rad/s]) in the heading frame, observed from the
+        next policy step on (it stays until set again; a reset keeps it). ValueError if the policy takes none."""
+        if not self.observes_command:
+            raise ValueError("set_command: this policy observes no velocity command (trained without commands)")
+        value = np.asarray(command, dtype=np.float64)
+        if value.shape != (COMMAND_OBS_DIM,) or not np.isfinite(value).all():
+            raise ValueError(f"set_command: a command is 3 finite numbers (v_x, v_y, yaw rate), got {command!r}")
+        self.command = self._array(value)
+
     def observe(self, sensors: SensorReadings) -> np.ndarray:
-        """The policy's observation for these sensors and the current CPG state (layout ``OBS_LAYOUT``, 53 entries,
-        then the heading since the episode's first observation as (cos, sin) if the policy takes it)."""
+        """The policy's observation for these sensors and the current CPG state (layout ``OBS_LAYOUT``, 53 entries
+        with the paper's 8 actions, 61 with steering's 16), then the heading since the episode's first observation
+        as (cos, sin) and the velocity command, if the policy takes them."""
         f = self._array
         q = f(sensors.base_quat)
         q = q / np.sqrt(np.dot(q, q))
         gravity = nc.quat_rotate_inv(q, f([0.0, 0.0, -1.0]))
         foot_pos_b = nc.leg_fk(self.geometry, f(sensors.joint_q))
         cos_theta, sin_theta = nc.phase_features(self.theta)
-        heading = []
+        optional = []
         if self.observes_heading:
             yaw = nc.quat_yaw(q)
             if self.yaw_at_reset is None:
                 self.yaw_at_reset = yaw
             turned = yaw - self.yaw_at_reset
-            heading = [f([np.cos(turned), np.sin(turned)])]
+            optional.append(f([np.cos(turned), np.sin(turned)]))
+        if self.observes_command:
+            optional.append(self.command)
         return np.concatenate(
             [
                 gravity,
@@ -154,12 +196,12 @@ class DeploymentController:
                 cos_theta,
                 sin_theta,
                 self.dtype.type(OBS_SCALE_OMEGA) * self.omega,
-                *heading,
+                *optional,
             ]
         ).astype(self.dtype)
 
     def policy(self, observation: np.ndarray) -> np.ndarray:
-        """The raw action (8,) of the ONNX policy for one observation (float32 inside the network)."""
+        """The raw action (8,) or (16,) of the ONNX policy for one observation (float32 inside the network)."""
         x = observation.astype(np.float32).reshape(1, -1)
         return self._array(self.session.run(None, {self.input_name: x})[0][0])
 
@@ -173,6 +215,8 @@ class DeploymentController:
             self.observation = self.observe(sensors)
             self.action = np.clip(self.policy(self.observation), -1.0, 1.0)  # as the env: the CPG's range
             self.mu, self.omega = nc.action_to_cpg_command(self.action)
+            if self.steering:
+                self.stride_direction = nc.stride_direction(self.action)
         self.r, self.dr, self.theta = nc.oscillator_step(self.mu, self.omega, self.r, self.dr, self.theta, self.dt)
         self.q_des_prev = self.q_des
         self._targets()
@@ -180,17 +224,13 @@ class DeploymentController:
         return self.q_des
 
     def _targets(self) -> None:
-        """Foot targets and joint targets of the current oscillator state."""
-        self.foot_pos_h = nc.foot_target_hip(
-            self.r,
-            self.theta,
-            self.h,
-            self.step_length,
-            self.clearance,
-            self.penetration,
-            self.x_offset,
-            self.y_lateral,
-        )
+        """Foot targets and joint targets of the current oscillator state (with steering: along each leg's stride
+        direction of the last policy step)."""
+        pattern = (self.r, self.theta, self.h, self.step_length, self.clearance, self.penetration, self.x_offset)
+        if self.steering:
+            self.foot_pos_h = nc.foot_target_hip_steered(*pattern, self.y_lateral, self.stride_direction)
+        else:
+            self.foot_pos_h = nc.foot_target_hip(*pattern, self.y_lateral)
         self.q_des = nc.leg_ik(self.geometry, self.foot_pos_h, self.joint_lower, self.joint_upper)
 
     @property

@@ -2,8 +2,12 @@
 or (``-o NAME.pt``) the checkpoint stripped to what a policy needs, for ``policies/``.
 
 The graph is rsl-rl's own export module (``MLPModel.as_onnx``: normalizer, MLP, the Gaussian head's mean), traced
-with a dynamic batch dimension: input ``obs`` (batch, 53) float32 (55 for a policy trained with ``observe_heading``),
-output ``actions`` (batch, 8), the raw action the env clips to [-1, 1] (``kernels/cpg.py``).
+with a dynamic batch dimension: input ``obs`` (batch, N) float32, output ``actions`` (batch, A), the raw action the
+env clips to [-1, 1] (``kernels/cpg.py``). N and A follow the policy's layouts (``kernels/observation.py``,
+``kernels/action_layout.py``): the paper's N = 53, A = 8; ``observe_heading`` adds 2 observations; a commanded policy
+(``[env.commands]``) takes the velocity command (v_x [m/s], v_y [m/s], yaw rate [rad/s], heading frame) as its last 3
+observations; steering gives A = 16 (the stride directions after the paper's 8) and previous_action 16 entries
+(the omni policy: N = 64, A = 16). ``manyquad.evaluation.deploy`` assembles any of these.
 """
 
 from __future__ import annotations

@@ -21,6 +21,14 @@ LEG_COUNT = 4
 """Legs per robot, ordered FL, FR, HL, HR."""
 ACTION_DIM = 2 * LEG_COUNT
 """Policy outputs: 4 amplitudes, then 4 frequencies."""
+STEERING_ACTION_DIM = 4 * LEG_COUNT
+"""Policy outputs with steering (``kernels.action_layout.STEERING_ACTION_LAYOUT``): the paper's 8, then each leg's
+stride direction, 4 x components, then 4 y components."""
+ACTION_REST = {
+    ACTION_DIM: np.full(ACTION_DIM, -1.0),
+    STEERING_ACTION_DIM: np.r_[np.full(ACTION_DIM, -1.0), np.zeros(8)],
+}
+"""The raw action at rest for each action size (the layouts' rest values: mu = MU_MIN, f = 0, stride direction 0)."""
 MU_MIN = 0.5
 """Lower bound of the amplitude command mu [-] (``kernels.cpg.MU_MIN``)."""
 MU_MAX = 4.0
@@ -76,9 +84,10 @@ def map_unit_interval(x: np.ndarray, lo: float, hi: float) -> np.ndarray:
 
 
 def action_to_cpg_command(action: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-    """Raw policy action (8,) -> (mu (4,) [-], omega (4,) [rad/s]) (``cpg.action_to_cpg_command``)."""
+    """Raw policy action (8,) or (16,) -> (mu (4,) [-], omega (4,) [rad/s]) from its first 8 entries
+    (``cpg.action_to_cpg_command``)."""
     mu = map_unit_interval(action[:LEG_COUNT], MU_MIN, MU_MAX)
-    f_hz = map_unit_interval(action[LEG_COUNT:], F_MIN_HZ, F_MAX_HZ)
+    f_hz = map_unit_interval(action[LEG_COUNT:ACTION_DIM], F_MIN_HZ, F_MAX_HZ)
     return mu, _c(TWO_PI, action) * f_hz
 
 
@@ -125,6 +134,39 @@ def foot_target_hip(
     sin_theta = _sin(theta)
     z = np.where(sin_theta > 0.0, -_c(h, r) + _c(clearance, r) * sin_theta, -_c(h, r) + _c(penetration, r) * sin_theta)
     return np.stack([x, np.asarray(y_lateral, dtype=r.dtype), z], axis=-1)
+
+
+def stride_direction(action: np.ndarray) -> np.ndarray:
+    """Each leg's stride direction (4, 2) [-] from a steering action's entries 8-15 (``pattern.stride_direction``):
+    ``d = clip((a_x, a_y), -1, 1)``, ``u = d / max(1, |d|)``."""
+    one = _c(1.0, action)
+    d = np.clip(
+        np.stack([action[ACTION_DIM : ACTION_DIM + LEG_COUNT], action[ACTION_DIM + LEG_COUNT :]], axis=-1), -one, one
+    )
+    length = np.sqrt(d[:, 0] * d[:, 0] + d[:, 1] * d[:, 1])
+    return d / np.maximum(one, length)[:, None]
+
+
+def foot_target_hip_steered(
+    r: np.ndarray,
+    theta: np.ndarray,
+    h: float,
+    step_length: float,
+    clearance: float,
+    penetration: float,
+    x_offset: float,
+    y_lateral: np.ndarray,
+    direction: np.ndarray,
+) -> np.ndarray:
+    """Foot targets (4, 3) [m] with each leg's stride along ``direction`` (4, 2) (``pattern.foot_target_steered``):
+    ``(x_off_signed - L_step s u_x cos(theta), y_lateral - L_step s u_y cos(theta), z)``, z as the paper's."""
+    s = np.clip((r - _c(MU_MIN, r)) / (_c(MU_MAX, r) - _c(MU_MIN, r)), _c(0.0, r), _c(1.0, r))
+    stride = _c(step_length, r) * s * _cos(theta)
+    x = X_OFFSET_SIGN.astype(r.dtype) * _c(x_offset, r) - stride * direction[:, 0]
+    y = np.asarray(y_lateral, dtype=r.dtype) - stride * direction[:, 1]
+    sin_theta = _sin(theta)
+    z = np.where(sin_theta > 0.0, -_c(h, r) + _c(clearance, r) * sin_theta, -_c(h, r) + _c(penetration, r) * sin_theta)
+    return np.stack([x, y, z], axis=-1)
 
 
 # ----------------------------------------------------------------------------------------------
