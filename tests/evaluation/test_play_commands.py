@@ -203,3 +203,11 @@ def test_command_per_step_holds_the_last_segment_past_the_end():
     steps = command_per_step([CommandSegment(0.03, (1.0, 0.0, 0.0)), CommandSegment(0.02, (0.0, 1.0, 0.0))], 8, 0.01)
     assert steps[:, 0].tolist() == [1.0, 1.0, 1.0, 0.0, 0.0, 0.0, 0.0, 0.0]
     assert steps[:, 1].tolist() == [0.0, 0.0, 0.0, 1.0, 1.0, 1.0, 1.0, 1.0]
+
+
+def test_the_documented_tour_loads_and_lasts_20_s():
+    from pathlib import Path
+
+    segments = load_command_file(Path(__file__).resolve().parents[2] / "docs" / "commands_tour.toml")
+    assert sum(s.duration_s for s in segments) == 20.0 and segments[-1].command == (0.0, 0.0, 0.0)
+    assert {s.command for s in segments} >= {(1.0, 0.0, 0.0), (0.0, 0.4, 0.0), (0.0, 0.0, 0.8)}
