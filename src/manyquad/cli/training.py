@@ -267,7 +267,7 @@ def _play_commands(args: argparse.Namespace, robots: list[str] | None, commanded
         print(format_rows(result.rows))
     figure = args.figure or (args.json.with_suffix(".png") if args.json else None)
     if figure is not None:
-        plot_tracking(result.run, figure, title=f"{args.checkpoint.name}: {plan.describe()}")
+        plot_tracking(result.run, figure, title=f"{args.checkpoint.name}: {plan.title()}, seed {result.seed}")
         print(f"figure {figure}")
     if args.json:
         report = {

@@ -42,6 +42,16 @@ class CommandPlan:
         parts = [f"({', '.join(f'{x:g}' for x in s.command)}) for {s.duration_s:g} s" for s in self.segments]
         return f"command {self.source}: " + ", then ".join(parts) if self.mode == "file" else f"command {parts[0]}"
 
+    def title(self) -> str:
+        """A one-line name of the plan, for a figure's title."""
+        if self.mode in ("random", "goal"):
+            return "random commands (training's draws)" if self.mode == "random" else "goal: random commands"
+        assert self.segments is not None
+        if self.mode == "file":
+            seconds = sum(s.duration_s for s in self.segments)
+            return f"command file {Path(self.source).name} ({len(self.segments)} segments, {seconds:g} s)"
+        return f"command ({', '.join(f'{x:g}' for x in self.segments[0].command)})"
+
     def as_json(self) -> dict[str, Any]:
         out: dict[str, Any] = {"mode": self.mode, "source": self.source}
         if self.segments is not None:

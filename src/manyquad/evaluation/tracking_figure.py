@@ -54,7 +54,7 @@ def plot_tracking(run: CommandRun, path: str | Path, title: str = "") -> Path:
     handles, labels = axes[0, 0].get_legend_handles_labels()
     handles.append(Line2D([], [], color="tab:red", lw=1.0))
     labels.append("fall (reset)")
-    fig.legend(handles, labels, loc="outside upper right", ncols=3, frameon=False)
+    fig.legend(handles, labels, loc="outside lower center", ncols=3, frameon=False)
     if title:
         fig.suptitle(title, fontsize=11)
     path = Path(path)
