@@ -152,19 +152,20 @@ def goal_rows(random_rows: list[dict[str, Any]], zero_rows: list[dict[str, Any]]
     rows = []
     for row in random_rows:
         z = zero[row["robot"]]
+        falls = row["falls"] + z["falls"]
         checks = {
             f"tracking_error {row['tracking_error']:.3f} >= {goal.tracking_error} m/s": row["tracking_error"]
             < goal.tracking_error,
             f"yaw_rate_error {row['yaw_rate_error']:.3f} >= {goal.yaw_rate_error} rad/s": row["yaw_rate_error"]
             < goal.yaw_rate_error,
-            f"{row['falls'] + z['falls']} falls": row["falls"] + z["falls"] == 0,
+            f"{falls} fall{'' if falls == 1 else 's'}": falls == 0,
             f"zero-command speed {z['speed']:.3f} >= {goal.zero_speed} m/s": z["speed"] < goal.zero_speed,
         }
         misses = [what for what, ok in checks.items() if not ok]
         rows.append(
             {
                 **row,
-                "falls": row["falls"] + z["falls"],
+                "falls": falls,
                 "random_falls": row["falls"],
                 "zero_falls": z["falls"],
                 "zero_speed": z["speed"],
