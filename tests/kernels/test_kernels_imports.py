@@ -3,7 +3,21 @@
 import subprocess
 import sys
 
-MODULES = ("cpg", "pattern", "leg_kinematics", "joint_pd")
+MODULES = (
+    "cpg",
+    "pattern",
+    "leg_kinematics",
+    "joint_pd",
+    "action_layout",
+    "action_terms",
+    "base_state",
+    "base_motion",
+    "observation",
+    "reward_terms",
+    "termination",
+    "commands",
+    "env_step",
+)
 
 
 def test_kernel_modules_pull_in_neither_torch_nor_newton():
