@@ -8,7 +8,12 @@ The policy's amplitude and frequency entries per world (``kernels/action_layout.
 ``[mu_FL, mu_FR, mu_HL, mu_HR, f_FL, f_FR, f_HL, f_HR]``, which later layouts extend) are clipped to [-1, 1] and
 mapped linearly to ``mu in [MU_MIN, MU_MAX]`` and ``f in [F_MIN_HZ, F_MAX_HZ]``, ``omega = 2 pi f``. Arrays are
 world-major, legs ordered FL, FR, HL, HR.
+
+Optionally (issue 14, not in the paper) the frequency command passes a first-order low-pass filter once per control
+step before the oscillators see it (:func:`low_pass_gain`, :func:`low_pass_frequency`; ``EnvConfig.cpg``).
 """
+
+import math
 
 import warp as wp
 
@@ -95,6 +100,49 @@ def action_to_cpg_command(
         mu_out[worldid, legid] = map_unit_interval(action_in[worldid, AMPLITUDE_OFFSET + legid], MU_MIN, MU_MAX)
         f_hz = map_unit_interval(action_in[worldid, FREQUENCY_OFFSET + legid], F_MIN_HZ, F_MAX_HZ)
         omega_out[worldid, legid] = TWO_PI * f_hz
+
+
+def low_pass_gain(dt: float, tau: float) -> float:
+    """Gain ``1 - exp(-dt / tau)`` of the first-order low-pass filter ``tau x' = u - x`` over a step ``dt`` [s] in
+    which the input ``u`` is held (the exact discretization); ``tau`` [s] = 0 gives 1 (no filter). Computed in float64
+    on the host (``-expm1``: accurate for ``dt << tau``); the kernels take it as a float32 argument."""
+    if not (math.isfinite(tau) and tau >= 0.0) or not dt > 0.0:
+        raise ValueError(f"low_pass_gain: needs dt > 0 and a finite tau >= 0, got dt={dt}, tau={tau}")
+    return 1.0 if tau == 0.0 else -math.expm1(-dt / tau)
+
+
+@wp.func
+def first_order_low_pass(x: float, u: float, gain: float) -> float:
+    """One step of the filter ``tau x' = u - x`` with ``u`` held over the step: ``x + gain (u - x)``,
+    ``gain = 1 - exp(-dt / tau)`` (:func:`low_pass_gain`)."""
+    return x + gain * (u - x)
+
+
+@wp.kernel
+def low_pass_frequency(
+    # Data in:
+    omega_cmd_in: wp.array2d[float],
+    omega_in: wp.array2d[float],
+    # In:
+    gain: float,
+    # Data out:
+    omega_out: wp.array2d[float],
+):
+    """Low-pass the oscillators' phase rate command, once per control step. Launch with ``dim = (world_count, 4)``.
+
+    ``omega_out = omega_in + gain (omega_cmd_in - omega_in)``, ``gain = 1 - exp(-control_dt / tau)``: the exact
+    step of ``tau omega' = omega_cmd - omega`` over one control step with the command held (as the policy holds it).
+    The result stays between the last value and the command, so in [0, 2 pi F_MAX_HZ]; per step it moves by at most
+    ``gain 2 pi (F_MAX_HZ - F_MIN_HZ)``. ``omega_in`` and ``omega_out`` may be the same array (the filter's state).
+
+    Args:
+        omega_cmd_in: the command from the action (``action_to_cpg_command``), shape (world_count, 4) [rad/s].
+        omega_in: the filtered phase rate of the last control step, shape (world_count, 4) [rad/s].
+        gain: ``low_pass_gain(control_dt, tau)`` [-], in (0, 1].
+        omega_out: the filtered phase rate the oscillators run at over this control step, (world_count, 4) [rad/s].
+    """
+    worldid, legid = wp.tid()
+    omega_out[worldid, legid] = first_order_low_pass(omega_in[worldid, legid], omega_cmd_in[worldid, legid], gain)
 
 
 @wp.kernel

@@ -9,8 +9,10 @@ rotated into the base frame, joint angles) and the env's last observation (foot 
 - ``mirror``: the same controller fed the env's (torch) action instead of its ONNX output, which isolates the
   numpy CPG, pattern formation and IK from the policy's float32 differences.
 
-Resets after a fall re-sync the oscillators (the env draws random phases). The omni policy (commands, steering:
-16 actions, 64 observations) runs with a different held command per env, given to each controller as well.
+Resets after a fall re-sync the oscillators (the env draws random phases). ``paper_obs_filtered`` runs the paper
+policy with the CPG frequency filter on both sides (``[env.cpg] frequency_tau_s``, issue 14). The omni policy
+(commands, steering: 16 actions, 64 observations) runs with a different held command per env, given to each
+controller as well.
 """
 
 from __future__ import annotations
@@ -19,6 +21,7 @@ import numpy as np
 import pytest
 import torch
 
+from manyquad.envs import CpgConfig
 from manyquad.evaluation import numpy_control as nc
 from manyquad.evaluation.deploy import DeploymentController, SensorReadings
 from manyquad.evaluation.policy_env import make_policy_env, run_policy
@@ -47,7 +50,10 @@ POLICIES = {
     "paper_obs": ("checkpoint", "onnx_policy", 53, 8),
     "heading_obs": ("heading_checkpoint", "heading_onnx_policy", 55, 8),
     "omni": ("omni_checkpoint", "omni_onnx_policy", 64, 16),
+    "paper_obs_filtered": ("checkpoint", "onnx_policy", 53, 8),
 }
+FREQUENCY_TAU_S = {"paper_obs_filtered": 0.2}
+"""The frequency filter's time constant [s] of a run (default 0: none)."""
 COMMANDS = ((0.5, 0.0, 0.0), (0.0, 0.3, 0.2), (-0.4, 0.1, -0.5))
 """The omni run's command of each env (a1, anymal_c, dog1): different, so that a row mixed up shows."""
 
@@ -65,6 +71,7 @@ def _sync(controller: DeploymentController, rt, world: int) -> None:
         (SECONDS, "paper_obs"),
         (SECONDS, "heading_obs"),
         (SECONDS, "omni"),
+        (SECONDS, "paper_obs_filtered"),
         pytest.param(5.0, "paper_obs", marks=pytest.mark.slow),
     ],
 )
@@ -72,7 +79,8 @@ def test_deployment_controller_matches_the_warp_controller(request, seconds, pol
     checkpoint_fixture, onnx_fixture, obs_dim, action_dim = POLICIES[policy]
     checkpoint = request.getfixturevalue(checkpoint_fixture)
     onnx_policy = request.getfixturevalue(onnx_fixture)
-    policy_env = make_policy_env(checkpoint, ROBOTS, use_graph=False)
+    tau = FREQUENCY_TAU_S.get(policy, 0.0)
+    policy_env = make_policy_env(checkpoint, ROBOTS, use_graph=False, cpg=CpgConfig(frequency_tau_s=tau))
     env = policy_env.env
     assert (env.obs_dim, env.num_actions) == (obs_dim, action_dim)
     commanded = policy == "omni"
@@ -85,7 +93,11 @@ def test_deployment_controller_matches_the_warp_controller(request, seconds, pol
         g = rt.group
         pairs = []
         for w, r in enumerate(g.world_robot_np):
-            pair = {kind: DeploymentController(g.assets[r].params, g.assets[r].geometry, onnx_policy) for kind in worst}
+            asset = g.assets[r]
+            pair = {
+                kind: DeploymentController(asset.params, asset.geometry, onnx_policy, frequency_tau_s=tau)
+                for kind in worst
+            }
             row = rt.rows.start + w
             pair["mirror"].policy = lambda _obs, row=row: env._action_t[row].numpy().copy()
             for controller in pair.values():

@@ -47,6 +47,30 @@ def test_constants_match_the_kernels():
     )  # fmt: skip
 
 
+def test_the_frequency_filter_matches_the_kernel():
+    """``first_order_low_pass`` in float32 against ``cpg.low_pass_frequency`` on the CPU, bit for bit, on fresh
+    random inputs; the gains equal."""
+    seed = int(np.random.SeedSequence().entropy % (2**32))
+    rng, worlds = np.random.default_rng(seed), 16
+    for dt, tau in ((0.01, 0.2), (0.01, rng.uniform(1e-3, 2.0)), (0.002, 0.0)):
+        gain = nc.low_pass_gain(dt, tau)
+        assert gain == cpg.low_pass_gain(dt, tau)
+        omega = rng.uniform(0.0, 31.5, size=(worlds, 4)).astype(np.float32)
+        command = rng.uniform(0.0, 31.5, size=(worlds, 4)).astype(np.float32)
+        out = wp.zeros((worlds, 4), dtype=float, device="cpu")
+        wp.launch(
+            cpg.low_pass_frequency,
+            dim=(worlds, 4),
+            inputs=[wp.array(command, dtype=float, device="cpu"), wp.array(omega, dtype=float, device="cpu"), gain],
+            outputs=[out],
+            device="cpu",
+        )
+        got = np.stack([nc.first_order_low_pass(omega[w], command[w], gain) for w in range(worlds)])
+        np.testing.assert_array_equal(got, out.numpy(), err_msg=f"seed={seed}")
+    with pytest.raises(ValueError, match="finite tau >= 0"):
+        nc.low_pass_gain(0.01, float("nan"))
+
+
 def test_deployment_imports_neither_warp_nor_torch_nor_newton():
     code = (
         "import sys\nimport manyquad.evaluation.deploy\n"

@@ -5,6 +5,7 @@ The env is imported on first use, so that the command line's parser (``manyquad.
 
 from manyquad.envs.config import (
     CommandConfig,
+    CpgConfig,
     EnvConfig,
     ResetConfig,
     RewardConfig,
@@ -14,6 +15,7 @@ from manyquad.envs.config import (
 
 __all__ = [
     "CommandConfig",
+    "CpgConfig",
     "EnvConfig",
     "ManyQuadrupedEnv",
     "ResetConfig",

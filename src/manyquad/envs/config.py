@@ -179,6 +179,25 @@ class ResetConfig:
 
 
 @dataclass(kw_only=True)
+class CpgConfig:
+    """Filters between the policy's CPG commands and the oscillators (issue 14; not in the paper). Off by default:
+    the paper's CPG bit for bit."""
+
+    frequency_tau_s: float = 0.0
+    """Time constant [s] of a first-order low-pass filter on each leg's frequency command, applied once per control
+    step (``kernels/cpg.py``, ``low_pass_frequency``: ``f += (1 - exp(-control_dt / tau)) (f_cmd - f)``); the
+    oscillator runs at, and the observation's ``cpg_omega`` shows, the filtered frequency. 0: off (the command
+    itself). A reset starts it at 0 Hz, the command at rest. Without it the trained policies switch each leg between
+    0 and 5 Hz from one step to the next; with ``tau`` the policy cannot stop a leg running at ``f`` before its phase
+    has advanced another ``2 pi f tau``."""
+
+    def __post_init__(self):
+        tau = self.frequency_tau_s
+        if not isinstance(tau, (int, float)) or isinstance(tau, bool) or not math.isfinite(tau) or tau < 0.0:
+            raise ValueError(f"CpgConfig.frequency_tau_s must be finite and >= 0 s (0: off), got {tau!r}")
+
+
+@dataclass(kw_only=True)
 class EnvConfig:
     """The vectorized env over a mix of robots."""
 
@@ -216,6 +235,7 @@ class EnvConfig:
     reset: ResetConfig = field(default_factory=ResetConfig)
     terrain: TerrainConfig = field(default_factory=TerrainConfig)
     commands: CommandConfig = field(default_factory=CommandConfig)
+    cpg: CpgConfig = field(default_factory=CpgConfig)
 
     def __post_init__(self):
         if not self.robots:

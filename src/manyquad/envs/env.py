@@ -156,6 +156,8 @@ class ManyQuadrupedEnv(VecEnv):
                 action=self._action[rows],
                 velocity_feedforward=cfg.pd_velocity_feedforward,
                 steering=cfg.steering,
+                frequency_tau_s=cfg.cpg.frequency_tau_s,
+                control_dt=cfg.control_dt,
             )
             stepper = GroupStepper(
                 g,

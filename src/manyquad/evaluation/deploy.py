@@ -78,11 +78,14 @@ class DeploymentController:
         decimation: int = 10,
         dtype: type = np.float32,
         initial_phase: np.ndarray | None = None,
+        frequency_tau_s: float = 0.0,
     ):
         """``params``, ``geometry``: the robot's (``RobotAsset.params``/``.geometry``, read from its USD file).
 
         ``physics_dt`` [s]: the period of :meth:`step` (1 kHz); the policy runs every ``decimation`` calls (100 Hz).
         ``dtype``: float32 reproduces the simulation's Warp kernels to rounding; float64 computes the exact maths.
+        ``frequency_tau_s`` [s]: the frequency command's low-pass filter the policy was trained with
+        (``EnvConfig.cpg.frequency_tau_s``, in the checkpoint's config, not in the ONNX file); 0: none.
         """
         import onnxruntime
 
@@ -91,6 +94,8 @@ class DeploymentController:
         self.dtype = np.dtype(dtype)
         self.dt = float(physics_dt)
         self.decimation = int(decimation)
+        self.frequency_gain = nc.low_pass_gain(self.dt * self.decimation, float(frequency_tau_s))
+        """The frequency filter's gain per policy step (1: no filter)."""
         f = self._array
         self.joint_count = int(params.dof)
         self.h, self.step_length = float(params.paper.h), float(params.paper.step_length)
@@ -214,7 +219,12 @@ class DeploymentController:
         if self.step_count % self.decimation == 0:
             self.observation = self.observe(sensors)
             self.action = np.clip(self.policy(self.observation), -1.0, 1.0)  # as the env: the CPG's range
-            self.mu, self.omega = nc.action_to_cpg_command(self.action)
+            self.mu, omega_cmd = nc.action_to_cpg_command(self.action)
+            self.omega = (
+                omega_cmd
+                if self.frequency_gain == 1.0
+                else nc.first_order_low_pass(self.omega, omega_cmd, self.frequency_gain)
+            )
             if self.steering:
                 self.stride_direction = nc.stride_direction(self.action)
         self.r, self.dr, self.theta = nc.oscillator_step(self.mu, self.omega, self.r, self.dr, self.theta, self.dt)

@@ -91,6 +91,19 @@ def action_to_cpg_command(action: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     return mu, _c(TWO_PI, action) * f_hz
 
 
+def low_pass_gain(dt: float, tau: float) -> float:
+    """``1 - exp(-dt / tau)`` in float64, 1 for ``tau = 0`` (``cpg.low_pass_gain``): the gain per step ``dt`` [s] of
+    the frequency filter with time constant ``tau`` [s]."""
+    if not (np.isfinite(tau) and tau >= 0.0) or not dt > 0.0:
+        raise ValueError(f"low_pass_gain: needs dt > 0 and a finite tau >= 0, got dt={dt}, tau={tau}")
+    return 1.0 if tau == 0.0 else float(-np.expm1(-dt / tau))
+
+
+def first_order_low_pass(x: np.ndarray, u: np.ndarray, gain: float) -> np.ndarray:
+    """One step of ``tau x' = u - x`` with ``u`` held: ``x + gain (u - x)`` (``cpg.low_pass_frequency``)."""
+    return x + _c(gain, x) * (u - x)
+
+
 def wrap_two_pi(x: np.ndarray) -> np.ndarray:
     """Wrap angles [rad] into [0, 2 pi) as ``cpg.wrap_two_pi`` does (a value rounding to 2 pi maps to 0)."""
     two_pi = _c(TWO_PI, x)

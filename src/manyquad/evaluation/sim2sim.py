@@ -100,6 +100,8 @@ class LoopSettings:
     """[m]"""
     foot_contact_height: float
     """A foot touches the ground when its sphere's lowest point is this close to it [m]."""
+    frequency_tau_s: float = 0.0
+    """The CPG frequency filter's time constant [s] (``EnvConfig.cpg.frequency_tau_s``; 0: none)."""
 
     @property
     def substeps(self) -> int:
@@ -120,6 +122,7 @@ class LoopSettings:
             max_tilt=t.max_tilt,
             base_contact_height=t.base_contact_height,
             foot_contact_height=FOOT_CONTACT_HEIGHT,
+            frequency_tau_s=cfg.cpg.frequency_tau_s,
         )
 
 
@@ -213,7 +216,12 @@ class NativeLoop:
         self.model = m = robot.model
         self.data = mujoco.MjData(m)
         self.controller = DeploymentController(
-            asset.params, asset.geometry, onnx_path, physics_dt=settings.physics_dt, decimation=settings.substeps
+            asset.params,
+            asset.geometry,
+            onnx_path,
+            physics_dt=settings.physics_dt,
+            decimation=settings.substeps,
+            frequency_tau_s=settings.frequency_tau_s,
         )
         self.kp, self.kd = float(asset.params.paper.kp), float(asset.params.paper.kd)
         self.tau_max = asset.params.max_torque.reshape(-1)

@@ -1,7 +1,7 @@
 """The CPG-RL control layer of one topology group, on Newton's state arrays.
 
-Per control step (100 Hz): raw actions -> (mu, omega). Per physics substep (1 kHz): oscillators
--> foot targets in each leg's hip frame -> analytic IK -> joint PD torques into
+Per control step (100 Hz): raw actions -> (mu, omega), omega optionally low-passed (``EnvConfig.cpg``). Per
+physics substep (1 kHz): oscillators -> foot targets in each leg's hip frame -> analytic IK -> joint PD torques into
 ``control.joint_f``. All buffers are allocated here once; :meth:`begin_control_step` and
 :meth:`substep` only launch kernels (no allocation, no host sync), so a whole control step is
 captured in one graph by :class:`manyquad.sim.stepping.GroupStepper`.
@@ -14,7 +14,7 @@ import numpy as np
 import warp as wp
 
 from manyquad.kernels.action_layout import action_dim, action_layout
-from manyquad.kernels.cpg import MU_MIN, action_to_cpg_command, oscillator_step
+from manyquad.kernels.cpg import MU_MIN, action_to_cpg_command, low_pass_frequency, low_pass_gain, oscillator_step
 from manyquad.kernels.joint_pd import joint_pd
 from manyquad.kernels.leg_kinematics import foot_position_base, leg_ik
 from manyquad.kernels.pattern import action_to_stride_direction, foot_target, foot_target_steered
@@ -32,6 +32,8 @@ class CpgController:
         action: wp.array | None = None,
         velocity_feedforward: bool = True,
         steering: bool = False,
+        frequency_tau_s: float = 0.0,
+        control_dt: float = 0.01,
     ):
         """``action``: a (worlds, actions) array the policy writes into (e.g. rows of the env's buffer); else owned.
 
@@ -39,6 +41,8 @@ class CpgController:
         False gives the paper's law ``Kp (q* - q) - Kd q'``, which lags a moving target by Kd / Kp.
         ``steering``: the steering action layout (16 actions, ``kernels/action_layout.py``) and pattern formation
         (each leg's stride along its own direction, ``kernels/pattern.py``); False: the paper's 8 actions.
+        ``frequency_tau_s`` [s]: the frequency command's low-pass filter (``EnvConfig.cpg``), stepped once per control
+        step of ``control_dt`` [s]; 0: off, ``omega`` is the command itself (the paper's CPG, the same launches).
         """
         self.steering = steering
         self.action_dim = action_dim(action_layout(steering))
@@ -83,6 +87,11 @@ class CpgController:
             raise ValueError(f"action buffer must have shape {(worlds, actions)}, got {self.action.shape}")
         self.mu = wp.full((worlds, LEG_COUNT), MU_MIN, dtype=float, device=device)
         self.omega = wp.zeros((worlds, LEG_COUNT), dtype=float, device=device)
+        """The phase rate the oscillators run at [rad/s]: the command, or with the filter its state (a reset sets 0)."""
+        self.frequency_gain = low_pass_gain(control_dt, frequency_tau_s)
+        """The filter's gain per control step, ``1 - exp(-control_dt / tau)`` (1: no filter)."""
+        self.omega_cmd = wp.zeros((worlds, LEG_COUNT), dtype=float, device=device) if frequency_tau_s > 0.0 else None
+        """With the filter: the unfiltered phase rate command of this control step [rad/s]."""
         self.r = wp.full((worlds, LEG_COUNT), MU_MIN, dtype=float, device=device)
         self.dr = wp.zeros((worlds, LEG_COUNT), dtype=float, device=device)
         self.theta = wp.zeros((worlds, LEG_COUNT), dtype=float, device=device)
@@ -94,21 +103,32 @@ class CpgController:
         self.foot_pos_b = wp.zeros((worlds, LEG_COUNT), dtype=wp.vec3, device=device)
 
     def begin_control_step(self) -> None:
-        """Map the raw actions (``self.action``) to oscillator commands, once per control step."""
+        """Map the raw actions (``self.action``) to oscillator commands, once per control step; with the filter,
+        step ``omega`` towards the frequency command."""
+        device = self.group.device
+        omega_cmd = self.omega if self.omega_cmd is None else self.omega_cmd
         wp.launch(
             action_to_cpg_command,
             dim=self.world_count,
             inputs=[self.action],
-            outputs=[self.mu, self.omega],
-            device=self.group.device,
+            outputs=[self.mu, omega_cmd],
+            device=device,
         )
+        if self.omega_cmd is not None:
+            wp.launch(
+                low_pass_frequency,
+                dim=(self.world_count, LEG_COUNT),
+                inputs=[self.omega_cmd, self.omega, self.frequency_gain],
+                outputs=[self.omega],
+                device=device,
+            )
         if self.steering:
             wp.launch(
                 action_to_stride_direction,
                 dim=(self.world_count, LEG_COUNT),
                 inputs=[self.action],
                 outputs=[self.stride_direction],
-                device=self.group.device,
+                device=device,
             )
 
     def substep(self, state: newton.State, control: newton.Control) -> None:

@@ -1,0 +1,82 @@
+"""The CPG frequency filter in the env (``[env.cpg] frequency_tau_s``, issue 14): what the oscillators run at and the
+observation shows, its change per control step, its reset, and its config errors."""
+
+import math
+
+import numpy as np
+import pytest
+import torch
+
+from manyquad.envs import CpgConfig, EnvConfig, ManyQuadrupedEnv, ResetConfig
+from manyquad.training.config import ConfigError, config_from_dict
+
+ROBOTS = {"a1": 2, "dog1": 1}
+"""Both topology groups (12 and 16 joints)."""
+TAU = 0.2
+F_MAX_HZ = 5.0
+
+
+@pytest.mark.parametrize("bad", [-0.1, math.nan, math.inf, True])
+def test_a_bad_time_constant_is_an_error_naming_the_field(bad):
+    with pytest.raises(ValueError, match=r"CpgConfig\.frequency_tau_s must be finite and >= 0"):
+        CpgConfig(frequency_tau_s=bad)
+
+
+@pytest.mark.parametrize(("value", "message"), [(-1.0, "must be finite and >= 0"), ("0.2", "must be of type float")])
+def test_a_bad_time_constant_in_a_config_file_names_the_section_and_key(value, message):
+    data = {"env": {"robots": {"a1": 1}, "cpg": {"frequency_tau_s": value}}, "runner": {"max_iterations": 1}}
+    with pytest.raises(ConfigError, match=rf"my\.toml: \[env\.cpg\].*frequency_tau_s.*{message}"):
+        config_from_dict(data, source="my.toml")
+    data["env"]["cpg"] = {"frequency_tau_s": 0.25}
+    assert config_from_dict(data, source="my.toml").env.cpg.frequency_tau_s == 0.25
+
+
+def test_the_oscillators_run_at_the_filtered_frequency_and_a_reset_starts_it_at_rest():
+    """Bang-bang actions beyond the clip (what trained policies give) against a float64 reference of the filter:
+    the frequency the env reports and observes, its change per step (at most ``gain * 5 Hz``), the phase advance it
+    drives, and the reset to 0 Hz of the worlds that fall or time out."""
+    reset = ResetConfig(spread_time_outs=True)  # time-outs at different steps, so that resets cut into the series
+    cfg = EnvConfig(robots=dict(ROBOTS), seed=5, episode_length_s=0.4, reset=reset, cpg=CpgConfig(frequency_tau_s=TAU))
+    env = ManyQuadrupedEnv(cfg)
+    assert env.captured is False
+    gain = 1.0 - math.exp(-cfg.control_dt / TAU)
+    omega_block, cos_block, sin_block = (
+        env.obs_layout_slice(b) for b in ("cpg_omega", "cpg_cos_theta", "cpg_sin_theta")
+    )
+    obs = env.get_observations()["policy"]
+    assert (obs[:, omega_block] == 0.0).all()  # the start is a reset: the oscillators at rest
+    f_ref = np.zeros((env.num_envs, 4))
+    gen = torch.Generator().manual_seed(1)
+    resets = 0
+    for _ in range(100):
+        theta = torch.atan2(obs[:, sin_block], obs[:, cos_block]).numpy().astype(np.float64)
+        action = 3.0 * torch.sign(torch.rand(env.num_envs, env.num_actions, generator=gen) - 0.5)
+        obs_dict, _, dones, _ = env.step(action)
+        obs = obs_dict["policy"]
+        f_cmd = F_MAX_HZ * (np.clip(action[:, 4:8].numpy(), -1.0, 1.0) + 1.0) / 2.0
+        f_prev, f_ref = f_ref, f_ref + gain * (f_cmd - f_ref)
+        done = dones.numpy().astype(bool)
+        f_env = env.metrics()["cpg_frequency"].numpy().astype(np.float64)
+        f_obs = F_MAX_HZ * obs[:, omega_block].numpy().astype(np.float64)
+        # The worlds that go on: the filter's step, bounded by what it allows; the oscillators advanced by it.
+        np.testing.assert_allclose(f_env[~done], f_ref[~done], rtol=0.0, atol=1e-4)
+        assert (np.abs(f_env - f_prev)[~done] <= gain * F_MAX_HZ + 1e-5).all()
+        theta_new = torch.atan2(obs[:, sin_block], obs[:, cos_block]).numpy().astype(np.float64)
+        advance = np.mod(theta_new - theta, 2.0 * math.pi)
+        np.testing.assert_allclose(advance[~done], 2.0 * math.pi * f_ref[~done] * cfg.control_dt, atol=2e-4)
+        # The reset worlds: at rest, 0 Hz, as the previous action (-1) they observe says.
+        assert (f_env[done] == 0.0).all() and (f_obs[done] == 0.0).all()
+        np.testing.assert_allclose(f_obs, f_env, rtol=0.0, atol=2e-6)
+        f_ref[done] = 0.0
+        resets += int(done.sum())
+    assert env.captured and resets >= env.num_envs  # replayed as a graph; every env was reset at least once
+    # Bang-bang commands in, a frequency that changed by at most gain * 5 Hz = 0.24 Hz per step out.
+    assert gain * F_MAX_HZ < 0.25
+
+
+def test_without_the_filter_the_controller_launches_what_it_did():
+    env = ManyQuadrupedEnv(EnvConfig(robots={"a1": 1}, seed=5))
+    controller = env._runtimes[0].controller
+    assert controller.omega_cmd is None and controller.frequency_gain == 1.0
+    env.step(torch.tensor([[0.0] * 4 + [1.0, -1.0, 0.5, 3.0]]))
+    np.testing.assert_allclose(env.metrics()["cpg_frequency"].numpy(), [[5.0, 0.0, 3.75, 5.0]], rtol=0.0, atol=1e-6)
