@@ -15,7 +15,7 @@ import pytest
 import torch
 import warp as wp
 
-from manyquad.envs import EnvConfig, ManyQuadrupedEnv
+from manyquad.envs import CpgConfig, EnvConfig, ManyQuadrupedEnv
 from manyquad.kernels import env_step as k
 
 wp.init()
@@ -29,8 +29,11 @@ def _actions(gen: torch.Generator, env: ManyQuadrupedEnv) -> torch.Tensor:
     return (torch.rand(env.num_envs, env.num_actions, generator=gen) * 2.0 - 1.0).to(env.device)
 
 
-def _rollout(device: str, use_graph: bool, steps: int, seed: int = 7) -> tuple[ManyQuadrupedEnv, torch.Tensor]:
-    env = ManyQuadrupedEnv(EnvConfig(robots=dict(MIX), device=device, seed=seed, use_graph=use_graph))
+def _rollout(
+    device: str, use_graph: bool, steps: int, seed: int = 7, frequency_tau_s: float = 0.0
+) -> tuple[ManyQuadrupedEnv, torch.Tensor]:
+    cpg = CpgConfig(frequency_tau_s=frequency_tau_s)
+    env = ManyQuadrupedEnv(EnvConfig(robots=dict(MIX), device=device, seed=seed, use_graph=use_graph, cpg=cpg))
     gen = torch.Generator().manual_seed(seed)
     out = [env.get_observations()["policy"].cpu()]
     for _ in range(steps):
@@ -39,10 +42,11 @@ def _rollout(device: str, use_graph: bool, steps: int, seed: int = 7) -> tuple[M
     return env, torch.stack(out)
 
 
-def test_the_captured_graph_replays_the_eager_step():
+@pytest.mark.parametrize("frequency_tau_s", [0.0, 0.2])  # with the CPG frequency filter (issue 14) too
+def test_the_captured_graph_replays_the_eager_step(frequency_tau_s):
     assert torch.cuda.current_stream().cuda_stream == 0  # torch's default: the legacy stream, no capture there
-    graphed, with_graph = _rollout(CUDA, use_graph=True, steps=20)
-    eager, without_graph = _rollout(CUDA, use_graph=False, steps=20)
+    graphed, with_graph = _rollout(CUDA, use_graph=True, steps=20, frequency_tau_s=frequency_tau_s)
+    eager, without_graph = _rollout(CUDA, use_graph=False, steps=20, frequency_tau_s=frequency_tau_s)
     assert graphed.captured and not eager.captured
     assert torch.isfinite(with_graph).all()
     # Same launches, same inputs: only the contact solver's atomics may reorder float sums.

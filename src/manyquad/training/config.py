@@ -4,8 +4,8 @@ A config file has four sections (``train/configs/*.toml``):
 
 - ``[env]`` maps onto :class:`manyquad.envs.config.EnvConfig`, key for key, except that the robots may be given
   either as a table ``[env.robots]`` (name -> number of envs) or as a list ``robots = [...]`` together with
-  ``envs_per_robot``; the sub-tables ``[env.reward]``, ``[env.termination]`` and ``[env.reset]`` map onto
-  EnvConfig's own sub-configs;
+  ``envs_per_robot``; the sub-tables (``[env.reward]``, ``[env.termination]``, ``[env.reset]``, ``[env.cpg]``, ...)
+  map onto EnvConfig's own sub-configs;
 - ``[ppo]``: rsl-rl's PPO arguments, under rsl-rl's own names (:class:`PPOSection`);
 - ``[policy]``: the actor and critic MLPs and the action noise (:class:`PolicySection`);
 - ``[runner]``: rollout length, length of the run, checkpoints (:class:`RunnerSection`).
