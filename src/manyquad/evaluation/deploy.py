@@ -47,6 +47,9 @@ OBS_SCALE_DR = 0.01
 """The observation holds r' times this [s] (``kernels.env_step.OBS_SCALE_DR``)."""
 OBS_SCALE_OMEGA = 1.0 / (2.0 * 3.141592653589793 * 5.0)
 """The observation holds omega times this [s/rad] (``kernels.env_step.OBS_SCALE_OMEGA``)."""
+FREQUENCY_TAU_METADATA = "manyquad.cpg.frequency_tau_s"
+"""ONNX metadata key under which ``manyquad export`` records a policy's ``[env.cpg] frequency_tau_s`` [s] (only
+where it is > 0: a file without it was trained without the frequency filter)."""
 
 
 @dataclass(frozen=True)
@@ -78,14 +81,15 @@ class DeploymentController:
         decimation: int = 10,
         dtype: type = np.float32,
         initial_phase: np.ndarray | None = None,
-        frequency_tau_s: float = 0.0,
+        frequency_tau_s: float | None = None,
     ):
         """``params``, ``geometry``: the robot's (``RobotAsset.params``/``.geometry``, read from its USD file).
 
         ``physics_dt`` [s]: the period of :meth:`step` (1 kHz); the policy runs every ``decimation`` calls (100 Hz).
         ``dtype``: float32 reproduces the simulation's Warp kernels to rounding; float64 computes the exact maths.
-        ``frequency_tau_s`` [s]: the frequency command's low-pass filter the policy was trained with
-        (``EnvConfig.cpg.frequency_tau_s``, in the checkpoint's config, not in the ONNX file); 0: none.
+        ``frequency_tau_s`` [s]: the frequency command's low-pass filter (``EnvConfig.cpg.frequency_tau_s``); None:
+        the one the policy was trained with, as ``manyquad export`` records it in the ONNX file
+        (:data:`FREQUENCY_TAU_METADATA`; 0 for a file without). A number overrides it.
         """
         import onnxruntime
 
@@ -94,8 +98,6 @@ class DeploymentController:
         self.dtype = np.dtype(dtype)
         self.dt = float(physics_dt)
         self.decimation = int(decimation)
-        self.frequency_gain = nc.low_pass_gain(self.dt * self.decimation, float(frequency_tau_s))
-        """The frequency filter's gain per policy step (1: no filter)."""
         f = self._array
         self.joint_count = int(params.dof)
         self.h, self.step_length = float(params.paper.h), float(params.paper.step_length)
@@ -108,6 +110,13 @@ class DeploymentController:
         self.session = onnxruntime.InferenceSession(str(onnx_path), providers=["CPUExecutionProvider"])
         policy_input = self.session.get_inputs()[0]
         self.input_name = policy_input.name
+        if frequency_tau_s is None:
+            recorded = self.session.get_modelmeta().custom_metadata_map.get(FREQUENCY_TAU_METADATA, "0")
+            frequency_tau_s = float(recorded)
+        self.frequency_tau_s = float(frequency_tau_s)
+        """The frequency filter's time constant [s] (0: none)."""
+        self.frequency_gain = nc.low_pass_gain(self.dt * self.decimation, self.frequency_tau_s)
+        """The frequency filter's gain per policy step (1: no filter)."""
         self.obs_dim = int(policy_input.shape[-1])
         probe = np.zeros((1, self.obs_dim), dtype=np.float32)
         self.action_dim = int(self.session.run(None, {self.input_name: probe})[0].shape[-1])
