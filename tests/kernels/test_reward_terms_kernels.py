@@ -98,7 +98,8 @@ def test_reward_term_matches_numpy(device, rng, name):
     np.testing.assert_array_equal(got[:, others], sentinel[:, others].astype(np.float32))
     if name.endswith("tracking"):
         np.testing.assert_allclose(got[:4, column], weight, rtol=1e-6, err_msg=rng.msg)  # on the command: the weight
-        assert (got[:, column] > 0.0).all() and (got[:, column] <= np.float32(weight)).all(), rng.msg
+        # In [0, weight]: exp(-e^2 / sigma) of a large error underflows to 0 in float32 (sigma 0.05, e 3: exp(-180)).
+        assert (got[:, column] >= 0.0).all() and (got[:, column] <= np.float32(weight)).all(), rng.msg
 
 
 @pytest.mark.parametrize("only_positive", [0, 1])
