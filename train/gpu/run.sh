@@ -26,11 +26,12 @@ MAX_ITERATIONS=${MAX_ITERATIONS:-}  # set: a new run goes this far (past the con
 KEEP_ITERATIONS=${KEEP_ITERATIONS:-}  # checkpoints that come back beside the latest, e.g. "1425" (the budget's)
 RUN=$CONFIG${SEED:+_s$SEED}
 export PYTHONUNBUFFERED=1 NCCL_NVLS_ENABLE=0
-log=$OUT/log.txt
+log=${LOG:-$OUT/log.txt}           # LOG: another file, for a second run.sh beside this one
 exec > >(tee -a "$log") 2>&1
 
-# Install the project itself; if the machine's setuptools is too old to build it, lay the package out by hand.
-if ! python3 -m pip install -q --no-deps --no-build-isolation --no-index -e .; then
+# Install the project itself (SKIP_INSTALL=1: done already, e.g. by a run.sh beside this one; two at once race);
+# if the machine's setuptools is too old to build it, lay the package out by hand.
+if [ -z "${SKIP_INSTALL:-}" ] && ! python3 -m pip install -q --no-deps --no-build-isolation --no-index -e .; then
   rm -rf /tmp/mq && mkdir -p /tmp/mq && cp -r src/manyquad /tmp/mq/ && cp -r kernels /tmp/mq/manyquad/kernels \
     && cp -r assets_usd /tmp/mq/manyquad/assets && export PYTHONPATH=/tmp/mq:$PYTHONPATH
 fi
@@ -80,10 +81,10 @@ for stage in $STAGES; do
           --time-limit "$TRAIN_SECONDS"
       fi
       echo "== train stage: $(( $(date +%s) - train_started )) s wall-clock (env set-up included)"
-      # Back to this machine: the run without its older checkpoints (the latest is what resumes).
-      tar czf "$OUT/run_$RUN.tar.gz" --exclude='*.pt' -C .gpu_run "$RUN" && \
-        latest=$(python3 -c "import json;print(json.load(open('$run/checkpoint_latest.json'))['checkpoint'])") && \
-        cp "$run/$latest" "$OUT/${RUN}_$latest"
+      # Back to this machine, as one file (8 come back a call): the run with only its latest checkpoint (what resumes).
+      latest=$(python3 -c "import json;print(json.load(open('$run/checkpoint_latest.json'))['checkpoint'])") && \
+        (cd .gpu_run && { find "$RUN" -type f ! -name 'model_*.pt'; echo "$RUN/$latest"; } \
+          | tar czf "$OUT/run_$RUN.tar.gz" -T -)
       for it in $KEEP_ITERATIONS; do [ -f "$run/model_$it.pt" ] && cp "$run/model_$it.pt" "$OUT/${RUN}_model_$it.pt"; done
       ;;
     eval)
