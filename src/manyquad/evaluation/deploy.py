@@ -1,7 +1,7 @@
 """A deployment controller in numpy: sensor readings in, joint targets out at 1 kHz, the ONNX policy at 100 Hz.
 
 The same pipeline as the simulated env (``ManyQuadrupedEnv``, ``sim/controller.py``): every ``decimation``-th call
-assembles the observation (``kernels/env_step.py``, ``OBS_LAYOUT``) from the sensors and the oscillators' state,
+assembles the observation (``kernels/observation.py``, ``OBS_LAYOUT``) from the sensors and the oscillators' state,
 runs the policy (actor mean, observation normalizer inside the ONNX graph) and maps its output to the oscillators'
 commands; every call then advances the oscillators by one physics step, forms the foot targets and solves the IK
 (:mod:`manyquad.evaluation.numpy_control`). No warp, no torch, no newton: numpy and onnxruntime only.
@@ -30,9 +30,9 @@ if TYPE_CHECKING:
     from manyquad.robots.usd_reader import RobotParams
 
 OBS_DIM = 53
-"""Observation size (``kernels.env_step.OBS_DIM``; the layout is ``OBS_LAYOUT`` there)."""
+"""Observation size (``kernels.observation.OBS_DIM``; the layout is ``OBS_LAYOUT`` there)."""
 HEADING_OBS_DIM = 2
-"""Entries appended for a policy trained with ``observe_heading`` (``kernels.env_step.HEADING_OBS_DIM``)."""
+"""Entries appended for a policy trained with ``observe_heading`` (``kernels.observation.HEADING_OBS_DIM``)."""
 COMMAND_OBS_DIM = 3
 """Entries appended (after the heading) for a policy trained with commands (``kernels.observation.COMMAND_OBS_DIM``):
 (v_x [m/s], v_y [m/s], yaw rate [rad/s]) in the heading frame."""
@@ -44,9 +44,9 @@ OPTIONAL_BLOCKS = {
 }
 """Entries beyond the paper's block -> (observes the heading, observes the command)."""
 OBS_SCALE_DR = 0.01
-"""The observation holds r' times this [s] (``kernels.env_step.OBS_SCALE_DR``)."""
+"""The observation holds r' times this [s] (``kernels.observation.OBS_SCALE_DR``)."""
 OBS_SCALE_OMEGA = 1.0 / (2.0 * 3.141592653589793 * 5.0)
-"""The observation holds omega times this [s/rad] (``kernels.env_step.OBS_SCALE_OMEGA``)."""
+"""The observation holds omega times this [s/rad] (``kernels.observation.OBS_SCALE_OMEGA``)."""
 FREQUENCY_TAU_METADATA = "manyquad.cpg.frequency_tau_s"
 """ONNX metadata key under which ``manyquad export`` records a policy's ``[env.cpg] frequency_tau_s`` [s] (only
 where it is > 0: a file without it was trained without the frequency filter)."""

@@ -326,7 +326,7 @@ def leg_ik(
 
 
 # ----------------------------------------------------------------------------------------------
-# Observation pieces (kernels/env_step.py)
+# Observation pieces (kernels/observation.py, kernels/base_state.py)
 
 
 def phase_features(theta: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
@@ -335,7 +335,7 @@ def phase_features(theta: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
 
 
 def quat_yaw(q_xyzw: np.ndarray) -> np.floating:
-    """Yaw [rad] (ZYX Euler angles) of the unit quaternion ``q`` (x, y, z, w), as ``kernels.env_step.quat_to_rpy``."""
+    """Yaw [rad] (ZYX Euler angles) of the unit quaternion ``q`` (x, y, z, w), as ``kernels.base_state.quat_to_rpy``."""
     x, y, z, w = q_xyzw
     one, two = _c(1.0, q_xyzw), _c(2.0, q_xyzw)
     return np.arctan2(two * (w * z + x * y), one - two * (y * y + z * z))
