@@ -43,6 +43,10 @@ TOLERANCE = {
 }
 """Worst absolute differences allowed; ``sensor_obs``: gravity, velocities, contacts, FK foot positions
 (observed: 7e-7)."""
+LONG_RUN_TOLERANCE = {"onnx": {"q_des": 3e-5, "cpg_obs": 5e-5}}
+"""Over 5 s instead of 1: the oscillators integrate the ONNX-vs-torch action difference (2.6e-6, as over 1 s) into
+their phases and amplitudes, so the CPG entries and q* drift further (observed over 5 s: 2.5e-5 and 1.3e-5); twice
+that is allowed. The numpy port alone ("mirror") keeps its 1 s limits."""
 
 
 POLICIES = {
@@ -123,6 +127,8 @@ def test_deployment_controller_matches_the_warp_controller(request, seconds, pol
     assert compared["substeps"] == round(seconds / env.cfg.physics_dt) * len(ROBOTS)
     for kind, limits in TOLERANCE.items():
         for key, limit in limits.items():
+            if seconds > SECONDS:
+                limit = LONG_RUN_TOLERANCE.get(kind, {}).get(key, limit)
             assert worst[kind][key] <= limit, f"{kind}: {key} differs by {worst[kind][key]:.2e} > {limit:.1e}"
 
 
