@@ -2,7 +2,8 @@
 
 ``all16_cpu.pt`` sees the paper's observation; ``all16_cpu_heading.pt`` the heading as well (``observe_heading``).
 The GPU-trained ones (``paper_h200.pt``, ``paper_h200_0144a77.pt``, ``fast_h200.pt``: the paper's 1.4e8 samples on
-an H200, docs/results.md) see the paper's observation.
+an H200, docs/results.md) see the paper's observation. ``smooth_cpu.pt`` (issue 14) sees the heading and was trained
+with the low-pass filter on the CPG frequency command, which its config carries into play.
 """
 
 import math
@@ -11,6 +12,7 @@ from pathlib import Path
 import pytest
 import torch
 
+from manyquad.evaluation.evaluate import evaluate_checkpoint
 from manyquad.kernels.env_step import OBS_VERSION
 from manyquad.training.play import play
 
@@ -18,12 +20,14 @@ POLICIES = Path(__file__).resolve().parents[1] / "policies"
 POLICY = POLICIES / "all16_cpu.pt"
 HEADING_POLICY = POLICIES / "all16_cpu_heading.pt"
 PAPER_POLICY = POLICIES / "paper_h200.pt"
+SMOOTH_POLICY = POLICIES / "smooth_cpu.pt"
 OBSERVATION_SIZE = {
     POLICY: 53,
     HEADING_POLICY: 55,
     PAPER_POLICY: 53,
     POLICIES / "paper_h200_0144a77.pt": 53,
     POLICIES / "fast_h200.pt": 53,
+    SMOOTH_POLICY: 55,
 }
 
 
@@ -67,3 +71,19 @@ def test_the_paper_policy_walks_a1_and_anymal_c_at_90_percent_of_the_papers_velo
     rows = play(PAPER_POLICY, robots=["a1", "anymal_c"], seconds=20.0)
     for row, paper in zip(rows, (1.5, 1.4), strict=True):  # the paper: about 1.5 (its Figure 3), 1.4 (its text)
         assert row["falls"] == 0 and row["forward_velocity"] > 0.9 * paper, row
+
+
+def test_the_smooth_policy_keeps_its_cpg_frequency_steady_where_the_unfiltered_one_jumps():
+    # A1, one env, 2 s to get going (a reset starts every oscillator at 0 Hz), then 3 s of steady walking.
+    # docs/results.md (issue 14), A1 over 8 envs and 18 s: f std 0.13 Hz, all16_cpu_heading.pt 1.89 Hz.
+    state = torch.load(SMOOTH_POLICY, map_location="cpu", weights_only=False)
+    assert state["infos"]["train_config"]["env"]["cpg"]["frequency_tau_s"] == 0.2
+    stats = {}
+    for policy in (SMOOTH_POLICY, HEADING_POLICY):
+        result, _ = evaluate_checkpoint(policy, ["a1"], seconds=5.0, warmup_s=2.0, envs_per_robot=1)
+        (row,) = result.rows
+        stats[policy.stem] = row
+    smooth, jumpy = stats["smooth_cpu"], stats["all16_cpu_heading"]
+    assert smooth["falls"] == 0 and smooth["forward_velocity"] > 1.5, smooth
+    assert smooth["cpg_frequency_hz"]["std"] < 0.5 < 1.0 < jumpy["cpg_frequency_hz"]["std"], (smooth, jumpy)
+    assert smooth["action"]["step_change"] < 0.5 * jumpy["action"]["step_change"], (smooth, jumpy)
