@@ -43,7 +43,7 @@ def test_play_takes_a_robot_file(tmp_path, capsys):
 
     from manyquad.cli import main
 
-    path = tmp_path / "my_a1.usda"
+    path = tmp_path / "a1.usda"  # keyed by its stem: the library A1's initial conditions, wherever the file lies
     shutil.copy(ASSET_DIR / "a1.usda", path)
     policy = Path(__file__).resolve().parents[1] / "policies" / "paper_h200.pt"
     out = tmp_path / "play.json"
@@ -52,7 +52,9 @@ def test_play_takes_a_robot_file(tmp_path, capsys):
     rows = {row["robot"]: row for row in json.loads(out.read_text())["robots"]}
     assert set(rows) == {str(path), "a1"}
     assert str(path) in capsys.readouterr().out
-    assert rows[str(path)]["forward_velocity"] > 0.3  # A1 from its own file walks with the shipped policy
+    mine, library = rows[str(path)], rows["a1"]
+    assert mine["forward_velocity"] > 0.3, mine  # A1 from its own file walks with the shipped policy
+    assert mine["forward_velocity"] == pytest.approx(library["forward_velocity"], abs=0.05), (mine, library)
 
 
 def test_a_config_can_name_robots_from_its_robot_folders(tmp_path):
