@@ -5,7 +5,7 @@
 #
 # A run that has reached its config's iterations is skipped without building its env, so the next call (on the
 # same warm machine, which keeps .gpu_run/) goes on with the first unfinished one. Each run goes through
-# run.sh's train stage and comes back as $OUT/run_CONFIG.tar.gz plus its latest checkpoint.
+# run.sh's train stage and comes back as $OUT/run_CONFIG.tar.gz, its latest checkpoint inside.
 set -uo pipefail
 : "${OUT:?set OUT to the output folder}"
 : "${QUEUE:?set QUEUE to the configs to train, in order}"

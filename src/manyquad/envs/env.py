@@ -15,7 +15,6 @@ from __future__ import annotations
 
 import zlib
 from dataclasses import dataclass
-from pathlib import Path
 
 import newton
 import numpy as np
@@ -35,7 +34,7 @@ from manyquad.kernels.cpg import MU_MIN
 from manyquad.kernels.observation import layout_dim, layout_slice, obs_offsets, observation_layout, write_observation
 from manyquad.kernels.reward_terms import REWARD_TERMS, sum_reward_terms
 from manyquad.kernels.termination import evaluate_termination
-from manyquad.robots.usd_reader import is_robot_file
+from manyquad.robots.usd_reader import robot_stem
 from manyquad.sim.controller import CpgController
 from manyquad.sim.groups import RobotGroup, SimConfig, build_groups
 from manyquad.sim.stepping import GroupStepper
@@ -66,8 +65,7 @@ def world_seed_keys(group: RobotGroup) -> np.ndarray:
     robots share the batch (the k-th env of Spot draws the same numbers alone and among all 16). A robot file is
     keyed by its file's stem, not its path, so that it draws the same wherever it lies (a copy of ``a1.usda`` as
     the library's A1)."""
-    names = [Path(name).stem if is_robot_file(name) else name for name in group.robots]
-    robot_key = np.array([zlib.crc32(name.encode()) for name in names], dtype=np.int64)
+    robot_key = np.array([zlib.crc32(robot_stem(name).encode()) for name in group.robots], dtype=np.int64)
     index = np.zeros(group.world_count, dtype=np.int64)
     seen: dict[int, int] = {}
     for w, r in enumerate(group.world_robot_np):
