@@ -9,8 +9,9 @@ The policy's amplitude and frequency entries per world (``kernels/action_layout.
 mapped linearly to ``mu in [MU_MIN, MU_MAX]`` and ``f in [F_MIN_HZ, F_MAX_HZ]``, ``omega = 2 pi f``. Arrays are
 world-major, legs ordered FL, FR, HL, HR.
 
-Optionally (issue 14, not in the paper) the frequency command passes a first-order low-pass filter once per control
-step before the oscillators see it (:func:`low_pass_gain`, :func:`low_pass_frequency`; ``EnvConfig.cpg``).
+Optionally (issue 14, not in the paper) the frequency and the amplitude command each pass a first-order low-pass
+filter once per control step before the oscillators see them (:func:`low_pass_gain`, :func:`low_pass_command`;
+``EnvConfig.cpg``).
 """
 
 import math
@@ -119,30 +120,32 @@ def first_order_low_pass(x: float, u: float, gain: float) -> float:
 
 
 @wp.kernel
-def low_pass_frequency(
+def low_pass_command(
     # Data in:
-    omega_cmd_in: wp.array2d[float],
-    omega_in: wp.array2d[float],
+    command_in: wp.array2d[float],
+    filtered_in: wp.array2d[float],
     # In:
     gain: float,
     # Data out:
-    omega_out: wp.array2d[float],
+    filtered_out: wp.array2d[float],
 ):
-    """Low-pass the oscillators' phase rate command, once per control step. Launch with ``dim = (world_count, 4)``.
+    """Low-pass one per-leg CPG command (the phase rate omega or the amplitude mu), once per control step. Launch
+    with ``dim = (world_count, 4)``.
 
-    ``omega_out = omega_in + gain (omega_cmd_in - omega_in)``, ``gain = 1 - exp(-control_dt / tau)``: the exact
-    step of ``tau omega' = omega_cmd - omega`` over one control step with the command held (as the policy holds it).
-    The result stays between the last value and the command, so in [0, 2 pi F_MAX_HZ]; per step it moves by at most
-    ``gain 2 pi (F_MAX_HZ - F_MIN_HZ)``. ``omega_in`` and ``omega_out`` may be the same array (the filter's state).
+    ``filtered_out = filtered_in + gain (command_in - filtered_in)``, ``gain = 1 - exp(-control_dt / tau)``: the exact
+    step of ``tau x' = command - x`` over one control step with the command held (as the policy holds it). The
+    result stays between the last value and the command, so inside the command's range ([0, 2 pi F_MAX_HZ] for
+    omega, [MU_MIN, MU_MAX] for mu); per step it moves by at most ``gain`` times that range.
+    ``filtered_in`` and ``filtered_out`` may be the same array (the filter's state).
 
     Args:
-        omega_cmd_in: the command from the action (``action_to_cpg_command``), shape (world_count, 4) [rad/s].
-        omega_in: the filtered phase rate of the last control step, shape (world_count, 4) [rad/s].
+        command_in: the command from the action (``action_to_cpg_command``), shape (world_count, 4).
+        filtered_in: the filtered command of the last control step, shape (world_count, 4).
         gain: ``low_pass_gain(control_dt, tau)`` [-], in (0, 1].
-        omega_out: the filtered phase rate the oscillators run at over this control step, (world_count, 4) [rad/s].
+        filtered_out: the filtered command the oscillators run with over this control step, (world_count, 4).
     """
     worldid, legid = wp.tid()
-    omega_out[worldid, legid] = first_order_low_pass(omega_in[worldid, legid], omega_cmd_in[worldid, legid], gain)
+    filtered_out[worldid, legid] = first_order_low_pass(filtered_in[worldid, legid], command_in[worldid, legid], gain)
 
 
 @wp.kernel

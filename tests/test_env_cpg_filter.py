@@ -1,5 +1,5 @@
-"""The CPG frequency filter in the env (``[env.cpg] frequency_tau_s``, issue 14): what the oscillators run at and the
-observation shows, its change per control step, its reset, and its config errors."""
+"""The CPG filters in the env (``[env.cpg] frequency_tau_s``, ``amplitude_tau_s``, issue 14): what the oscillators run
+at and the observation shows, the change per control step, the reset, and the config errors."""
 
 import math
 
@@ -16,10 +16,11 @@ TAU = 0.2
 F_MAX_HZ = 5.0
 
 
+@pytest.mark.parametrize("field", ["frequency_tau_s", "amplitude_tau_s"])
 @pytest.mark.parametrize("bad", [-0.1, math.nan, math.inf, True])
-def test_a_bad_time_constant_is_an_error_naming_the_field(bad):
-    with pytest.raises(ValueError, match=r"CpgConfig\.frequency_tau_s must be finite and >= 0"):
-        CpgConfig(frequency_tau_s=bad)
+def test_a_bad_time_constant_is_an_error_naming_the_field(field, bad):
+    with pytest.raises(ValueError, match=rf"CpgConfig\.{field} must be finite and >= 0"):
+        CpgConfig(**{field: bad})
 
 
 @pytest.mark.parametrize(("value", "message"), [(-1.0, "must be finite and >= 0"), ("0.2", "must be of type float")])
@@ -78,5 +79,37 @@ def test_without_the_filter_the_controller_launches_what_it_did():
     env = ManyQuadrupedEnv(EnvConfig(robots={"a1": 1}, seed=5))
     controller = env._runtimes[0].controller
     assert controller.omega_cmd is None and controller.frequency_gain == 1.0
+    assert controller.mu_cmd is None and controller.amplitude_gain == 1.0
     env.step(torch.tensor([[0.0] * 4 + [1.0, -1.0, 0.5, 3.0]]))
     np.testing.assert_allclose(env.metrics()["cpg_frequency"].numpy(), [[5.0, 0.0, 3.75, 5.0]], rtol=0.0, atol=1e-6)
+
+
+def test_the_amplitude_filter_steps_mu_towards_its_command_and_a_reset_starts_it_at_mu_min():
+    """Bang-bang amplitude actions against a float64 reference of the filter on mu (what r converges to), with the
+    frequency filter off: mu per step, its bound (``gain * (MU_MAX - MU_MIN)``), and ``MU_MIN`` after a reset."""
+    tau, mu_min, mu_max = 0.1, 0.5, 4.0
+    reset = ResetConfig(spread_time_outs=True)
+    cfg = EnvConfig(robots=dict(ROBOTS), seed=6, episode_length_s=0.4, reset=reset, cpg=CpgConfig(amplitude_tau_s=tau))
+    env = ManyQuadrupedEnv(cfg)
+    gain = 1.0 - math.exp(-cfg.control_dt / tau)
+    mu_ref = np.full((env.num_envs, 4), mu_min)
+    np.testing.assert_array_equal(env.metrics()["cpg_amplitude_command"].numpy(), mu_ref)
+    gen = torch.Generator().manual_seed(2)
+    resets = 0
+    for _ in range(80):
+        action = 3.0 * torch.sign(torch.rand(env.num_envs, env.num_actions, generator=gen) - 0.5)
+        _, _, dones, _ = env.step(action)
+        mu_cmd = mu_min + (mu_max - mu_min) * (np.clip(action[:, 0:4].numpy(), -1.0, 1.0) + 1.0) / 2.0
+        mu_prev, mu_ref = mu_ref, mu_ref + gain * (mu_cmd - mu_ref)
+        done = dones.numpy().astype(bool)
+        metrics = env.metrics()
+        mu_env = metrics["cpg_amplitude_command"].numpy().astype(np.float64)
+        np.testing.assert_allclose(mu_env[~done], mu_ref[~done], rtol=0.0, atol=1e-4)
+        assert (np.abs(mu_env - mu_prev)[~done] <= gain * (mu_max - mu_min) + 1e-5).all()
+        assert (mu_env[done] == mu_min).all()
+        mu_ref[done] = mu_min
+        resets += int(done.sum())
+        # The frequency filter is off: the oscillators run at the command itself.
+        f_cmd = F_MAX_HZ * (np.clip(action[:, 4:8].numpy(), -1.0, 1.0) + 1.0) / 2.0
+        np.testing.assert_allclose(metrics["cpg_frequency"].numpy()[~done], f_cmd[~done], atol=1e-5)
+    assert env.captured and resets >= env.num_envs

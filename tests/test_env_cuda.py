@@ -30,9 +30,9 @@ def _actions(gen: torch.Generator, env: ManyQuadrupedEnv) -> torch.Tensor:
 
 
 def _rollout(
-    device: str, use_graph: bool, steps: int, seed: int = 7, frequency_tau_s: float = 0.0
+    device: str, use_graph: bool, steps: int, seed: int = 7, cpg: CpgConfig | None = None
 ) -> tuple[ManyQuadrupedEnv, torch.Tensor]:
-    cpg = CpgConfig(frequency_tau_s=frequency_tau_s)
+    cpg = cpg or CpgConfig()
     env = ManyQuadrupedEnv(EnvConfig(robots=dict(MIX), device=device, seed=seed, use_graph=use_graph, cpg=cpg))
     gen = torch.Generator().manual_seed(seed)
     out = [env.get_observations()["policy"].cpu()]
@@ -42,11 +42,12 @@ def _rollout(
     return env, torch.stack(out)
 
 
-@pytest.mark.parametrize("frequency_tau_s", [0.0, 0.2])  # with the CPG frequency filter (issue 14) too
-def test_the_captured_graph_replays_the_eager_step(frequency_tau_s):
+@pytest.mark.parametrize("filters", [(0.0, 0.0), (0.2, 0.1)])  # with the CPG filters (issue 14) too
+def test_the_captured_graph_replays_the_eager_step(filters):
     assert torch.cuda.current_stream().cuda_stream == 0  # torch's default: the legacy stream, no capture there
-    graphed, with_graph = _rollout(CUDA, use_graph=True, steps=20, frequency_tau_s=frequency_tau_s)
-    eager, without_graph = _rollout(CUDA, use_graph=False, steps=20, frequency_tau_s=frequency_tau_s)
+    cpg = CpgConfig(frequency_tau_s=filters[0], amplitude_tau_s=filters[1])
+    graphed, with_graph = _rollout(CUDA, use_graph=True, steps=20, cpg=cpg)
+    eager, without_graph = _rollout(CUDA, use_graph=False, steps=20, cpg=cpg)
     assert graphed.captured and not eager.captured
     assert torch.isfinite(with_graph).all()
     # Same launches, same inputs: only the contact solver's atomics may reorder float sums.

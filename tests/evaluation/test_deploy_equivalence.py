@@ -10,7 +10,7 @@ rotated into the base frame, joint angles) and the env's last observation (foot 
   numpy CPG, pattern formation and IK from the policy's float32 differences.
 
 Resets after a fall re-sync the oscillators (the env draws random phases). ``paper_obs_filtered`` runs the paper
-policy with the CPG frequency filter on both sides (``[env.cpg] frequency_tau_s``, issue 14). The omni policy
+policy with the CPG frequency and amplitude filters on both sides (``[env.cpg]``, issue 14). The omni policy
 (commands, steering: 16 actions, 64 observations) runs with a different held command per env, given to each
 controller as well.
 """
@@ -56,8 +56,8 @@ POLICIES = {
     "omni": ("omni_checkpoint", "omni_onnx_policy", 64, 16),
     "paper_obs_filtered": ("checkpoint", "onnx_policy", 53, 8),
 }
-FREQUENCY_TAU_S = {"paper_obs_filtered": 0.2}
-"""The frequency filter's time constant [s] of a run (default 0: none)."""
+CPG_FILTERS = {"paper_obs_filtered": CpgConfig(frequency_tau_s=0.2, amplitude_tau_s=0.1)}
+"""The CPG filters of a run (default: none); different time constants, so that one applied for the other shows."""
 COMMANDS = ((0.5, 0.0, 0.0), (0.0, 0.3, 0.2), (-0.4, 0.1, -0.5))
 """The omni run's command of each env (a1, anymal_c, dog1): different, so that a row mixed up shows."""
 
@@ -65,7 +65,11 @@ COMMANDS = ((0.5, 0.0, 0.0), (0.0, 0.3, 0.2), (-0.4, 0.1, -0.5))
 def _sync(controller: DeploymentController, rt, world: int) -> None:
     c = rt.controller
     controller.reset(
-        theta=c.theta.numpy()[world], r=c.r.numpy()[world], dr=c.dr.numpy()[world], omega=c.omega.numpy()[world]
+        theta=c.theta.numpy()[world],
+        r=c.r.numpy()[world],
+        dr=c.dr.numpy()[world],
+        omega=c.omega.numpy()[world],
+        mu=c.mu.numpy()[world],
     )
 
 
@@ -83,8 +87,8 @@ def test_deployment_controller_matches_the_warp_controller(request, seconds, pol
     checkpoint_fixture, onnx_fixture, obs_dim, action_dim = POLICIES[policy]
     checkpoint = request.getfixturevalue(checkpoint_fixture)
     onnx_policy = request.getfixturevalue(onnx_fixture)
-    tau = FREQUENCY_TAU_S.get(policy, 0.0)
-    policy_env = make_policy_env(checkpoint, ROBOTS, use_graph=False, cpg=CpgConfig(frequency_tau_s=tau))
+    cpg = CPG_FILTERS.get(policy, CpgConfig())
+    policy_env = make_policy_env(checkpoint, ROBOTS, use_graph=False, cpg=cpg)
     env = policy_env.env
     assert (env.obs_dim, env.num_actions) == (obs_dim, action_dim)
     commanded = policy == "omni"
@@ -99,7 +103,13 @@ def test_deployment_controller_matches_the_warp_controller(request, seconds, pol
         for w, r in enumerate(g.world_robot_np):
             asset = g.assets[r]
             pair = {
-                kind: DeploymentController(asset.params, asset.geometry, onnx_policy, frequency_tau_s=tau)
+                kind: DeploymentController(
+                    asset.params,
+                    asset.geometry,
+                    onnx_policy,
+                    frequency_tau_s=cpg.frequency_tau_s,
+                    amplitude_tau_s=cpg.amplitude_tau_s,
+                )
                 for kind in worst
             }
             row = rt.rows.start + w

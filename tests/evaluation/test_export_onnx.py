@@ -49,23 +49,27 @@ def test_onnx_holds_the_trained_normalizer(checkpoint, onnx_policy):
     assert np.abs(session.run(None, {"obs": obs})[0] - want).max() > 1e-3
 
 
-def test_the_frequency_filter_travels_with_the_onnx_policy(checkpoint, onnx_policy, tmp_path):
-    """A policy trained with ``[env.cpg] frequency_tau_s`` records it in the ONNX metadata, and the deployment
-    controller filters with it; a file without it (the unfiltered policy's) means no filter; a number overrides."""
-    from manyquad.evaluation.deploy import FREQUENCY_TAU_METADATA, DeploymentController
+def test_the_cpg_filters_travel_with_the_onnx_policy(checkpoint, onnx_policy, tmp_path):
+    """A policy trained with ``[env.cpg] frequency_tau_s`` / ``amplitude_tau_s`` records them in the ONNX metadata,
+    and the deployment controller filters with them; a file without them (the unfiltered policy's) means no filter;
+    a number overrides."""
+    from manyquad.evaluation.deploy import AMPLITUDE_TAU_METADATA, FREQUENCY_TAU_METADATA, DeploymentController
     from manyquad.evaluation.export import export_onnx
     from manyquad.robots.usd_reader import load_robot_usd, robot_usd_path
 
     state = torch.load(checkpoint, map_location="cpu", weights_only=False)
-    state["infos"]["train_config"]["env"]["cpg"] = {"frequency_tau_s": 0.2}
+    state["infos"]["train_config"]["env"]["cpg"] = {"frequency_tau_s": 0.2, "amplitude_tau_s": 0.05}
     filtered = tmp_path / "filtered.pt"
     torch.save(state, filtered)
     path, _, _ = export_onnx(filtered, tmp_path / "filtered.onnx")
     session = onnxruntime.InferenceSession(str(path), providers=["CPUExecutionProvider"])
-    assert session.get_modelmeta().custom_metadata_map[FREQUENCY_TAU_METADATA] == "0.2"
+    metadata = session.get_modelmeta().custom_metadata_map
+    assert (metadata[FREQUENCY_TAU_METADATA], metadata[AMPLITUDE_TAU_METADATA]) == ("0.2", "0.05")
     asset = load_robot_usd(robot_usd_path("a1"))
-    gain = 1.0 - np.exp(-0.01 / 0.2)
-    assert DeploymentController(asset.params, asset.geometry, path).frequency_gain == pytest.approx(gain, rel=1e-12)
-    assert DeploymentController(asset.params, asset.geometry, onnx_policy).frequency_gain == 1.0
+    deployed = DeploymentController(asset.params, asset.geometry, path)
+    assert deployed.frequency_gain == pytest.approx(1.0 - np.exp(-0.01 / 0.2), rel=1e-12)
+    assert deployed.amplitude_gain == pytest.approx(1.0 - np.exp(-0.01 / 0.05), rel=1e-12)
+    unfiltered = DeploymentController(asset.params, asset.geometry, onnx_policy)
+    assert (unfiltered.frequency_gain, unfiltered.amplitude_gain) == (1.0, 1.0)
     overridden = DeploymentController(asset.params, asset.geometry, onnx_policy, frequency_tau_s=0.2)
-    assert overridden.frequency_tau_s == 0.2
+    assert (overridden.frequency_tau_s, overridden.amplitude_tau_s) == (0.2, 0.0)

@@ -48,7 +48,7 @@ def test_constants_match_the_kernels():
 
 
 def test_the_frequency_filter_matches_the_kernel():
-    """``first_order_low_pass`` in float32 against ``cpg.low_pass_frequency`` on the CPU, bit for bit, on fresh
+    """``first_order_low_pass`` in float32 against ``cpg.low_pass_command`` on the CPU, bit for bit, on fresh
     random inputs; the gains equal."""
     seed = int(np.random.SeedSequence().entropy % (2**32))
     rng, worlds = np.random.default_rng(seed), 16
@@ -59,7 +59,7 @@ def test_the_frequency_filter_matches_the_kernel():
         command = rng.uniform(0.0, 31.5, size=(worlds, 4)).astype(np.float32)
         out = wp.zeros((worlds, 4), dtype=float, device="cpu")
         wp.launch(
-            cpg.low_pass_frequency,
+            cpg.low_pass_command,
             dim=(worlds, 4),
             inputs=[wp.array(command, dtype=float, device="cpu"), wp.array(omega, dtype=float, device="cpu"), gain],
             outputs=[out],

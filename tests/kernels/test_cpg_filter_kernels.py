@@ -1,4 +1,4 @@
-"""The CPG frequency filter (``kernels/cpg.py``: ``low_pass_gain``, ``low_pass_frequency``) against float64 numpy."""
+"""The CPG command filter (``kernels/cpg.py``: ``low_pass_gain``, ``low_pass_command``) against float64 numpy."""
 
 import math
 
@@ -41,7 +41,7 @@ def test_filter_steps_follow_the_float64_reference_and_stay_bounded(device, rng)
     for command in commands:
         previous = omega.numpy().astype(np.float64)
         omega_cmd.assign(command.astype(np.float32))
-        wp.launch(cpg.low_pass_frequency, dim=(W, 4), inputs=[omega_cmd, omega, gain], outputs=[omega], device=device)
+        wp.launch(cpg.low_pass_command, dim=(W, 4), inputs=[omega_cmd, omega, gain], outputs=[omega], device=device)
         ref = ref + gain * (command.astype(np.float32).astype(np.float64) - ref)
         got = omega.numpy().astype(np.float64)
         worst = max(worst, float(np.abs(got - ref).max()))
@@ -60,7 +60,7 @@ def test_a_held_command_is_approached_exponentially(device):
     omega, command = wp.zeros((1, 4), dtype=float, device=device), _arr(np.full((1, 4), OMEGA_MAX), device)
     gaps = []
     for _ in range(60):
-        wp.launch(cpg.low_pass_frequency, dim=(1, 4), inputs=[command, omega, gain], outputs=[omega], device=device)
+        wp.launch(cpg.low_pass_command, dim=(1, 4), inputs=[command, omega, gain], outputs=[omega], device=device)
         gaps.append(1.0 - float(omega.numpy()[0, 0]) / OMEGA_MAX)
     np.testing.assert_allclose(gaps[19], math.exp(-1.0), rtol=1e-5)
     np.testing.assert_allclose(gaps[59], math.exp(-3.0), rtol=1e-4)

@@ -160,6 +160,7 @@ class ManyQuadrupedEnv(VecEnv):
                 velocity_feedforward=cfg.pd_velocity_feedforward,
                 steering=cfg.steering,
                 frequency_tau_s=cfg.cpg.frequency_tau_s,
+                amplitude_tau_s=cfg.cpg.amplitude_tau_s,
                 control_dt=cfg.control_dt,
             )
             stepper = GroupStepper(
@@ -588,6 +589,7 @@ class ManyQuadrupedEnv(VecEnv):
             "tilt": self._motion_t[:, MOTION_COLUMN["tilt"]].clone(),
             "cpg_frequency": torch.cat([wp.to_torch(x.omega) for x in c]) / (2.0 * np.pi),
             "cpg_amplitude": torch.cat([wp.to_torch(x.r) for x in c]),
+            "cpg_amplitude_command": torch.cat([wp.to_torch(x.mu) for x in c]),
             "fell": (self._done_t.bool() & ~self._time_out_t.bool()).clone(),
             "foot_contact": torch.cat([wp.to_torch(rt.foot_contact) for rt in self._runtimes]),
             "yaw_since_reset": torch.cat([wp.to_torch(rt.yaw_since_reset) for rt in self._runtimes]),

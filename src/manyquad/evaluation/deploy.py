@@ -50,6 +50,8 @@ OBS_SCALE_OMEGA = 1.0 / (2.0 * 3.141592653589793 * 5.0)
 FREQUENCY_TAU_METADATA = "manyquad.cpg.frequency_tau_s"
 """ONNX metadata key under which ``manyquad export`` records a policy's ``[env.cpg] frequency_tau_s`` [s] (only
 where it is > 0: a file without it was trained without the frequency filter)."""
+AMPLITUDE_TAU_METADATA = "manyquad.cpg.amplitude_tau_s"
+"""ONNX metadata key of ``[env.cpg] amplitude_tau_s`` [s], recorded likewise (only where it is > 0)."""
 
 
 @dataclass(frozen=True)
@@ -82,6 +84,7 @@ class DeploymentController:
         dtype: type = np.float32,
         initial_phase: np.ndarray | None = None,
         frequency_tau_s: float | None = None,
+        amplitude_tau_s: float | None = None,
     ):
         """``params``, ``geometry``: the robot's (``RobotAsset.params``/``.geometry``, read from its USD file).
 
@@ -90,6 +93,8 @@ class DeploymentController:
         ``frequency_tau_s`` [s]: the frequency command's low-pass filter (``EnvConfig.cpg.frequency_tau_s``); None:
         the one the policy was trained with, as ``manyquad export`` records it in the ONNX file
         (:data:`FREQUENCY_TAU_METADATA`; 0 for a file without). A number overrides it.
+        ``amplitude_tau_s`` [s]: the amplitude command's filter (``EnvConfig.cpg.amplitude_tau_s``), likewise
+        (:data:`AMPLITUDE_TAU_METADATA`).
         """
         import onnxruntime
 
@@ -110,13 +115,19 @@ class DeploymentController:
         self.session = onnxruntime.InferenceSession(str(onnx_path), providers=["CPUExecutionProvider"])
         policy_input = self.session.get_inputs()[0]
         self.input_name = policy_input.name
+        recorded = self.session.get_modelmeta().custom_metadata_map
         if frequency_tau_s is None:
-            recorded = self.session.get_modelmeta().custom_metadata_map.get(FREQUENCY_TAU_METADATA, "0")
-            frequency_tau_s = float(recorded)
+            frequency_tau_s = float(recorded.get(FREQUENCY_TAU_METADATA, "0"))
+        if amplitude_tau_s is None:
+            amplitude_tau_s = float(recorded.get(AMPLITUDE_TAU_METADATA, "0"))
         self.frequency_tau_s = float(frequency_tau_s)
         """The frequency filter's time constant [s] (0: none)."""
+        self.amplitude_tau_s = float(amplitude_tau_s)
+        """The amplitude filter's time constant [s] (0: none)."""
         self.frequency_gain = nc.low_pass_gain(self.dt * self.decimation, self.frequency_tau_s)
         """The frequency filter's gain per policy step (1: no filter)."""
+        self.amplitude_gain = nc.low_pass_gain(self.dt * self.decimation, self.amplitude_tau_s)
+        """The amplitude filter's gain per policy step (1: no filter)."""
         self.obs_dim = int(policy_input.shape[-1])
         probe = np.zeros((1, self.obs_dim), dtype=np.float32)
         self.action_dim = int(self.session.run(None, {self.input_name: probe})[0].shape[-1])
@@ -148,17 +159,18 @@ class DeploymentController:
         r: np.ndarray | None = None,
         dr: np.ndarray | None = None,
         omega: np.ndarray | None = None,
+        mu: np.ndarray | None = None,
     ) -> None:
         """Start an episode: oscillators at ``r = MU_MIN``, ``r' = 0``, phase ``theta`` [rad] (default 0), the
         previous action -1 (mu = MU_MIN, f = 0: the command at rest, as the env's reset), and the next
-        :meth:`step` a policy step. ``r``, ``dr``, ``omega`` [rad/s] override the oscillator state (to mirror
+        :meth:`step` a policy step. ``r``, ``dr``, ``omega`` [rad/s], ``mu`` override the oscillator state (to mirror
         another controller exactly)."""
         legs = nc.LEG_COUNT
         self.r = self._array(np.full(legs, nc.MU_MIN) if r is None else r)
         self.dr = self._array(np.zeros(legs) if dr is None else dr)
         self.theta = self._array(np.zeros(legs) if theta is None else theta)
         self.omega = self._array(np.zeros(legs) if omega is None else omega)
-        self.mu = self._array(np.full(legs, nc.MU_MIN))
+        self.mu = self._array(np.full(legs, nc.MU_MIN) if mu is None else mu)
         self.action = self._array(nc.ACTION_REST[self.action_dim])  # the command at rest, as the env's reset
         self.stride_direction = self._array(np.zeros((legs, 2)))
         self.observation = self._array(np.zeros(self.obs_dim))
@@ -219,6 +231,11 @@ class DeploymentController:
         x = observation.astype(np.float32).reshape(1, -1)
         return self._array(self.session.run(None, {self.input_name: x})[0][0])
 
+    @staticmethod
+    def _filtered(state: np.ndarray, command: np.ndarray, gain: float) -> np.ndarray:
+        """The command itself without a filter (gain 1), else one step of the env's ``cpg.low_pass_command``."""
+        return command if gain == 1.0 else nc.first_order_low_pass(state, command, gain)
+
     def step(self, sensors: SensorReadings) -> np.ndarray:
         """One physics step: (every ``decimation`` calls) the policy, then the oscillators, foot targets and IK.
 
@@ -228,12 +245,9 @@ class DeploymentController:
         if self.step_count % self.decimation == 0:
             self.observation = self.observe(sensors)
             self.action = np.clip(self.policy(self.observation), -1.0, 1.0)  # as the env: the CPG's range
-            self.mu, omega_cmd = nc.action_to_cpg_command(self.action)
-            self.omega = (
-                omega_cmd
-                if self.frequency_gain == 1.0
-                else nc.first_order_low_pass(self.omega, omega_cmd, self.frequency_gain)
-            )
+            mu_cmd, omega_cmd = nc.action_to_cpg_command(self.action)
+            self.omega = self._filtered(self.omega, omega_cmd, self.frequency_gain)
+            self.mu = self._filtered(self.mu, mu_cmd, self.amplitude_gain)
             if self.steering:
                 self.stride_direction = nc.stride_direction(self.action)
         self.r, self.dr, self.theta = nc.oscillator_step(self.mu, self.omega, self.r, self.dr, self.theta, self.dt)

@@ -100,7 +100,7 @@ def low_pass_gain(dt: float, tau: float) -> float:
 
 
 def first_order_low_pass(x: np.ndarray, u: np.ndarray, gain: float) -> np.ndarray:
-    """One step of ``tau x' = u - x`` with ``u`` held: ``x + gain (u - x)`` (``cpg.low_pass_frequency``)."""
+    """One step of ``tau x' = u - x`` with ``u`` held: ``x + gain (u - x)`` (``cpg.low_pass_command``)."""
     return x + _c(gain, x) * (u - x)
 
 

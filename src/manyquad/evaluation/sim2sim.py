@@ -102,6 +102,8 @@ class LoopSettings:
     """A foot touches the ground when its sphere's lowest point is this close to it [m]."""
     frequency_tau_s: float = 0.0
     """The CPG frequency filter's time constant [s] (``EnvConfig.cpg.frequency_tau_s``; 0: none)."""
+    amplitude_tau_s: float = 0.0
+    """The CPG amplitude filter's time constant [s] (``EnvConfig.cpg.amplitude_tau_s``; 0: none)."""
 
     @property
     def substeps(self) -> int:
@@ -123,6 +125,7 @@ class LoopSettings:
             base_contact_height=t.base_contact_height,
             foot_contact_height=FOOT_CONTACT_HEIGHT,
             frequency_tau_s=cfg.cpg.frequency_tau_s,
+            amplitude_tau_s=cfg.cpg.amplitude_tau_s,
         )
 
 
@@ -222,6 +225,7 @@ class NativeLoop:
             physics_dt=settings.physics_dt,
             decimation=settings.substeps,
             frequency_tau_s=settings.frequency_tau_s,
+            amplitude_tau_s=settings.amplitude_tau_s,
         )
         self.kp, self.kd = float(asset.params.paper.kp), float(asset.params.paper.kd)
         self.tau_max = asset.params.max_torque.reshape(-1)

@@ -14,7 +14,7 @@ import numpy as np
 import warp as wp
 
 from manyquad.kernels.action_layout import action_dim, action_layout
-from manyquad.kernels.cpg import MU_MIN, action_to_cpg_command, low_pass_frequency, low_pass_gain, oscillator_step
+from manyquad.kernels.cpg import MU_MIN, action_to_cpg_command, low_pass_command, low_pass_gain, oscillator_step
 from manyquad.kernels.joint_pd import joint_pd
 from manyquad.kernels.leg_kinematics import foot_position_base, leg_ik
 from manyquad.kernels.pattern import action_to_stride_direction, foot_target, foot_target_steered
@@ -33,6 +33,7 @@ class CpgController:
         velocity_feedforward: bool = True,
         steering: bool = False,
         frequency_tau_s: float = 0.0,
+        amplitude_tau_s: float = 0.0,
         control_dt: float = 0.01,
     ):
         """``action``: a (worlds, actions) array the policy writes into (e.g. rows of the env's buffer); else owned.
@@ -43,6 +44,7 @@ class CpgController:
         (each leg's stride along its own direction, ``kernels/pattern.py``); False: the paper's 8 actions.
         ``frequency_tau_s`` [s]: the frequency command's low-pass filter (``EnvConfig.cpg``), stepped once per control
         step of ``control_dt`` [s]; 0: off, ``omega`` is the command itself (the paper's CPG, the same launches).
+        ``amplitude_tau_s`` [s]: the same filter on the amplitude command ``mu``; 0: off.
         """
         self.steering = steering
         self.action_dim = action_dim(action_layout(steering))
@@ -86,6 +88,12 @@ class CpgController:
         if self.action.shape != (worlds, actions):
             raise ValueError(f"action buffer must have shape {(worlds, actions)}, got {self.action.shape}")
         self.mu = wp.full((worlds, LEG_COUNT), MU_MIN, dtype=float, device=device)
+        """The amplitude the oscillators converge to: the command, or with its filter the filter's state (a reset sets
+        MU_MIN)."""
+        self.amplitude_gain = low_pass_gain(control_dt, amplitude_tau_s)
+        """The amplitude filter's gain per control step (1: no filter)."""
+        self.mu_cmd = wp.zeros((worlds, LEG_COUNT), dtype=float, device=device) if amplitude_tau_s > 0.0 else None
+        """With the amplitude filter: the unfiltered amplitude command of this control step."""
         self.omega = wp.zeros((worlds, LEG_COUNT), dtype=float, device=device)
         """The phase rate the oscillators run at [rad/s]: the command, or with the filter its state (a reset sets 0)."""
         self.frequency_gain = low_pass_gain(control_dt, frequency_tau_s)
@@ -103,25 +111,30 @@ class CpgController:
         self.foot_pos_b = wp.zeros((worlds, LEG_COUNT), dtype=wp.vec3, device=device)
 
     def begin_control_step(self) -> None:
-        """Map the raw actions (``self.action``) to oscillator commands, once per control step; with the filter,
-        step ``omega`` towards the frequency command."""
+        """Map the raw actions (``self.action``) to oscillator commands, once per control step; with the filters,
+        step ``omega`` and ``mu`` towards their commands."""
         device = self.group.device
         omega_cmd = self.omega if self.omega_cmd is None else self.omega_cmd
+        mu_cmd = self.mu if self.mu_cmd is None else self.mu_cmd
         wp.launch(
             action_to_cpg_command,
             dim=self.world_count,
             inputs=[self.action],
-            outputs=[self.mu, omega_cmd],
+            outputs=[mu_cmd, omega_cmd],
             device=device,
         )
-        if self.omega_cmd is not None:
-            wp.launch(
-                low_pass_frequency,
-                dim=(self.world_count, LEG_COUNT),
-                inputs=[self.omega_cmd, self.omega, self.frequency_gain],
-                outputs=[self.omega],
-                device=device,
-            )
+        for command, filtered, gain in (
+            (self.omega_cmd, self.omega, self.frequency_gain),
+            (self.mu_cmd, self.mu, self.amplitude_gain),
+        ):
+            if command is not None:
+                wp.launch(
+                    low_pass_command,
+                    dim=(self.world_count, LEG_COUNT),
+                    inputs=[command, filtered, gain],
+                    outputs=[filtered],
+                    device=device,
+                )
         if self.steering:
             wp.launch(
                 action_to_stride_direction,
