@@ -3,7 +3,8 @@
 ``all16_cpu.pt`` sees the paper's observation; ``all16_cpu_heading.pt`` the heading as well (``observe_heading``).
 The GPU-trained ones (``paper_h200.pt``, ``paper_h200_0144a77.pt``, ``fast_h200.pt``: the paper's 1.4e8 samples on
 an H200, docs/results.md) see the paper's observation. ``smooth_cpu.pt`` (issue 14) sees the heading and was trained
-with the low-pass filter on the CPG frequency command, which its config carries into play.
+with the low-pass filter on the CPG frequency command, which its config carries into play. ``heldout_cpu.pt``
+(issue 17) sees the heading and was trained on the paper's 13 robots, without HyQ, Dog3 and B1.
 """
 
 import math
@@ -21,6 +22,9 @@ POLICY = POLICIES / "all16_cpu.pt"
 HEADING_POLICY = POLICIES / "all16_cpu_heading.pt"
 PAPER_POLICY = POLICIES / "paper_h200.pt"
 SMOOTH_POLICY = POLICIES / "smooth_cpu.pt"
+HELDOUT_POLICY = POLICIES / "heldout_cpu.pt"
+HELD_OUT = ("b1", "dog3", "hyq")
+"""The paper's held-out robots (its Section V-B)."""
 OBSERVATION_SIZE = {
     POLICY: 53,
     HEADING_POLICY: 55,
@@ -28,6 +32,7 @@ OBSERVATION_SIZE = {
     POLICIES / "paper_h200_0144a77.pt": 53,
     POLICIES / "fast_h200.pt": 53,
     SMOOTH_POLICY: 55,
+    HELDOUT_POLICY: 55,
 }
 
 
@@ -37,7 +42,9 @@ def test_committed_policy_is_the_actor_alone_for_this_observation(policy):
     state = torch.load(policy, map_location="cpu", weights_only=False)
     assert "optimizer_state_dict" not in state and "critic_state_dict" not in state
     assert state["infos"]["obs_version"] == OBS_VERSION
-    assert len(state["infos"]["robot_names"]) == 16
+    trained_on = set(state["infos"]["robot_names"])
+    assert len(trained_on) == (13 if policy == HELDOUT_POLICY else 16)
+    assert trained_on.isdisjoint(HELD_OUT) == (policy == HELDOUT_POLICY)
     assert state["infos"]["obs_dims"]["policy"] == OBSERVATION_SIZE[policy]
     observes_heading = state["infos"]["train_config"]["env"].get("observe_heading", False)  # absent: before it existed
     assert observes_heading == (OBSERVATION_SIZE[policy] == 55)
@@ -87,3 +94,11 @@ def test_the_smooth_policy_keeps_its_cpg_frequency_steady_where_the_unfiltered_o
     assert smooth["falls"] == 0 and smooth["forward_velocity"] > 1.5, smooth
     assert smooth["cpg_frequency_hz"]["std"] < 0.5 < 1.0 < jumpy["cpg_frequency_hz"]["std"], (smooth, jumpy)
     assert smooth["action"]["step_change"] < 0.5 * jumpy["action"]["step_change"], (smooth, jumpy)
+
+
+def test_the_heldout_policy_walks_b1_which_it_never_saw():
+    # docs/results.md (issue 17), 8 envs x 20 s: B1 1.78 m/s, 108 % of what all16_cpu_heading.pt (trained on it) gives.
+    state = torch.load(HELDOUT_POLICY, map_location="cpu", weights_only=False)
+    assert "b1" not in state["infos"]["robot_names"]
+    (row,) = play(HELDOUT_POLICY, robots=["b1"], seconds=4.0)
+    assert row["falls"] == 0 and row["forward_velocity"] > 1.0, row
