@@ -168,6 +168,46 @@ def test_file_errors_name_the_file(tmp_path):
         load_config(tmp_path / "missing.toml")
 
 
+def test_a_config_extends_another_and_gives_only_what_it_changes(tmp_path):
+    """Tables merge key by key over the base (recursively, through two levels of ``extends``); a list replaces the
+    base's; the file that extends names the config."""
+    (tmp_path / "base.toml").write_text(
+        '[env]\nrobots = ["a1", "go1"]\nenvs_per_robot = 2\nv_max = 1.2\n[env.reward]\naction_rate_weight = 0.5\n'
+        "[runner]\ntotal_samples = 10000\nnum_steps_per_env = 24\n"
+    )
+    (tmp_path / "middle.toml").write_text('extends = "base"\n[env.reward]\naction_bound_weight = 0.25\n')
+    (tmp_path / "top.toml").write_text(
+        'extends = "middle.toml"\n[env]\nrobots = ["solo"]\n[runner]\nnum_steps_per_env = 12\n'
+    )
+    cfg = load_config(tmp_path / "top.toml")
+    assert cfg.name == "top" and cfg.env.robots == {"solo": 2} and cfg.env.v_max == 1.2
+    assert (cfg.env.reward.action_rate_weight, cfg.env.reward.action_bound_weight) == (0.5, 0.25)
+    assert cfg.runner.num_steps_per_env == 12 and cfg.max_iterations == math.ceil(1e4 / 24)
+
+
+def test_a_bad_extends_is_an_error_naming_the_file(tmp_path):
+    (tmp_path / "a.toml").write_text('extends = "b"\n')
+    (tmp_path / "b.toml").write_text('extends = "a"\n')
+    with pytest.raises(ConfigError, match=r"^b.toml: extends: a cycle \(a.toml -> b.toml -> a.toml\)"):
+        load_config(tmp_path / "a.toml")
+    (tmp_path / "c.toml").write_text('extends = "no_such_config"\n')
+    with pytest.raises(ConfigError, match=r"no config 'no_such_config'"):
+        load_config(tmp_path / "c.toml")
+    (tmp_path / "d.toml").write_text("extends = 3\n")
+    with pytest.raises(ConfigError, match=r"^d.toml: extends: must be a config name or a path, got 3"):
+        load_config(tmp_path / "d.toml")
+
+
+def test_the_shipped_configs_that_extend_another_differ_from_it_only_where_they_say():
+    smooth, base = load_config(CONFIG_DIR / "smooth_amplitude_cpu.toml"), load_config(CONFIG_DIR / "smooth_cpu.toml")
+    assert (smooth.env.cpg.amplitude_tau_s, base.env.cpg.amplitude_tau_s) == (0.2, 0.0)
+    assert smooth.env.cpg.frequency_tau_s == base.env.cpg.frequency_tau_s == 0.2
+    smooth_dict, base_dict = smooth.to_dict(), base.to_dict()
+    for d in (smooth_dict, base_dict):
+        d.pop("name"), d["env"].pop("cpg"), d["runner"].pop("experiment_name")
+    assert smooth_dict == base_dict
+
+
 def _parameters(callable_) -> set[str]:
     return set(inspect.signature(callable_).parameters)
 

@@ -10,6 +10,7 @@ A config file has four sections (``train/configs/*.toml``):
 - ``[policy]``: the actor and critic MLPs and the action noise (:class:`PolicySection`);
 - ``[runner]``: rollout length, length of the run, checkpoints (:class:`RunnerSection`).
 
+A file may start from another (``extends = "cpu_heading"``, :func:`load_config`) and give only what it changes.
 The same loader reads the resolved config that a run writes as JSON (``config_from_dict``), so a resumed run is
 validated exactly like a new one.
 """
@@ -257,15 +258,48 @@ SECTIONS = {"env": EnvConfig, "ppo": PPOSection, "policy": PolicySection, "runne
 
 
 def load_config(path: str | Path) -> TrainConfig:
-    """Read a TOML training config; the config's name is the file's stem."""
+    """Read a TOML training config; the config's name is the file's stem.
+
+    A top-level ``extends = "other"`` (a config name, or a path relative to this file) reads ``other`` first and
+    lays this file over it: tables merge key by key, any other value (a number, a list) replaces the base's.
+    """
     path = Path(path)
+    return config_from_dict(_read_layered(path, ()), name=path.stem, source=path.name)
+
+
+def _read_toml(path: Path) -> dict[str, Any]:
     try:
-        data = tomllib.loads(path.read_text())
+        return tomllib.loads(path.read_text())
     except FileNotFoundError:
         raise ConfigError(f"{path}: no such config file") from None
     except tomllib.TOMLDecodeError as exc:
         raise ConfigError(f"{path.name}: not valid TOML: {exc}") from None
-    return config_from_dict(data, name=path.stem, source=path.name)
+
+
+def _read_layered(path: Path, chain: tuple[Path, ...]) -> dict[str, Any]:
+    """``path``'s TOML over the file its ``extends`` names (recursively); ``chain``: the files that extend it."""
+    data = _read_toml(path)
+    base = data.pop("extends", None)
+    if base is None:
+        return data
+    if not isinstance(base, str) or not base:
+        raise ConfigError(f"{path.name}: extends: must be a config name or a path, got {base!r}")
+    base_path = path.parent / base if Path(base).suffix else path.parent / f"{base}.toml"
+    if not base_path.exists():
+        base_path = resolve_config_path(base)
+    chain = (*chain, path.resolve())
+    if base_path.resolve() in chain:
+        names = " -> ".join(p.name for p in (*chain, base_path))
+        raise ConfigError(f"{path.name}: extends: a cycle ({names})")
+    return _merged(_read_layered(base_path, chain), data)
+
+
+def _merged(base: dict[str, Any], over: dict[str, Any]) -> dict[str, Any]:
+    """``over`` laid over ``base``: tables merge recursively, other values replace."""
+    out = dict(base)
+    for key, value in over.items():
+        out[key] = _merged(out[key], value) if isinstance(value, dict) and isinstance(out.get(key), dict) else value
+    return out
 
 
 def config_from_dict(data: dict[str, Any], *, name: str | None = None, source: str = "<config>") -> TrainConfig:
