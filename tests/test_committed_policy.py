@@ -5,6 +5,7 @@ The GPU-trained ones (``paper_h200.pt``, ``paper_h200_0144a77.pt``, ``fast_h200.
 an H200, docs/results.md) see the paper's observation. ``smooth_cpu.pt`` (issue 14) sees the heading and was trained
 with the low-pass filter on the CPG frequency command, which its config carries into play. ``heldout_cpu.pt``
 (issue 17) sees the heading and was trained on the paper's 13 robots, without HyQ, Dog3 and B1.
+``smooth_amplitude_cpu.pt`` (issue 14) adds the filter on the amplitude command.
 """
 
 import math
@@ -23,6 +24,7 @@ HEADING_POLICY = POLICIES / "all16_cpu_heading.pt"
 PAPER_POLICY = POLICIES / "paper_h200.pt"
 SMOOTH_POLICY = POLICIES / "smooth_cpu.pt"
 HELDOUT_POLICY = POLICIES / "heldout_cpu.pt"
+SMOOTH_AMPLITUDE_POLICY = POLICIES / "smooth_amplitude_cpu.pt"
 HELD_OUT = ("b1", "dog3", "hyq")
 """The paper's held-out robots (its Section V-B)."""
 OBSERVATION_SIZE = {
@@ -33,6 +35,7 @@ OBSERVATION_SIZE = {
     POLICIES / "fast_h200.pt": 53,
     SMOOTH_POLICY: 55,
     HELDOUT_POLICY: 55,
+    SMOOTH_AMPLITUDE_POLICY: 55,
 }
 
 
@@ -102,3 +105,13 @@ def test_the_heldout_policy_walks_b1_which_it_never_saw():
     assert "b1" not in state["infos"]["robot_names"]
     (row,) = play(HELDOUT_POLICY, robots=["b1"], seconds=4.0)
     assert row["falls"] == 0 and row["forward_velocity"] > 1.0, row
+
+
+def test_the_amplitude_filtered_policy_keeps_both_cpg_commands_steady_on_dog2():
+    # docs/results.md (issue 14), Dog2 over 8 envs and 18 s: f std 0.13 Hz, r std 0.15; smooth_cpu.pt's r std 0.97.
+    state = torch.load(SMOOTH_AMPLITUDE_POLICY, map_location="cpu", weights_only=False)
+    assert state["infos"]["train_config"]["env"]["cpg"] == {"frequency_tau_s": 0.2, "amplitude_tau_s": 0.2}
+    result, _ = evaluate_checkpoint(SMOOTH_AMPLITUDE_POLICY, ["dog2"], seconds=5.0, warmup_s=2.0, envs_per_robot=1)
+    (row,) = result.rows
+    assert row["falls"] == 0 and row["forward_velocity"] > 1.2, row
+    assert row["cpg_frequency_hz"]["std"] < 0.5 and row["cpg_amplitude"]["std"] < 0.5, row
