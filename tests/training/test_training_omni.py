@@ -27,6 +27,10 @@ def _tiny_omni(folder) -> str:
 def test_omni_trains_three_iterations_and_its_checkpoint_plays(tmp_path):
     out = run_cli(["train", "--config", _tiny_omni(tmp_path), "--run-dir", tmp_path / "run"])
     assert "it 3/3" in out
+    # The progress line reports each robot's tracking error, not its forward velocity (meaningless under commands).
+    (line,) = [line for line in out.splitlines() if line.startswith("it 3/3")]
+    errors = line.split("| err_v[m/s] ")[1].split()
+    assert errors[::2] == ["a1", "dog1"] and all(0.0 <= float(e) < 5.0 for e in errors[1::2])
     (checkpoint,) = list_checkpoints(tmp_path / "run")[-1:]
     state, cfg = load_policy_checkpoint(checkpoint, "cpu")
     assert cfg.env.steering and cfg.env.commands.enabled and state["infos"]["num_actions"] == 16

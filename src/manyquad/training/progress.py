@@ -32,7 +32,8 @@ class ProgressLogger(Logger):
     that ended during the iteration (rsl-rl: over the last 100 episodes).
 
     The line: iteration/total, samples/s, ETA, mean reward per step over the rollout (and mean episode return once
-    episodes have ended), the learning rate, and each robot's mean forward velocity [m/s] over the rollout.
+    episodes have ended), the learning rate, and each robot's mean forward velocity [m/s] over the rollout (with
+    commands: its mean linear tracking error [m/s] instead).
     ``verbose=True`` prints rsl-rl's block as well.
     """
 
@@ -116,7 +117,10 @@ class ProgressLogger(Logger):
         if self.writer is not None:
             for key, value in logged.items():
                 self.writer.add_scalar(key, value, it)
-        velocities = self.robot_means("forward_velocity")
+        # A commanded env's velocities average commands of every direction to about 0: its line shows how far
+        # each robot is from its command instead.
+        tracking = self.robot_means("lin_vel_error")
+        per_robot, label = (tracking, "err_v[m/s]") if tracking else (self.robot_means("forward_velocity"), "v_x[m/s]")
         quiet = contextlib.nullcontext() if self.verbose else contextlib.redirect_stdout(io.StringIO())
         with quiet:
             super().log(
@@ -129,12 +133,12 @@ class ProgressLogger(Logger):
         if self.deadline is not None and (left := self.deadline - time.monotonic()) < eta:
             eta, limit = max(0.0, left), " (time limit)"
         episode = f"{statistics.mean(self.rewbuffer):.2f}" if self.rewbuffer else "-"
-        robots = " ".join(f"{name} {velocities.get(name, float('nan')):.2f}" for name in self.robot_names)
+        robots = " ".join(f"{name} {per_robot.get(name, float('nan')):.2f}" for name in self.robot_names)
         self.last_line = (
             f"it {it + 1}/{total_it} | {samples / (collect_time + learn_time):,.0f} samples/s | "
             f"trained {self.tot_time:.1f} s | "
             f"ETA {datetime.timedelta(seconds=round(eta))}{limit} | reward/step {reward:+.4f} episode {episode} | "
-            f"lr {kwargs['learning_rate']:.1e} | v_x[m/s] {robots}"
+            f"lr {kwargs['learning_rate']:.1e} | {label} {robots}"
         )
         if not self.disable_logs:  # rank 0 prints
             print(self.last_line, flush=True)
