@@ -59,6 +59,28 @@ def foot_height(theta: float, h: float, clearance: float, penetration: float) ->
 
 
 @wp.func
+def foot_target_hip_steered(
+    r: float,
+    theta: float,
+    h: float,
+    step_length: float,
+    clearance: float,
+    penetration: float,
+    x_off_signed: float,
+    y_lateral: float,
+    direction: wp.vec2,
+) -> wp.vec3:
+    """Foot target in the leg's HFE frame [m] with the stride along ``direction`` (unit disk, base axes):
+    ``(x_off_signed - L_step s u_x cos(theta), y_lateral - L_step s u_y cos(theta), foot_height(theta))``."""
+    stride = step_length * stride_fraction(r) * wp.cos(theta)
+    return wp.vec3(
+        x_off_signed - stride * direction[0],
+        y_lateral - stride * direction[1],
+        foot_height(theta, h, clearance, penetration),
+    )
+
+
+@wp.func
 def foot_target_hip(
     r: float,
     theta: float,
@@ -71,10 +93,13 @@ def foot_target_hip(
 ) -> wp.vec3:
     """Foot target in the leg's HFE frame [m] from the oscillator state (r [-], theta [rad]) and the gait params.
 
-    ``(x_off_signed - L_step s(r) cos(theta), y_lateral, foot_height(theta))``; lengths in [m].
+    ``(x_off_signed - L_step s(r) cos(theta), y_lateral, foot_height(theta))``; lengths in [m]: the paper's form,
+    :func:`foot_target_hip_steered` with every stride forward (the same floats: ``stride * 1`` and ``y - stride * 0``
+    are exact).
     """
-    x = x_off_signed - step_length * stride_fraction(r) * wp.cos(theta)
-    return wp.vec3(x, y_lateral, foot_height(theta, h, clearance, penetration))
+    return foot_target_hip_steered(
+        r, theta, h, step_length, clearance, penetration, x_off_signed, y_lateral, wp.vec2(1.0, 0.0)
+    )
 
 
 @wp.kernel
@@ -142,28 +167,6 @@ def action_to_stride_direction(
     worldid, legid = wp.tid()
     direction_out[worldid, legid] = stride_direction(
         action_in[worldid, STRIDE_X_OFFSET + legid], action_in[worldid, STRIDE_Y_OFFSET + legid]
-    )
-
-
-@wp.func
-def foot_target_hip_steered(
-    r: float,
-    theta: float,
-    h: float,
-    step_length: float,
-    clearance: float,
-    penetration: float,
-    x_off_signed: float,
-    y_lateral: float,
-    direction: wp.vec2,
-) -> wp.vec3:
-    """Foot target in the leg's HFE frame [m] with the stride along ``direction`` (unit disk, base axes):
-    ``(x_off_signed - L_step s u_x cos(theta), y_lateral - L_step s u_y cos(theta), foot_height(theta))``."""
-    stride = step_length * stride_fraction(r) * wp.cos(theta)
-    return wp.vec3(
-        x_off_signed - stride * direction[0],
-        y_lateral - stride * direction[1],
-        foot_height(theta, h, clearance, penetration),
     )
 
 
