@@ -3,11 +3,13 @@ checkpoint rebuilds an actor of the right size: ``omni_cpu.toml`` with two robot
 
 import re
 
+import numpy as np
 import torch
 from training_helpers import CONFIG_DIR, run_cli
 
 from manyquad.envs import ManyQuadrupedEnv
 from manyquad.training.checkpoint import list_checkpoints
+from manyquad.training.curves import plotted_statistics, read_curves
 from manyquad.training.policy_file import build_actor, evaluation_env_config, load_policy_checkpoint
 
 
@@ -31,6 +33,12 @@ def test_omni_trains_three_iterations_and_its_checkpoint_plays(tmp_path):
     (line,) = [line for line in out.splitlines() if line.startswith("it 3/3")]
     errors = line.split("| err_v[m/s] ")[1].split()
     assert errors[::2] == ["a1", "dog1"] and all(0.0 <= float(e) < 5.0 for e in errors[1::2])
+    # Its training curves plot the tracking errors (a forward-velocity panel would show about 0).
+    curves = read_curves(tmp_path / "run")
+    assert [stat for stat, _ in plotted_statistics(curves)][:2] == ["lin_vel_error", "yaw_rate_error"]
+    assert all(np.isfinite(curves.robots[name]["lin_vel_error"]).all() for name in ("a1", "dog1"))
+    run_cli(["curves", tmp_path / "run", "-o", tmp_path / "curves.png"])
+    assert (tmp_path / "curves.png").read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
     (checkpoint,) = list_checkpoints(tmp_path / "run")[-1:]
     state, cfg = load_policy_checkpoint(checkpoint, "cpu")
     assert cfg.env.steering and cfg.env.commands.enabled and state["infos"]["num_actions"] == 16

@@ -24,6 +24,15 @@ PLOTTED = (
 )
 """The per-robot statistics plotted, one panel each (side by side), with their axis labels."""
 
+COMMANDED_PLOTTED = (
+    ("lin_vel_error", "linear tracking error [m/s]"),
+    ("yaw_rate_error", "yaw-rate tracking error [rad/s]"),
+    ("fall_rate", "falls per control step"),
+    ("episode_length", "time since reset [s]"),
+)
+"""The panels of a run with velocity commands: there the mean forward velocity averages commands of every
+direction to about 0, and how far each robot is from its command says how it learns."""
+
 
 @dataclass
 class RunCurves:
@@ -31,6 +40,12 @@ class RunCurves:
     """Samples collected by the end of each logged iteration, shape (iterations,)."""
     robots: dict[str, dict[str, np.ndarray]]
     """robot -> statistic -> value per logged iteration."""
+
+
+def plotted_statistics(curves: RunCurves) -> tuple[tuple[str, str], ...]:
+    """:data:`COMMANDED_PLOTTED` when the run logged tracking errors, else :data:`PLOTTED`."""
+    commanded = any("lin_vel_error" in stats for stats in curves.robots.values())
+    return COMMANDED_PLOTTED if commanded else PLOTTED
 
 
 def read_curves(run_dir: str | Path) -> RunCurves:
@@ -73,13 +88,15 @@ def smooth(values: np.ndarray, window: int) -> np.ndarray:
 
 
 def plot_curves(curves: RunCurves, path: str | Path, window: int = 10) -> Path:
-    """One column per statistic of :data:`PLOTTED`, one line per robot, smoothed over ``window`` iterations."""
+    """One column per statistic of :func:`plotted_statistics`, one line per robot, smoothed over ``window``
+    iterations."""
     from manyquad.plotting import pyplot
 
     plt = pyplot()
-    fig, axes = plt.subplots(1, len(PLOTTED), figsize=(5.2 * len(PLOTTED), 5.2), squeeze=False)
+    panels = plotted_statistics(curves)
+    fig, axes = plt.subplots(1, len(panels), figsize=(5.2 * len(panels), 5.2), squeeze=False)
     cmap = plt.get_cmap("tab20")
-    for ax, (stat, label) in zip(axes[0], PLOTTED, strict=True):
+    for ax, (stat, label) in zip(axes[0], panels, strict=True):
         for i, (name, stats) in enumerate(sorted(curves.robots.items())):
             if stat in stats:
                 ax.plot(curves.samples / 1e6, smooth(stats[stat], window), color=cmap(i % 20), lw=1.2, label=name)
