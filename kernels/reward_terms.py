@@ -29,6 +29,8 @@ REWARD_TERMS = (
     "roll_pitch",
     "lin_vel_z",
     "ang_vel_xy",
+    "lin_vel_progress",
+    "yaw_rate_progress",
 )
 """The terms' names, in the order of the ``reward_terms`` columns (the paper's first). Each has a weight
 ``RewardConfig.<name>_weight`` and a kernel (``manyquad.envs.rewards``); ``action_bound`` and ``action_rate`` are
@@ -63,6 +65,17 @@ def lin_vel_error_sq(lin_vel_h: wp.vec2, command: wp.vec2) -> float:
     """``|v_xy - c_xy|^2`` [m^2/s^2] in the heading frame."""
     e = lin_vel_h - command
     return wp.dot(e, e)
+
+
+@wp.func
+def progress_along_command(velocity: wp.vec2, command: wp.vec2, dt: float) -> float:
+    """``min(v . c / |c|, |c|) dt``: the step's progress along the command's direction, capped at the command's
+    own progress; 0 for a zero command (it has no direction). The paper's forward term with the command in place
+    of world x at v_max."""
+    speed = wp.length(command)
+    if speed == 0.0:
+        return 0.0
+    return wp.min(wp.dot(velocity, command) / speed, speed) * dt
 
 
 # ----------------------------------------------------------------------------------------------
@@ -195,6 +208,44 @@ def ang_vel_xy_term(
     wx = motion_in[w, M_ANG_VEL_B]
     wy = motion_in[w, M_ANG_VEL_B + 1]
     reward_terms_out[w, column] = weight * -(wx * wx + wy * wy)
+
+
+@wp.kernel
+def lin_vel_progress_term(
+    weight: float,
+    column: int,
+    dt: float,
+    # Data in:
+    motion_in: wp.array2d[float],
+    command_in: wp.array2d[float],
+    # Data out:
+    reward_terms_out: wp.array2d[float],
+):
+    """``lin_vel_progress``: ``weight * min(v_xy . c_xy / |c_xy|, |c_xy|) dt`` [m], the step's mean horizontal
+    velocity along the command in the heading frame (``dt`` the control step [s])."""
+    w = wp.tid()
+    v = wp.vec2(motion_in[w, M_LIN_VEL_H], motion_in[w, M_LIN_VEL_H + 1])
+    c = wp.vec2(command_in[w, 0], command_in[w, 1])
+    reward_terms_out[w, column] = weight * progress_along_command(v, c, dt)
+
+
+@wp.kernel
+def yaw_rate_progress_term(
+    weight: float,
+    column: int,
+    dt: float,
+    # Data in:
+    motion_in: wp.array2d[float],
+    command_in: wp.array2d[float],
+    # Data out:
+    reward_terms_out: wp.array2d[float],
+):
+    """``yaw_rate_progress``: ``weight * min(yaw_rate sign(c_yaw), |c_yaw|) dt`` [rad], the turn made in the
+    commanded sense, capped at the command's; 0 for no yaw command."""
+    w = wp.tid()
+    v = wp.vec2(motion_in[w, M_YAW_RATE], 0.0)
+    c = wp.vec2(command_in[w, 2], 0.0)
+    reward_terms_out[w, column] = weight * progress_along_command(v, c, dt)
 
 
 # ----------------------------------------------------------------------------------------------

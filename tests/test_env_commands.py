@@ -10,6 +10,7 @@ import torch
 import warp as wp
 
 from manyquad.envs import CommandConfig, EnvConfig, ManyQuadrupedEnv, RewardConfig
+from manyquad.envs.config import COMMAND_TERMS
 from manyquad.kernels import reward_terms as rt
 from manyquad.kernels.base_motion import MOTION_COLUMN
 
@@ -19,6 +20,8 @@ OMNI_REWARD = RewardConfig(
     orientation_weight=0.0,
     lin_vel_tracking_weight=0.1,
     yaw_rate_tracking_weight=0.05,
+    lin_vel_progress_weight=8.0,
+    yaw_rate_progress_weight=4.0,
     roll_pitch_weight=0.25,
     lin_vel_z_weight=0.02,
     ang_vel_xy_weight=5e-4,
@@ -141,6 +144,13 @@ def test_heading_frame_velocities_and_the_new_terms_match_numpy(env):
     yaw = r.yaw_rate_tracking_weight * np.exp(-((turned / dt - command[:, 2]) ** 2) / r.yaw_rate_sigma)
     np.testing.assert_allclose(terms[live, rt.REWARD_TERMS.index("lin_vel_tracking")], lin[live], rtol=1e-3, atol=1e-5)
     np.testing.assert_allclose(terms[live, rt.REWARD_TERMS.index("yaw_rate_tracking")], yaw[live], rtol=1e-3, atol=1e-5)
+    speed = np.linalg.norm(command[:, :2], axis=1)
+    along = np.where(speed > 0, np.minimum(np.sum(v_h * command[:, :2], axis=1) / np.maximum(speed, 1e-12), speed), 0)
+    progress = r.lin_vel_progress_weight * along * dt
+    turn = r.yaw_rate_progress_weight * np.minimum(turned / dt * np.sign(command[:, 2]), np.abs(command[:, 2])) * dt
+    for name, expected in (("lin_vel_progress", progress), ("yaw_rate_progress", turn)):
+        got = terms[live, rt.REWARD_TERMS.index(name)]
+        np.testing.assert_allclose(got, expected[live], rtol=1e-3, atol=2e-5, err_msg=name)
     for off in ("forward", "orientation"):
         assert (terms[:, rt.REWARD_TERMS.index(off)] == 0.0).all()  # weight 0: not launched
     np.testing.assert_allclose(rew.numpy()[live], terms[live].sum(axis=1), rtol=1e-5, atol=1e-7)
@@ -152,9 +162,10 @@ def test_heading_frame_velocities_and_the_new_terms_match_numpy(env):
     assert torch.equal(m["forward_velocity"], env._motion_t[:, MOTION_COLUMN["forward_velocity"]])
 
 
-def test_tracking_terms_need_commands():
-    with pytest.raises(ValueError, match=r"commands\.enabled"):
-        EnvConfig(robots={"a1": 1}, reward=RewardConfig(lin_vel_tracking_weight=1.0))
+@pytest.mark.parametrize("term", COMMAND_TERMS)
+def test_tracking_terms_need_commands(term):
+    with pytest.raises(ValueError, match=rf"commands\.enabled.*{term}|{term}.*commands\.enabled"):
+        EnvConfig(robots={"a1": 1}, reward=RewardConfig(**{f"{term}_weight": 1.0}))
     with pytest.raises(ValueError, match="range"):
         CommandConfig(lin_vel_x=[1.0, -1.0])
     with pytest.raises(ValueError, match="commands"):

@@ -57,6 +57,15 @@ def _reference(name: str, m: np.ndarray, command: np.ndarray, rpy0: np.ndarray, 
         return -(_col(m, "lin_vel_z") ** 2)
     if name == "ang_vel_xy":
         return -np.sum(_col(m, "ang_vel_b", 3)[:, :2] ** 2, axis=1)
+    if name in ("lin_vel_progress", "yaw_rate_progress"):
+        v, c = (
+            (_col(m, "lin_vel_h", 2), command[:, :2])
+            if name == "lin_vel_progress"
+            else (_col(m, "yaw_rate")[:, None], command[:, 2:])
+        )
+        speed = np.linalg.norm(c, axis=1)
+        along = np.sum(v * c, axis=1) / np.where(speed > 0.0, speed, 1.0)
+        return np.where(speed > 0.0, np.minimum(along, speed), 0.0) * params["dt"]
     raise AssertionError(name)
 
 
@@ -71,6 +80,8 @@ def _reference(name: str, m: np.ndarray, command: np.ndarray, rpy0: np.ndarray, 
         "roll_pitch",
         "lin_vel_z",
         "ang_vel_xy",
+        "lin_vel_progress",
+        "yaw_rate_progress",
     ],
 )
 def test_reward_term_matches_numpy(device, rng, name):
@@ -79,13 +90,16 @@ def test_reward_term_matches_numpy(device, rng, name):
     command = g.uniform(-1.5, 1.5, (W, 3)).astype(np.float32).astype(np.float64)
     command[:4] = np.concatenate([_col(m, "lin_vel_h", 2)[:4], _col(m, "yaw_rate")[:4, None]], axis=1)  # on target
     rpy0 = g.uniform(-np.pi, np.pi, (W, 3)).astype(np.float32).astype(np.float64)
-    params = {"forward_max": 0.015, "sigma": float(g.uniform(0.05, 1.0))}
+    command[4:8] = 0.0  # zero commands: no direction, no progress
+    params = {"forward_max": 0.015, "sigma": float(g.uniform(0.05, 1.0)), "dt": float(g.uniform(0.005, 0.02))}
     weight, column = float(g.uniform(0.01, 10.0)), rt.REWARD_TERMS.index(name)
     inputs = {
         "forward": [params["forward_max"], _f32(m, device)],
         "orientation": [_f32(m, device), wp.array(rpy0.astype(np.float32), dtype=wp.vec3, device=device)],
         "lin_vel_tracking": [params["sigma"], _f32(m, device), _f32(command, device)],
         "yaw_rate_tracking": [params["sigma"], _f32(m, device), _f32(command, device)],
+        "lin_vel_progress": [params["dt"], _f32(m, device), _f32(command, device)],
+        "yaw_rate_progress": [params["dt"], _f32(m, device), _f32(command, device)],
     }.get(name, [_f32(m, device)])
     sentinel = g.uniform(-1.0, 1.0, (W, COLUMNS))
     terms = _f32(sentinel, device)
@@ -96,6 +110,14 @@ def test_reward_term_matches_numpy(device, rng, name):
     np.testing.assert_allclose(got[:, column], expected, rtol=1e-5, atol=1e-6 * weight, err_msg=rng.msg)
     others = [c for c in range(COLUMNS) if c != column]
     np.testing.assert_array_equal(got[:, others], sentinel[:, others].astype(np.float32))
+    if name.endswith("progress"):
+        np.testing.assert_array_equal(got[4:8, column], 0.0)
+        # Capped at the command's own progress, and both signs occur (away from the command is a penalty).
+        c = command[:, :2] if name == "lin_vel_progress" else command[:, 2:]
+        cap = weight * np.linalg.norm(c, axis=1) * params["dt"]
+        assert (got[:, column] <= cap * (1 + 1e-5) + 1e-9).all(), rng.msg
+        np.testing.assert_allclose(got[:4, column], cap[:4], rtol=1e-5, err_msg=rng.msg)  # on the command: the cap
+        assert (got[:, column] < 0.0).any() and (got[:, column] > 0.0).any(), rng.msg
     if name.endswith("tracking"):
         np.testing.assert_allclose(got[:4, column], weight, rtol=1e-6, err_msg=rng.msg)  # on the command: the weight
         # In [0, weight]: exp(-e^2 / sigma) of a large error underflows to 0 in float32 (sigma 0.05, e 3: exp(-180)).

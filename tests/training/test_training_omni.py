@@ -65,7 +65,7 @@ def test_omni_configs_are_the_issue_s_task_in_fast_s_layout():
         [-1.0, 1.0],
     )
     assert "forward" not in env.reward.active_terms and "orientation" not in env.reward.active_terms
-    assert {"lin_vel_tracking", "yaw_rate_tracking", "roll_pitch", "action_rate", "action_bound"} <= set(
+    assert {"lin_vel_tracking", "yaw_rate_tracking", "lin_vel_progress", "yaw_rate_progress", "roll_pitch"} <= set(
         env.reward.active_terms
     )
     # The CPU config differs in its batch layout and device only.

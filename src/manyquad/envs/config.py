@@ -58,6 +58,14 @@ class RewardConfig:
     """Weight of the penalty ``v_z^2`` on the base's vertical velocity [s^2/m^2]."""
     ang_vel_xy_weight: float = 0.0
     """Weight of the penalty ``omega_x^2 + omega_y^2`` on the base's roll and pitch rates [s^2/rad^2]."""
+    lin_vel_progress_weight: float = 0.0
+    """Weight of ``min(v_xy . c_xy / |c_xy|, |c_xy|) dt``, the progress along the commanded direction per control
+    step [1/m]: the paper's forward term with the command in place of world x at v_max (0 for a zero command).
+    Unlike the tracking kernel, whose pay vanishes far from the command, it pays each bit of progress the same, as
+    the paper's term does (issue 15; needs ``EnvConfig.commands``)."""
+    yaw_rate_progress_weight: float = 0.0
+    """Weight of ``min(yaw_rate sign(c_yaw), |c_yaw|) dt``, the turn in the commanded sense per control step
+    [1/rad] (issue 15; needs ``EnvConfig.commands``)."""
 
     lin_vel_sigma: float = 0.25
     """Width of the linear tracking term [m^2/s^2]: it pays 1/e at a squared error of this (legged_gym's 0.25)."""
@@ -86,7 +94,7 @@ class RewardConfig:
                 raise ValueError(f"RewardConfig.{name} must be > 0, got {getattr(self, name)}")
 
 
-COMMAND_TERMS = ("lin_vel_tracking", "yaw_rate_tracking")
+COMMAND_TERMS = ("lin_vel_tracking", "yaw_rate_tracking", "lin_vel_progress", "yaw_rate_progress")
 """Reward terms that read the velocity command: on only with ``EnvConfig.commands``."""
 
 

@@ -62,6 +62,8 @@ TERMS: dict[str, RewardTerm] = {
     "roll_pitch": RewardTerm(rt.roll_pitch_term, lambda x: [x.motion]),
     "lin_vel_z": RewardTerm(rt.lin_vel_z_term, lambda x: [x.motion]),
     "ang_vel_xy": RewardTerm(rt.ang_vel_xy_term, lambda x: [x.motion]),
+    "lin_vel_progress": RewardTerm(rt.lin_vel_progress_term, lambda x: [x.cfg.control_dt, x.motion, x.command]),
+    "yaw_rate_progress": RewardTerm(rt.yaw_rate_progress_term, lambda x: [x.cfg.control_dt, x.motion, x.command]),
 }
 """Every reward term by name (keys: exactly ``REWARD_TERMS``)."""
 
