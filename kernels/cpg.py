@@ -6,7 +6,8 @@ One oscillator per leg, no coupling (DESIGN.md, "Rhythm generator"):
 
 The policy's amplitude and frequency entries per world (``kernels/action_layout.py``: the paper's 8 actions
 ``[mu_FL, mu_FR, mu_HL, mu_HR, f_FL, f_FR, f_HL, f_HR]``, which later layouts extend) are clipped to [-1, 1] and
-mapped linearly to ``mu in [MU_MIN, MU_MAX]`` and ``f in [F_MIN_HZ, F_MAX_HZ]``, ``omega = 2 pi f``. Arrays are
+mapped linearly to ``mu in [MU_MIN, MU_MAX]`` and ``f in [f_min, F_MAX_HZ]``, ``omega = 2 pi f`` (``f_min`` =
+``F_MIN_HZ`` = 0 in the paper; ``CpgConfig.frequency_min_hz`` raises it). Arrays are
 world-major, legs ordered FL, FR, HL, HR.
 
 Optionally (issue 14, not in the paper) the frequency and the amplitude command each pass a first-order low-pass
@@ -29,7 +30,7 @@ MU_MIN = wp.constant(0.5)
 MU_MAX = wp.constant(4.0)
 """Upper bound of the amplitude command mu [-]."""
 F_MIN_HZ = wp.constant(0.0)
-"""Lower bound of the oscillator frequency command [Hz]."""
+"""Lower bound of the oscillator frequency command [Hz] (the paper's; a config may raise it, ``f_min_hz``)."""
 F_MAX_HZ = wp.constant(5.0)
 """Upper bound of the oscillator frequency command [Hz]."""
 CONVERGENCE_A = wp.constant(150.0)
@@ -81,6 +82,8 @@ def wrap_two_pi(x: float) -> float:
 def action_to_cpg_command(
     # Data in:
     action_in: wp.array2d[float],
+    # In:
+    f_min_hz: float,
     # Data out:
     mu_out: wp.array2d[float],
     omega_out: wp.array2d[float],
@@ -88,18 +91,20 @@ def action_to_cpg_command(
     """Map the raw policy action to the oscillators' commands. Launch with ``dim = world_count``.
 
     ``mu = MU_MIN + (clip(a_leg, -1, 1) + 1) / 2 (MU_MAX - MU_MIN)`` [-],
-    ``omega = 2 pi (F_MIN_HZ + (clip(a_4+leg, -1, 1) + 1) / 2 (F_MAX_HZ - F_MIN_HZ))`` [rad/s].
+    ``omega = 2 pi (f_min_hz + (clip(a_4+leg, -1, 1) + 1) / 2 (F_MAX_HZ - f_min_hz))`` [rad/s].
 
     Args:
         action_in: raw policy output, shape (world_count, action size): ``[mu_FL, .., mu_HR, f_FL, .., f_HR, ..]``
             (the blocks at ``AMPLITUDE_OFFSET`` and ``FREQUENCY_OFFSET``; other blocks are not read here).
+        f_min_hz: the lowest frequency command [Hz], in [F_MIN_HZ, F_MAX_HZ) (the paper's: F_MIN_HZ = 0;
+            ``CpgConfig.frequency_min_hz``).
         mu_out: amplitude command mu, shape (world_count, 4) [-].
         omega_out: phase rate command, shape (world_count, 4) [rad/s].
     """
     worldid = wp.tid()
     for legid in range(LEG_COUNT):
         mu_out[worldid, legid] = map_unit_interval(action_in[worldid, AMPLITUDE_OFFSET + legid], MU_MIN, MU_MAX)
-        f_hz = map_unit_interval(action_in[worldid, FREQUENCY_OFFSET + legid], F_MIN_HZ, F_MAX_HZ)
+        f_hz = map_unit_interval(action_in[worldid, FREQUENCY_OFFSET + legid], f_min_hz, F_MAX_HZ)
         omega_out[worldid, legid] = TWO_PI * f_hz
 
 

@@ -1,5 +1,6 @@
-"""The CPG filters in the env (``[env.cpg] frequency_tau_s``, ``amplitude_tau_s``, issue 14): what the oscillators run
-at and the observation shows, the change per control step, the reset, and the config errors."""
+"""The CPG filters in the env (``[env.cpg] frequency_tau_s``, ``amplitude_tau_s``, issue 14) and the frequency floor
+(``frequency_min_hz``, issue 15): what the oscillators run at and the observation shows, the change per control step,
+the reset, and the config errors."""
 
 import math
 
@@ -21,6 +22,35 @@ F_MAX_HZ = 5.0
 def test_a_bad_time_constant_is_an_error_naming_the_field(field, bad):
     with pytest.raises(ValueError, match=rf"CpgConfig\.{field} must be finite and >= 0"):
         CpgConfig(**{field: bad})
+
+
+@pytest.mark.parametrize("bad", [-0.5, 5.0, 7.0, math.nan, math.inf, True])
+def test_a_frequency_floor_outside_the_command_range_is_an_error_naming_the_field(bad):
+    with pytest.raises(ValueError, match=r"CpgConfig\.frequency_min_hz must lie in \[0\.0, 5\.0\) Hz"):
+        CpgConfig(frequency_min_hz=bad)
+
+
+def test_the_cpg_metadata_round_trips_and_a_bad_value_names_its_key():
+    cpg = CpgConfig(frequency_tau_s=0.2, frequency_min_hz=1.25)
+    assert CpgConfig().to_metadata() == {}  # the paper's CPG records nothing
+    assert set(cpg.to_metadata()) == {"manyquad.cpg.frequency_tau_s", "manyquad.cpg.frequency_min_hz"}
+    assert CpgConfig.from_metadata({**cpg.to_metadata(), "other": "x"}) == cpg
+    with pytest.raises(ValueError, match=r"policy\.onnx: manyquad\.cpg\.frequency_min_hz must be a number, got 'fast'"):
+        CpgConfig.from_metadata({"manyquad.cpg.frequency_min_hz": "fast"}, source="policy.onnx")
+    with pytest.raises(ValueError, match=r"frequency_min_hz must lie in"):
+        CpgConfig.from_metadata({"manyquad.cpg.frequency_min_hz": "9"})
+
+
+@pytest.mark.parametrize("f_min", [1.0, 2.5])
+def test_the_frequency_floor_maps_the_action_onto_its_range_in_both_groups(f_min):
+    """-1 (and below) gives the floor, +1 (and above) 5 Hz, 0 the middle; both topology groups."""
+    env = ManyQuadrupedEnv(EnvConfig(robots=dict(ROBOTS), seed=5, cpg=CpgConfig(frequency_min_hz=f_min)))
+    action = torch.zeros(env.num_envs, env.num_actions)
+    action[:, 4:8] = torch.tensor([-1.0, 1.0, 0.0, -3.0])
+    for _ in range(2):  # the first step and a replay of the captured graph
+        env.step(action)
+        want = [[f_min, F_MAX_HZ, (f_min + F_MAX_HZ) / 2.0, f_min]] * env.num_envs
+        np.testing.assert_allclose(env.metrics()["cpg_frequency"].numpy(), want, rtol=0.0, atol=1e-5)
 
 
 @pytest.mark.parametrize(("value", "message"), [(-1.0, "must be finite and >= 0"), ("0.2", "must be of type float")])

@@ -102,16 +102,7 @@ def test_deployment_controller_matches_the_warp_controller(request, seconds, pol
         pairs = []
         for w, r in enumerate(g.world_robot_np):
             asset = g.assets[r]
-            pair = {
-                kind: DeploymentController(
-                    asset.params,
-                    asset.geometry,
-                    onnx_policy,
-                    frequency_tau_s=cpg.frequency_tau_s,
-                    amplitude_tau_s=cpg.amplitude_tau_s,
-                )
-                for kind in worst
-            }
+            pair = {kind: DeploymentController(asset.params, asset.geometry, onnx_policy, cpg=cpg) for kind in worst}
             row = rt.rows.start + w
             pair["mirror"].policy = lambda _obs, row=row: env._action_t[row].numpy().copy()
             for controller in pair.values():

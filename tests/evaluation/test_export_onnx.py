@@ -50,26 +50,36 @@ def test_onnx_holds_the_trained_normalizer(checkpoint, onnx_policy):
 
 
 def test_the_cpg_filters_travel_with_the_onnx_policy(checkpoint, onnx_policy, tmp_path):
-    """A policy trained with ``[env.cpg] frequency_tau_s`` / ``amplitude_tau_s`` records them in the ONNX metadata,
-    and the deployment controller filters with them; a file without them (the unfiltered policy's) means no filter;
-    a number overrides."""
-    from manyquad.evaluation.deploy import AMPLITUDE_TAU_METADATA, FREQUENCY_TAU_METADATA, DeploymentController
+    """A policy trained with ``[env.cpg] frequency_tau_s`` / ``amplitude_tau_s`` / ``frequency_min_hz`` records them
+    in the ONNX metadata, and the deployment controller filters and maps with them; a file without them (the
+    paper CPG's) means none; a config overrides."""
+    from manyquad.envs import CpgConfig
+    from manyquad.evaluation.deploy import (
+        AMPLITUDE_TAU_METADATA,
+        FREQUENCY_MIN_METADATA,
+        FREQUENCY_TAU_METADATA,
+        DeploymentController,
+    )
     from manyquad.evaluation.export import export_onnx
     from manyquad.robots.usd_reader import load_robot_usd, robot_usd_path
 
     state = torch.load(checkpoint, map_location="cpu", weights_only=False)
-    state["infos"]["train_config"]["env"]["cpg"] = {"frequency_tau_s": 0.2, "amplitude_tau_s": 0.05}
+    cpg = {"frequency_tau_s": 0.2, "amplitude_tau_s": 0.05, "frequency_min_hz": 1.5}
+    state["infos"]["train_config"]["env"]["cpg"] = cpg
     filtered = tmp_path / "filtered.pt"
     torch.save(state, filtered)
     path, _, _ = export_onnx(filtered, tmp_path / "filtered.onnx")
     session = onnxruntime.InferenceSession(str(path), providers=["CPUExecutionProvider"])
     metadata = session.get_modelmeta().custom_metadata_map
-    assert (metadata[FREQUENCY_TAU_METADATA], metadata[AMPLITUDE_TAU_METADATA]) == ("0.2", "0.05")
+    keys = (FREQUENCY_TAU_METADATA, AMPLITUDE_TAU_METADATA, FREQUENCY_MIN_METADATA)
+    assert tuple(metadata[key] for key in keys) == ("0.2", "0.05", "1.5")
     asset = load_robot_usd(robot_usd_path("a1"))
     deployed = DeploymentController(asset.params, asset.geometry, path)
     assert deployed.frequency_gain == pytest.approx(1.0 - np.exp(-0.01 / 0.2), rel=1e-12)
     assert deployed.amplitude_gain == pytest.approx(1.0 - np.exp(-0.01 / 0.05), rel=1e-12)
+    assert deployed.cpg == CpgConfig(**cpg)
     unfiltered = DeploymentController(asset.params, asset.geometry, onnx_policy)
     assert (unfiltered.frequency_gain, unfiltered.amplitude_gain) == (1.0, 1.0)
-    overridden = DeploymentController(asset.params, asset.geometry, onnx_policy, frequency_tau_s=0.2)
-    assert (overridden.frequency_tau_s, overridden.amplitude_tau_s) == (0.2, 0.0)
+    assert unfiltered.cpg == CpgConfig()
+    overridden = DeploymentController(asset.params, asset.geometry, path, cpg=CpgConfig(frequency_tau_s=0.1))
+    assert (overridden.frequency_tau_s, overridden.amplitude_tau_s, overridden.cpg.frequency_min_hz) == (0.1, 0.0, 0.0)

@@ -1,6 +1,7 @@
 """kernels/cpg.py against float64 numpy references: action mapping, exact oscillator flow, phase wrapping."""
 
 import numpy as np
+import pytest
 import warp as wp
 
 from manyquad.kernels import cpg
@@ -62,20 +63,27 @@ def test_constants_are_the_design_values():
     assert cpg.ACTION_DIM == 8
 
 
-def test_action_mapping_clips_and_maps_linearly(device, rng):
+@pytest.mark.parametrize("f_min_hz", [0.0, "random"])
+def test_action_mapping_clips_and_maps_linearly(device, rng, f_min_hz):
+    """The paper's range (f_min = 0) and a random frequency floor in [0, 5) Hz (``CpgConfig.frequency_min_hz``)."""
+    f_min = float(rng.gen.uniform(0.0, 4.9)) if f_min_hz == "random" else f_min_hz
     action = rng.gen.uniform(-3.0, 3.0, size=(W, 8))
     action[0] = [-1.0, 1.0, -1.0, 1.0, 1.0, -1.0, 0.0, -5.0]  # the end points and beyond
     action[1] = [0.0, -1e-7, 1e-7, 10.0, -10.0, 0.5, -0.5, 1.0]
     mu, omega = wp.zeros((W, 4), dtype=float, device=device), wp.zeros((W, 4), dtype=float, device=device)
-    wp.launch(cpg.action_to_cpg_command, dim=W, inputs=[_arr(action, device)], outputs=[mu, omega], device=device)
+    wp.launch(
+        cpg.action_to_cpg_command, dim=W, inputs=[_arr(action, device), f_min], outputs=[mu, omega], device=device
+    )
 
     u = np.clip(action.astype(np.float32).astype(np.float64), -1.0, 1.0)
     mu_ref = 0.5 + (u[:, :4] + 1.0) / 2.0 * (4.0 - 0.5)
-    omega_ref = 2.0 * np.pi * (u[:, 4:] + 1.0) / 2.0 * 5.0
+    omega_ref = 2.0 * np.pi * (f_min + (u[:, 4:] + 1.0) / 2.0 * (5.0 - f_min))
     np.testing.assert_allclose(mu.numpy(), mu_ref, rtol=1e-6, atol=1e-6, err_msg=rng.msg)
     np.testing.assert_allclose(omega.numpy(), omega_ref, rtol=1e-6, atol=1e-5, err_msg=rng.msg)
     assert mu.numpy().min() >= 0.5 and mu.numpy().max() <= 4.0, rng.msg
-    assert omega.numpy().min() >= 0.0 and omega.numpy().max() <= 2.0 * np.pi * 5.0 * (1.0 + 1e-6), rng.msg
+    omega_np = omega.numpy()
+    assert omega_np.min() >= 2.0 * np.pi * f_min * (1.0 - 1e-6), rng.msg
+    assert omega_np.max() <= 2.0 * np.pi * 5.0 * (1.0 + 1e-6), rng.msg
 
 
 def test_amplitude_follows_the_exact_critically_damped_solution(device, rng):

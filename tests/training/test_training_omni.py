@@ -69,10 +69,12 @@ def test_omni_configs_are_the_issue_s_task_in_fast_s_layout():
         env.reward.active_terms
     )
     # The CPU config differs in its batch layout and device only.
-    assert (cpu.env.reward, cpu.env.commands, cpu.env.reset, cpu.env.steering) == (
+    assert (cpu.env.reward, cpu.env.commands, cpu.env.reset, cpu.env.steering, cpu.env.cpg) == (
         env.reward,
         env.commands,
         env.reset,
         env.steering,
+        env.cpg,
     )
+    assert env.cpg.frequency_min_hz == 1.0  # no standing by stopping the oscillators (docs/results.md)
     assert set(cpu.env.robots) == set(env.robots) and cpu.env.device == "cpu"

@@ -7,6 +7,7 @@ from dataclasses import dataclass, field, fields
 from pathlib import Path
 
 from manyquad.assets import robot_names as library_robot_names
+from manyquad.sim.cpg_config import CpgConfig  # (the env config's CPG filters and frequency floor)
 from manyquad.sim.terrain_config import TERRAIN_KINDS, TerrainConfig  # noqa: F401 (the env config's terrain)
 
 
@@ -184,32 +185,6 @@ class ResetConfig:
             value = getattr(self, name)
             if not math.isfinite(value) or value < 0.0:
                 raise ValueError(f"ResetConfig.{name} must be finite and >= 0, got {value}")
-
-
-@dataclass(kw_only=True)
-class CpgConfig:
-    """Filters between the policy's CPG commands and the oscillators (issue 14; not in the paper). Off by default:
-    the paper's CPG bit for bit."""
-
-    frequency_tau_s: float = 0.0
-    """Time constant [s] of a first-order low-pass filter on each leg's frequency command, applied once per control
-    step (``kernels/cpg.py``, ``low_pass_command``: ``f += (1 - exp(-control_dt / tau)) (f_cmd - f)``); the
-    oscillator runs at, and the observation's ``cpg_omega`` shows, the filtered frequency. 0: off (the command
-    itself). A reset starts it at 0 Hz, the command at rest. Without it the trained policies switch each leg between
-    0 and 5 Hz from one step to the next; with ``tau`` the policy cannot stop a leg running at ``f`` before its phase
-    has advanced another ``2 pi f tau``."""
-
-    amplitude_tau_s: float = 0.0
-    """Time constant [s] of the same filter on each leg's amplitude command mu (``mu += gain (mu_cmd - mu)``), once
-    per control step; r then converges to the filtered mu. 0: off. A reset starts it at ``MU_MIN``, the command at
-    rest. With the frequency filter alone the trained policy moves its modulation to the amplitude and swings mu
-    between its bounds within a stride (docs/results.md, "The filter trained in")."""
-
-    def __post_init__(self):
-        for name in ("frequency_tau_s", "amplitude_tau_s"):
-            tau = getattr(self, name)
-            if not isinstance(tau, (int, float)) or isinstance(tau, bool) or not math.isfinite(tau) or tau < 0.0:
-                raise ValueError(f"CpgConfig.{name} must be finite and >= 0 s (0: off), got {tau!r}")
 
 
 @dataclass(kw_only=True)

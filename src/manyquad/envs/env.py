@@ -159,8 +159,7 @@ class ManyQuadrupedEnv(VecEnv):
                 action=self._action[rows],
                 velocity_feedforward=cfg.pd_velocity_feedforward,
                 steering=cfg.steering,
-                frequency_tau_s=cfg.cpg.frequency_tau_s,
-                amplitude_tau_s=cfg.cpg.amplitude_tau_s,
+                cpg=cfg.cpg,
                 control_dt=cfg.control_dt,
             )
             stepper = GroupStepper(

@@ -24,6 +24,7 @@ from typing import TYPE_CHECKING
 import numpy as np
 
 from manyquad.evaluation import numpy_control as nc
+from manyquad.sim.cpg_config import METADATA_PREFIX, CpgConfig
 
 if TYPE_CHECKING:
     from manyquad.robots.spec import LegGeometry
@@ -47,11 +48,13 @@ OBS_SCALE_DR = 0.01
 """The observation holds r' times this [s] (``kernels.observation.OBS_SCALE_DR``)."""
 OBS_SCALE_OMEGA = 1.0 / (2.0 * 3.141592653589793 * 5.0)
 """The observation holds omega times this [s/rad] (``kernels.observation.OBS_SCALE_OMEGA``)."""
-FREQUENCY_TAU_METADATA = "manyquad.cpg.frequency_tau_s"
+FREQUENCY_TAU_METADATA = METADATA_PREFIX + "frequency_tau_s"
 """ONNX metadata key under which ``manyquad export`` records a policy's ``[env.cpg] frequency_tau_s`` [s] (only
-where it is > 0: a file without it was trained without the frequency filter)."""
-AMPLITUDE_TAU_METADATA = "manyquad.cpg.amplitude_tau_s"
+where it is > 0: a file without it was trained without the frequency filter; ``CpgConfig.to_metadata``)."""
+AMPLITUDE_TAU_METADATA = METADATA_PREFIX + "amplitude_tau_s"
 """ONNX metadata key of ``[env.cpg] amplitude_tau_s`` [s], recorded likewise (only where it is > 0)."""
+FREQUENCY_MIN_METADATA = METADATA_PREFIX + "frequency_min_hz"
+"""ONNX metadata key of ``[env.cpg] frequency_min_hz`` [Hz], recorded likewise (only where it is > 0)."""
 
 
 @dataclass(frozen=True)
@@ -83,18 +86,16 @@ class DeploymentController:
         decimation: int = 10,
         dtype: type = np.float32,
         initial_phase: np.ndarray | None = None,
-        frequency_tau_s: float | None = None,
-        amplitude_tau_s: float | None = None,
+        cpg: CpgConfig | None = None,
     ):
         """``params``, ``geometry``: the robot's (``RobotAsset.params``/``.geometry``, read from its USD file).
 
         ``physics_dt`` [s]: the period of :meth:`step` (1 kHz); the policy runs every ``decimation`` calls (100 Hz).
         ``dtype``: float32 reproduces the simulation's Warp kernels to rounding; float64 computes the exact maths.
-        ``frequency_tau_s`` [s]: the frequency command's low-pass filter (``EnvConfig.cpg.frequency_tau_s``); None:
-        the one the policy was trained with, as ``manyquad export`` records it in the ONNX file
-        (:data:`FREQUENCY_TAU_METADATA`; 0 for a file without). A number overrides it.
-        ``amplitude_tau_s`` [s]: the amplitude command's filter (``EnvConfig.cpg.amplitude_tau_s``), likewise
-        (:data:`AMPLITUDE_TAU_METADATA`).
+        ``cpg``: the CPG commands' low-pass filters and frequency floor (``EnvConfig.cpg``); None: the ones the
+        policy was trained with, as ``manyquad export`` records them in the ONNX file (``CpgConfig.to_metadata``:
+        :data:`FREQUENCY_TAU_METADATA` and the like; the paper's CPG for a file without them). A config overrides
+        them.
         """
         import onnxruntime
 
@@ -116,13 +117,11 @@ class DeploymentController:
         policy_input = self.session.get_inputs()[0]
         self.input_name = policy_input.name
         recorded = self.session.get_modelmeta().custom_metadata_map
-        if frequency_tau_s is None:
-            frequency_tau_s = float(recorded.get(FREQUENCY_TAU_METADATA, "0"))
-        if amplitude_tau_s is None:
-            amplitude_tau_s = float(recorded.get(AMPLITUDE_TAU_METADATA, "0"))
-        self.frequency_tau_s = float(frequency_tau_s)
+        self.cpg = cpg if cpg is not None else CpgConfig.from_metadata(recorded, source=str(onnx_path))
+        """The CPG filters and frequency floor this controller applies."""
+        self.frequency_tau_s = self.cpg.frequency_tau_s
         """The frequency filter's time constant [s] (0: none)."""
-        self.amplitude_tau_s = float(amplitude_tau_s)
+        self.amplitude_tau_s = self.cpg.amplitude_tau_s
         """The amplitude filter's time constant [s] (0: none)."""
         self.frequency_gain = nc.low_pass_gain(self.dt * self.decimation, self.frequency_tau_s)
         """The frequency filter's gain per policy step (1: no filter)."""
@@ -245,7 +244,7 @@ class DeploymentController:
         if self.step_count % self.decimation == 0:
             self.observation = self.observe(sensors)
             self.action = np.clip(self.policy(self.observation), -1.0, 1.0)  # as the env: the CPG's range
-            mu_cmd, omega_cmd = nc.action_to_cpg_command(self.action)
+            mu_cmd, omega_cmd = nc.action_to_cpg_command(self.action, self.cpg.frequency_min_hz)
             self.omega = self._filtered(self.omega, omega_cmd, self.frequency_gain)
             self.mu = self._filtered(self.mu, mu_cmd, self.amplitude_gain)
             if self.steering:

@@ -8,8 +8,9 @@ env clips to [-1, 1] (``kernels/cpg.py``). N and A follow the policy's layouts (
 (``[env.commands]``) takes the velocity command (v_x [m/s], v_y [m/s], yaw rate [rad/s], heading frame) as its last 3
 observations; steering gives A = 16 (the stride directions after the paper's 8) and previous_action 16 entries
 (the omni policy: N = 64, A = 16). ``manyquad.evaluation.deploy`` assembles any of these. A policy trained with the
-CPG filters (``[env.cpg] frequency_tau_s``, ``amplitude_tau_s`` > 0) records their time constants in the file's
-metadata (``deploy.FREQUENCY_TAU_METADATA``, ``AMPLITUDE_TAU_METADATA``), which the deployment controller applies.
+CPG filters or a frequency floor (``[env.cpg] frequency_tau_s``, ``amplitude_tau_s``, ``frequency_min_hz`` > 0) records
+them in the file's metadata (``CpgConfig.to_metadata``: ``deploy.FREQUENCY_TAU_METADATA`` and the like), which the
+deployment controller applies.
 """
 
 from __future__ import annotations
@@ -22,7 +23,6 @@ import torch
 from rsl_rl.models import MLPModel
 from tensordict import TensorDict
 
-from manyquad.evaluation.deploy import AMPLITUDE_TAU_METADATA, FREQUENCY_TAU_METADATA
 from manyquad.training.policy_file import build_actor, load_policy_checkpoint
 
 OPSET = 18
@@ -66,10 +66,8 @@ def export_onnx(checkpoint: str | Path, out_path: str | Path) -> tuple[Path, int
         external_data=False,
         verbose=False,
     )
-    cpg = load_policy_checkpoint(checkpoint, "cpu")[1].env.cpg
-    taus = {FREQUENCY_TAU_METADATA: cpg.frequency_tau_s, AMPLITUDE_TAU_METADATA: cpg.amplitude_tau_s}
-    recorded = {key: repr(tau) for key, tau in taus.items() if tau > 0.0}
-    if recorded:  # the deployment controller must filter the CPG commands as the env did (issue 14)
+    recorded = load_policy_checkpoint(checkpoint, "cpu")[1].env.cpg.to_metadata()
+    if recorded:  # the deployment controller must map and filter the CPG commands as the env did (issues 14, 15)
         import onnx
 
         proto = onnx.load(str(out_path))

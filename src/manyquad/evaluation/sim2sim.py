@@ -50,7 +50,7 @@ import math
 import tempfile
 import time
 from collections.abc import Callable, Sequence
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from pathlib import Path
 from typing import TYPE_CHECKING, Any
 
@@ -58,6 +58,7 @@ import numpy as np
 
 from manyquad.errors import ManyquadError
 from manyquad.evaluation.deploy import HEADING_OBS_DIM, OBS_DIM, DeploymentController, SensorReadings
+from manyquad.sim.cpg_config import CpgConfig
 
 if TYPE_CHECKING:
     import mujoco
@@ -100,10 +101,8 @@ class LoopSettings:
     """[m]"""
     foot_contact_height: float
     """A foot touches the ground when its sphere's lowest point is this close to it [m]."""
-    frequency_tau_s: float = 0.0
-    """The CPG frequency filter's time constant [s] (``EnvConfig.cpg.frequency_tau_s``; 0: none)."""
-    amplitude_tau_s: float = 0.0
-    """The CPG amplitude filter's time constant [s] (``EnvConfig.cpg.amplitude_tau_s``; 0: none)."""
+    cpg: CpgConfig = field(default_factory=CpgConfig)
+    """The CPG filters and frequency floor (``EnvConfig.cpg``; default: the paper's CPG)."""
 
     @property
     def substeps(self) -> int:
@@ -124,8 +123,7 @@ class LoopSettings:
             max_tilt=t.max_tilt,
             base_contact_height=t.base_contact_height,
             foot_contact_height=FOOT_CONTACT_HEIGHT,
-            frequency_tau_s=cfg.cpg.frequency_tau_s,
-            amplitude_tau_s=cfg.cpg.amplitude_tau_s,
+            cpg=cfg.cpg,
         )
 
 
@@ -224,8 +222,7 @@ class NativeLoop:
             onnx_path,
             physics_dt=settings.physics_dt,
             decimation=settings.substeps,
-            frequency_tau_s=settings.frequency_tau_s,
-            amplitude_tau_s=settings.amplitude_tau_s,
+            cpg=settings.cpg,
         )
         self.kp, self.kd = float(asset.params.paper.kp), float(asset.params.paper.kd)
         self.tau_max = asset.params.max_torque.reshape(-1)

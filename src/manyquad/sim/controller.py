@@ -19,6 +19,7 @@ from manyquad.kernels.joint_pd import joint_pd
 from manyquad.kernels.leg_kinematics import foot_position_base, leg_ik
 from manyquad.kernels.pattern import action_to_stride_direction, foot_target, foot_target_steered
 from manyquad.robots.spec import LEG_COUNT
+from manyquad.sim.cpg_config import CpgConfig
 from manyquad.sim.groups import RobotGroup
 
 
@@ -32,8 +33,7 @@ class CpgController:
         action: wp.array | None = None,
         velocity_feedforward: bool = True,
         steering: bool = False,
-        frequency_tau_s: float = 0.0,
-        amplitude_tau_s: float = 0.0,
+        cpg: CpgConfig | None = None,
         control_dt: float = 0.01,
     ):
         """``action``: a (worlds, actions) array the policy writes into (e.g. rows of the env's buffer); else owned.
@@ -42,10 +42,14 @@ class CpgController:
         False gives the paper's law ``Kp (q* - q) - Kd q'``, which lags a moving target by Kd / Kp.
         ``steering``: the steering action layout (16 actions, ``kernels/action_layout.py``) and pattern formation
         (each leg's stride along its own direction, ``kernels/pattern.py``); False: the paper's 8 actions.
-        ``frequency_tau_s`` [s]: the frequency command's low-pass filter (``EnvConfig.cpg``), stepped once per control
-        step of ``control_dt`` [s]; 0: off, ``omega`` is the command itself (the paper's CPG, the same launches).
-        ``amplitude_tau_s`` [s]: the same filter on the amplitude command ``mu``; 0: off.
+        ``cpg``: the CPG commands' low-pass filters, stepped once per control step of ``control_dt`` [s], and the
+        frequency floor (``EnvConfig.cpg``); None: the paper's CPG (no filter: ``omega`` and ``mu`` are the
+        commands themselves, the same launches).
         """
+        cpg = cpg if cpg is not None else CpgConfig()
+        frequency_tau_s, amplitude_tau_s = cpg.frequency_tau_s, cpg.amplitude_tau_s
+        self.frequency_min_hz = float(cpg.frequency_min_hz)
+        """The lowest frequency command [Hz] (``CpgConfig.frequency_min_hz``)."""
         self.steering = steering
         self.action_dim = action_dim(action_layout(steering))
         self.group = group
@@ -119,7 +123,7 @@ class CpgController:
         wp.launch(
             action_to_cpg_command,
             dim=self.world_count,
-            inputs=[self.action],
+            inputs=[self.action, self.frequency_min_hz],
             outputs=[mu_cmd, omega_cmd],
             device=device,
         )

@@ -1,0 +1,81 @@
+"""How the policy's CPG commands reach the oscillators beyond the paper's mapping (issues 14 and 15): low-pass filters
+and a frequency floor. No physics imports: the env config, the numpy deployment controller and the ONNX export all
+read it.
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Mapping
+from dataclasses import dataclass, fields
+
+from manyquad.evaluation.numpy_control import F_MAX_HZ, F_MIN_HZ
+
+METADATA_PREFIX = "manyquad.cpg."
+"""ONNX metadata keys under which ``manyquad export`` records the fields that differ from the paper's CPG
+(``manyquad.cpg.frequency_tau_s`` etc.); the deployment controller reads them back (:meth:`CpgConfig.from_metadata`)."""
+
+
+@dataclass(kw_only=True, frozen=True)
+class CpgConfig:
+    """Between the policy's CPG commands and the oscillators. Every field at its default: the paper's CPG bit for
+    bit."""
+
+    frequency_tau_s: float = 0.0
+    """Time constant [s] of a first-order low-pass filter on each leg's frequency command, applied once per control
+    step (``kernels/cpg.py``, ``low_pass_command``: ``f += (1 - exp(-control_dt / tau)) (f_cmd - f)``); the
+    oscillator runs at, and the observation's ``cpg_omega`` shows, the filtered frequency. 0: off (the command
+    itself). A reset starts it at 0 Hz, the command at rest. Without it the trained policies switch each leg between
+    0 and 5 Hz from one step to the next; with ``tau`` the policy cannot stop a leg running at ``f`` before its phase
+    has advanced another ``2 pi f tau``."""
+
+    amplitude_tau_s: float = 0.0
+    """Time constant [s] of the same filter on each leg's amplitude command mu (``mu += gain (mu_cmd - mu)``), once
+    per control step; r then converges to the filtered mu. 0: off. A reset starts it at ``MU_MIN``, the command at
+    rest. With the frequency filter alone the trained policy moves its modulation to the amplitude and swings mu
+    between its bounds within a stride (docs/results.md, "The filter trained in")."""
+
+    frequency_min_hz: float = F_MIN_HZ
+    """Lowest frequency command [Hz]: the action's frequency entry in [-1, 1] maps onto [frequency_min_hz, 5 Hz]
+    (``kernels/cpg.py``, ``action_to_cpg_command``). The paper's 0 lets a policy stop its oscillators and stand;
+    the commanded CPU runs learned exactly that, under every command (docs/results.md, "Five CPU runs of
+    omni_cpu"). Above 0 every leg keeps stepping, and a zero command means stepping in place."""
+
+    def __post_init__(self):
+        def finite(value) -> bool:
+            return isinstance(value, (int, float)) and not isinstance(value, bool) and math.isfinite(value)
+
+        for name in ("frequency_tau_s", "amplitude_tau_s"):
+            tau = getattr(self, name)
+            if not finite(tau) or tau < 0.0:
+                raise ValueError(f"CpgConfig.{name} must be finite and >= 0 s (0: off), got {tau!r}")
+        f_min = self.frequency_min_hz
+        if not finite(f_min) or not F_MIN_HZ <= f_min < F_MAX_HZ:
+            raise ValueError(
+                f"CpgConfig.frequency_min_hz must lie in [{F_MIN_HZ}, {F_MAX_HZ}) Hz (the frequency command's range),"
+                f" got {f_min!r}"
+            )
+
+    def to_metadata(self) -> dict[str, str]:
+        """The fields that differ from their defaults, as ``{METADATA_PREFIX + name: repr(value)}`` (empty for the
+        paper's CPG)."""
+        default = CpgConfig()
+        return {
+            METADATA_PREFIX + f.name: repr(float(getattr(self, f.name)))
+            for f in fields(self)
+            if getattr(self, f.name) != getattr(default, f.name)
+        }
+
+    @classmethod
+    def from_metadata(cls, metadata: Mapping[str, str], source: str = "metadata") -> CpgConfig:
+        """Inverse of :meth:`to_metadata`: fields absent from ``metadata`` keep their defaults; other keys are
+        ignored. A value that is not a number raises ``ValueError`` naming the key and ``source``."""
+        values = {}
+        for f in fields(cls):
+            key = METADATA_PREFIX + f.name
+            if key in metadata:
+                try:
+                    values[f.name] = float(metadata[key])
+                except ValueError:
+                    raise ValueError(f"{source}: {key} must be a number, got {metadata[key]!r}") from None
+        return cls(**values)
