@@ -8,7 +8,7 @@ import pytest
 from training_helpers import run_cli
 
 from manyquad.cli import main
-from manyquad.training.curves import read_curves, robot_velocity_spread, smooth
+from manyquad.training.curves import read_curves, robot_spread, smooth
 
 
 def test_curves_of_the_quick_run_have_one_point_per_iteration_per_robot(quick_run, env_factory, tmp_path):
@@ -40,7 +40,7 @@ def test_curves_of_a_folder_that_is_not_a_run_is_a_clear_error(tmp_path):
 def test_curves_of_two_runs_compare_their_mean_and_slowest_robot(quick_run, tmp_path):
     run, _ = quick_run
     curves = read_curves(run)
-    mean, slowest = robot_velocity_spread(curves, window=1)
+    mean, slowest = robot_spread(curves, "forward_velocity", window=1)
     velocities = np.stack([s["forward_velocity"] for s in curves.robots.values()])
     np.testing.assert_allclose(mean, velocities.mean(axis=0), rtol=1e-6)
     np.testing.assert_allclose(slowest, velocities.min(axis=0), rtol=1e-6)
@@ -48,3 +48,15 @@ def test_curves_of_two_runs_compare_their_mean_and_slowest_robot(quick_run, tmp_
     out = run_cli(["curves", run, other, "-o", tmp_path / "compare.png", "--window", 1])
     assert (tmp_path / "compare.png").read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
     assert out.count(f"mean {mean[-1]:+.2f} m/s, slowest {slowest[-1]:+.2f} m/s") == 2
+
+
+def test_a_comparison_of_runs_with_and_without_commands_is_an_error_naming_them():
+    from manyquad.training.curves import RunCurves, compared_statistic
+
+    samples = np.array([100, 200])
+    forward = RunCurves(samples, {"a1": {"forward_velocity": np.ones(2), "fall_rate": np.zeros(2)}})
+    commanded = RunCurves(samples, {"a1": {"lin_vel_error": np.ones(2), "yaw_rate_error": np.ones(2)}})
+    assert compared_statistic({"p": forward, "q": forward}) == "forward_velocity"
+    assert compared_statistic({"o": commanded, "w": commanded}) == "lin_vel_error"
+    with pytest.raises(ValueError, match=r"with velocity commands \(omni\) and without \(paper, fast\)"):
+        compared_statistic({"paper": forward, "omni": commanded, "fast": forward})

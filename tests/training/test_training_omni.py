@@ -2,6 +2,7 @@
 checkpoint rebuilds an actor of the right size: ``omni_cpu.toml`` with two robots, one env each, a few iterations."""
 
 import re
+import shutil
 
 import numpy as np
 import torch
@@ -9,7 +10,7 @@ from training_helpers import CONFIG_DIR, run_cli
 
 from manyquad.envs import ManyQuadrupedEnv
 from manyquad.training.checkpoint import list_checkpoints
-from manyquad.training.curves import plotted_statistics, read_curves
+from manyquad.training.curves import plotted_statistics, read_curves, robot_spread
 from manyquad.training.policy_file import build_actor, evaluation_env_config, load_policy_checkpoint
 
 
@@ -37,8 +38,18 @@ def test_omni_trains_three_iterations_and_its_checkpoint_plays(tmp_path):
     curves = read_curves(tmp_path / "run")
     assert [stat for stat, _ in plotted_statistics(curves)][:2] == ["lin_vel_error", "yaw_rate_error"]
     assert all(np.isfinite(curves.robots[name]["lin_vel_error"]).all() for name in ("a1", "dog1"))
-    run_cli(["curves", tmp_path / "run", "-o", tmp_path / "curves.png"])
+    out = run_cli(["curves", tmp_path / "run", "-o", tmp_path / "curves.png", "--window", 1])
     assert (tmp_path / "curves.png").read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
+    a1_error = curves.robots["a1"]["lin_vel_error"][-1]
+    assert f"a1             err_v {a1_error:.2f} m/s" in out and "v_x" not in out
+    # Two commanded runs compare by their tracking errors: the mean over the robots and the worst robot.
+    other = shutil.copytree(tmp_path / "run", tmp_path / "other", ignore=shutil.ignore_patterns("*.pt"))
+    mean, worst = robot_spread(curves, "lin_vel_error", window=1)
+    errors = np.stack([curves.robots[name]["lin_vel_error"] for name in curves.robots])
+    np.testing.assert_allclose((mean, worst), (errors.mean(axis=0), errors.max(axis=0)), rtol=1e-6)
+    out = run_cli(["curves", tmp_path / "run", other, "-o", tmp_path / "compare.png", "--window", 1])
+    assert out.count(f"mean {mean[-1]:+.2f} m/s, worst {worst[-1]:+.2f} m/s") == 2
+    assert "linear tracking error of 2 runs" in out
     (checkpoint,) = list_checkpoints(tmp_path / "run")[-1:]
     state, cfg = load_policy_checkpoint(checkpoint, "cpu")
     assert cfg.env.steering and cfg.env.commands.enabled and state["infos"]["num_actions"] == 16

@@ -292,7 +292,15 @@ def _play_commands(args: argparse.Namespace, robots: list[str] | None, commanded
 
 
 def _curves(args: argparse.Namespace) -> int:
-    from manyquad.training.curves import plot_comparison, plot_curves, read_curves, robot_velocity_spread, smooth
+    from manyquad.training.curves import (
+        COMPARED,
+        compared_statistic,
+        plot_comparison,
+        plot_curves,
+        read_curves,
+        robot_spread,
+        smooth,
+    )
 
     if args.window < 1:
         raise SystemExit(f"curves: --window must be >= 1, got {args.window}")
@@ -305,11 +313,16 @@ def _curves(args: argparse.Namespace) -> int:
     if len(runs) > 1:
         if args.json:
             raise SystemExit("curves: --json is for one run")
+        try:
+            stat = compared_statistic(runs)
+        except ValueError as exc:
+            raise SystemExit(f"curves: {exc}") from None
         path = plot_comparison(runs, args.out, window=args.window)
-        print(f"{path}: forward velocity of {len(runs)} runs (last {args.window} iterations)")
+        label_y, worst = COMPARED[stat][:2]
+        print(f"{path}: {label_y.split(' [')[0]} of {len(runs)} runs (last {args.window} iterations)")
         for label, curves in runs.items():
-            mean, slowest = robot_velocity_spread(curves, args.window)
-            summary = f"mean {mean[-1]:+.2f} m/s, slowest {slowest[-1]:+.2f} m/s"
+            mean, extreme = robot_spread(curves, stat, args.window)
+            summary = f"mean {mean[-1]:+.2f} m/s, {worst.split()[0]} {extreme[-1]:+.2f} m/s"
             print(f"  {label}: {curves.samples[-1]:,} samples, {summary}")
         return 0
     curves = next(iter(runs.values()))
@@ -320,9 +333,12 @@ def _curves(args: argparse.Namespace) -> int:
     }
     print(f"{path}: {len(curves.samples)} iterations, {curves.samples[-1]:,} samples, {len(last)} robots")
     for name, stats in last.items():
-        print(
-            f"  {name:14s} v_x {stats.get('forward_velocity', float('nan')):+.2f} m/s (last {args.window} iterations)"
-        )
+        nan = float("nan")
+        if "lin_vel_error" in stats:  # velocity commands: the forward velocity averages to about 0
+            figures = f"err_v {stats['lin_vel_error']:.2f} m/s, err_yaw {stats.get('yaw_rate_error', nan):.2f} rad/s"
+        else:
+            figures = f"v_x {stats.get('forward_velocity', nan):+.2f} m/s"
+        print(f"  {name:14s} {figures} (last {args.window} iterations)")
     if args.json:
         args.json.write_text(json.dumps({"samples": int(curves.samples[-1]), "robots": last}, indent=2) + "\n")
     return 0

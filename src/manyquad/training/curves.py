@@ -114,28 +114,53 @@ def plot_curves(curves: RunCurves, path: str | Path, window: int = 10) -> Path:
     return path
 
 
-def robot_velocity_spread(curves: RunCurves, window: int) -> tuple[np.ndarray, np.ndarray]:
-    """Per logged iteration, the smoothed forward velocity averaged over the robots and its minimum over them."""
-    per_robot = np.stack([smooth(s["forward_velocity"], window) for s in curves.robots.values()])
-    return np.nanmean(per_robot, axis=0), np.nanmin(per_robot, axis=0)
+COMPARED = {
+    "forward_velocity": ("forward velocity [m/s]", "slowest robot", np.nanmin),
+    "lin_vel_error": ("linear tracking error [m/s]", "worst robot", np.nanmax),
+}
+"""The statistic :func:`plot_comparison` compares -> (axis label, what the dashed line is, how it is picked over
+the robots): the forward velocity for the paper's task, the tracking error for runs with velocity commands."""
+
+
+def compared_statistic(runs: dict[str, RunCurves]) -> str:
+    """``lin_vel_error`` if every run logged it (runs with velocity commands), ``forward_velocity`` if none did;
+    ``ValueError`` naming the runs for a mix (a forward velocity and a tracking error do not share an axis)."""
+    commanded = {label: plotted_statistics(curves) is COMMANDED_PLOTTED for label, curves in runs.items()}
+    if all(commanded.values()):
+        return "lin_vel_error"
+    if not any(commanded.values()):
+        return "forward_velocity"
+    with_commands = ", ".join(label for label, c in commanded.items() if c)
+    without = ", ".join(label for label, c in commanded.items() if not c)
+    raise ValueError(f"cannot compare runs with velocity commands ({with_commands}) and without ({without})")
+
+
+def robot_spread(curves: RunCurves, stat: str, window: int) -> tuple[np.ndarray, np.ndarray]:
+    """Per logged iteration, the smoothed ``stat`` (a key of :data:`COMPARED`) averaged over the robots and its
+    worst over them (the slowest robot's velocity, the largest tracking error)."""
+    per_robot = np.stack([smooth(s[stat], window) for s in curves.robots.values()])
+    return np.nanmean(per_robot, axis=0), COMPARED[stat][2](per_robot, axis=0)
 
 
 def plot_comparison(runs: dict[str, RunCurves], path: str | Path, window: int = 10) -> Path:
-    """One line pair per run: mean forward velocity over the robots (solid), slowest robot (dashed)."""
+    """One line pair per run: the mean over the robots (solid) and the worst robot (dashed) of the forward velocity,
+    or of the linear tracking error for runs with velocity commands (:func:`compared_statistic`)."""
     from manyquad.plotting import pyplot
 
+    stat = compared_statistic(runs)
+    label_y, worst, _ = COMPARED[stat]
     plt = pyplot()
     fig, ax = plt.subplots(figsize=(8.0, 4.8))
     for i, (label, curves) in enumerate(runs.items()):
-        mean, slowest = robot_velocity_spread(curves, window)
+        mean, extreme = robot_spread(curves, stat, window)
         color = plt.get_cmap("tab10")(i % 10)
         ax.plot(curves.samples / 1e6, mean, color=color, lw=1.6, label=f"{label}: mean over robots")
-        ax.plot(curves.samples / 1e6, slowest, color=color, lw=1.0, ls="--", label=f"{label}: slowest robot")
+        ax.plot(curves.samples / 1e6, extreme, color=color, lw=1.0, ls="--", label=f"{label}: {worst}")
     ax.set_xlabel("samples [millions]")
-    ax.set_ylabel("forward velocity [m/s]")
+    ax.set_ylabel(label_y)
     ax.grid(alpha=0.3)
     ax.legend(fontsize=8)
-    ax.set_title(f"training forward velocity (moving mean over {window} iterations)")
+    ax.set_title(f"training {label_y.split(' [')[0]} (moving mean over {window} iterations)")
     fig.tight_layout()
     path = Path(path)
     path.parent.mkdir(parents=True, exist_ok=True)
