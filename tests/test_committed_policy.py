@@ -5,7 +5,8 @@ The GPU-trained ones (``paper_h200.pt``, ``paper_h200_0144a77.pt``, ``fast_h200.
 an H200, docs/results.md) see the paper's observation. ``smooth_cpu.pt`` (issue 14) sees the heading and was trained
 with the low-pass filter on the CPG frequency command, which its config carries into play. ``heldout_cpu.pt``
 (issue 17) sees the heading and was trained on the paper's 13 robots, without HyQ, Dog3 and B1.
-``smooth_amplitude_cpu.pt`` (issue 14) adds the filter on the amplitude command.
+``smooth_amplitude_cpu.pt`` (issue 14) adds the filter on the amplitude command. ``omni_cpu.pt`` (issue 15) takes
+velocity commands, steers each leg's stride and runs its oscillators at 1 Hz or more (``[env.cpg] frequency_min_hz``).
 """
 
 import math
@@ -25,6 +26,7 @@ PAPER_POLICY = POLICIES / "paper_h200.pt"
 SMOOTH_POLICY = POLICIES / "smooth_cpu.pt"
 HELDOUT_POLICY = POLICIES / "heldout_cpu.pt"
 SMOOTH_AMPLITUDE_POLICY = POLICIES / "smooth_amplitude_cpu.pt"
+OMNI_POLICY = POLICIES / "omni_cpu.pt"
 HELD_OUT = ("b1", "dog3", "hyq")
 """The paper's held-out robots (its Section V-B)."""
 OBSERVATION_SIZE = {
@@ -36,6 +38,7 @@ OBSERVATION_SIZE = {
     SMOOTH_POLICY: 55,
     HELDOUT_POLICY: 55,
     SMOOTH_AMPLITUDE_POLICY: 55,
+    OMNI_POLICY: 64,  # the paper's 53 with 16 previous actions (61), then the command (3)
 }
 
 
@@ -115,3 +118,23 @@ def test_the_amplitude_filtered_policy_keeps_both_cpg_commands_steady_on_dog2():
     (row,) = result.rows
     assert row["falls"] == 0 and row["forward_velocity"] > 1.2, row
     assert row["cpg_frequency_hz"]["std"] < 0.5 and row["cpg_amplitude"]["std"] < 0.5, row
+
+
+def test_the_omni_policy_walks_forward_sideways_and_turns_on_command():
+    # docs/results.md (issue 15). Standing still would give errors equal to the commands (0.6 m/s, 0.3 m/s, 0.5 rad/s).
+    from manyquad.evaluation.command_play import CommandPlan, play_commands
+    from manyquad.evaluation.commands import CommandSegment
+
+    state = torch.load(OMNI_POLICY, map_location="cpu", weights_only=False)
+    env = state["infos"]["train_config"]["env"]
+    assert env["steering"] and env["commands"]["enabled"] and env["cpg"]["frequency_min_hz"] == 1.0
+    rows = {}
+    for robot, command in (("aliengo", (0.6, 0.0, 0.0)), ("anymal_c", (0.0, 0.3, 0.0)), ("dog3", (0.0, 0.0, 0.5))):
+        plan = CommandPlan("fixed", [CommandSegment(4.0, command)], source=str(command))
+        (row,) = play_commands(OMNI_POLICY, plan, robots=[robot], seconds=4.0, envs_per_robot=1).rows
+        assert row["falls"] == 0, row
+        rows[robot] = row
+    forward, sideways, turning = rows["aliengo"], rows["anymal_c"], rows["dog3"]
+    assert forward["forward_velocity"] > 0.4 and forward["tracking_error"] < 0.35, forward
+    assert sideways["lateral_velocity"] > 0.15 and sideways["tracking_error"] < 0.2, sideways
+    assert turning["yaw_rate"] > 0.25 and turning["yaw_rate_error"] < 0.3 and turning["speed"] < 0.2, turning

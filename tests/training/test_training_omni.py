@@ -48,7 +48,7 @@ def test_omni_trains_three_iterations_and_its_checkpoint_plays(tmp_path):
     errors = np.stack([curves.robots[name]["lin_vel_error"] for name in curves.robots])
     np.testing.assert_allclose((mean, worst), (errors.mean(axis=0), errors.max(axis=0)), rtol=1e-6)
     out = run_cli(["curves", tmp_path / "run", other, "-o", tmp_path / "compare.png", "--window", 1])
-    assert out.count(f"mean {mean[-1]:+.2f} m/s, worst {worst[-1]:+.2f} m/s") == 2
+    assert out.count(f"mean {mean[-1]:.2f} m/s, worst {worst[-1]:.2f} m/s") == 2
     assert "linear tracking error of 2 runs" in out
     (checkpoint,) = list_checkpoints(tmp_path / "run")[-1:]
     state, cfg = load_policy_checkpoint(checkpoint, "cpu")

@@ -322,7 +322,8 @@ def _curves(args: argparse.Namespace) -> int:
         print(f"{path}: {label_y.split(' [')[0]} of {len(runs)} runs (last {args.window} iterations)")
         for label, curves in runs.items():
             mean, extreme = robot_spread(curves, stat, args.window)
-            summary = f"mean {mean[-1]:+.2f} m/s, {worst.split()[0]} {extreme[-1]:+.2f} m/s"
+            sign = "+" if stat == "forward_velocity" else ""  # a velocity has a sign, an error does not
+            summary = f"mean {mean[-1]:{sign}.2f} m/s, {worst.split()[0]} {extreme[-1]:{sign}.2f} m/s"
             print(f"  {label}: {curves.samples[-1]:,} samples, {summary}")
         return 0
     curves = next(iter(runs.values()))
