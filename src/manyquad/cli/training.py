@@ -318,12 +318,12 @@ def _curves(args: argparse.Namespace) -> int:
         except ValueError as exc:
             raise SystemExit(f"curves: {exc}") from None
         path = plot_comparison(runs, args.out, window=args.window)
-        label_y, worst = COMPARED[stat][:2]
-        print(f"{path}: {label_y.split(' [')[0]} of {len(runs)} runs (last {args.window} iterations)")
+        shown = COMPARED[stat]
+        print(f"{path}: {shown.title} of {len(runs)} runs (last {args.window} iterations)")
         for label, curves in runs.items():
             mean, extreme = robot_spread(curves, stat, args.window)
             sign = "+" if stat == "forward_velocity" else ""  # a velocity has a sign, an error does not
-            summary = f"mean {mean[-1]:{sign}.2f} m/s, {worst.split()[0]} {extreme[-1]:{sign}.2f} m/s"
+            summary = f"mean {mean[-1]:{sign}.2f} m/s, {shown.worst} {extreme[-1]:{sign}.2f} m/s"
             print(f"  {label}: {curves.samples[-1]:,} samples, {summary}")
         return 0
     curves = next(iter(runs.values()))

@@ -119,10 +119,6 @@ class DeploymentController:
         recorded = self.session.get_modelmeta().custom_metadata_map
         self.cpg = cpg if cpg is not None else CpgConfig.from_metadata(recorded, source=str(onnx_path))
         """The CPG filters and frequency floor this controller applies."""
-        self.frequency_tau_s = self.cpg.frequency_tau_s
-        """The frequency filter's time constant [s] (0: none)."""
-        self.amplitude_tau_s = self.cpg.amplitude_tau_s
-        """The amplitude filter's time constant [s] (0: none)."""
         self.frequency_gain = nc.low_pass_gain(self.dt * self.decimation, self.frequency_tau_s)
         """The frequency filter's gain per policy step (1: no filter)."""
         self.amplitude_gain = nc.low_pass_gain(self.dt * self.decimation, self.amplitude_tau_s)
@@ -229,6 +225,16 @@ class DeploymentController:
         """The raw action (8,) or (16,) of the ONNX policy for one observation (float32 inside the network)."""
         x = observation.astype(np.float32).reshape(1, -1)
         return self._array(self.session.run(None, {self.input_name: x})[0][0])
+
+    @property
+    def frequency_tau_s(self) -> float:
+        """The frequency filter's time constant [s] (0: none; ``cpg.frequency_tau_s``)."""
+        return self.cpg.frequency_tau_s
+
+    @property
+    def amplitude_tau_s(self) -> float:
+        """The amplitude filter's time constant [s] (0: none; ``cpg.amplitude_tau_s``)."""
+        return self.cpg.amplitude_tau_s
 
     @staticmethod
     def _filtered(state: np.ndarray, command: np.ndarray, gain: float) -> np.ndarray:

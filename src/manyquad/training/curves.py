@@ -9,8 +9,10 @@ from the run's ``config.json``).
 from __future__ import annotations
 
 import json
+from collections.abc import Callable
 from dataclasses import dataclass
 from pathlib import Path
+from typing import NamedTuple
 
 import numpy as np
 
@@ -114,12 +116,23 @@ def plot_curves(curves: RunCurves, path: str | Path, window: int = 10) -> Path:
     return path
 
 
+class Compared(NamedTuple):
+    """How :func:`plot_comparison` shows one statistic."""
+
+    title: str
+    """What it is, in words (the plot's title, the command's summary)."""
+    axis_label: str
+    worst: str
+    """What the dashed line is: the worst robot, picked over the robots by ``pick``."""
+    pick: Callable[..., np.ndarray]
+
+
 COMPARED = {
-    "forward_velocity": ("forward velocity [m/s]", "slowest robot", np.nanmin),
-    "lin_vel_error": ("linear tracking error [m/s]", "worst robot", np.nanmax),
+    "forward_velocity": Compared("forward velocity", "forward velocity [m/s]", "slowest", np.nanmin),
+    "lin_vel_error": Compared("linear tracking error", "linear tracking error [m/s]", "worst", np.nanmax),
 }
-"""The statistic :func:`plot_comparison` compares -> (axis label, what the dashed line is, how it is picked over
-the robots): the forward velocity for the paper's task, the tracking error for runs with velocity commands."""
+"""The statistics :func:`plot_comparison` compares: the forward velocity for the paper's task, the tracking error
+for runs with velocity commands."""
 
 
 def compared_statistic(runs: dict[str, RunCurves]) -> str:
@@ -139,7 +152,7 @@ def robot_spread(curves: RunCurves, stat: str, window: int) -> tuple[np.ndarray,
     """Per logged iteration, the smoothed ``stat`` (a key of :data:`COMPARED`) averaged over the robots and its
     worst over them (the slowest robot's velocity, the largest tracking error)."""
     per_robot = np.stack([smooth(s[stat], window) for s in curves.robots.values()])
-    return np.nanmean(per_robot, axis=0), COMPARED[stat][2](per_robot, axis=0)
+    return np.nanmean(per_robot, axis=0), COMPARED[stat].pick(per_robot, axis=0)
 
 
 def plot_comparison(runs: dict[str, RunCurves], path: str | Path, window: int = 10) -> Path:
@@ -148,19 +161,19 @@ def plot_comparison(runs: dict[str, RunCurves], path: str | Path, window: int = 
     from manyquad.plotting import pyplot
 
     stat = compared_statistic(runs)
-    label_y, worst, _ = COMPARED[stat]
+    shown = COMPARED[stat]
     plt = pyplot()
     fig, ax = plt.subplots(figsize=(8.0, 4.8))
     for i, (label, curves) in enumerate(runs.items()):
         mean, extreme = robot_spread(curves, stat, window)
         color = plt.get_cmap("tab10")(i % 10)
         ax.plot(curves.samples / 1e6, mean, color=color, lw=1.6, label=f"{label}: mean over robots")
-        ax.plot(curves.samples / 1e6, extreme, color=color, lw=1.0, ls="--", label=f"{label}: {worst}")
+        ax.plot(curves.samples / 1e6, extreme, color=color, lw=1.0, ls="--", label=f"{label}: {shown.worst} robot")
     ax.set_xlabel("samples [millions]")
-    ax.set_ylabel(label_y)
+    ax.set_ylabel(shown.axis_label)
     ax.grid(alpha=0.3)
     ax.legend(fontsize=8)
-    ax.set_title(f"training {label_y.split(' [')[0]} (moving mean over {window} iterations)")
+    ax.set_title(f"training {shown.title} (moving mean over {window} iterations)")
     fig.tight_layout()
     path = Path(path)
     path.parent.mkdir(parents=True, exist_ok=True)
