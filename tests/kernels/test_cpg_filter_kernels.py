@@ -1,5 +1,6 @@
 """The CPG command filter (``kernels/cpg.py``: ``low_pass_gain``, ``low_pass_command``) against float64 numpy."""
 
+import decimal
 import math
 
 import numpy as np
@@ -20,7 +21,9 @@ def _arr(x: np.ndarray, device: str) -> wp.array:
 def test_gain_is_the_exact_discretization(rng):
     for _ in range(20):
         dt, tau = rng.gen.uniform(1e-4, 0.05), rng.gen.uniform(1e-3, 5.0)
-        assert cpg.low_pass_gain(dt, tau) == pytest.approx(1.0 - np.exp(-dt / tau), rel=1e-12, abs=0.0), rng.msg
+        # The reference in 40 decimal digits: 1 - np.exp(-x) itself loses ~1e-12 relative for x ~ 1e-5.
+        exact = float(1 - (-decimal.Decimal(dt) / decimal.Decimal(tau)).exp(decimal.Context(prec=40)))
+        assert cpg.low_pass_gain(dt, tau) == pytest.approx(exact, rel=1e-12, abs=0.0), rng.msg
     assert cpg.low_pass_gain(0.01, 0.0) == 1.0  # off: the command itself
     assert cpg.low_pass_gain(0.01, 1e-9) == 1.0  # a tiny tau passes the command through, without a NaN
     for dt, tau in ((0.01, -0.1), (0.01, math.nan), (0.01, math.inf), (0.0, 0.1)):
