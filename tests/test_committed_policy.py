@@ -7,6 +7,8 @@ with the low-pass filter on the CPG frequency command, which its config carries 
 (issue 17) sees the heading and was trained on the paper's 13 robots, without HyQ, Dog3 and B1.
 ``smooth_amplitude_cpu.pt`` (issue 14) adds the filter on the amplitude command. ``omni_cpu.pt`` (issue 15) takes
 velocity commands, steers each leg's stride and runs its oscillators at 1 Hz or more (``[env.cpg] frequency_min_hz``).
+The GPU-trained ``heldout_h200.pt`` (13 robots), ``hardware_h200.pt`` (A1 and Go1 at v_max 1 m/s, issue 17) and
+``omni_h200.pt`` (issue 15) see the paper's observation (the omni one with its commands), like ``fast_h200.pt``.
 """
 
 import math
@@ -27,6 +29,9 @@ SMOOTH_POLICY = POLICIES / "smooth_cpu.pt"
 HELDOUT_POLICY = POLICIES / "heldout_cpu.pt"
 SMOOTH_AMPLITUDE_POLICY = POLICIES / "smooth_amplitude_cpu.pt"
 OMNI_POLICY = POLICIES / "omni_cpu.pt"
+HELDOUT_GPU_POLICY = POLICIES / "heldout_h200.pt"
+HARDWARE_POLICY = POLICIES / "hardware_h200.pt"
+OMNI_GPU_POLICY = POLICIES / "omni_h200.pt"
 HELD_OUT = ("b1", "dog3", "hyq")
 """The paper's held-out robots (its Section V-B)."""
 OBSERVATION_SIZE = {
@@ -39,7 +44,12 @@ OBSERVATION_SIZE = {
     HELDOUT_POLICY: 55,
     SMOOTH_AMPLITUDE_POLICY: 55,
     OMNI_POLICY: 64,  # the paper's 53 with 16 previous actions (61), then the command (3)
+    HELDOUT_GPU_POLICY: 53,
+    HARDWARE_POLICY: 53,
+    OMNI_GPU_POLICY: 64,
 }
+TRAINED_ON = {HELDOUT_POLICY: 13, HELDOUT_GPU_POLICY: 13, HARDWARE_POLICY: 2}
+"""How many robots a policy was trained on, where not all 16."""
 
 
 @pytest.mark.parametrize("policy", OBSERVATION_SIZE, ids=lambda p: p.stem)
@@ -49,8 +59,8 @@ def test_committed_policy_is_the_actor_alone_for_this_observation(policy):
     assert "optimizer_state_dict" not in state and "critic_state_dict" not in state
     assert state["infos"]["obs_version"] == OBS_VERSION
     trained_on = set(state["infos"]["robot_names"])
-    assert len(trained_on) == (13 if policy == HELDOUT_POLICY else 16)
-    assert trained_on.isdisjoint(HELD_OUT) == (policy == HELDOUT_POLICY)
+    assert len(trained_on) == TRAINED_ON.get(policy, 16)
+    assert trained_on.isdisjoint(HELD_OUT) == (policy in (HELDOUT_POLICY, HELDOUT_GPU_POLICY, HARDWARE_POLICY))
     assert state["infos"]["obs_dims"]["policy"] == OBSERVATION_SIZE[policy]
     observes_heading = state["infos"]["train_config"]["env"].get("observe_heading", False)  # absent: before it existed
     assert observes_heading == (OBSERVATION_SIZE[policy] == 55)
@@ -138,3 +148,40 @@ def test_the_omni_policy_walks_forward_sideways_and_turns_on_command():
     assert forward["forward_velocity"] > 0.4 and forward["tracking_error"] < 0.35, forward
     assert sideways["lateral_velocity"] > 0.15 and sideways["tracking_error"] < 0.2, sideways
     assert turning["yaw_rate"] > 0.25 and turning["yaw_rate_error"] < 0.3 and turning["speed"] < 0.2, turning
+
+
+def test_the_gpu_heldout_policy_walks_b1_which_it_never_saw():
+    # docs/results.md (issue 17), "Held-out robots with the GPU policy".
+    state = torch.load(HELDOUT_GPU_POLICY, map_location="cpu", weights_only=False)
+    assert state["infos"]["train_config"]["runner"]["total_samples"] == 1.4e8
+    (row,) = play(HELDOUT_GPU_POLICY, robots=["b1"], seconds=4.0)
+    assert row["falls"] == 0 and row["forward_velocity"] > 1.0, row
+
+
+def test_the_hardware_policy_walks_a1_at_its_one_metre_per_second():
+    # docs/results.md (issue 17), "Payload": unloaded A1 1.26 m/s over 8 envs x 20 s, with v_max = 1 m/s.
+    state = torch.load(HARDWARE_POLICY, map_location="cpu", weights_only=False)
+    assert state["infos"]["train_config"]["env"]["v_max"] == 1.0
+    assert sorted(state["infos"]["robot_names"]) == ["a1", "go1"]
+    (row,) = play(HARDWARE_POLICY, robots=["a1"], seconds=4.0)
+    assert row["falls"] == 0 and 0.8 < row["forward_velocity"] < 1.6, row
+
+
+def test_the_gpu_omni_policy_follows_forward_sideways_and_turning_commands():
+    # docs/results.md (issue 15), "The GPU omni policy".
+    from manyquad.evaluation.command_play import CommandPlan, play_commands
+    from manyquad.evaluation.commands import CommandSegment
+
+    state = torch.load(OMNI_GPU_POLICY, map_location="cpu", weights_only=False)
+    env = state["infos"]["train_config"]["env"]
+    assert env["steering"] and env["commands"]["enabled"] and env["cpg"]["frequency_min_hz"] == 1.0
+    rows = {}
+    for robot, command in (("go1", (1.0, 0.0, 0.0)), ("spot", (0.0, -0.4, 0.0)), ("dog2", (0.0, 0.0, -0.8))):
+        plan = CommandPlan("fixed", [CommandSegment(4.0, command)], source=str(command))
+        (row,) = play_commands(OMNI_GPU_POLICY, plan, robots=[robot], seconds=4.0, envs_per_robot=1).rows
+        assert row["falls"] == 0, row
+        rows[robot] = row
+    forward, sideways, turning = rows["go1"], rows["spot"], rows["dog2"]
+    assert forward["forward_velocity"] > 0.7 and forward["tracking_error"] < 0.3, forward
+    assert sideways["lateral_velocity"] < -0.25 and sideways["tracking_error"] < 0.2, sideways
+    assert turning["yaw_rate"] < -0.5 and turning["yaw_rate_error"] < 0.3 and turning["speed"] < 0.2, turning
