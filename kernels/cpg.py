@@ -7,7 +7,8 @@ One oscillator per leg, no coupling (DESIGN.md, "Rhythm generator"):
 The policy's amplitude and frequency entries per world (``kernels/action_layout.py``: the paper's 8 actions
 ``[mu_FL, mu_FR, mu_HL, mu_HR, f_FL, f_FR, f_HL, f_HR]``, which later layouts extend) are clipped to [-1, 1] and
 mapped linearly to ``mu in [MU_MIN, MU_MAX]`` and ``f in [f_min, F_MAX_HZ]``, ``omega = 2 pi f`` (``f_min`` =
-``F_MIN_HZ`` = 0 in the paper; ``CpgConfig.frequency_min_hz`` raises it). Arrays are
+``F_MIN_HZ`` = 0 in the paper; ``CpgConfig.frequency_min_hz`` raises it, and ``stand_on_zero_command`` lowers it
+back to 0 under a zero velocity command). Arrays are
 world-major, legs ordered FL, FR, HL, HR.
 
 Optionally (issue 14, not in the paper) the frequency and the amplitude command each pass a first-order low-pass
@@ -82,8 +83,10 @@ def wrap_two_pi(x: float) -> float:
 def action_to_cpg_command(
     # Data in:
     action_in: wp.array2d[float],
+    velocity_command_in: wp.array2d[float],
     # In:
     f_min_hz: float,
+    stand_on_zero_command: int,
     # Data out:
     mu_out: wp.array2d[float],
     omega_out: wp.array2d[float],
@@ -91,20 +94,30 @@ def action_to_cpg_command(
     """Map the raw policy action to the oscillators' commands. Launch with ``dim = world_count``.
 
     ``mu = MU_MIN + (clip(a_leg, -1, 1) + 1) / 2 (MU_MAX - MU_MIN)`` [-],
-    ``omega = 2 pi (f_min_hz + (clip(a_4+leg, -1, 1) + 1) / 2 (F_MAX_HZ - f_min_hz))`` [rad/s].
+    ``omega = 2 pi (f_lo + (clip(a_4+leg, -1, 1) + 1) / 2 (F_MAX_HZ - f_lo))`` [rad/s], with ``f_lo = f_min_hz``,
+    or ``F_MIN_HZ`` where ``stand_on_zero_command`` is set and the world's velocity command is exactly zero.
 
     Args:
         action_in: raw policy output, shape (world_count, action size): ``[mu_FL, .., mu_HR, f_FL, .., f_HR, ..]``
             (the blocks at ``AMPLITUDE_OFFSET`` and ``FREQUENCY_OFFSET``; other blocks are not read here).
+        velocity_command_in: each world's velocity command (v_x, v_y, yaw rate), shape (world_count, 3); read only
+            with ``stand_on_zero_command``.
         f_min_hz: the lowest frequency command [Hz], in [F_MIN_HZ, F_MAX_HZ) (the paper's: F_MIN_HZ = 0;
             ``CpgConfig.frequency_min_hz``).
+        stand_on_zero_command: 1: lift the floor to F_MIN_HZ under a zero command, so that the legs can stop
+            (``CpgConfig.stand_on_zero_command``); 0: ``f_min_hz`` everywhere.
         mu_out: amplitude command mu, shape (world_count, 4) [-].
         omega_out: phase rate command, shape (world_count, 4) [rad/s].
     """
     worldid = wp.tid()
+    f_lo = f_min_hz
+    if stand_on_zero_command != 0:
+        v = velocity_command_in
+        if v[worldid, 0] == 0.0 and v[worldid, 1] == 0.0 and v[worldid, 2] == 0.0:
+            f_lo = F_MIN_HZ
     for legid in range(LEG_COUNT):
         mu_out[worldid, legid] = map_unit_interval(action_in[worldid, AMPLITUDE_OFFSET + legid], MU_MIN, MU_MAX)
-        f_hz = map_unit_interval(action_in[worldid, FREQUENCY_OFFSET + legid], f_min_hz, F_MAX_HZ)
+        f_hz = map_unit_interval(action_in[worldid, FREQUENCY_OFFSET + legid], f_lo, F_MAX_HZ)
         omega_out[worldid, legid] = TWO_PI * f_hz
 
 

@@ -8,7 +8,7 @@ import numpy as np
 import pytest
 import torch
 
-from manyquad.envs import CpgConfig, EnvConfig, ManyQuadrupedEnv, ResetConfig
+from manyquad.envs import CommandConfig, CpgConfig, EnvConfig, ManyQuadrupedEnv, ResetConfig
 from manyquad.training.config import ConfigError, config_from_dict
 
 ROBOTS = {"a1": 2, "dog1": 1}
@@ -143,3 +143,48 @@ def test_the_amplitude_filter_steps_mu_towards_its_command_and_a_reset_starts_it
         f_cmd = F_MAX_HZ * (np.clip(action[:, 4:8].numpy(), -1.0, 1.0) + 1.0) / 2.0
         np.testing.assert_allclose(metrics["cpg_frequency"].numpy()[~done], f_cmd[~done], atol=1e-5)
     assert env.captured and resets >= env.num_envs
+
+
+@pytest.mark.parametrize("bad", [1, "yes", None])
+def test_stand_on_zero_command_is_a_flag(bad):
+    with pytest.raises(ValueError, match=r"CpgConfig\.stand_on_zero_command must be true or false"):
+        CpgConfig(frequency_min_hz=1.0, stand_on_zero_command=bad)
+
+
+def test_stand_on_zero_command_needs_a_floor_and_commands():
+    with pytest.raises(ValueError, match=r"stand_on_zero_command lifts the frequency floor.*frequency_min_hz > 0"):
+        CpgConfig(stand_on_zero_command=True)
+    with pytest.raises(ValueError, match=r"EnvConfig\.cpg\.stand_on_zero_command .*set commands\.enabled"):
+        EnvConfig(robots={"a1": 1}, cpg=CpgConfig(frequency_min_hz=1.0, stand_on_zero_command=True))
+
+
+def test_the_stand_flag_round_trips_through_the_metadata_and_a_bad_flag_names_its_key():
+    cpg = CpgConfig(frequency_min_hz=1.0, stand_on_zero_command=True)
+    assert cpg.to_metadata()["manyquad.cpg.stand_on_zero_command"] == "1.0"
+    assert CpgConfig.from_metadata(cpg.to_metadata()) == cpg
+    with pytest.raises(ValueError, match=r"p\.onnx: manyquad\.cpg\.stand_on_zero_command must be 1\.0 or 0\.0"):
+        CpgConfig.from_metadata({**cpg.to_metadata(), "manyquad.cpg.stand_on_zero_command": "0.5"}, source="p.onnx")
+
+
+def test_a_zero_command_lifts_the_floor_only_for_its_own_envs_in_both_groups():
+    """Under ``stand_on_zero_command`` the bottom of the action's range is 0 Hz for an env commanded (0, 0, 0) and
+    the floor for every other; through the first step and a replay of the captured graph, both topology groups."""
+    f_min = 1.5
+    robots = {"a1": 2, "dog1": 2}
+    cfg = EnvConfig(
+        robots=robots,
+        seed=5,
+        commands=CommandConfig(enabled=True),
+        cpg=CpgConfig(frequency_min_hz=f_min, stand_on_zero_command=True),
+    )
+    env = ManyQuadrupedEnv(cfg)
+    command = torch.tensor([[0.0, 0.0, 0.0], [0.5, 0.0, 0.0]]).repeat(env.num_envs // 2, 1)  # each group: both
+    env.set_command(command)
+    action = torch.zeros(env.num_envs, env.num_actions)
+    action[:, 4:8] = torch.tensor([-1.0, 1.0, 0.0, -3.0])
+    standing = (command == 0.0).all(dim=1).numpy()
+    f_lo = np.where(standing, 0.0, f_min)[:, None]
+    want = np.concatenate([f_lo, np.full_like(f_lo, F_MAX_HZ), (f_lo + F_MAX_HZ) / 2.0, f_lo], axis=1)
+    for _ in range(2):
+        env.step(action)
+        np.testing.assert_allclose(env.metrics()["cpg_frequency"].numpy(), want, rtol=0.0, atol=1e-5)

@@ -233,3 +233,30 @@ def test_the_layout_follows_the_policy_s_sizes_and_the_command_is_observed_last(
         obs = controller.observe(sensors)
         assert obs.shape == (obs_dim,) and obs[-3:].tolist() == [0.5, -0.25, 0.75]
         assert obs[25 : 25 + action_dim].tolist() == controller.action.tolist()  # previous_action of 16 entries
+
+
+def test_the_deployed_stand_lifts_the_floor_only_under_a_zero_command(tmp_path):
+    """``CpgConfig.stand_on_zero_command``: a policy whose frequency actions are 0 (the middle of the range) runs at
+    2.5 Hz under a zero command (range [0, 5]) and at 3 Hz under any other (the floor's [1, 5])."""
+    from manyquad.envs import CpgConfig
+    from manyquad.robots.usd_reader import load_robot_usd, robot_usd_path
+
+    asset = load_robot_usd(robot_usd_path("a1"))
+    stand = CpgConfig(frequency_min_hz=1.0, stand_on_zero_command=True)
+    controller = DeploymentController(
+        asset.params, asset.geometry, _linear_policy(tmp_path / "p.onnx", 64, 16), cpg=stand
+    )
+    sensors = SensorReadings(
+        base_quat=np.array([0.0, 0.0, 0.0, 1.0]),
+        base_lin_vel_b=np.zeros(3),
+        base_ang_vel_b=np.zeros(3),
+        joint_q=np.zeros(12),
+        foot_contact=np.ones(4),
+    )
+    for command, f_hz in (((0.0, 0.0, 0.0), 2.5), ((0.0, 0.0, 0.3), 3.0), ((0.0, 0.0, 0.0), 2.5)):
+        controller.set_command(command)
+        for _ in range(controller.decimation):  # one policy step
+            controller.step(sensors)
+        np.testing.assert_allclose(controller.omega, 2.0 * np.pi * f_hz, rtol=1e-6, err_msg=str(command))
+    with pytest.raises(ValueError, match=r"p53\.onnx: cpg\.stand_on_zero_command needs a policy that observes"):
+        DeploymentController(asset.params, asset.geometry, _linear_policy(tmp_path / "p53.onnx", 53, 8), cpg=stand)

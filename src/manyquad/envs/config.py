@@ -255,6 +255,10 @@ class EnvConfig:
             needing = [term for term in COMMAND_TERMS if self.reward.weight(term) > 0.0]
             if needing:
                 raise ValueError(f"EnvConfig.reward: {', '.join(needing)} track a command: set commands.enabled")
+            if self.cpg.stand_on_zero_command:
+                raise ValueError(
+                    "EnvConfig.cpg.stand_on_zero_command acts under a zero velocity command: set commands.enabled"
+                )
         if self.episode_length_s < self.control_dt:
             raise ValueError(
                 f"EnvConfig.episode_length_s must be at least one control step, got {self.episode_length_s}"

@@ -161,6 +161,7 @@ class ManyQuadrupedEnv(VecEnv):
                 steering=cfg.steering,
                 cpg=cfg.cpg,
                 control_dt=cfg.control_dt,
+                velocity_command=self._command[rows],
             )
             stepper = GroupStepper(
                 g,

@@ -141,6 +141,8 @@ class DeploymentController:
                 f" this controller assembles {sizes} (the paper's, + heading 2, + command 3, + both)"
             )
         self.observes_heading, self.observes_command = OPTIONAL_BLOCKS[self.obs_dim - base]
+        if self.cpg.stand_on_zero_command and not self.observes_command:
+            raise ValueError(f"{onnx_path}: cpg.stand_on_zero_command needs a policy that observes a velocity command")
         self.command = self._array(np.zeros(COMMAND_OBS_DIM))
         """The velocity command the policy observes (v_x [m/s], v_y [m/s], yaw rate [rad/s]), heading frame."""
         self.reset(theta=initial_phase)
@@ -250,7 +252,9 @@ class DeploymentController:
         if self.step_count % self.decimation == 0:
             self.observation = self.observe(sensors)
             self.action = np.clip(self.policy(self.observation), -1.0, 1.0)  # as the env: the CPG's range
-            mu_cmd, omega_cmd = nc.action_to_cpg_command(self.action, self.cpg.frequency_min_hz)
+            mu_cmd, omega_cmd = nc.action_to_cpg_command(
+                self.action, self.cpg.frequency_min_hz, self.command, self.cpg.stand_on_zero_command
+            )
             self.omega = self._filtered(self.omega, omega_cmd, self.frequency_gain)
             self.mu = self._filtered(self.mu, mu_cmd, self.amplitude_gain)
             if self.steering:

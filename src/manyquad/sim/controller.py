@@ -35,6 +35,7 @@ class CpgController:
         steering: bool = False,
         cpg: CpgConfig | None = None,
         control_dt: float = 0.01,
+        velocity_command: wp.array | None = None,
     ):
         """``action``: a (worlds, actions) array the policy writes into (e.g. rows of the env's buffer); else owned.
 
@@ -45,11 +46,17 @@ class CpgController:
         ``cpg``: the CPG commands' low-pass filters, stepped once per control step of ``control_dt`` [s], and the
         frequency floor (``EnvConfig.cpg``); None: the paper's CPG (no filter: ``omega`` and ``mu`` are the
         commands themselves, the same launches).
+        ``velocity_command``: each world's velocity command, (worlds, 3) (e.g. rows of the env's buffer); needed by
+        ``cpg.stand_on_zero_command`` (a zero command lifts the frequency floor), else unread.
         """
         cpg = cpg if cpg is not None else CpgConfig()
         frequency_tau_s, amplitude_tau_s = cpg.frequency_tau_s, cpg.amplitude_tau_s
         self.frequency_min_hz = float(cpg.frequency_min_hz)
         """The lowest frequency command [Hz] (``CpgConfig.frequency_min_hz``)."""
+        self.stand_on_zero_command = int(cpg.stand_on_zero_command)
+        """1: a world whose velocity command is zero may command 0 Hz (``CpgConfig.stand_on_zero_command``)."""
+        if cpg.stand_on_zero_command and velocity_command is None:
+            raise ValueError("CpgController: cpg.stand_on_zero_command needs the velocity_command array")
         self.steering = steering
         self.action_dim = action_dim(action_layout(steering))
         self.group = group
@@ -91,6 +98,12 @@ class CpgController:
         self.action = action if action is not None else wp.zeros((worlds, actions), dtype=float, device=device)
         if self.action.shape != (worlds, actions):
             raise ValueError(f"action buffer must have shape {(worlds, actions)}, got {self.action.shape}")
+        if velocity_command is not None and velocity_command.shape != (worlds, 3):
+            raise ValueError(f"velocity_command must have shape {(worlds, 3)}, got {velocity_command.shape}")
+        self.velocity_command = (
+            velocity_command if velocity_command is not None else wp.zeros((worlds, 3), dtype=float, device=device)
+        )
+        """The velocity command per world (read by ``action_to_cpg_command`` only with the stand)."""
         self.mu = wp.full((worlds, LEG_COUNT), MU_MIN, dtype=float, device=device)
         """The amplitude the oscillators converge to: the command, or with its filter the filter's state (a reset sets
         MU_MIN)."""
@@ -123,7 +136,7 @@ class CpgController:
         wp.launch(
             action_to_cpg_command,
             dim=self.world_count,
-            inputs=[self.action, self.frequency_min_hz],
+            inputs=[self.action, self.velocity_command, self.frequency_min_hz, self.stand_on_zero_command],
             outputs=[mu_cmd, omega_cmd],
             device=device,
         )

@@ -8,6 +8,7 @@ from __future__ import annotations
 import math
 from collections.abc import Mapping
 from dataclasses import dataclass, fields
+from typing import Any
 
 from manyquad.evaluation.numpy_control import F_MAX_HZ, F_MIN_HZ
 
@@ -41,6 +42,12 @@ class CpgConfig:
     the commanded CPU runs learned exactly that, under every command (docs/results.md, "Five CPU runs of
     omni_cpu"). Above 0 every leg keeps stepping, and a zero command means stepping in place."""
 
+    stand_on_zero_command: bool = False
+    """With a floor (``frequency_min_hz`` > 0) and velocity commands: where an env's command is exactly (0, 0, 0),
+    its frequency command maps onto [0, 5 Hz] again, so that the policy can stop its legs and stand there, while
+    every other command keeps the floor (``kernels/cpg.py``, ``action_to_cpg_command``). Under the floor alone
+    the GPU omni policy steps in place and drifts at up to 0.09 m/s (docs/results.md, "The GPU run")."""
+
     def __post_init__(self):
         def finite(value) -> bool:
             return isinstance(value, (int, float)) and not isinstance(value, bool) and math.isfinite(value)
@@ -55,13 +62,22 @@ class CpgConfig:
                 f"CpgConfig.frequency_min_hz must lie in [{F_MIN_HZ}, {F_MAX_HZ}) Hz (the frequency command's range),"
                 f" got {f_min!r}"
             )
+        if not isinstance(self.stand_on_zero_command, bool):
+            raise ValueError(
+                f"CpgConfig.stand_on_zero_command must be true or false, got {self.stand_on_zero_command!r}"
+            )
+        if self.stand_on_zero_command and f_min == F_MIN_HZ:
+            raise ValueError(
+                "CpgConfig.stand_on_zero_command lifts the frequency floor under a zero command: it needs"
+                f" frequency_min_hz > {F_MIN_HZ} Hz, got {f_min!r}"
+            )
 
     def to_metadata(self) -> dict[str, str]:
         """The fields that differ from their defaults, as ``{METADATA_PREFIX + name: repr(value)}`` (empty for the
         paper's CPG)."""
         default = CpgConfig()
         return {
-            METADATA_PREFIX + f.name: repr(float(getattr(self, f.name)))
+            METADATA_PREFIX + f.name: repr(float(getattr(self, f.name)))  # a flag as 1.0
             for f in fields(self)
             if getattr(self, f.name) != getattr(default, f.name)
         }
@@ -70,12 +86,18 @@ class CpgConfig:
     def from_metadata(cls, metadata: Mapping[str, str], source: str = "metadata") -> CpgConfig:
         """Inverse of :meth:`to_metadata`: fields absent from ``metadata`` keep their defaults; other keys are
         ignored. A value that is not a number raises ``ValueError`` naming the key and ``source``."""
-        values = {}
+        values: dict[str, Any] = {}  # float fields and bool flags
         for f in fields(cls):
             key = METADATA_PREFIX + f.name
             if key in metadata:
                 try:
-                    values[f.name] = float(metadata[key])
+                    value = float(metadata[key])
                 except ValueError:
                     raise ValueError(f"{source}: {key} must be a number, got {metadata[key]!r}") from None
+                if f.type == "bool":  # written as 1.0 / 0.0
+                    if value not in (0.0, 1.0):
+                        raise ValueError(f"{source}: {key} must be 1.0 or 0.0 (a flag), got {metadata[key]!r}")
+                    values[f.name] = value == 1.0
+                else:
+                    values[f.name] = value
         return cls(**values)
