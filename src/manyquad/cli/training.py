@@ -40,6 +40,12 @@ def add_parser(subparsers: argparse._SubParsersAction) -> None:
     train.add_argument(
         "--check-sync", action="store_true", help="under torchrun: verify all ranks' parameters after each update"
     )
+    train.add_argument(
+        "--init-from",
+        type=Path,
+        metavar="CHECKPOINT",
+        help="a new run starts from this policy's weights (a run's model_<n>.pt, or policies/*.pt: the critic fresh)",
+    )
     train.set_defaults(func=_train)
 
     play = subparsers.add_parser("play", help="run a trained policy deterministically and report per robot")
@@ -96,6 +102,8 @@ def _train(args: argparse.Namespace) -> int:
         raise SystemExit("train: --seed is for new runs; a resumed run keeps its config's seed")
     if args.resume and args.run_dir:
         raise SystemExit("train: --resume RUN_DIR is the run folder; --run-dir is for new runs")
+    if args.resume and args.init_from:
+        raise SystemExit("train: --init-from starts a new run; a resumed run continues from its own checkpoint")
     device = args.device
     try:
         if args.resume:
@@ -138,8 +146,9 @@ def _train(args: argparse.Namespace) -> int:
             verbose=args.verbose,
             time_limit_s=args.time_limit,
             check_sync=args.check_sync,
+            init_from=args.init_from,
         )
-    except ValueError as exc:  # e.g. a robot mix that cannot be split over the ranks
+    except ValueError as exc:  # e.g. a robot mix that cannot be split over the ranks; an --init-from of other sizes
         raise SystemExit(f"train: {exc}") from None
     return 0
 

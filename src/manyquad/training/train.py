@@ -22,7 +22,7 @@ from manyquad.training.checkpoint import (
 )
 from manyquad.training.config import TrainConfig, config_from_dict
 from manyquad.training.env_factory import resolve_env_factory
-from manyquad.training.policy_file import check_policy_fits, read_checkpoint
+from manyquad.training.policy_file import check_policy_fits, load_policy_checkpoint, read_checkpoint
 from manyquad.training.rsl_rl_cfg import rsl_rl_train_cfg
 from manyquad.training.runner import ManyQuadRunner
 
@@ -69,6 +69,7 @@ def train(
     verbose: bool = False,
     time_limit_s: float | None = None,
     check_sync: bool = False,
+    init_from: str | Path | None = None,
 ) -> ManyQuadRunner:
     """Train ``cfg`` in ``run_dir``; return the runner (its ``iterations_done`` is where the run stopped).
 
@@ -76,12 +77,16 @@ def train(
     complete checkpoint and makes ``max_iterations`` more, or continues to the config's total.
     ``time_limit_s``: stop (checkpointed) at the first iteration boundary this many seconds after the start.
     Under ``torchrun`` each rank runs its share of ``cfg``'s envs (``distributed.rank_config``); ``check_sync``
-    verifies after every update that all ranks hold the same parameters.
+    verifies after every update that all ranks hold the same parameters. ``init_from``: a new run starts from this
+    checkpoint's (a run's ``model_<n>.pt`` or a committed policy) weights: fine-tuning, e.g. under a changed reward.
     """
     ctx = distributed.context_from_env()
     full_cfg, cfg = cfg, distributed.rank_config(cfg, ctx)
     started = time.monotonic()
     run_dir = Path(run_dir)
+    if resume and init_from is not None:
+        raise ValueError("init_from starts a new run from another policy's weights; a resumed run continues its own")
+    start_state = load_policy_checkpoint(init_from, cfg.env.device)[0] if init_from is not None else None
     if resume:
         for stale in remove_partial_files(run_dir):
             print(f"removed {stale.name} (a partial write of a killed run)")
@@ -107,6 +112,8 @@ def train(
         "obs_version": OBS_VERSION,
     }
     infos["train_config"] = full_cfg.to_dict()  # the whole run's config, not this rank's share
+    if init_from is not None:
+        infos["init_from"] = str(init_from)  # provenance, in every checkpoint and the run's config.json
     if not resume and ctx.is_main:
         _write_resolved_config(run_dir, full_cfg, infos)
     runner = ManyQuadRunner(
@@ -120,6 +127,9 @@ def train(
         verbose=verbose,
         check_sync=check_sync,
     )
+    if start_state is not None:
+        check_policy_fits(start_state["infos"], int(obs["policy"].shape[-1]), int(env.num_actions), str(init_from))
+        _start_from_policy(runner, start_state, str(init_from))
     if resume:
         runner.load(checkpoint)
         print(
@@ -148,6 +158,15 @@ def train(
     return runner
 
 
+def _start_from_policy(runner: ManyQuadRunner, state: dict[str, Any], source: str) -> None:
+    """Load a checkpoint's actor (with its observation normalizer and action noise) and, where it has one, its
+    critic into a new run; the optimizer, the learning rate and the iteration count start fresh."""
+    has_critic = "critic_state_dict" in state
+    runner.alg.load(state, {"actor": True, "critic": has_critic}, strict=True)
+    critic = "and critic" if has_critic else "(no critic in the file: the critic starts fresh)"
+    print(f"started from {source}: its actor {critic}", flush=True)
+
+
 def _write_resolved_config(run_dir: Path, cfg: TrainConfig, infos: dict[str, Any]) -> None:
     resolved = {
         "train_config": infos["train_config"],
@@ -159,6 +178,7 @@ def _write_resolved_config(run_dir: Path, cfg: TrainConfig, infos: dict[str, Any
             "obs_dims": infos["obs_dims"],
             "num_actions": infos["num_actions"],
             "robot_names": infos["robot_names"],
+            **({"init_from": infos["init_from"]} if "init_from" in infos else {}),
         },
     }
     text = json.dumps(resolved, indent=2).encode()

@@ -1,0 +1,85 @@
+"""``manyquad train --init-from CHECKPOINT``: a new run starts from another policy's weights (fine-tuning); the
+optimizer, learning rate and iteration count start fresh, the source is recorded, and a policy of other sizes or a
+resume is refused by name."""
+
+import json
+import shutil
+
+import pytest
+import torch
+from training_helpers import factory_args, run_cli
+
+from manyquad.cli import main
+from manyquad.training import train as train_module
+from manyquad.training.checkpoint import list_checkpoints
+from manyquad.training.train import RESOLVED_CONFIG
+
+POLICIES = train_module.Path(__file__).resolve().parents[2] / "policies"
+
+
+def _spy_on_start(monkeypatch) -> list[dict]:
+    """The runner's actor and critic right after ``--init-from`` loaded them (before any update)."""
+    seen = []
+    original = train_module._start_from_policy
+
+    def start(runner, state, source):
+        original(runner, state, source)
+        seen.append(
+            {
+                "actor": {k: v.clone() for k, v in runner.alg.actor.state_dict().items()},
+                "critic": {k: v.clone() for k, v in runner.alg.critic.state_dict().items()},
+                "iterations": runner.iterations_done,
+            }
+        )
+
+    monkeypatch.setattr(train_module, "_start_from_policy", start)
+    return seen
+
+
+def test_a_new_run_starts_from_a_run_checkpoint_s_actor_and_critic(quick_run, env_factory, tmp_path, monkeypatch):
+    source = quick_run[0] / "model_2.pt"
+    saved = torch.load(source, weights_only=False)
+    seen = _spy_on_start(monkeypatch)
+    run = tmp_path / "tuned"
+    argv = ["train", "--config", "quick", "--run-dir", run, "--init-from", source, "--max-iterations", 1]
+    out = run_cli(argv + factory_args(env_factory))
+    (start,) = seen
+    assert start["iterations"] == 0 and f"started from {source}: its actor and critic" in out
+    assert all(torch.equal(start["actor"][k], v) for k, v in saved["actor_state_dict"].items())
+    assert all(torch.equal(start["critic"][k], v) for k, v in saved["critic_state_dict"].items())
+    assert [p.name for p in list_checkpoints(run)] == ["model_1.pt"]  # its own count, from 0
+    tuned = torch.load(run / "model_1.pt", weights_only=False)
+    assert tuned["infos"]["init_from"] == str(source)
+    assert json.loads((run / RESOLVED_CONFIG).read_text())["derived"]["init_from"] == str(source)
+    steps = [s["step"].item() for s in tuned["optimizer_state_dict"]["state"].values()]
+    assert steps[0] == 1 * 5 * 4  # a fresh optimizer: one update (5 epochs x 4 minibatches), not the source's 2 more
+
+
+def test_a_committed_policy_gives_the_actor_and_a_fresh_critic(env_factory, tmp_path, monkeypatch):
+    if env_factory is not None:
+        pytest.skip("the committed policy fits the real env's observation only")
+    seen = _spy_on_start(monkeypatch)
+    policy = POLICIES / "all16_cpu.pt"
+    argv = ["train", "--config", "quick", "--run-dir", tmp_path / "run", "--init-from", policy, "--max-iterations", 1]
+    out = run_cli(argv)
+    assert "no critic in the file: the critic starts fresh" in out
+    saved = torch.load(policy, weights_only=False)
+    assert all(torch.equal(seen[0]["actor"][k], v) for k, v in saved["actor_state_dict"].items())
+
+
+def test_init_from_a_policy_of_other_sizes_or_with_resume_is_refused(quick_run, env_factory, tmp_path):
+    if env_factory is not None:
+        pytest.skip("sizes are the real env's")
+    omni = POLICIES / "omni_cpu.pt"
+    with pytest.raises(
+        SystemExit, match=rf"{omni}: trained on 64 observations and 16 actions, this env gives 53 and 8"
+    ):
+        main(["train", "--config", "quick", "--run-dir", str(tmp_path / "a"), "--init-from", str(omni)])
+    run = tmp_path / "b"
+    shutil.copytree(quick_run[0], run)
+    with pytest.raises(SystemExit, match="--init-from starts a new run"):
+        main(["train", "--resume", str(run), "--init-from", str(quick_run[0] / "model_2.pt")])
+    missing = tmp_path / "none.pt"
+    with pytest.raises(SystemExit, match=rf"{missing}: no such checkpoint file"):
+        main(["train", "--config", "quick", "--run-dir", str(tmp_path / "c"), "--init-from", str(missing)])
+    assert not (tmp_path / "c" / RESOLVED_CONFIG).exists()  # refused before the run folder was written
