@@ -24,6 +24,8 @@ CONFIG=${CONFIG:-paper}
 SEED=${SEED:-}                      # set: train with --seed SEED in .gpu_run/CONFIG_sSEED (to compare seeds)
 MAX_ITERATIONS=${MAX_ITERATIONS:-}  # set: a new run goes this far (past the config's budget: train on)
 KEEP_ITERATIONS=${KEEP_ITERATIONS:-}  # checkpoints that come back beside the latest, e.g. "1425" (the budget's)
+init_var=INIT_FROM_$CONFIG            # INIT_FROM, or INIT_FROM_<config> (for queue.sh): a new run starts from
+INIT_FROM=${INIT_FROM:-${!init_var:-}}  # that checkpoint's weights (manyquad train --init-from), e.g. a carried run's
 RUN=$CONFIG${SEED:+_s$SEED}
 export PYTHONUNBUFFERED=1 NCCL_NVLS_ENABLE=0
 log=${LOG:-$OUT/log.txt}           # LOG: another file, for a second run.sh beside this one
@@ -77,7 +79,7 @@ for stage in $STAGES; do
         echo "== manyquad train --config $CONFIG"
         mkdir -p .gpu_run
         manyquad train --config "train/configs/$CONFIG.toml" --device cuda:0 --run-dir "$run" ${SEED:+--seed "$SEED"} \
-          ${MAX_ITERATIONS:+--max-iterations "$MAX_ITERATIONS"} \
+          ${MAX_ITERATIONS:+--max-iterations "$MAX_ITERATIONS"} ${INIT_FROM:+--init-from "$INIT_FROM"} \
           --time-limit "$TRAIN_SECONDS"
       fi
       echo "== train stage: $(( $(date +%s) - train_started )) s wall-clock (env set-up included)"
