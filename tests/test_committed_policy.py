@@ -130,21 +130,29 @@ def test_the_amplitude_filtered_policy_keeps_both_cpg_commands_steady_on_dog2():
     assert row["cpg_frequency_hz"]["std"] < 0.5 and row["cpg_amplitude"]["std"] < 0.5, row
 
 
-def test_the_omni_policy_walks_forward_sideways_and_turns_on_command():
-    # docs/results.md (issue 15). Standing still would give errors equal to the commands (0.6 m/s, 0.3 m/s, 0.5 rad/s).
+def _held_commands(policy, cases) -> list[dict]:
+    """An omni policy (steering, commands, the 1 Hz floor) playing each (robot, command) of ``cases`` for 4 s from
+    one env: its rows, after checking that none fell."""
     from manyquad.evaluation.command_play import CommandPlan, play_commands
     from manyquad.evaluation.commands import CommandSegment
 
-    state = torch.load(OMNI_POLICY, map_location="cpu", weights_only=False)
+    state = torch.load(policy, map_location="cpu", weights_only=False)
     env = state["infos"]["train_config"]["env"]
     assert env["steering"] and env["commands"]["enabled"] and env["cpg"]["frequency_min_hz"] == 1.0
-    rows = {}
-    for robot, command in (("aliengo", (0.6, 0.0, 0.0)), ("anymal_c", (0.0, 0.3, 0.0)), ("dog3", (0.0, 0.0, 0.5))):
+    rows = []
+    for robot, command in cases:
         plan = CommandPlan("fixed", [CommandSegment(4.0, command)], source=str(command))
-        (row,) = play_commands(OMNI_POLICY, plan, robots=[robot], seconds=4.0, envs_per_robot=1).rows
+        (row,) = play_commands(policy, plan, robots=[robot], seconds=4.0, envs_per_robot=1).rows
         assert row["falls"] == 0, row
-        rows[robot] = row
-    forward, sideways, turning = rows["aliengo"], rows["anymal_c"], rows["dog3"]
+        rows.append(row)
+    return rows
+
+
+def test_the_omni_policy_walks_forward_sideways_and_turns_on_command():
+    # docs/results.md (issue 15). Standing still would give errors equal to the commands (0.6 m/s, 0.3 m/s, 0.5 rad/s).
+    forward, sideways, turning = _held_commands(
+        OMNI_POLICY, (("aliengo", (0.6, 0.0, 0.0)), ("anymal_c", (0.0, 0.3, 0.0)), ("dog3", (0.0, 0.0, 0.5)))
+    )
     assert forward["forward_velocity"] > 0.4 and forward["tracking_error"] < 0.35, forward
     assert sideways["lateral_velocity"] > 0.15 and sideways["tracking_error"] < 0.2, sideways
     assert turning["yaw_rate"] > 0.25 and turning["yaw_rate_error"] < 0.3 and turning["speed"] < 0.2, turning
@@ -169,19 +177,9 @@ def test_the_hardware_policy_walks_a1_at_its_one_metre_per_second():
 
 def test_the_gpu_omni_policy_follows_forward_sideways_and_turning_commands():
     # docs/results.md (issue 15), "The GPU omni policy".
-    from manyquad.evaluation.command_play import CommandPlan, play_commands
-    from manyquad.evaluation.commands import CommandSegment
-
-    state = torch.load(OMNI_GPU_POLICY, map_location="cpu", weights_only=False)
-    env = state["infos"]["train_config"]["env"]
-    assert env["steering"] and env["commands"]["enabled"] and env["cpg"]["frequency_min_hz"] == 1.0
-    rows = {}
-    for robot, command in (("go1", (1.0, 0.0, 0.0)), ("spot", (0.0, -0.4, 0.0)), ("dog2", (0.0, 0.0, -0.8))):
-        plan = CommandPlan("fixed", [CommandSegment(4.0, command)], source=str(command))
-        (row,) = play_commands(OMNI_GPU_POLICY, plan, robots=[robot], seconds=4.0, envs_per_robot=1).rows
-        assert row["falls"] == 0, row
-        rows[robot] = row
-    forward, sideways, turning = rows["go1"], rows["spot"], rows["dog2"]
+    forward, sideways, turning = _held_commands(
+        OMNI_GPU_POLICY, (("go1", (1.0, 0.0, 0.0)), ("spot", (0.0, -0.4, 0.0)), ("dog2", (0.0, 0.0, -0.8)))
+    )
     assert forward["forward_velocity"] > 0.7 and forward["tracking_error"] < 0.3, forward
     assert sideways["lateral_velocity"] < -0.25 and sideways["tracking_error"] < 0.2, sideways
     assert turning["yaw_rate"] < -0.5 and turning["yaw_rate_error"] < 0.3 and turning["speed"] < 0.2, turning

@@ -171,6 +171,17 @@ def _comparing_substep(env, rt, pairs, worst, compared):
     return compare
 
 
+def _level_at_rest() -> SensorReadings:
+    """A 12-joint robot's readings: base level and at rest, joints at 0, every foot in contact."""
+    return SensorReadings(
+        base_quat=np.array([0.0, 0.0, 0.0, 1.0]),
+        base_lin_vel_b=np.zeros(3),
+        base_ang_vel_b=np.zeros(3),
+        joint_q=np.zeros(12),
+        foot_contact=np.ones(4),
+    )
+
+
 def _linear_policy(path, obs_dim: int, action_dim: int):
     import onnx
     from onnx import TensorProto, helper, numpy_helper
@@ -216,13 +227,7 @@ def test_the_layout_follows_the_policy_s_sizes_and_the_command_is_observed_last(
             steering, heading, command,
         )  # fmt: skip
         assert controller.action.tolist() == [-1.0] * 8 + [0.0] * (action_dim - 8)
-        sensors = SensorReadings(
-            base_quat=np.array([0.0, 0.0, 0.0, 1.0]),
-            base_lin_vel_b=np.zeros(3),
-            base_ang_vel_b=np.zeros(3),
-            joint_q=np.zeros(12),
-            foot_contact=np.ones(4),
-        )
+        sensors = _level_at_rest()
         if not command:
             with pytest.raises(ValueError, match="observes no velocity command"):
                 controller.set_command((0.5, 0.0, 0.0))
@@ -246,13 +251,7 @@ def test_the_deployed_stand_lifts_the_floor_only_under_a_zero_command(tmp_path):
     controller = DeploymentController(
         asset.params, asset.geometry, _linear_policy(tmp_path / "p.onnx", 64, 16), cpg=stand
     )
-    sensors = SensorReadings(
-        base_quat=np.array([0.0, 0.0, 0.0, 1.0]),
-        base_lin_vel_b=np.zeros(3),
-        base_ang_vel_b=np.zeros(3),
-        joint_q=np.zeros(12),
-        foot_contact=np.ones(4),
-    )
+    sensors = _level_at_rest()
     for command, f_hz in (((0.0, 0.0, 0.0), 2.5), ((0.0, 0.0, 0.3), 3.0), ((0.0, 0.0, 0.0), 2.5)):
         controller.set_command(command)
         for _ in range(controller.decimation):  # one policy step

@@ -4,6 +4,7 @@ resume is refused by name."""
 
 import json
 import shutil
+from pathlib import Path
 
 import pytest
 import torch
@@ -14,7 +15,7 @@ from manyquad.training import train as train_module
 from manyquad.training.checkpoint import list_checkpoints
 from manyquad.training.train import RESOLVED_CONFIG
 
-POLICIES = train_module.Path(__file__).resolve().parents[2] / "policies"
+POLICIES = Path(__file__).resolve().parents[2] / "policies"
 
 
 def _spy_on_start(monkeypatch) -> list[dict]:
