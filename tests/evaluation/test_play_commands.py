@@ -41,10 +41,11 @@ def test_play_with_a_command_writes_the_issue_s_keys_and_a_figure(omni_checkpoin
 
 
 class _PoseRecorder:
-    """The env, recording each world's base (x, y, yaw) before and after every step (the env's row order)."""
+    """The env, recording each world's base (x, y, yaw) before and after every step, and each oscillator's
+    omega and r after it (the env's row order)."""
 
     def __init__(self, env):
-        self._env, self.before, self.after = env, [], []
+        self._env, self.before, self.after, self.omega, self.r = env, [], [], [], []
 
     def __getattr__(self, name):
         return getattr(self._env, name)
@@ -63,6 +64,8 @@ class _PoseRecorder:
         self.before.append(self._poses())
         out = self._env.step(actions)
         self.after.append(self._poses())
+        self.omega.append(np.concatenate([rt.controller.omega.numpy() for rt in self._env._runtimes]))
+        self.r.append(np.concatenate([rt.controller.r.numpy() for rt in self._env._runtimes]))
         return out
 
 
@@ -101,6 +104,13 @@ def test_recorded_velocities_are_the_base_s_displacement_and_the_errors_their_me
         assert row["yaw_rate_error"] == pytest.approx(sum(yaw) / len(yaw), rel=1e-12)
         assert row["falls"] == int(run.fell[:, envs].sum())
         assert row["forward_velocity"] == pytest.approx(np.mean(run.lin_vel_h[:, envs, 0]), rel=1e-12)
+        # CPG statistics: from the oscillators' own state, over the steps, envs and 4 legs.
+        f_hz = np.stack(recorder.omega)[:, envs].astype(np.float64) / (2.0 * np.pi)
+        r = np.stack(recorder.r)[:, envs].astype(np.float64)
+        assert row["cpg_frequency_hz"]["mean"] == pytest.approx(f_hz.mean(), rel=1e-6)
+        assert row["cpg_frequency_hz"]["std"] == pytest.approx(f_hz.std(), rel=1e-5, abs=1e-7)
+        assert row["cpg_amplitude"]["mean"] == pytest.approx(r.mean(), rel=1e-6)
+        assert row["cpg_amplitude"]["std"] == pytest.approx(r.std(), rel=1e-5, abs=1e-7)
 
 
 def test_a_command_file_sets_each_segment_at_its_time(omni_checkpoint, tmp_path):

@@ -8,7 +8,9 @@ and after a fall's reset included:
 
 - ``tracking_error`` [m/s]: mean ``|(v_x, v_y)_cmd - (v_x, v_y)|`` (the norm of the horizontal difference);
 - ``yaw_rate_error`` [rad/s]: mean ``|wz_cmd - wz|``;
-- ``speed`` [m/s]: mean ``|(v_x, v_y)|`` (under the zero command: how much the base drifts).
+- ``speed`` [m/s]: mean ``|(v_x, v_y)|`` (under the zero command: how much the base drifts);
+- ``cpg_frequency_hz`` / ``cpg_amplitude``: mean and std over the steps and the 4 legs of ``omega / 2 pi`` [Hz]
+  and r [-] (as ``evaluation.metrics``): how smoothly the policy drives its oscillators under commands.
 """
 
 from __future__ import annotations
@@ -64,6 +66,10 @@ class CommandRun:
     """(steps, envs) measured yaw rate over each step [rad/s]."""
     fell: np.ndarray
     """(steps, envs) True where the env fell in that step (and was reset)."""
+    cpg_frequency: np.ndarray
+    """(steps, envs, 4) each leg's oscillator frequency after the step [Hz]."""
+    cpg_amplitude: np.ndarray
+    """(steps, envs, 4) each leg's oscillator amplitude r after the step [-]."""
 
     @property
     def time_s(self) -> np.ndarray:
@@ -95,6 +101,8 @@ def run_commands(policy_env: PolicyEnv, steps: int, schedule: np.ndarray | None 
     lin_vel_h = np.empty((steps, n, 2))
     yaw_rate = np.empty((steps, n))
     fell = np.empty((steps, n), dtype=bool)
+    cpg_frequency = np.empty((steps, n, 4))
+    cpg_amplitude = np.empty((steps, n, 4))
     if schedule is None:
         env.resume_command_sampling()
     with torch.inference_mode():
@@ -107,6 +115,8 @@ def run_commands(policy_env: PolicyEnv, steps: int, schedule: np.ndarray | None 
             lin_vel_h[i] = m["lin_vel_h"].cpu().numpy()
             yaw_rate[i] = m["yaw_rate"].cpu().numpy()
             fell[i] = m["fell"].cpu().numpy()
+            cpg_frequency[i] = m["cpg_frequency"].cpu().numpy()
+            cpg_amplitude[i] = m["cpg_amplitude"].cpu().numpy()
     return CommandRun(
         robots=list(env.robot_names),
         env_robot=env.env_robot.cpu().numpy().copy(),
@@ -115,13 +125,16 @@ def run_commands(policy_env: PolicyEnv, steps: int, schedule: np.ndarray | None 
         lin_vel_h=lin_vel_h,
         yaw_rate=yaw_rate,
         fell=fell,
+        cpg_frequency=cpg_frequency,
+        cpg_amplitude=cpg_amplitude,
     )
 
 
 def tracking_rows(run: CommandRun) -> list[dict[str, Any]]:
     """One row per robot (means over its envs and steps): ``forward_velocity``, ``lateral_velocity`` [m/s] and
     ``yaw_rate`` [rad/s] measured in the heading frame, ``command`` (the mean command), ``tracking_error`` [m/s],
-    ``yaw_rate_error`` [rad/s], ``speed`` [m/s] (module docstring), ``falls`` (count)."""
+    ``yaw_rate_error`` [rad/s], ``speed`` [m/s], ``cpg_frequency_hz`` and ``cpg_amplitude`` (mean, std) (module
+    docstring), ``falls`` (count)."""
     linear_error = np.linalg.norm(run.command[..., :2] - run.lin_vel_h, axis=-1)
     yaw_error = np.abs(run.command[..., 2] - run.yaw_rate)
     speed = np.linalg.norm(run.lin_vel_h, axis=-1)
@@ -139,9 +152,15 @@ def tracking_rows(run: CommandRun) -> list[dict[str, Any]]:
                 "yaw_rate_error": float(yaw_error[:, mask].mean()),
                 "speed": float(speed[:, mask].mean()),
                 "falls": int(run.fell[:, mask].sum()),
+                "cpg_frequency_hz": _stats(run.cpg_frequency[:, mask]),
+                "cpg_amplitude": _stats(run.cpg_amplitude[:, mask]),
             }
         )
     return rows
+
+
+def _stats(values: np.ndarray) -> dict[str, float]:
+    return {"mean": float(np.mean(values)), "std": float(np.std(values))}
 
 
 def goal_rows(random_rows: list[dict[str, Any]], zero_rows: list[dict[str, Any]], goal: TrackingGoal = GOAL):
