@@ -1,0 +1,29 @@
+#!/usr/bin/env bash
+# Several queue.sh queues side by side on one GPU within one device call, each with its own log:
+#
+#   QUEUES="hardware16_fast omni|paper_heading smooth_amplitude" TESTS=1 CALL_SECONDS=570 bash train/gpu/queues.sh
+#
+# Queues are separated by '|'; queue i logs to $OUT/log_i.txt. TESTS=1 also runs run.sh's test stage beside them
+# ($OUT/test_log.txt). Why side by side: a 4096-env run leaves most of an H100/H200 idle (docs/benchmarks.md:
+# 213k samples/s at 4096 envs against 514k at 16384), so two runs at once finish sooner than one after the
+# other. Their wall-clock figures are therefore not timings: time a config alone (run.sh) to report its speed.
+# The project must be installed already (SKIP_INSTALL is set for every run: two installs at once race).
+set -uo pipefail
+: "${OUT:?set OUT to the output folder}"
+: "${QUEUES:?set QUEUES to queues of configs separated by |}"
+started=$(date +%s)
+CALL_SECONDS=${CALL_SECONDS:-570}
+export SKIP_INSTALL=1
+
+if [ -n "${TESTS:-}" ]; then
+  LOG=$OUT/test_log.txt STAGES=test TEST_TIMEOUT=${TEST_TIMEOUT:-300} bash train/gpu/run.sh >/dev/null 2>&1 &
+fi
+IFS='|' read -ra queues <<<"$QUEUES"
+for i in "${!queues[@]}"; do
+  left=$(( CALL_SECONDS - ($(date +%s) - started) ))
+  LOG=$OUT/log_$i.txt QUEUE=${queues[$i]} CALL_SECONDS=$left bash train/gpu/queue.sh >"/tmp/queue_$i.txt" 2>&1 &
+done
+wait
+for i in "${!queues[@]}"; do echo "== queue $i (${queues[$i]}):"; grep '^==' "/tmp/queue_$i.txt"; done
+[ -n "${TESTS:-}" ] && grep -E "passed|failed|error|max \|obs" "$OUT/test_log.txt" | tail -8
+echo "== queues: $(( $(date +%s) - started )) s"
