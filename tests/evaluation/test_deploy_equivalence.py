@@ -20,6 +20,7 @@ from __future__ import annotations
 import numpy as np
 import pytest
 import torch
+from evaluation_helpers import linear_policy
 
 from manyquad.envs import CpgConfig
 from manyquad.evaluation import numpy_control as nc
@@ -182,22 +183,6 @@ def _level_at_rest() -> SensorReadings:
     )
 
 
-def _linear_policy(path, obs_dim: int, action_dim: int):
-    import onnx
-    from onnx import TensorProto, helper, numpy_helper
-
-    weight = numpy_helper.from_array(np.zeros((obs_dim, action_dim), dtype=np.float32), name="w")
-    graph = helper.make_graph(
-        [helper.make_node("MatMul", ["obs", "w"], ["actions"])],
-        "linear",
-        [helper.make_tensor_value_info("obs", TensorProto.FLOAT, ["batch", obs_dim])],
-        [helper.make_tensor_value_info("actions", TensorProto.FLOAT, ["batch", action_dim])],
-        initializer=[weight],
-    )
-    onnx.save(helper.make_model(graph, opset_imports=[helper.make_opsetid("", 17)]), path)
-    return path
-
-
 @pytest.mark.parametrize(
     ("obs_dim", "action_dim", "message"),
     [
@@ -209,7 +194,7 @@ def _linear_policy(path, obs_dim: int, action_dim: int):
 def test_a_policy_of_another_size_is_named(tmp_path, obs_dim, action_dim, message):
     from manyquad.robots.usd_reader import load_robot_usd, robot_usd_path
 
-    path = _linear_policy(tmp_path / "wrong.onnx", obs_dim, action_dim)
+    path = linear_policy(tmp_path / "wrong.onnx", obs_dim, action_dim)
     asset = load_robot_usd(robot_usd_path("a1"))
     with pytest.raises(ValueError, match=message):
         DeploymentController(asset.params, asset.geometry, path)
@@ -221,7 +206,7 @@ def test_the_layout_follows_the_policy_s_sizes_and_the_command_is_observed_last(
     asset = load_robot_usd(robot_usd_path("a1"))
     sizes = {(53, 8): (False, False, False), (58, 8): (False, True, True), (64, 16): (True, False, True)}
     for (obs_dim, action_dim), (steering, heading, command) in sizes.items():
-        path = _linear_policy(tmp_path / f"p{obs_dim}.onnx", obs_dim, action_dim)
+        path = linear_policy(tmp_path / f"p{obs_dim}.onnx", obs_dim, action_dim)
         controller = DeploymentController(asset.params, asset.geometry, path)
         assert (controller.steering, controller.observes_heading, controller.observes_command) == (
             steering, heading, command,
@@ -249,7 +234,7 @@ def test_the_deployed_stand_lifts_the_floor_only_under_a_zero_command(tmp_path):
     asset = load_robot_usd(robot_usd_path("a1"))
     stand = CpgConfig(frequency_min_hz=1.0, stand_on_zero_command=True)
     controller = DeploymentController(
-        asset.params, asset.geometry, _linear_policy(tmp_path / "p.onnx", 64, 16), cpg=stand
+        asset.params, asset.geometry, linear_policy(tmp_path / "p.onnx", 64, 16), cpg=stand
     )
     sensors = _level_at_rest()
     for command, f_hz in (((0.0, 0.0, 0.0), 2.5), ((0.0, 0.0, 0.3), 3.0), ((0.0, 0.0, 0.0), 2.5)):
@@ -258,4 +243,4 @@ def test_the_deployed_stand_lifts_the_floor_only_under_a_zero_command(tmp_path):
             controller.step(sensors)
         np.testing.assert_allclose(controller.omega, 2.0 * np.pi * f_hz, rtol=1e-6, err_msg=str(command))
     with pytest.raises(ValueError, match=r"p53\.onnx: cpg\.stand_on_zero_command needs a policy that observes"):
-        DeploymentController(asset.params, asset.geometry, _linear_policy(tmp_path / "p53.onnx", 53, 8), cpg=stand)
+        DeploymentController(asset.params, asset.geometry, linear_policy(tmp_path / "p53.onnx", 53, 8), cpg=stand)

@@ -72,6 +72,16 @@ def play_command(text: str) -> tuple[float, float, float] | str:
         raise argparse.ArgumentTypeError(f"{exc} (or one of {', '.join(COMMAND_WORDS)})") from None
 
 
+def velocity_command(text: str) -> tuple[float, float, float]:
+    """``VX,VY,WZ``: v_x [m/s], v_y [m/s], yaw rate [rad/s], finite (``evaluation.commands.parse_command``)."""
+    from manyquad.evaluation.commands import CommandError, parse_command
+
+    try:
+        return parse_command(text)
+    except CommandError as exc:
+        raise argparse.ArgumentTypeError(str(exc)) from None
+
+
 def device(text: str) -> str:
     """``cpu`` or ``cuda[:N]``, and the CUDA device must exist on this machine."""
     if not DEVICE_PATTERN.fullmatch(text):

@@ -15,6 +15,7 @@ from manyquad.cli.args import (
     positive_float,
     positive_int,
     roughness_list,
+    velocity_command,
 )
 from manyquad.errors import ManyquadError
 
@@ -111,7 +112,9 @@ def add_parser(subparsers: argparse._SubParsersAction) -> None:
     export.set_defaults(func=_export)
 
     s2s = subparsers.add_parser(
-        "sim2sim", help="the exported ONNX policy in native MuJoCo (CPU) against our env: velocity, falls, tilt"
+        "sim2sim",
+        help="the exported ONNX policy in native MuJoCo (CPU) against our env: velocity, falls, tilt (and velocity"
+        " tracking under --command)",
     )
     s2s.add_argument(
         "--checkpoint", type=Path, help="the policy's model_<n>.pt: runs our env too (and gives the ONNX if no --onnx)"
@@ -123,6 +126,14 @@ def add_parser(subparsers: argparse._SubParsersAction) -> None:
     s2s.add_argument("--seconds", type=positive_float, default=20.0, help="simulated time per robot [s]")
     s2s.add_argument(
         "--mjcf-dir", type=Path, help="folder of <robot>.xml from `manyquad export --mjcf` (default: exported now)"
+    )
+    s2s.add_argument(
+        "--command",
+        dest="velocity_command",  # args.command names the subcommand (cli.main's error line)
+        type=velocity_command,
+        metavar="VX,VY,WZ",
+        help="velocity command both sides hold, v_x [m/s], v_y [m/s], yaw rate [rad/s] in the heading frame: required"
+        " by a commanded policy (e.g. policies/omni_cpu.pt), which is then also scored on tracking",
     )
     s2s.add_argument("--json", type=Path, help="also write the rows as JSON to this file")
     s2s.set_defaults(func=_sim2sim)
@@ -374,20 +385,33 @@ SIM2SIM_COLUMNS = (
 )
 """The sim2sim table, per side: world-x velocity and its ratio, velocity along the heading [m/s], falls, tilt
 [deg], heading change [deg], CPG frequency [Hz]."""
+SIM2SIM_TRACKING_COLUMNS = tuple(
+    (f"{side}.{key}", f"{title} {name}", fmt)
+    for key, title, fmt in (
+        ("forward_velocity_h", "v_x,h", "{:.3f}"),
+        ("lateral_velocity_h", "v_y,h", "{:.3f}"),
+        ("yaw_rate", "wz", "{:.3f}"),
+        ("tracking_error", "err_v", "{:.3f}"),
+        ("yaw_rate_error", "err_wz", "{:.3f}"),
+    )
+    for side, name in (("env", "ours"), ("native", "MuJoCo"))
+)
+"""The sim2sim tracking table under a command, per side: heading-frame v_x, v_y [m/s], yaw rate [rad/s], their
+errors ``tracking_error`` [m/s] and ``yaw_rate_error`` [rad/s] (``evaluation.tracking``)."""
 
 
 def _sim2sim(args: argparse.Namespace) -> int:
     import json
 
     from manyquad.evaluation.report import text_table
-    from manyquad.evaluation.sim2sim import SUMMARY_KEYS, check_onnx_policy, sim2sim
+    from manyquad.evaluation.sim2sim import SUMMARY_KEYS, TRACKING_KEYS, check_command, check_onnx_policy, sim2sim
 
     if args.onnx is None and args.checkpoint is None:
         raise ManyquadError("give --onnx (native MuJoCo only) or --checkpoint (our env too), or both")
     if args.checkpoint is not None and not args.checkpoint.is_file():
         raise ManyquadError(f"--checkpoint {args.checkpoint}: no such file")
     if args.onnx is not None:
-        check_onnx_policy(args.onnx)
+        check_command(args.onnx, check_onnx_policy(args.onnx), args.velocity_command)
     if args.json is not None:
         check_writable_file(args.json, "--json")
     robots = _robot_refs(args.robots)
@@ -401,17 +425,21 @@ def _sim2sim(args: argparse.Namespace) -> int:
                 )
     rows = sim2sim(
         robots, onnx=args.onnx, checkpoint=args.checkpoint, seconds=args.seconds, mjcf_dir=args.mjcf_dir,
-        progress=lambda line: print(line, flush=True),
+        command=args.velocity_command, progress=lambda line: print(line, flush=True),
     )  # fmt: skip
     policy = args.onnx or args.checkpoint
     print(f"sim2sim: policy {policy}, {args.seconds:g} s per robot; native MuJoCo {_mujoco_version()} vs our env")
-    table_rows = [{**row, "env": row["env"] or dict.fromkeys(SUMMARY_KEYS)} for row in rows]
+    table_rows = [{**row, "env": row["env"] or dict.fromkeys(SUMMARY_KEYS + TRACKING_KEYS)} for row in rows]
     print(text_table(table_rows, SIM2SIM_COLUMNS))
+    if args.velocity_command is not None:
+        print(f"velocity tracking under the command ({', '.join(f'{x:g}' for x in args.velocity_command)}):")
+        print(text_table(table_rows, SIM2SIM_TRACKING_COLUMNS))
     if args.json is not None:
         report = {
             "onnx": None if args.onnx is None else str(args.onnx),
             "checkpoint": None if args.checkpoint is None else str(args.checkpoint),
             "seconds": args.seconds,
+            "command": None if args.velocity_command is None else list(args.velocity_command),
             "mjcf_dir": None if args.mjcf_dir is None else str(args.mjcf_dir),
             "rows": rows,
         }

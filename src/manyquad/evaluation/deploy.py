@@ -27,6 +27,8 @@ from manyquad.evaluation import numpy_control as nc
 from manyquad.sim.cpg_config import METADATA_PREFIX, CpgConfig
 
 if TYPE_CHECKING:
+    import onnxruntime
+
     from manyquad.robots.spec import LegGeometry
     from manyquad.robots.usd_reader import RobotParams
 
@@ -55,6 +57,40 @@ AMPLITUDE_TAU_METADATA = METADATA_PREFIX + "amplitude_tau_s"
 """ONNX metadata key of ``[env.cpg] amplitude_tau_s`` [s], recorded likewise (only where it is > 0)."""
 FREQUENCY_MIN_METADATA = METADATA_PREFIX + "frequency_min_hz"
 """ONNX metadata key of ``[env.cpg] frequency_min_hz`` [Hz], recorded likewise (only where it is > 0)."""
+
+
+@dataclass(frozen=True)
+class PolicyLayout:
+    """What an ONNX policy's sizes say it takes and gives (module docstring)."""
+
+    obs_dim: int
+    action_dim: int
+    """8 (the paper's) or 16 (steering)."""
+    observes_heading: bool
+    observes_command: bool
+
+
+def policy_layout(session: onnxruntime.InferenceSession, source: str | Path) -> PolicyLayout:
+    """The layout of the policy of an onnxruntime ``session`` (its output size probed with a zero observation);
+    ValueError naming ``source`` if this controller drives no such policy: actions other than 8 or 16, or an
+    observation other than the paper's block plus one of :data:`OPTIONAL_BLOCKS`."""
+    policy_input = session.get_inputs()[0]
+    obs_dim = int(policy_input.shape[-1])
+    probe = np.zeros((1, obs_dim), dtype=np.float32)
+    action_dim = int(session.run(None, {policy_input.name: probe})[0].shape[-1])
+    if action_dim not in nc.ACTION_REST:
+        raise ValueError(
+            f"{source}: the policy gives {action_dim} actions; this controller drives"
+            f" {nc.ACTION_DIM} (the paper's) or {nc.STEERING_ACTION_DIM} (steering)"
+        )
+    base = OBS_DIM - nc.ACTION_DIM + action_dim
+    if obs_dim - base not in OPTIONAL_BLOCKS:
+        sizes = ", ".join(str(base + extra) for extra in OPTIONAL_BLOCKS)
+        raise ValueError(
+            f"{source}: the policy takes {obs_dim} observation entries; with {action_dim} actions"
+            f" this controller assembles {sizes} (the paper's, + heading 2, + command 3, + both)"
+        )
+    return PolicyLayout(obs_dim, action_dim, *OPTIONAL_BLOCKS[obs_dim - base])
 
 
 @dataclass(frozen=True)
@@ -114,8 +150,7 @@ class DeploymentController:
         self.joint_upper = f(geometry.joint_upper).reshape(-1)
         self.y_lateral = f(geometry.foot_lateral)  # as sim/controller.py
         self.session = onnxruntime.InferenceSession(str(onnx_path), providers=["CPUExecutionProvider"])
-        policy_input = self.session.get_inputs()[0]
-        self.input_name = policy_input.name
+        self.input_name = self.session.get_inputs()[0].name
         recorded = self.session.get_modelmeta().custom_metadata_map
         self.cpg = cpg if cpg is not None else CpgConfig.from_metadata(recorded, source=str(onnx_path))
         """The CPG filters and frequency floor this controller applies."""
@@ -123,24 +158,11 @@ class DeploymentController:
         """The frequency filter's gain per policy step (1: no filter)."""
         self.amplitude_gain = nc.low_pass_gain(self.dt * self.decimation, self.amplitude_tau_s)
         """The amplitude filter's gain per policy step (1: no filter)."""
-        self.obs_dim = int(policy_input.shape[-1])
-        probe = np.zeros((1, self.obs_dim), dtype=np.float32)
-        self.action_dim = int(self.session.run(None, {self.input_name: probe})[0].shape[-1])
-        if self.action_dim not in nc.ACTION_REST:
-            raise ValueError(
-                f"{onnx_path}: the policy gives {self.action_dim} actions; this controller drives"
-                f" {nc.ACTION_DIM} (the paper's) or {nc.STEERING_ACTION_DIM} (steering)"
-            )
+        layout = policy_layout(self.session, onnx_path)
+        self.obs_dim, self.action_dim = layout.obs_dim, layout.action_dim
         self.steering = self.action_dim == nc.STEERING_ACTION_DIM
         """The policy sets each leg's stride direction too (``kernels/pattern.py``, steering)."""
-        base = OBS_DIM - nc.ACTION_DIM + self.action_dim
-        if self.obs_dim - base not in OPTIONAL_BLOCKS:
-            sizes = ", ".join(str(base + extra) for extra in OPTIONAL_BLOCKS)
-            raise ValueError(
-                f"{onnx_path}: the policy takes {self.obs_dim} observation entries; with {self.action_dim} actions"
-                f" this controller assembles {sizes} (the paper's, + heading 2, + command 3, + both)"
-            )
-        self.observes_heading, self.observes_command = OPTIONAL_BLOCKS[self.obs_dim - base]
+        self.observes_heading, self.observes_command = layout.observes_heading, layout.observes_command
         if self.cpg.stand_on_zero_command and not self.observes_command:
             raise ValueError(f"{onnx_path}: cpg.stand_on_zero_command needs a policy that observes a velocity command")
         self.command = self._array(np.zeros(COMMAND_OBS_DIM))

@@ -19,6 +19,9 @@ from manyquad.kernels.evaluation import accumulate_joint_energy
 
 SERIES = (
     "forward_velocity",
+    "lin_vel_h",
+    "yaw_rate",
+    "command",
     "tilt",
     "yaw_since_reset",
     "fell",
@@ -46,7 +49,9 @@ class Recording:
     control_dt: float
     """Time between records [s]."""
     data: dict[str, np.ndarray] = field(default_factory=dict)
-    """``forward_velocity`` [m/s], ``tilt`` [rad], ``fell`` (0/1), ``cpg_frequency`` [Hz] and ``cpg_amplitude``
+    """``forward_velocity`` [m/s]; ``lin_vel_h`` (steps, envs, 2) [m/s], ``yaw_rate`` [rad/s] and ``command``
+    (steps, envs, 3), as ``env.metrics()`` gives them (the heading frame's velocities over the step; the command of
+    a commanded policy, else 0); ``tilt`` [rad], ``fell`` (0/1), ``cpg_frequency`` [Hz] and ``cpg_amplitude``
     (r) (steps, envs, 4), ``foot_contact`` (0/1, 4 legs), ``base_pos_w`` [m], ``foot_target_h`` and
     ``foot_measured_h`` (steps, envs, 4, 3) [m] in each leg's hip (HFE) frame, ``foot_pos_w`` (steps, envs, 4, 3) [m],
     ``energy`` (steps, envs) [J], cumulative joint work ``sum |tau qd| dt`` since the recorder was attached;
@@ -119,7 +124,8 @@ class RolloutRecorder:
         self._series["action"].append(applied)
         raw = np.full_like(applied, np.nan) if action_raw is None else action_raw.detach().cpu().numpy()
         self._series["action_raw"].append(raw.astype(np.float64))
-        for key in ("forward_velocity", "tilt", "yaw_since_reset", "cpg_frequency", "cpg_amplitude", "foot_contact"):
+        metric_keys = ("forward_velocity", "lin_vel_h", "yaw_rate", "command", "tilt", "yaw_since_reset")
+        for key in (*metric_keys, "cpg_frequency", "cpg_amplitude", "foot_contact"):
             self._series[key].append(m[key].astype(np.float64))
         self._series["fell"].append(m["fell"].astype(np.float64))
         parts: dict[str, list[np.ndarray]] = {k: [] for k in ("base_pos_w", "foot_target_h", "foot_measured_h")}

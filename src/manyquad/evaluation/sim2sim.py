@@ -32,7 +32,14 @@ Each side reports per robot ``forward_velocity`` (mean world-x velocity [m/s]), 
 ``heading_change_deg`` (mean absolute yaw since reset), and the CPG frequency and duty factor, as
 ``evaluation.metrics`` defines them, and ``heading_velocity`` (:func:`heading_velocity`: along the robot's own
 heading); the env side runs one env per robot with its reset noise off (``yaw_range``, ``joint_noise`` 0,
-``random_phase`` False) on flat ground, so both start alike.
+``random_phase`` False) and full-length episodes (``spread_time_outs`` False) on flat ground, so both start alike.
+
+A policy that observes a velocity command (``deploy.OPTIONAL_BLOCKS``) runs under one fixed ``command`` (``manyquad
+sim2sim --command VX,VY,WZ``; required for such a policy, refused for another): the native controller holds it
+(``DeploymentController.set_command``), our env holds it as ``play --command`` does (``env.set_command``). Each side
+then reports too the :data:`TRACKING_KEYS`: the heading-frame forward and lateral velocity and the yaw rate
+measured over each control step as the env measures them (:func:`heading_frame_motion`), and ``tracking_error``,
+``yaw_rate_error`` as ``evaluation.tracking`` defines them (:func:`tracking_summary`).
 
 How far the two can agree: the physics agree step by step (``tests/evaluation/test_sim2sim.py``: 1e-4 over a 0.3 s
 sweep into the joint limits) and the first observations to 1e-5, but a walking robot is chaotic: such differences
@@ -50,14 +57,14 @@ import math
 import tempfile
 import time
 from collections.abc import Callable, Sequence
-from dataclasses import dataclass, field
+from dataclasses import dataclass
 from pathlib import Path
 from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
 from manyquad.errors import ManyquadError
-from manyquad.evaluation.deploy import HEADING_OBS_DIM, OBS_DIM, DeploymentController, SensorReadings
+from manyquad.evaluation.deploy import DeploymentController, PolicyLayout, SensorReadings, policy_layout
 from manyquad.sim.cpg_config import CpgConfig
 
 if TYPE_CHECKING:
@@ -77,6 +84,17 @@ SUMMARY_KEYS = (
 )
 """What each side reports per robot (:func:`heading_velocity`; CPG frequency and duty factor: means over time and
 legs)."""
+TRACKING_KEYS = (
+    "command",
+    "forward_velocity_h",
+    "lateral_velocity_h",
+    "yaw_rate",
+    "tracking_error",
+    "yaw_rate_error",
+)
+"""What each side reports besides, under a velocity command (:func:`tracking_summary`)."""
+Command = tuple[float, float, float]
+"""A velocity command: v_x [m/s], v_y [m/s], yaw rate [rad/s] in the heading frame."""
 
 
 @dataclass(frozen=True, kw_only=True)
@@ -101,8 +119,9 @@ class LoopSettings:
     """[m]"""
     foot_contact_height: float
     """A foot touches the ground when its sphere's lowest point is this close to it [m]."""
-    cpg: CpgConfig = field(default_factory=CpgConfig)
-    """The CPG filters and frequency floor (``EnvConfig.cpg``; default: the paper's CPG)."""
+    cpg: CpgConfig | None = None
+    """The CPG filters and frequency floor (``EnvConfig.cpg``); None: those the ONNX file records (``manyquad
+    export``: ``CpgConfig.to_metadata``; the paper's CPG for a file without them)."""
 
     @property
     def substeps(self) -> int:
@@ -209,7 +228,15 @@ def _yaw(q_wxyz: np.ndarray) -> float:
 class NativeLoop:
     """One robot in native MuJoCo, closed by the deployment controller (module docstring): :meth:`control_step`."""
 
-    def __init__(self, robot: MjcfRobot, asset: RobotAsset, onnx_path: str | Path, settings: LoopSettings):
+    def __init__(
+        self,
+        robot: MjcfRobot,
+        asset: RobotAsset,
+        onnx_path: str | Path,
+        settings: LoopSettings,
+        command: Command | None = None,
+    ):
+        """``command``: the velocity command the controller holds (a commanded policy's; kept through resets)."""
         import mujoco
 
         self.mujoco = mujoco
@@ -224,6 +251,8 @@ class NativeLoop:
             decimation=settings.substeps,
             cpg=settings.cpg,
         )
+        if command is not None:
+            self.controller.set_command(command)
         self.kp, self.kd = float(asset.params.paper.kp), float(asset.params.paper.kd)
         self.tau_max = asset.params.max_torque.reshape(-1)
         self.feedforward = 1.0 if settings.velocity_feedforward else 0.0
@@ -263,10 +292,11 @@ class NativeLoop:
 
     def control_step(self) -> dict[str, Any]:
         """The control period's physics steps, then the env's metrics of that step (``forward_velocity`` [m/s],
-        ``tilt`` [rad], ``fell``, ``done`` (a fall or the time-out), ``contact`` (4,), ``omega`` (4,) [rad/s]), and
-        the base's ``yaw`` [rad] and ``base_xy`` [m] after any reset."""
+        ``lin_vel_h`` (2,) [m/s] and ``yaw_rate`` [rad/s] (:func:`heading_frame_motion`), ``tilt`` [rad], ``fell``,
+        ``done`` (a fall or the time-out), ``contact`` (4,), ``omega`` (4,) [rad/s]), and the base's ``yaw`` [rad]
+        and ``base_xy`` [m] after any reset."""
         mujoco, m, d, r, c = self.mujoco, self.model, self.data, self.robot, self.controller
-        x_start = d.qpos[r.base_qpos]
+        xy_start, yaw_start = d.qpos[r.base_qpos : r.base_qpos + 2].copy(), self._base_yaw()
         for _ in range(self.settings.substeps):
             mujoco.mj_step1(m, d)  # positions and velocities of the current state: the sensors
             reading = self.sensors()
@@ -286,8 +316,12 @@ class NativeLoop:
             or d.warning[mujoco.mjtWarning.mjWARN_BADQACC].number > 0  # MuJoCo reset a diverged state itself
             or not np.all(np.isfinite(d.qpos))
         )
+        displacement = d.qpos[r.base_qpos : r.base_qpos + 2] - xy_start
+        lin_vel_h, yaw_rate = heading_frame_motion(displacement, yaw_start, self._base_yaw(), s.control_dt)
         step = {
-            "forward_velocity": (d.qpos[r.base_qpos] - x_start) / s.control_dt,
+            "forward_velocity": displacement[0] / s.control_dt,
+            "lin_vel_h": lin_vel_h,
+            "yaw_rate": yaw_rate,
             "tilt": tilt,
             "fell": fell,
             "contact": self._foot_contact(),
@@ -297,9 +331,41 @@ class NativeLoop:
         step["done"] = fell or self.episode >= self.episode_steps
         if step["done"]:
             self.reset()
-        step["yaw"] = _yaw(d.qpos[r.base_qpos + 3 : r.base_qpos + 7])
+        step["yaw"] = self._base_yaw()
         step["base_xy"] = d.qpos[r.base_qpos : r.base_qpos + 2].copy()
         return step
+
+    def _base_yaw(self) -> float:
+        q = self.robot.base_qpos
+        return _yaw(self.data.qpos[q + 3 : q + 7])
+
+
+def heading_frame_motion(
+    displacement_xy: np.ndarray, yaw_start: float, yaw_end: float, control_dt: float
+) -> tuple[np.ndarray, float]:
+    """The env's measure of a control step (``kernels/base_motion.py``): the base origin's world displacement
+    ``displacement_xy`` (2,) [m] as the mean velocity (v_x, v_y) [m/s] in the heading frame of the step's middle
+    (``yaw_start`` plus half the turn, wrapped to [-pi, pi]), and the mean yaw rate, turn / ``control_dt`` [rad/s]."""
+    turned = math.atan2(math.sin(yaw_end - yaw_start), math.cos(yaw_end - yaw_start))
+    heading = yaw_start + 0.5 * turned
+    c, s = math.cos(heading), math.sin(heading)
+    dx, dy = float(displacement_xy[0]), float(displacement_xy[1])
+    return np.array([c * dx + s * dy, -s * dx + c * dy]) / control_dt, turned / control_dt
+
+
+def tracking_summary(command: np.ndarray, lin_vel_h: np.ndarray, yaw_rate: np.ndarray) -> dict[str, Any]:
+    """:data:`TRACKING_KEYS` of one robot's control steps, as ``evaluation.tracking`` defines them (means over the
+    steps, resets included): ``command`` (steps, 3) the command before each step, ``lin_vel_h`` (steps, 2) [m/s] and
+    ``yaw_rate`` (steps,) [rad/s] measured over each; ``forward_velocity_h``, ``lateral_velocity_h`` [m/s] and
+    ``yaw_rate`` [rad/s] are the measured means in the heading frame, ``command`` the mean command."""
+    return {
+        "command": [float(x) for x in np.mean(command, axis=0)],
+        "forward_velocity_h": float(np.mean(lin_vel_h[:, 0])),
+        "lateral_velocity_h": float(np.mean(lin_vel_h[:, 1])),
+        "yaw_rate": float(np.mean(yaw_rate)),
+        "tracking_error": float(np.mean(np.linalg.norm(command[:, :2] - lin_vel_h, axis=1))),
+        "yaw_rate_error": float(np.mean(np.abs(command[:, 2] - yaw_rate))),
+    }
 
 
 def heading_velocity(base_xy: np.ndarray, yaw: np.ndarray, done: np.ndarray, control_dt: float) -> float:
@@ -328,40 +394,64 @@ def episode_ends(fell: np.ndarray, episode_steps: int) -> np.ndarray:
     return done
 
 
-def run_native(
-    robot: MjcfRobot, asset: RobotAsset, onnx_path: str | Path, seconds: float, settings: LoopSettings
-) -> dict[str, Any]:
-    """``seconds`` of the policy on one robot in native MuJoCo (module docstring); its summary (``SUMMARY_KEYS``)."""
-    loop = NativeLoop(robot, asset, onnx_path, settings)
-    steps = [loop.control_step() for _ in range(max(1, round(seconds / settings.control_dt)))]
+def native_series(loop: NativeLoop, seconds: float) -> dict[str, np.ndarray]:
+    """``seconds`` [s] of control steps of the loop: each key of :meth:`NativeLoop.control_step` as an array
+    (steps, ...), float64."""
+    steps = [loop.control_step() for _ in range(max(1, round(seconds / loop.settings.control_dt)))]
+    return {key: np.array([step[key] for step in steps], dtype=np.float64) for key in steps[0]}
 
-    def series(key: str) -> np.ndarray:
-        return np.array([step[key] for step in steps], dtype=np.float64)
 
-    return {
-        "forward_velocity": float(np.mean(series("forward_velocity"))),
-        "heading_velocity": heading_velocity(series("base_xy"), series("yaw"), series("done"), settings.control_dt),
-        "falls": int(np.sum(series("fell"))),
-        "tilt_deg": math.degrees(float(np.mean(series("tilt")))),
-        "heading_change_deg": math.degrees(float(np.mean(np.abs(series("yaw"))))),
-        "cpg_frequency_hz": float(np.mean(series("omega")) / (2.0 * math.pi)),
-        "duty_factor": float(np.mean(series("contact"))),
+def native_summary(series: dict[str, np.ndarray], control_dt: float, command: Command | None = None) -> dict[str, Any]:
+    """The :data:`SUMMARY_KEYS` of :func:`native_series`' arrays, and with ``command`` the :data:`TRACKING_KEYS`."""
+    summary = {
+        "forward_velocity": float(np.mean(series["forward_velocity"])),
+        "heading_velocity": heading_velocity(series["base_xy"], series["yaw"], series["done"], control_dt),
+        "falls": int(np.sum(series["fell"])),
+        "tilt_deg": math.degrees(float(np.mean(series["tilt"]))),
+        "heading_change_deg": math.degrees(float(np.mean(np.abs(series["yaw"])))),
+        "cpg_frequency_hz": float(np.mean(series["omega"]) / (2.0 * math.pi)),
+        "duty_factor": float(np.mean(series["contact"])),
     }
+    if command is not None:
+        held = np.broadcast_to(np.asarray(command, dtype=np.float64), (len(series["yaw_rate"]), 3))
+        summary |= tracking_summary(held, series["lin_vel_h"], series["yaw_rate"])
+    return summary
+
+
+def run_native(
+    robot: MjcfRobot,
+    asset: RobotAsset,
+    onnx_path: str | Path,
+    seconds: float,
+    settings: LoopSettings,
+    command: Command | None = None,
+) -> dict[str, Any]:
+    """``seconds`` of the policy on one robot in native MuJoCo (module docstring), under ``command`` if given; its
+    summary (:func:`native_summary`)."""
+    loop = NativeLoop(robot, asset, onnx_path, settings, command)
+    return native_summary(native_series(loop, seconds), settings.control_dt, command)
 
 
 def env_summaries(
-    checkpoint: str | Path, robots: Sequence[str], seconds: float, device: str = "cpu"
+    checkpoint: str | Path, robots: Sequence[str], seconds: float, device: str = "cpu", command: Command | None = None
 ) -> dict[str, dict[str, Any]]:
     """Our env for the checkpoint's policy: one env per robot, reset noise off, flat ground; per robot the
-    :data:`SUMMARY_KEYS` of ``evaluation.metrics``."""
+    :data:`SUMMARY_KEYS` of ``evaluation.metrics``, and with ``command`` (held by the env, as ``play --command``)
+    the :data:`TRACKING_KEYS` of the env's own measures."""
+    import torch
+
     from manyquad.evaluation.evaluate import evaluate
     from manyquad.evaluation.policy_env import make_policy_env
     from manyquad.sim.terrain_config import TerrainConfig
     from manyquad.training.policy_file import load_policy_checkpoint
 
     _, cfg = load_policy_checkpoint(checkpoint, device)
-    reset = dataclasses.replace(cfg.env.reset, yaw_range=0.0, joint_noise=0.0, random_phase=False)
+    reset = dataclasses.replace(
+        cfg.env.reset, yaw_range=0.0, joint_noise=0.0, random_phase=False, spread_time_outs=False
+    )  # every episode the full length, as the native loop's (and evaluation_env_config's, which this replaces)
     policy_env = make_policy_env(checkpoint, robots, device=device, reset=reset, terrain=TerrainConfig())
+    if command is not None:
+        policy_env.env.set_command(torch.as_tensor(command, dtype=torch.float32))
     result = evaluate(policy_env, seconds)
     rec, episode_steps = result.recording, policy_env.env_config.max_episode_length
     summaries = {}
@@ -376,11 +466,15 @@ def env_summaries(
             "cpg_frequency_hz": row["cpg_frequency_hz"]["mean"],
             "duty_factor": row["duty_factor"]["mean"],
         }
+        if command is not None:
+            measured = (rec.data[key][:, env] for key in ("command", "lin_vel_h", "yaw_rate"))
+            summaries[row["robot"]] |= tracking_summary(*measured)
     return summaries
 
 
-def check_onnx_policy(path: str | Path) -> None:
-    """:class:`ManyquadError` (one line, naming the file) unless ``path`` is an ONNX policy onnxruntime loads."""
+def check_onnx_policy(path: str | Path) -> PolicyLayout:
+    """The layout of the ONNX policy ``path`` (what it observes); :class:`ManyquadError` (one line, naming the file)
+    unless it is one that onnxruntime loads and the deployment controller drives (``deploy.policy_layout``)."""
     import onnxruntime
 
     path = Path(path)
@@ -390,9 +484,24 @@ def check_onnx_policy(path: str | Path) -> None:
         session = onnxruntime.InferenceSession(str(path), providers=["CPUExecutionProvider"])
     except Exception as exc:  # onnxruntime raises its own exception types for unreadable or invalid models
         raise ManyquadError(f"{path}: not an ONNX model onnxruntime can load: {str(exc).splitlines()[0]}") from None
-    size = session.get_inputs()[0].shape[-1]
-    if size not in (OBS_DIM, OBS_DIM + HEADING_OBS_DIM):
-        raise ManyquadError(f"{path}: the policy takes {size} observation entries, not {OBS_DIM} (or {OBS_DIM + 2})")
+    try:
+        return policy_layout(session, path)
+    except ValueError as exc:
+        raise ManyquadError(str(exc)) from None
+
+
+def check_command(policy: str | Path, layout: PolicyLayout, command: Command | None) -> None:
+    """:class:`ManyquadError` naming the policy if it observes a velocity command and none is given, or is given
+    one that it does not observe."""
+    if layout.observes_command and command is None:
+        raise ManyquadError(
+            f"{policy}: the policy observes a velocity command (trained with [env.commands]); pass --command VX,VY,WZ"
+            " (v_x [m/s], v_y [m/s], yaw rate [rad/s]), e.g. --command 0.5,0,0"
+        )
+    if command is not None and not layout.observes_command:
+        raise ManyquadError(
+            f"--command: {policy} observes no velocity command (trained without [env.commands]): it cannot follow one"
+        )
 
 
 def sim2sim(
@@ -402,59 +511,82 @@ def sim2sim(
     checkpoint: str | Path | None = None,
     seconds: float = 20.0,
     mjcf_dir: str | Path | None = None,
+    command: Command | None = None,
     progress: Callable[[str], None] | None = None,
 ) -> list[dict[str, Any]]:
     """Per robot: ``native`` (MuJoCo) and ``env`` (ours; None without a checkpoint) summaries and the ratio
     ``velocity_ratio`` = native / ours of the forward velocity.
 
     ``onnx``: the policy (default: the checkpoint's actor, exported to a temporary file). ``checkpoint``: runs our
-    env too, and gives the loop its settings (else ``EnvConfig``'s defaults). ``mjcf_dir``: ``<robot>.xml`` files
-    of ``manyquad export --mjcf`` (default: exported to a temporary folder first).
+    env too, and gives the loop its settings (else ``EnvConfig``'s defaults, and the CPG the ONNX file records).
+    ``mjcf_dir``: ``<robot>.xml`` files of ``manyquad export --mjcf`` (default: exported to a temporary folder
+    first). ``command``: the velocity command both sides hold, required by a policy that observes one and refused
+    by one that does not (:func:`check_command`); the summaries then hold the :data:`TRACKING_KEYS` too.
     """
     from manyquad.envs.config import EnvConfig
-    from manyquad.robots.usd_reader import load_robot_usd, robot_stem, robot_usd_path
+    from manyquad.robots.usd_reader import load_robot_usd, robot_usd_path
 
     if onnx is None and checkpoint is None:
         raise ManyquadError("sim2sim needs --onnx or --checkpoint")
     say = progress or (lambda _: None)
-    env_cfg = EnvConfig()
     if checkpoint is not None:
         from manyquad.training.policy_file import load_policy_checkpoint
 
-        env_cfg = load_policy_checkpoint(checkpoint, "cpu")[1].env
-    settings = LoopSettings.from_env_config(env_cfg)
+        settings = LoopSettings.from_env_config(load_policy_checkpoint(checkpoint, "cpu")[1].env)
+    else:
+        settings = dataclasses.replace(LoopSettings.from_env_config(EnvConfig()), cpg=None)  # the ONNX file's
+    policy_name = onnx if onnx is not None else checkpoint
     with tempfile.TemporaryDirectory(prefix="manyquad_sim2sim_") as tmp:
         if onnx is None:
             from manyquad.evaluation.export import export_onnx
 
             assert checkpoint is not None
             onnx = export_onnx(checkpoint, Path(tmp) / "policy.onnx")[0]
-        check_onnx_policy(onnx)
+        assert policy_name is not None
+        check_command(policy_name, check_onnx_policy(onnx), command)
         ours: dict[str, dict[str, Any]] = {}
         if checkpoint is not None:
             start = time.perf_counter()
-            ours = env_summaries(checkpoint, robots, seconds)
+            ours = env_summaries(checkpoint, robots, seconds, command=command)
             say(f"our env: {len(robots)} robot(s), {seconds:g} s each, in {time.perf_counter() - start:.0f} s")
         rows = []
         for name in robots:
             start = time.perf_counter()
             asset = load_robot_usd(robot_usd_path(name))
-            if mjcf_dir is None:
-                from manyquad.sim.mjcf_export import export_mjcf
-
-                path = export_mjcf(name, Path(tmp) / f"{robot_stem(name)}.xml", physics_dt=settings.physics_dt)
-            else:
-                path = Path(mjcf_dir) / f"{robot_stem(name)}.xml"
+            path = _mjcf_file(name, mjcf_dir, Path(tmp), settings.physics_dt)
             robot = load_mjcf_robot(path, asset.params.dof, settings.physics_dt)
-            native = run_native(robot, asset, onnx, seconds, settings)
-            env = ours.get(name)
-            ratio = None
-            if env is not None and env["forward_velocity"] != 0.0:
-                ratio = native["forward_velocity"] / env["forward_velocity"]
-            rows.append({"robot": name, "native": native, "env": env, "velocity_ratio": ratio})
-            ours_text = "" if env is None else f" (ours {env['forward_velocity']:.3f} m/s, {env['falls']} falls)"
-            say(
-                f"{name}: native MuJoCo v_x {native['forward_velocity']:.3f} m/s, {native['falls']} falls{ours_text};"
-                f" {seconds:g} s in {time.perf_counter() - start:.1f} s"
-            )
+            native = run_native(robot, asset, onnx, seconds, settings, command)
+            rows.append(_row(name, native, ours.get(name)))
+            say(f"{_progress_line(rows[-1])}; {seconds:g} s in {time.perf_counter() - start:.1f} s")
     return rows
+
+
+def _mjcf_file(name: str, mjcf_dir: str | Path | None, tmp: Path, physics_dt: float) -> Path:
+    """``mjcf_dir/<robot>.xml``, or without ``mjcf_dir`` the robot exported into ``tmp`` now."""
+    from manyquad.robots.usd_reader import robot_stem
+
+    if mjcf_dir is not None:
+        return Path(mjcf_dir) / f"{robot_stem(name)}.xml"
+    from manyquad.sim.mjcf_export import export_mjcf
+
+    return export_mjcf(name, tmp / f"{robot_stem(name)}.xml", physics_dt=physics_dt)
+
+
+def _row(name: str, native: dict[str, Any], env: dict[str, Any] | None) -> dict[str, Any]:
+    ratio = None
+    if env is not None and env["forward_velocity"] != 0.0:
+        ratio = native["forward_velocity"] / env["forward_velocity"]
+    return {"robot": name, "native": native, "env": env, "velocity_ratio": ratio}
+
+
+def _progress_line(row: dict[str, Any]) -> str:
+    native, env = row["native"], row["env"]
+    text = f"{row['robot']}: native MuJoCo v_x {native['forward_velocity']:.3f} m/s, {native['falls']} falls"
+    if "tracking_error" in native:
+        text += f", err_v {native['tracking_error']:.3f} m/s, err_wz {native['yaw_rate_error']:.3f} rad/s"
+    if env is not None:
+        text += f" (ours {env['forward_velocity']:.3f} m/s, {env['falls']} falls"
+        if "tracking_error" in env:
+            text += f", err_v {env['tracking_error']:.3f} m/s, err_wz {env['yaw_rate_error']:.3f} rad/s"
+        text += ")"
+    return text
