@@ -221,3 +221,12 @@ def test_the_documented_tour_loads_and_lasts_20_s():
     segments = load_command_file(Path(__file__).resolve().parents[2] / "docs" / "commands_tour.toml")
     assert sum(s.duration_s for s in segments) == 20.0 and segments[-1].command == (0.0, 0.0, 0.0)
     assert {s.command for s in segments} >= {(1.0, 0.0, 0.0), (0.0, 0.4, 0.0), (0.0, 0.0, 0.8)}
+
+
+@pytest.mark.parametrize("given", [[], ["--command", "0.5,0,0.2"], ["--command", "goal"]])
+def test_play_s_command_option_leaves_the_subcommand_name_for_error_lines(given):
+    from manyquad.cli import build_parser
+
+    args = build_parser().parse_args(["play", "--checkpoint", "policy.pt", *given])
+    assert args.command == "play"  # cli.main's error line: "manyquad play: ..."
+    assert args.velocity_command == ({"0.5,0,0.2": (0.5, 0.0, 0.2), "goal": "goal"}[given[1]] if given else None)

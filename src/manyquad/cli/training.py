@@ -65,6 +65,7 @@ def add_parser(subparsers: argparse._SubParsersAction) -> None:
     commands = play.add_mutually_exclusive_group()
     commands.add_argument(
         "--command",
+        dest="velocity_command",  # args.command names the subcommand (cli.main's error line)
         type=play_command,
         metavar="VX,VY,WZ|zero|random|goal",
         help="velocity command of a commanded policy: v_x [m/s], v_y [m/s], yaw rate [rad/s] in the heading frame;"
@@ -180,7 +181,7 @@ def _play(args: argparse.Namespace) -> int:
         commanded = check_takes_commands(args.checkpoint, args.device)
     except ValueError as exc:  # a file that is not a manyquad checkpoint
         raise SystemExit(f"play: {exc}") from None
-    if commanded or args.command is not None or args.command_file is not None:
+    if commanded or args.velocity_command is not None or args.command_file is not None:
         return _play_commands(args, robots, commanded, segments)
     if args.figure is not None:
         raise SystemExit(f"play: --figure plots commanded velocities; {args.checkpoint} takes no commands")
@@ -226,7 +227,7 @@ def _play_commands(args: argparse.Namespace, robots: list[str] | None, commanded
     from manyquad.evaluation.tracking_figure import plot_tracking
 
     if not commanded:
-        flag = "--command" if args.command is not None else "--command-file"
+        flag = "--command" if args.velocity_command is not None else "--command-file"
         raise SystemExit(
             f"play: {flag}: {args.checkpoint} was trained without velocity commands ([env.commands] enabled ="
             " false): it cannot follow one (train a commanded policy, e.g. --config omni)"
@@ -235,15 +236,15 @@ def _play_commands(args: argparse.Namespace, robots: list[str] | None, commanded
     if segments is not None:
         plan = CommandPlan("file", segments, source=str(args.command_file))
         seconds = seconds or total_duration(segments)
-    elif args.command is None or args.command == "random":
-        plan = CommandPlan("random", source="random" if args.command else "none given")
-        if args.command is None:
+    elif args.velocity_command is None or args.velocity_command == "random":
+        plan = CommandPlan("random", source="random" if args.velocity_command else "none given")
+        if args.velocity_command is None:
             print("no --command: the env draws commands as in training (as --command random)")
-    elif args.command == "goal":
+    elif args.velocity_command == "goal":
         plan = CommandPlan("goal", source="goal")
         seconds = seconds or GOAL.seconds
     else:
-        mode, value = ("zero", (0.0, 0.0, 0.0)) if args.command == "zero" else ("fixed", args.command)
+        mode, value = ("zero", (0.0, 0.0, 0.0)) if args.velocity_command == "zero" else ("fixed", args.velocity_command)
         plan = CommandPlan(mode, [CommandSegment(seconds or 20.0, value)], source=",".join(f"{x:g}" for x in value))
     seconds = seconds or 20.0
     try:
