@@ -121,9 +121,10 @@ def test_the_heldout_policy_walks_b1_which_it_never_saw():
 
 
 def test_the_amplitude_filtered_policy_keeps_both_cpg_commands_steady_on_dog2():
-    # docs/results.md (issue 14), Dog2 over 8 envs and 18 s: f std 0.13 Hz, r std 0.15; smooth_cpu.pt's r std 0.97.
+    # docs/results.md (issue 14), 1860 iterations, Dog2 over 8 envs x 18 s: f std 0.12 Hz, r std 0.14 (smooth_cpu 0.97).
     state = torch.load(SMOOTH_AMPLITUDE_POLICY, map_location="cpu", weights_only=False)
-    assert state["infos"]["train_config"]["env"]["cpg"] == {"frequency_tau_s": 0.2, "amplitude_tau_s": 0.2}
+    cpg = state["infos"]["train_config"]["env"]["cpg"]
+    assert (cpg["frequency_tau_s"], cpg["amplitude_tau_s"], cpg.get("frequency_min_hz", 0.0)) == (0.2, 0.2, 0.0)
     result, _ = evaluate_checkpoint(SMOOTH_AMPLITUDE_POLICY, ["dog2"], seconds=5.0, warmup_s=2.0, envs_per_robot=1)
     (row,) = result.rows
     assert row["falls"] == 0 and row["forward_velocity"] > 1.2, row
