@@ -61,14 +61,12 @@ COMMAND_WORDS = ("zero", "random", "goal")
 
 
 def play_command(text: str) -> tuple[float, float, float] | str:
-    """``VX,VY,WZ`` (v_x [m/s], v_y [m/s], yaw rate [rad/s], finite) or one of :data:`COMMAND_WORDS`."""
-    from manyquad.evaluation.commands import CommandError, parse_command
-
+    """:func:`velocity_command` or one of :data:`COMMAND_WORDS`."""
     if text.strip() in COMMAND_WORDS:
         return text.strip()
     try:
-        return parse_command(text)
-    except CommandError as exc:
+        return velocity_command(text)
+    except argparse.ArgumentTypeError as exc:
         raise argparse.ArgumentTypeError(f"{exc} (or one of {', '.join(COMMAND_WORDS)})") from None
 
 

@@ -39,7 +39,8 @@ FRONT_RIGHT = 1
 """Leg index of the front-right leg (FL, FR, HL, HR), the paper's Figure 3 leg."""
 
 
-def _stats(values: np.ndarray) -> dict[str, float]:
+def mean_std(values: np.ndarray) -> dict[str, float]:
+    """``{"mean", "std"}`` of all of ``values``."""
     return {"mean": float(np.mean(values)), "std": float(np.std(values))}
 
 
@@ -80,8 +81,8 @@ def robot_summary(
         "heading_change_deg": float(np.degrees(np.mean(np.abs(d["yaw_since_reset"])))),
         "energy_j": energy,
         "cost_of_transport": cot,
-        "cpg_frequency_hz": {**_stats(d["cpg_frequency"]), "fr_mean": float(np.mean(d["cpg_frequency"][..., 1]))},
-        "cpg_amplitude": {**_stats(d["cpg_amplitude"]), "fr_mean": float(np.mean(d["cpg_amplitude"][..., 1]))},
+        "cpg_frequency_hz": {**mean_std(d["cpg_frequency"]), "fr_mean": float(np.mean(d["cpg_frequency"][..., 1]))},
+        "cpg_amplitude": {**mean_std(d["cpg_amplitude"]), "fr_mean": float(np.mean(d["cpg_amplitude"][..., 1]))},
         "duty_factor": {"mean": float(np.mean(duty)), "per_leg": [float(x) for x in duty]},
         "action": _action_stats(d["action"], d["action_raw"]),
     }

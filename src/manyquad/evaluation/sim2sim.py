@@ -358,13 +358,16 @@ def tracking_summary(command: np.ndarray, lin_vel_h: np.ndarray, yaw_rate: np.nd
     steps, resets included): ``command`` (steps, 3) the command before each step, ``lin_vel_h`` (steps, 2) [m/s] and
     ``yaw_rate`` (steps,) [rad/s] measured over each; ``forward_velocity_h``, ``lateral_velocity_h`` [m/s] and
     ``yaw_rate`` [rad/s] are the measured means in the heading frame, ``command`` the mean command."""
+    from manyquad.evaluation.tracking import step_errors  # here: the native-only path stays without torch and Warp
+
+    linear_error, yaw_error = step_errors(command, lin_vel_h, yaw_rate)
     return {
         "command": [float(x) for x in np.mean(command, axis=0)],
         "forward_velocity_h": float(np.mean(lin_vel_h[:, 0])),
         "lateral_velocity_h": float(np.mean(lin_vel_h[:, 1])),
         "yaw_rate": float(np.mean(yaw_rate)),
-        "tracking_error": float(np.mean(np.linalg.norm(command[:, :2] - lin_vel_h, axis=1))),
-        "yaw_rate_error": float(np.mean(np.abs(command[:, 2] - yaw_rate))),
+        "tracking_error": float(np.mean(linear_error)),
+        "yaw_rate_error": float(np.mean(yaw_error)),
     }
 
 

@@ -22,6 +22,7 @@ from typing import Any
 import numpy as np
 import torch
 
+from manyquad.evaluation.metrics import mean_std
 from manyquad.evaluation.policy_env import PolicyEnv
 
 
@@ -130,13 +131,18 @@ def run_commands(policy_env: PolicyEnv, steps: int, schedule: np.ndarray | None 
     )
 
 
+def step_errors(command: np.ndarray, lin_vel_h: np.ndarray, yaw_rate: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Per control step, the linear error ``|(v_x, v_y)_cmd - (v_x, v_y)|`` [m/s] and the yaw-rate error
+    ``|wz_cmd - wz|`` [rad/s] (module docstring): ``command`` (..., 3), ``lin_vel_h`` (..., 2), ``yaw_rate`` (...)."""
+    return np.linalg.norm(command[..., :2] - lin_vel_h, axis=-1), np.abs(command[..., 2] - yaw_rate)
+
+
 def tracking_rows(run: CommandRun) -> list[dict[str, Any]]:
     """One row per robot (means over its envs and steps): ``forward_velocity``, ``lateral_velocity`` [m/s] and
     ``yaw_rate`` [rad/s] measured in the heading frame, ``command`` (the mean command), ``tracking_error`` [m/s],
     ``yaw_rate_error`` [rad/s], ``speed`` [m/s], ``cpg_frequency_hz`` and ``cpg_amplitude`` (mean, std) (module
     docstring), ``falls`` (count)."""
-    linear_error = np.linalg.norm(run.command[..., :2] - run.lin_vel_h, axis=-1)
-    yaw_error = np.abs(run.command[..., 2] - run.yaw_rate)
+    linear_error, yaw_error = step_errors(run.command, run.lin_vel_h, run.yaw_rate)
     speed = np.linalg.norm(run.lin_vel_h, axis=-1)
     rows = []
     for index, name in enumerate(run.robots):
@@ -152,15 +158,11 @@ def tracking_rows(run: CommandRun) -> list[dict[str, Any]]:
                 "yaw_rate_error": float(yaw_error[:, mask].mean()),
                 "speed": float(speed[:, mask].mean()),
                 "falls": int(run.fell[:, mask].sum()),
-                "cpg_frequency_hz": _stats(run.cpg_frequency[:, mask]),
-                "cpg_amplitude": _stats(run.cpg_amplitude[:, mask]),
+                "cpg_frequency_hz": mean_std(run.cpg_frequency[:, mask]),
+                "cpg_amplitude": mean_std(run.cpg_amplitude[:, mask]),
             }
         )
     return rows
-
-
-def _stats(values: np.ndarray) -> dict[str, float]:
-    return {"mean": float(np.mean(values)), "std": float(np.std(values))}
 
 
 def goal_rows(random_rows: list[dict[str, Any]], zero_rows: list[dict[str, Any]], goal: TrackingGoal = GOAL):
