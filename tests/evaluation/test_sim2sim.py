@@ -23,7 +23,8 @@ import pytest
 from evaluation_helpers import run_cli
 
 from manyquad.cli import main
-from manyquad.evaluation.sim2sim import episode_ends, heading_velocity, load_mjcf_robot, sim2sim
+from manyquad.evaluation.native_mujoco import load_mjcf_robot
+from manyquad.evaluation.sim2sim import episode_ends, heading_velocity, sim2sim
 from manyquad.robots.usd_reader import load_robot_usd, robot_usd_path
 from manyquad.sim import mjcf_export
 

@@ -22,16 +22,8 @@ from evaluation_helpers import linear_policy, run_cli
 from manyquad.cli import main
 from manyquad.errors import ManyquadError
 from manyquad.evaluation.deploy import OBS_DIM, OPTIONAL_BLOCKS
-from manyquad.evaluation.sim2sim import (
-    TRACKING_KEYS,
-    LoopSettings,
-    NativeLoop,
-    check_onnx_policy,
-    env_summaries,
-    load_mjcf_robot,
-    native_series,
-    native_summary,
-)
+from manyquad.evaluation.native_mujoco import LoopSettings, NativeLoop, load_mjcf_robot
+from manyquad.evaluation.sim2sim import TRACKING_KEYS, check_onnx_policy, env_summaries, native_series, native_summary
 
 COMMAND = (0.4, -0.1, 0.3)
 """v_x [m/s], v_y [m/s], yaw rate [rad/s]."""

@@ -1,7 +1,7 @@
 """``manyquad record --mp4``: a rollout of our env (Newton physics, the checkpoint's policy) as an H.264 MP4 video.
 
 MuJoCo only draws it. Each robot is exported as an MJCF (:func:`manyquad.sim.mjcf_export.export_mjcf`), its joints
-are matched to our joint layout by name (:func:`manyquad.evaluation.sim2sim.load_mjcf_robot`), and for every frame
+are matched to our joint layout by name (:func:`manyquad.evaluation.native_mujoco.load_mjcf_robot`), and for every frame
 its ``qpos`` is set from the env's ``joint_q`` (base pose, then the leg joints), ``mj_forward`` poses the bodies and
 MuJoCo's off-screen renderer draws them: nothing is simulated in MuJoCo. Visual-only elements are added to the spec
 before compiling (a skybox, a checker floor, a light that follows the robot, colours); they change no joint.
@@ -40,8 +40,8 @@ from manyquad.errors import ManyquadError
 if TYPE_CHECKING:
     import mujoco
 
+    from manyquad.evaluation.native_mujoco import MjcfRobot
     from manyquad.evaluation.policy_env import PolicyEnv
-    from manyquad.evaluation.sim2sim import MjcfRobot
 
 DEFAULT_GL = "egl"
 """``MUJOCO_GL`` when the user has set none: EGL renders off-screen without a display (Mesa's llvmpipe on a CPU)."""
@@ -286,7 +286,7 @@ def make_view(
     its renderer of ``tile`` (width, height) [px]."""
     import mujoco
 
-    from manyquad.evaluation.sim2sim import load_mjcf_robot
+    from manyquad.evaluation.native_mujoco import load_mjcf_robot
     from manyquad.robots.usd_reader import robot_stem
     from manyquad.sim.mjcf_export import export_mjcf
 
