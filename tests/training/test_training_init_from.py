@@ -84,3 +84,66 @@ def test_init_from_a_policy_of_other_sizes_or_with_resume_is_refused(quick_run, 
     with pytest.raises(SystemExit, match=rf"{missing}: no such checkpoint file"):
         main(["train", "--config", "quick", "--run-dir", str(tmp_path / "c"), "--init-from", str(missing)])
     assert not (tmp_path / "c" / RESOLVED_CONFIG).exists()  # refused before the run folder was written
+
+
+def test_critic_warmup_trains_the_critic_only_then_both(env_factory, tmp_path, monkeypatch):
+    """``--critic-warmup 2``: the first two updates leave the loaded actor's parameters bit-equal (its observation
+    normalizer, a buffer, keeps counting) and the learning rate at the config's, while the fresh critic learns; the
+    third update trains the actor again."""
+    if env_factory is not None:
+        pytest.skip("the committed policy fits the real env's observation only")
+    after_update = []
+    original = train_module.warm_up_critic_first
+
+    def spy(alg, iterations):
+        original(alg, iterations)
+        update = alg.update
+
+        def update_and_record():
+            out = update()
+            after_update.append(
+                {
+                    "actor": {k: v.detach().clone() for k, v in alg.actor.named_parameters()},
+                    "critic": {k: v.detach().clone() for k, v in alg.critic.named_parameters()},
+                    "learning_rate": alg.learning_rate,
+                    "actor_trainable": all(p.requires_grad for p in alg.actor.parameters()),
+                }
+            )
+            return out
+
+        alg.update = update_and_record
+
+    monkeypatch.setattr(train_module, "warm_up_critic_first", spy)
+    seen = _spy_on_start(monkeypatch)
+    policy = POLICIES / "all16_cpu.pt"
+    run = tmp_path / "run"
+    argv = [
+        "train",
+        "--config",
+        "quick",
+        "--run-dir",
+        run,
+        "--init-from",
+        policy,
+        "--max-iterations",
+        3,
+        "--critic-warmup",
+        2,
+    ]
+    out = run_cli(argv)
+    assert "critic warm-up: the first 2 updates train the critic only" in out
+    loaded = seen[0]  # state dicts: the parameters and the normalizers' buffers
+    first, second, third = after_update
+    for frozen in (first, second):
+        assert all(torch.equal(v, loaded["actor"][k]) for k, v in frozen["actor"].items())
+        assert frozen["learning_rate"] == 1.0e-3  # quick.toml's, not moved by the zero KL of a frozen actor
+        assert frozen["actor_trainable"]  # given back after each update
+    assert not all(torch.equal(v, loaded["critic"][k]) for k, v in first["critic"].items())
+    assert not all(torch.equal(v, first["critic"][k]) for k, v in second["critic"].items())
+    assert not all(torch.equal(v, loaded["actor"][k]) for k, v in third["actor"].items())
+    assert torch.load(run / "model_3.pt", weights_only=False)["infos"]["critic_warmup_iterations"] == 2
+
+
+def test_critic_warmup_without_init_from_is_refused(tmp_path):
+    with pytest.raises(SystemExit, match="--critic-warmup is for a run started with --init-from"):
+        main(["train", "--config", "quick", "--run-dir", str(tmp_path / "a"), "--critic-warmup", "3"])

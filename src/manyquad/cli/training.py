@@ -46,6 +46,12 @@ def add_parser(subparsers: argparse._SubParsersAction) -> None:
         metavar="CHECKPOINT",
         help="a new run starts from this policy's weights (a run's model_<n>.pt, or policies/*.pt: the critic fresh)",
     )
+    train.add_argument(
+        "--critic-warmup",
+        type=positive_int,
+        metavar="N",
+        help="with --init-from: the first N updates train the critic only (for a policy file without a critic)",
+    )
     train.set_defaults(func=_train)
 
     play = subparsers.add_parser("play", help="run a trained policy deterministically and report per robot")
@@ -105,6 +111,8 @@ def _train(args: argparse.Namespace) -> int:
         raise SystemExit("train: --resume RUN_DIR is the run folder; --run-dir is for new runs")
     if args.resume and args.init_from:
         raise SystemExit("train: --init-from starts a new run; a resumed run continues from its own checkpoint")
+    if args.critic_warmup and not args.init_from:
+        raise SystemExit("train: --critic-warmup is for a run started with --init-from")
     device = args.device
     try:
         if args.resume:
@@ -148,6 +156,7 @@ def _train(args: argparse.Namespace) -> int:
             time_limit_s=args.time_limit,
             check_sync=args.check_sync,
             init_from=args.init_from,
+            critic_warmup_iterations=args.critic_warmup or 0,
         )
     except ValueError as exc:  # e.g. a robot mix that cannot be split over the ranks; an --init-from of other sizes
         raise SystemExit(f"train: {exc}") from None

@@ -21,6 +21,7 @@ from manyquad.training.checkpoint import (
     remove_partial_files,
 )
 from manyquad.training.config import TrainConfig, config_from_dict
+from manyquad.training.critic_warmup import warm_up_critic_first
 from manyquad.training.env_factory import resolve_env_factory
 from manyquad.training.policy_file import check_policy_fits, load_policy_checkpoint, read_checkpoint
 from manyquad.training.rsl_rl_cfg import rsl_rl_train_cfg
@@ -70,6 +71,7 @@ def train(
     time_limit_s: float | None = None,
     check_sync: bool = False,
     init_from: str | Path | None = None,
+    critic_warmup_iterations: int = 0,
 ) -> ManyQuadRunner:
     """Train ``cfg`` in ``run_dir``; return the runner (its ``iterations_done`` is where the run stopped).
 
@@ -78,7 +80,8 @@ def train(
     ``time_limit_s``: stop (checkpointed) at the first iteration boundary this many seconds after the start.
     Under ``torchrun`` each rank runs its share of ``cfg``'s envs (``distributed.rank_config``); ``check_sync``
     verifies after every update that all ranks hold the same parameters. ``init_from``: a new run starts from this
-    checkpoint's (a run's ``model_<n>.pt`` or a committed policy) weights: fine-tuning, e.g. under a changed reward.
+    checkpoint's (a run's ``model_<n>.pt`` or a committed policy) weights: fine-tuning, e.g. under a changed reward;
+    its first ``critic_warmup_iterations`` updates train the critic only (``critic_warmup``: for a file without one).
     """
     ctx = distributed.context_from_env()
     full_cfg, cfg = cfg, distributed.rank_config(cfg, ctx)
@@ -86,6 +89,8 @@ def train(
     run_dir = Path(run_dir)
     if resume and init_from is not None:
         raise ValueError("init_from starts a new run from another policy's weights; a resumed run continues its own")
+    if critic_warmup_iterations and init_from is None:
+        raise ValueError("critic_warmup_iterations is for a run started from init_from")
     start_state = load_policy_checkpoint(init_from, cfg.env.device)[0] if init_from is not None else None
     if resume:
         for stale in remove_partial_files(run_dir):
@@ -114,6 +119,7 @@ def train(
     infos["train_config"] = full_cfg.to_dict()  # the whole run's config, not this rank's share
     if init_from is not None:
         infos["init_from"] = str(init_from)  # provenance, in every checkpoint and the run's config.json
+        infos["critic_warmup_iterations"] = critic_warmup_iterations
     if not resume and ctx.is_main:
         _write_resolved_config(run_dir, full_cfg, infos)
     runner = ManyQuadRunner(
@@ -130,6 +136,9 @@ def train(
     if start_state is not None:
         check_policy_fits(start_state["infos"], int(obs["policy"].shape[-1]), int(env.num_actions), str(init_from))
         _start_from_policy(runner, start_state, str(init_from))
+        if critic_warmup_iterations:
+            warm_up_critic_first(runner.alg, critic_warmup_iterations)
+            print(f"critic warm-up: the first {critic_warmup_iterations} updates train the critic only", flush=True)
     if resume:
         runner.load(checkpoint)
         print(
@@ -178,7 +187,7 @@ def _write_resolved_config(run_dir: Path, cfg: TrainConfig, infos: dict[str, Any
             "obs_dims": infos["obs_dims"],
             "num_actions": infos["num_actions"],
             "robot_names": infos["robot_names"],
-            **({"init_from": infos["init_from"]} if "init_from" in infos else {}),
+            **({key: infos[key] for key in ("init_from", "critic_warmup_iterations") if key in infos}),
         },
     }
     text = json.dumps(resolved, indent=2).encode()
