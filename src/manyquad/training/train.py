@@ -177,6 +177,9 @@ def _start_from_policy(runner: ManyQuadRunner, state: dict[str, Any], source: st
 
 
 def _write_resolved_config(run_dir: Path, cfg: TrainConfig, infos: dict[str, Any]) -> None:
+    started_from: dict[str, Any] = {
+        key: infos[key] for key in ("init_from", "critic_warmup_iterations") if key in infos
+    }
     resolved = {
         "train_config": infos["train_config"],
         "rsl_rl_cfg": infos["rsl_rl_cfg"],
@@ -187,7 +190,7 @@ def _write_resolved_config(run_dir: Path, cfg: TrainConfig, infos: dict[str, Any
             "obs_dims": infos["obs_dims"],
             "num_actions": infos["num_actions"],
             "robot_names": infos["robot_names"],
-            **({key: infos[key] for key in ("init_from", "critic_warmup_iterations") if key in infos}),
+            **started_from,
         },
     }
     text = json.dumps(resolved, indent=2).encode()
