@@ -89,23 +89,25 @@ def test_init_from_a_policy_of_other_sizes_or_with_resume_is_refused(quick_run, 
 def test_critic_warmup_trains_the_critic_only_then_both(env_factory, tmp_path, monkeypatch):
     """``--critic-warmup 2``: the first two updates leave the loaded actor's parameters bit-equal (its observation
     normalizer, a buffer, keeps counting) and the learning rate at the config's, while the fresh critic learns; the
-    third update trains the actor again."""
+    third update trains the actor again, from the learning rate the source's run ended at."""
     if env_factory is not None:
         pytest.skip("the committed policy fits the real env's observation only")
     after_update = []
     original = train_module.warm_up_critic_first
 
-    def spy(alg, iterations):
-        original(alg, iterations)
+    def spy(alg, iterations, actor_learning_rate):
+        original(alg, iterations, actor_learning_rate)
         update = alg.update
 
         def update_and_record():
+            learning_rate = alg.learning_rate
             out = update()
             after_update.append(
                 {
                     "actor": {k: v.detach().clone() for k, v in alg.actor.named_parameters()},
                     "critic": {k: v.detach().clone() for k, v in alg.critic.named_parameters()},
                     "learning_rate": alg.learning_rate,
+                    "learning_rate_before": learning_rate,
                     "actor_trainable": all(p.requires_grad for p in alg.actor.parameters()),
                 }
             )
@@ -131,16 +133,20 @@ def test_critic_warmup_trains_the_critic_only_then_both(env_factory, tmp_path, m
         2,
     ]
     out = run_cli(argv)
+    source_lr = torch.load(policy, weights_only=False)["infos"]["learning_rate"]
     assert "critic warm-up: the first 2 updates train the critic only" in out
+    assert f"then the actor learns from learning rate {source_lr:.3e}, the source's last" in out
     loaded = seen[0]  # state dicts: the parameters and the normalizers' buffers
     first, second, third = after_update
     for frozen in (first, second):
         assert all(torch.equal(v, loaded["actor"][k]) for k, v in frozen["actor"].items())
-        assert frozen["learning_rate"] == 1.0e-3  # quick.toml's, not moved by the zero KL of a frozen actor
+        assert frozen["learning_rate_before"] == 1.0e-3  # quick.toml's, not moved by the zero KL of a frozen actor
         assert frozen["actor_trainable"]  # given back after each update
     assert not all(torch.equal(v, loaded["critic"][k]) for k, v in first["critic"].items())
     assert not all(torch.equal(v, first["critic"][k]) for k, v in second["critic"].items())
     assert not all(torch.equal(v, loaded["actor"][k]) for k, v in third["actor"].items())
+    assert first["learning_rate"] == 1.0e-3
+    assert third["learning_rate_before"] == pytest.approx(source_lr) and source_lr != 1.0e-3
     assert torch.load(run / "model_3.pt", weights_only=False)["infos"]["critic_warmup_iterations"] == 2
 
 

@@ -7,6 +7,10 @@ critic. Its value estimates make the first advantages noise, and PPO follows tha
 iterations and it did not come back. With a warm-up, the first ``N`` updates train the critic only: the actor's
 parameters (its action noise included) take no gradient, and the learning rate stays at the configured one
 (the adaptive schedule would otherwise read the zero KL of a frozen actor as room to raise it up to 1e-2).
+Then the actor learns from the learning rate its own run ended at (the file's ``infos``), not the config's
+initial one: Adam's first steps move every weight by about the learning rate whatever the gradient, and at the
+initial 1e-3 that undid the same policy (training reward 0.069 to 0.052 a step within 40 updates, the adaptive
+schedule down to 1e-5 in the first one).
 """
 
 from __future__ import annotations
@@ -30,15 +34,23 @@ def frozen_actor(alg: Any) -> Iterator[None]:
     finally:
         for p, flag in zip(params, trainable, strict=True):
             p.requires_grad_(flag)
-        alg.schedule, alg.learning_rate = schedule, learning_rate
-        for group in alg.optimizer.param_groups:
-            group["lr"] = learning_rate
+        alg.schedule = schedule
+        set_learning_rate(alg, learning_rate)
 
 
-def warm_up_critic_first(alg: Any, iterations: int) -> None:
-    """Make the next ``iterations`` calls of ``alg.update`` critic-only (:func:`frozen_actor`)."""
-    if iterations < 0:
-        raise ValueError(f"critic warm-up: iterations must be >= 0, got {iterations}")
+def set_learning_rate(alg: Any, learning_rate: float) -> None:
+    alg.learning_rate = learning_rate
+    for group in alg.optimizer.param_groups:
+        group["lr"] = learning_rate
+
+
+def warm_up_critic_first(alg: Any, iterations: int, actor_learning_rate: float | None = None) -> None:
+    """Make the next ``iterations`` calls of ``alg.update`` critic-only (:func:`frozen_actor`); after them, the
+    learning rate is ``actor_learning_rate`` (None: the configured one)."""
+    if iterations < 1:
+        raise ValueError(f"critic warm-up: iterations must be >= 1, got {iterations}")
+    if actor_learning_rate is not None and not 0.0 < actor_learning_rate <= 1.0:
+        raise ValueError(f"critic warm-up: the actor's learning rate must be in (0, 1], got {actor_learning_rate}")
     update = alg.update
     left = iterations
 
@@ -48,6 +60,9 @@ def warm_up_critic_first(alg: Any, iterations: int) -> None:
             return update()
         left -= 1
         with frozen_actor(alg):
-            return update()
+            losses = update()
+        if left == 0 and actor_learning_rate is not None:
+            set_learning_rate(alg, actor_learning_rate)
+        return losses
 
     alg.update = update_critic_first

@@ -137,8 +137,14 @@ def train(
         check_policy_fits(start_state["infos"], int(obs["policy"].shape[-1]), int(env.num_actions), str(init_from))
         _start_from_policy(runner, start_state, str(init_from))
         if critic_warmup_iterations:
-            warm_up_critic_first(runner.alg, critic_warmup_iterations)
-            print(f"critic warm-up: the first {critic_warmup_iterations} updates train the critic only", flush=True)
+            actor_lr = start_state["infos"].get("learning_rate")  # where the source's run ended (None: unrecorded)
+            warm_up_critic_first(runner.alg, critic_warmup_iterations, actor_lr)
+            then = f"{actor_lr:.3e}, the source's last" if actor_lr is not None else "the config's"
+            print(
+                f"critic warm-up: the first {critic_warmup_iterations} updates train the critic only;"
+                f" then the actor learns from learning rate {then}",
+                flush=True,
+            )
     if resume:
         runner.load(checkpoint)
         print(
