@@ -11,6 +11,11 @@ Then the actor learns from the learning rate its own run ended at (the file's ``
 initial one: Adam's first steps move every weight by about the learning rate whatever the gradient, and at the
 initial 1e-3 that undid the same policy (training reward 0.069 to 0.052 a step within 40 updates, the adaptive
 schedule down to 1e-5 in the first one).
+
+It keeps the policy from collapsing, not from drifting: continuing ``smooth_amplitude_cpu.pt`` (2 CPU ranks, 40
+warm-up updates) still lost ground over the next 140 updates (training reward 0.069 to 0.056 a step; robots that
+meet issue 14's goal 9 to 3). A run is best continued from its own checkpoint (``--resume``), which keeps the
+critic and Adam's moments; this is for a policy whose run is gone.
 """
 
 from __future__ import annotations
