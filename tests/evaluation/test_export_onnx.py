@@ -10,7 +10,9 @@ from tensordict import TensorDict
 
 from manyquad.evaluation.export import load_actor
 
-ATOL = 1e-5
+ATOL, RTOL = 1e-5, 1e-6
+"""float32 on both sides: outputs reach |50| on these inputs, where onnxruntime's and torch's summation orders
+differ by a few float32 ulps (1.1e-5 at -37.6 on one CPU); a wrong export is off by far more."""
 
 
 @pytest.mark.parametrize(
@@ -33,7 +35,7 @@ def test_onnx_matches_torch_on_random_observations(request, policy, sizes):
             t = torch.from_numpy(obs)
             want = actor(TensorDict({"policy": t, "critic": t}, batch_size=[batch])).numpy()
         assert got.shape == (batch, num_actions)
-        np.testing.assert_allclose(got, want, atol=ATOL, rtol=0)
+        np.testing.assert_allclose(got, want, atol=ATOL, rtol=RTOL)
 
 
 def test_onnx_holds_the_trained_normalizer(checkpoint, onnx_policy):
