@@ -1,4 +1,4 @@
-"""The principal axes written into every robot's USD do not depend on the sign LAPACK gives an eigenvector."""
+"""The principal axes written into every robot's USD rebuild its inertia tensor, as a rotation."""
 
 import numpy as np
 import pytest
@@ -22,23 +22,10 @@ def test_principal_axes_rebuild_the_tensor_as_a_rotation(seed):
     assert np.all(np.diff(diag) >= 0.0)
 
 
-@pytest.mark.parametrize("flip", [(1, 1, -1), (-1, 1, 1), (1, -1, -1), (-1, -1, -1)])
-def test_principal_axes_ignore_the_eigenvector_signs(flip, monkeypatch):
-    props = _random_inertia(np.random.default_rng(7))
-    want = props.principal()[1]
-    eigh = np.linalg.eigh
-
-    def eigh_flipped(a):
-        values, vectors = eigh(a)
-        return values, vectors * np.array(flip)
-
-    monkeypatch.setattr(np.linalg, "eigh", eigh_flipped)
-    np.testing.assert_array_equal(props.principal()[1], want)
-
-
 def test_a_diagonal_tensor_keeps_the_body_axes():
-    """A box's inertia (diagonal, ascending): each principal axis is a body axis, pointing its positive way."""
+    """A box's inertia (diagonal): each principal axis is a body axis (up to its sign, which is LAPACK's)."""
     props = inertia.box(2.0, np.array([0.6, 0.3, 0.2]), np.zeros(3))
     diag, axes = props.principal()
     np.testing.assert_allclose(axes @ np.diag(diag) @ axes.T, props.inertia, atol=1e-15)
-    assert np.all(np.abs(axes).max(axis=0) == 1.0) and np.all(axes.max(axis=0)[:2] == 1.0)
+    np.testing.assert_array_equal(np.abs(axes).max(axis=0), np.ones(3))
+    assert np.linalg.det(axes) == pytest.approx(1.0)

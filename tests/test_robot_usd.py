@@ -1,10 +1,11 @@
 """Robot USD files: committed files match their specs; Newton's importer reads what the specs say."""
 
 import math
+import re
 
 import numpy as np
 import pytest
-from pxr import Sdf, Usd
+from pxr import Gf, Sdf, Usd
 
 from manyquad.assets import ASSET_DIR, SPEC_DIR
 from manyquad.robots import load_spec
@@ -18,11 +19,42 @@ def test_every_spec_has_a_usd_file():
     assert library_robot_names() == ROBOTS
 
 
+PRINCIPAL_AXES = re.compile(r"quatf physics:principalAxes = \([^)]*\)")
+NUMBER = re.compile(r"-?\d+(?:\.\d*)?(?:e[-+]?\d+)?")
+
+
+def _inertia_tensors(text: str) -> dict[str, np.ndarray]:
+    """Each body's inertia tensor R diag R^T from its diagonal inertia and principal axes (float64)."""
+    stage = Usd.Stage.Open(Sdf.Layer.CreateAnonymous(".usda"))
+    stage.GetRootLayer().ImportFromString(text)
+    tensors = {}
+    for prim in stage.Traverse():
+        axes = prim.GetAttribute("physics:principalAxes")
+        if axes.IsValid():
+            q = axes.Get()
+            rot = np.array(Gf.Matrix3d(Gf.Rotation(Gf.Quatd(q))).GetTranspose(), dtype=np.float64)
+            diag = np.array(prim.GetAttribute("physics:diagonalInertia").Get(), dtype=np.float64)
+            tensors[str(prim.GetPath())] = rot @ np.diag(diag) @ rot.T
+    return tensors
+
+
 @pytest.mark.parametrize("name", ROBOTS)
 def test_committed_usd_matches_its_spec(name):
+    """Text for text with numbers to 1e-9, except the principal axes. Another machine's libm and LAPACK give other
+    last digits and another eigenvector sign (three committed files differed so on one), so numbers compare
+    within float64 rounding and principal axes by the inertia tensor they give."""
     expected = usda_text(load_spec(SPEC_DIR / f"{name}.toml"))
     committed = (ASSET_DIR / f"{name}.usda").read_text()
-    assert committed == expected, f"{name}.usda is stale: run `manyquad robots author --all`"
+    stale = f"{name}.usda is stale: run `manyquad robots author --all`"
+    text = {side: PRINCIPAL_AXES.sub("", side_text) for side, side_text in (("got", committed), ("want", expected))}
+    assert NUMBER.sub("#", text["got"]) == NUMBER.sub("#", text["want"]), stale
+    numbers = {side: np.array([float(n) for n in NUMBER.findall(s)]) for side, s in text.items()}
+    np.testing.assert_allclose(numbers["got"], numbers["want"], rtol=1e-9, atol=1e-12, err_msg=stale)
+    want, got = _inertia_tensors(expected), _inertia_tensors(committed)
+    assert got.keys() == want.keys() and len(got) > 0, stale
+    for body, tensor in want.items():
+        scale = float(np.abs(tensor).max())
+        np.testing.assert_allclose(got[body], tensor, rtol=0, atol=1e-6 * scale, err_msg=f"{stale} ({body})")
 
 
 @pytest.mark.parametrize("name", ROBOTS)

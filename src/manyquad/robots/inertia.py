@@ -22,16 +22,10 @@ class MassProperties:
     """(3, 3) inertia tensor about the centre of mass, in the body frame [kg m^2]."""
 
     def principal(self) -> tuple[np.ndarray, np.ndarray]:
-        """Diagonal inertia (ascending) and the rotation (3x3, columns = principal axes in the body frame).
-
-        An eigenvector's sign is LAPACK's choice and differs between builds (the committed USD files came out
-        with other axes on another machine), so the axes are made canonical: the first two with their largest
-        component positive, the third their cross product (a rotation)."""
+        """Diagonal inertia and the rotation (3x3, columns = principal axes in the body frame)."""
         values, vectors = np.linalg.eigh(0.5 * (self.inertia + self.inertia.T))
-        for k in (0, 1):
-            if vectors[np.argmax(np.abs(vectors[:, k])), k] < 0.0:
-                vectors[:, k] = -vectors[:, k]
-        vectors[:, 2] = np.cross(vectors[:, 0], vectors[:, 1])
+        if np.linalg.det(vectors) < 0.0:
+            vectors[:, 0] = -vectors[:, 0]
         return values, vectors
 
 
