@@ -23,6 +23,10 @@ PRINCIPAL_AXES = re.compile(r"quatf physics:principalAxes = \([^)]*\)")
 NUMBER = re.compile(r"-?\d+(?:\.\d*)?(?:e[-+]?\d+)?")
 
 
+def _numbers(text: str) -> np.ndarray:
+    return np.array([float(n) for n in NUMBER.findall(text)])
+
+
 def _inertia_tensors(text: str) -> dict[str, np.ndarray]:
     """Each body's inertia tensor R diag R^T from its diagonal inertia and principal axes (float64)."""
     stage = Usd.Stage.Open(Sdf.Layer.CreateAnonymous(".usda"))
@@ -46,10 +50,9 @@ def test_committed_usd_matches_its_spec(name):
     expected = usda_text(load_spec(SPEC_DIR / f"{name}.toml"))
     committed = (ASSET_DIR / f"{name}.usda").read_text()
     stale = f"{name}.usda is stale: run `manyquad robots author --all`"
-    text = {side: PRINCIPAL_AXES.sub("", side_text) for side, side_text in (("got", committed), ("want", expected))}
-    assert NUMBER.sub("#", text["got"]) == NUMBER.sub("#", text["want"]), stale
-    numbers = {side: np.array([float(n) for n in NUMBER.findall(s)]) for side, s in text.items()}
-    np.testing.assert_allclose(numbers["got"], numbers["want"], rtol=1e-9, atol=1e-12, err_msg=stale)
+    got_text, want_text = PRINCIPAL_AXES.sub("", committed), PRINCIPAL_AXES.sub("", expected)
+    assert NUMBER.sub("#", got_text) == NUMBER.sub("#", want_text), stale
+    np.testing.assert_allclose(_numbers(got_text), _numbers(want_text), rtol=1e-9, atol=1e-12, err_msg=stale)
     want, got = _inertia_tensors(expected), _inertia_tensors(committed)
     assert got.keys() == want.keys() and len(got) > 0, stale
     for body, tensor in want.items():

@@ -24,6 +24,8 @@ from collections.abc import Iterator
 from contextlib import contextmanager
 from typing import Any
 
+from manyquad.training.runner import set_learning_rate
+
 
 @contextmanager
 def frozen_actor(alg: Any) -> Iterator[None]:
@@ -41,12 +43,6 @@ def frozen_actor(alg: Any) -> Iterator[None]:
             p.requires_grad_(flag)
         alg.schedule = schedule
         set_learning_rate(alg, learning_rate)
-
-
-def set_learning_rate(alg: Any, learning_rate: float) -> None:
-    alg.learning_rate = learning_rate
-    for group in alg.optimizer.param_groups:
-        group["lr"] = learning_rate
 
 
 def warm_up_critic_first(alg: Any, iterations: int, actor_learning_rate: float | None = None) -> None:

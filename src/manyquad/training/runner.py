@@ -32,6 +32,13 @@ from manyquad.training.checkpoint import save_checkpoint
 from manyquad.training.progress import ProgressLogger
 
 
+def set_learning_rate(alg: Any, learning_rate: float) -> None:
+    """PPO's learning rate (what its adaptive schedule reads) and every optimizer param group's."""
+    alg.learning_rate = learning_rate
+    for group in alg.optimizer.param_groups:
+        group["lr"] = learning_rate
+
+
 class _TimeUp(Exception):
     """Ends rsl-rl's learn loop at an iteration boundary once the run's time is up."""
 
@@ -157,9 +164,6 @@ class ManyQuadRunner(OnPolicyRunner):
     ) -> dict:
         """Restore models, optimizer, iteration count and learning rate; return the checkpoint's ``infos``."""
         infos = super().load(str(path), load_cfg, strict, map_location or self.device)
-        learning_rate = infos["learning_rate"]
-        self.alg.learning_rate = learning_rate
-        for group in self.alg.optimizer.param_groups:
-            group["lr"] = learning_rate
+        set_learning_rate(self.alg, infos["learning_rate"])
         self._saved_iteration = self.current_learning_iteration
         return infos
