@@ -11,6 +11,7 @@ from evaluation_helpers import run_cli
 
 from manyquad.evaluation.metrics import GRAVITY, robot_summary
 from manyquad.evaluation.recorder import SERIES, Recording
+from manyquad.evaluation.smooth_goal import smooth_goal_misses, smooth_goal_summary, with_smooth_goal
 
 ROBOTS = ("a1", "dog1")
 FIGURES = ("figure3.png", "gait.png", "foot_trajectory.png")
@@ -45,6 +46,8 @@ def test_eval_writes_reports_and_figures(checkpoint, tmp_path):
         assert len(row["duty_factor"]["per_leg"]) == 4
         assert 0.0 <= row["cpg_frequency_hz"]["mean"] <= 5.0 and 0.5 <= row["cpg_amplitude"]["mean"] <= 4.0
     markdown = (out / "report.md").read_text()
+    assert "| smooth goal |" in markdown and "smooth-CPG goal (issue 14): " in stdout
+    assert all(row["smooth_goal"] == "yes" or row["smooth_goal"].startswith("no: ") for row in report["robots"])
     for figure in FIGURES:
         data = (out / figure).read_bytes()
         assert data[:8] == b"\x89PNG\r\n\x1a\n" and len(data) > 10_000, figure
@@ -97,3 +100,25 @@ def test_eval_every_robot_of_the_library(checkpoint, tmp_path):
     assert sorted(row["robot"] for row in rows) == library_robot_names()
     for row in rows:
         assert all(math.isfinite(x) for x in _numbers(row)), row
+
+
+def _goal_row(robot="a1", paper=None, v=1.6, falls=0, f_std=0.2, r_std=0.3):
+    return {
+        "robot": robot,
+        "paper_forward_velocity": paper,
+        "forward_velocity": v,
+        "falls": falls,
+        "cpg_frequency_hz": {"mean": 4.0, "std": f_std},
+        "cpg_amplitude": {"mean": 2.5, "std": r_std},
+    }
+
+
+def test_smooth_goal_names_each_miss_and_takes_the_papers_velocity_where_it_states_one():
+    assert smooth_goal_misses(_goal_row()) == []
+    assert smooth_goal_misses(_goal_row(v=1.49)) == ["v_x 1.49 < 1.5"]  # no figure in the text: 1.5 (Figure 3)
+    assert smooth_goal_misses(_goal_row(robot="little_dog", paper=0.8, v=0.81)) == []
+    assert smooth_goal_misses(_goal_row(falls=1)) == []  # at most one fall in all envs
+    assert smooth_goal_misses(_goal_row(falls=2, f_std=0.5, r_std=0.97)) == ["2 falls", "f std 0.50", "r std 0.97"]
+    rows = with_smooth_goal([_goal_row(), _goal_row(robot="spot", paper=1.55, v=1.2), _goal_row(robot="dog2")])
+    assert [row["smooth_goal"] for row in rows] == ["yes", "no: v_x 1.20 < 1.55", "yes"]
+    assert smooth_goal_summary(rows) == "smooth-CPG goal (issue 14): 2 of 3 robots (a1, dog2)"

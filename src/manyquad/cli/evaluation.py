@@ -175,7 +175,8 @@ def _robots(args: argparse.Namespace) -> list[str] | None:
 def _eval(args: argparse.Namespace) -> int:
     _check(args)
     from manyquad.evaluation.evaluate import evaluate_checkpoint
-    from manyquad.evaluation.report import text_table
+    from manyquad.evaluation.report import EVAL_COLUMNS, text_table
+    from manyquad.evaluation.smooth_goal import smooth_goal_summary
 
     try:
         result, paths = evaluate_checkpoint(
@@ -185,7 +186,8 @@ def _eval(args: argparse.Namespace) -> int:
     except ValueError as exc:
         raise SystemExit(f"eval: {exc}") from None
     print(f"policy {args.checkpoint}, {args.seconds:g} s per robot, {args.envs} envs each, deterministic (actor mean)")
-    print(text_table(result.rows))
+    print(text_table(result.rows, EVAL_COLUMNS))
+    print(smooth_goal_summary(result.rows))
     print(f"wrote {len(paths)} files to {args.out}")
     return 0
 

@@ -10,6 +10,7 @@ from typing import Any
 from manyquad.evaluation.metrics import robot_masses, summarize
 from manyquad.evaluation.policy_env import PolicyEnv, make_policy_env, run_policy
 from manyquad.evaluation.recorder import Recording, RolloutRecorder
+from manyquad.evaluation.smooth_goal import with_smooth_goal
 
 
 @dataclass
@@ -47,15 +48,17 @@ def evaluate_checkpoint(
     envs_per_robot: int = 8,
 ) -> tuple[Evaluation, list[Path]]:
     """The ``eval`` command: evaluate ``envs_per_robot`` envs of each robot (each from its own initial condition;
-    the figures show the first) and, with ``out_dir``, write the reports and figures there (their paths)."""
+    the figures show the first), mark each row with issue 14's goal (``smooth_goal``) and, with ``out_dir``,
+    write the reports and figures there (their paths)."""
     policy_env = make_policy_env(checkpoint, robots, device=device, envs_per_robot=envs_per_robot)
     result = evaluate(policy_env, seconds, warmup_s)
+    result.rows = with_smooth_goal(result.rows)
     paths: list[Path] = []
     if out_dir is not None:
         from manyquad.evaluation.figures import write_figures
-        from manyquad.evaluation.report import write_reports
+        from manyquad.evaluation.report import EVAL_COLUMNS, write_reports
 
         figures = write_figures(result.recording, out_dir)
         meta = {"checkpoint": str(checkpoint), "seconds": seconds, "warmup_s": warmup_s, "device": device}
-        paths = [*write_reports(out_dir, result.rows, meta, [str(p) for p in figures]), *figures]
+        paths = [*write_reports(out_dir, result.rows, meta, [str(p) for p in figures], EVAL_COLUMNS), *figures]
     return result, paths

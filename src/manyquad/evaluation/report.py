@@ -23,6 +23,9 @@ TABLE_COLUMNS = (
 )
 """Summary table: dotted key into a robot's summary, header, format."""
 
+EVAL_COLUMNS = (*TABLE_COLUMNS, ("smooth_goal", "smooth goal", "{}"))
+"""``manyquad eval``'s table: the summary and issue 14's goal (:mod:`manyquad.evaluation.smooth_goal`)."""
+
 
 def _get(row: dict[str, Any], dotted: str) -> Any:
     value: Any = row
@@ -87,7 +90,11 @@ def robot_markdown(row: dict[str, Any], meta: dict[str, Any], figures: Sequence[
 
 
 def write_reports(
-    out_dir: str | Path, rows: Sequence[dict[str, Any]], meta: dict[str, Any], figures: Sequence[str] = ()
+    out_dir: str | Path,
+    rows: Sequence[dict[str, Any]],
+    meta: dict[str, Any],
+    figures: Sequence[str] = (),
+    columns: Sequence[tuple[str, str, str]] = TABLE_COLUMNS,
 ) -> list[Path]:
     """``<robot>.md``/``<robot>.json`` per robot, ``report.md``/``report.json`` for all; returns the paths."""
     out = Path(out_dir)
@@ -109,7 +116,7 @@ def write_reports(
         f" {rows[0]['envs'] if rows else 1} env(s) per robot (means; falls summed), deterministic (actor mean)."
         " CoT n/a: the robot made no forward distance.",
         "",
-        markdown_table(rows),
+        markdown_table(rows, columns),
         "",
         *[f"![{Path(p).stem}]({Path(p).name})" for p in figures],
     ]

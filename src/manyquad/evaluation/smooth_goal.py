@@ -1,0 +1,56 @@
+"""Issue 14's goal, per robot of an evaluation: smooth CPG commands at the paper's velocity.
+
+A robot meets it when, over the evaluated seconds (after the warm-up), its legs' CPG frequency and amplitude
+vary by less than 0.5 Hz and 0.5 (std over steps, legs and envs), it walks at least at the paper's velocity,
+and it falls at most once in all its envs. Where the paper's text gives no velocity, its Figure 3 shows about
+1.5 m/s, which the goal takes.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Sequence
+from dataclasses import dataclass
+from typing import Any
+
+
+@dataclass(frozen=True)
+class SmoothGoal:
+    frequency_std_hz: float = 0.5
+    amplitude_std: float = 0.5
+    max_falls: int = 1
+    velocity_without_paper_figure: float = 1.5
+    """[m/s] for robots whose paper velocity the text does not state (its Figure 3: about 1.5)."""
+
+
+SMOOTH_GOAL = SmoothGoal()
+
+
+def smooth_goal_misses(row: dict[str, Any], goal: SmoothGoal = SMOOTH_GOAL) -> list[str]:
+    """What keeps one robot's summary row (``evaluation.metrics``) from the goal; empty when it meets it."""
+    paper = row["paper_forward_velocity"]
+    velocity_goal = goal.velocity_without_paper_figure if paper is None else paper
+    misses = []
+    if row["forward_velocity"] < velocity_goal:
+        misses.append(f"v_x {row['forward_velocity']:.2f} < {velocity_goal:g}")
+    if row["falls"] > goal.max_falls:
+        misses.append(f"{row['falls']} falls")
+    if row["cpg_frequency_hz"]["std"] >= goal.frequency_std_hz:
+        misses.append(f"f std {row['cpg_frequency_hz']['std']:.2f}")
+    if row["cpg_amplitude"]["std"] >= goal.amplitude_std:
+        misses.append(f"r std {row['cpg_amplitude']['std']:.2f}")
+    return misses
+
+
+def with_smooth_goal(rows: Sequence[dict[str, Any]], goal: SmoothGoal = SMOOTH_GOAL) -> list[dict[str, Any]]:
+    """The rows with ``smooth_goal`` added: ``"yes"`` or what it misses (``"no: f std 0.97, 16 falls"``)."""
+    out = []
+    for row in rows:
+        misses = smooth_goal_misses(row, goal)
+        out.append({**row, "smooth_goal": "yes" if not misses else "no: " + ", ".join(misses)})
+    return out
+
+
+def smooth_goal_summary(rows: Sequence[dict[str, Any]]) -> str:
+    """One line: how many robots meet the goal, and which."""
+    met = [row["robot"] for row in rows if row["smooth_goal"] == "yes"]
+    return f"smooth-CPG goal (issue 14): {len(met)} of {len(rows)} robots" + (f" ({', '.join(met)})" if met else "")
