@@ -72,6 +72,12 @@ for stage in $STAGES; do
       [ "$TRAIN_SECONDS" -gt 60 ] || { echo "== no time left to train ($TRAIN_SECONDS s)"; continue; }
       run=.gpu_run/$RUN
       train_started=$(date +%s)
+      # A run that must span sessions is committed under train/gpu/resume/ (.gpu_run/ is ignored and goes with
+      # the machine): a fresh machine resumes from there.
+      if [ ! -f "$run/checkpoint_latest.json" ] && [ -f "train/gpu/resume/$RUN/checkpoint_latest.json" ]; then
+        echo "== resuming from the committed train/gpu/resume/$RUN"
+        mkdir -p .gpu_run && cp -r "train/gpu/resume/$RUN" "$run"
+      fi
       if [ -f "$run/checkpoint_latest.json" ]; then
         echo "== manyquad train --resume $run"
         manyquad train --resume "$run" --device cuda:0 --time-limit "$TRAIN_SECONDS"
