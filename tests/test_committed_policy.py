@@ -32,6 +32,8 @@ OMNI_POLICY = POLICIES / "omni_cpu.pt"
 HELDOUT_GPU_POLICY = POLICIES / "heldout_h200.pt"
 HARDWARE_POLICY = POLICIES / "hardware_h200.pt"
 OMNI_GPU_POLICY = POLICIES / "omni_h200.pt"
+HARDWARE16_POLICY = POLICIES / "hardware16_h100.pt"
+HELDOUT_HEADING_POLICY = POLICIES / "heldout_heading_h100.pt"
 HELD_OUT = ("b1", "dog3", "hyq")
 """The paper's held-out robots (its Section V-B)."""
 OBSERVATION_SIZE = {
@@ -47,8 +49,10 @@ OBSERVATION_SIZE = {
     HELDOUT_GPU_POLICY: 53,
     HARDWARE_POLICY: 53,
     OMNI_GPU_POLICY: 64,
+    HARDWARE16_POLICY: 55,
+    HELDOUT_HEADING_POLICY: 55,
 }
-TRAINED_ON = {HELDOUT_POLICY: 13, HELDOUT_GPU_POLICY: 13, HARDWARE_POLICY: 2}
+TRAINED_ON = {HELDOUT_POLICY: 13, HELDOUT_GPU_POLICY: 13, HARDWARE_POLICY: 2, HELDOUT_HEADING_POLICY: 13}
 """How many robots a policy was trained on, where not all 16."""
 
 
@@ -60,7 +64,9 @@ def test_committed_policy_is_the_actor_alone_for_this_observation(policy):
     assert state["infos"]["obs_version"] == OBS_VERSION
     trained_on = set(state["infos"]["robot_names"])
     assert len(trained_on) == TRAINED_ON.get(policy, 16)
-    assert trained_on.isdisjoint(HELD_OUT) == (policy in (HELDOUT_POLICY, HELDOUT_GPU_POLICY, HARDWARE_POLICY))
+    assert trained_on.isdisjoint(HELD_OUT) == (
+        policy in (HELDOUT_POLICY, HELDOUT_GPU_POLICY, HARDWARE_POLICY, HELDOUT_HEADING_POLICY)
+    )
     assert state["infos"]["obs_dims"]["policy"] == OBSERVATION_SIZE[policy]
     observes_heading = state["infos"]["train_config"]["env"].get("observe_heading", False)  # absent: before it existed
     assert observes_heading == (OBSERVATION_SIZE[policy] == 55)
@@ -184,3 +190,22 @@ def test_the_gpu_omni_policy_follows_forward_sideways_and_turning_commands():
     assert forward["forward_velocity"] > 0.7 and forward["tracking_error"] < 0.3, forward
     assert sideways["lateral_velocity"] < -0.25 and sideways["tracking_error"] < 0.2, sideways
     assert turning["yaw_rate"] < -0.5 and turning["yaw_rate_error"] < 0.3 and turning["speed"] < 0.2, turning
+
+
+def test_the_16_robot_hardware_policy_carries_15_kg_on_a1_at_more_than_0_8_metres_per_second():
+    # docs/results.md (issue 17), "Payload": 1.31 m/s with 15 kg over 8 envs x 20 s, no fall (the goal: 0.8).
+    from manyquad.evaluation.experiments import payload
+
+    state = torch.load(HARDWARE16_POLICY, map_location="cpu", weights_only=False)
+    assert state["infos"]["train_config"]["env"]["v_max"] == 1.0 and len(state["infos"]["robot_names"]) == 16
+    (row,) = payload(HARDWARE16_POLICY, robot="a1", loads=[15.0], seconds=5.0, envs_per_load=1)
+    assert row["load_kg"] == 15.0 and row["falls"] == 0 and row["forward_velocity"] > 0.8, row
+
+
+def test_the_heading_heldout_policy_walks_dog3_and_b1_which_it_never_saw():
+    # docs/results.md (issue 17), "The heading observed": Dog3 1.59 m/s and B1 1.39 over 8 envs x 20 s, no fall.
+    state = torch.load(HELDOUT_HEADING_POLICY, map_location="cpu", weights_only=False)
+    assert state["infos"]["train_config"]["runner"]["total_samples"] == 1.4e8
+    rows = play(HELDOUT_HEADING_POLICY, robots=["b1", "dog3"], seconds=4.0)
+    assert [row["robot"] for row in rows] == ["b1", "dog3"]
+    assert all(row["falls"] == 0 and row["forward_velocity"] > 1.0 for row in rows), rows

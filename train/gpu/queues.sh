@@ -4,9 +4,10 @@
 #   QUEUES="hardware16_fast omni|paper_heading smooth_amplitude" TESTS=1 CALL_SECONDS=570 bash train/gpu/queues.sh
 #
 # Queues are separated by '|'; queue i logs to $OUT/log_i.txt. TESTS=1 also runs run.sh's test stage beside them
-# ($OUT/test_log.txt). Why side by side: a 4096-env run leaves most of an H100/H200 idle (docs/benchmarks.md:
-# 213k samples/s at 4096 envs against 514k at 16384), so two runs at once finish sooner than one after the
-# other. Their wall-clock figures are therefore not timings: time a config alone (run.sh) to report its speed.
+# ($OUT/test_log.txt). Side by side pays only for runs that leave the card idle (4096 envs: 213k samples/s
+# against 514k at 16384, docs/benchmarks.md). A 16384-env run fills it: beside a 4096-env run on an H100 the two
+# made 438k samples/s together, where one after the other would have taken 6 % less time (docs/benchmarks.md,
+# fourth session). So queue 16384-env configs in one queue, and run.sh alone to report a config's speed.
 # The project must be installed already (SKIP_INSTALL is set for every run: two installs at once race).
 set -uo pipefail
 : "${OUT:?set OUT to the output folder}"
