@@ -33,6 +33,8 @@ def condition_figure(
     ax_v.set(xlabel=label, ylabel="forward velocity [m/s] (mean, sd over envs)")
     ax_f.set(xlabel=label, ylabel="falls (all envs)")
     ax_f.set_ylim(0.0, 1.1 * max(1, max(row["falls"] for row in rows)))  # falls count from 0, even when none
+    low, high = ax_v.get_ylim()
+    ax_v.set_ylim(min(low, 0.0), max(high, 0.0))  # from 0: a few cm/s of spread must not look like a collapse
     for ax in (ax_v, ax_f):
         ax.grid(alpha=0.3)
     ax_f.legend(fontsize=7, ncol=2, loc="upper left")
