@@ -10,3 +10,6 @@ PAPER_FORWARD_VELOCITY: dict[str, float] = {
 }
 """Mean forward velocity [m/s] of the paper's 16-robot policy (v_max = 1.5 m/s), where its text states one
 (Section V-A). For the other ten robots it gives no number: its Figure 3 shows them up to about 1.5 m/s."""
+
+PAPER_FIGURE3_VELOCITY = 1.5
+"""[m/s] what the paper's Figure 3 shows for the robots whose velocity its text does not state (about 1.5)."""

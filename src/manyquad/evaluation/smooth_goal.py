@@ -12,14 +12,18 @@ from collections.abc import Sequence
 from dataclasses import dataclass
 from typing import Any
 
+from manyquad.evaluation.paper import PAPER_FIGURE3_VELOCITY
+
 
 @dataclass(frozen=True)
 class SmoothGoal:
+    """The goal's bounds: stds below ``frequency_std_hz`` [Hz] and ``amplitude_std``, falls at most ``max_falls``."""
+
     frequency_std_hz: float = 0.5
     amplitude_std: float = 0.5
     max_falls: int = 1
-    velocity_without_paper_figure: float = 1.5
-    """[m/s] for robots whose paper velocity the text does not state (its Figure 3: about 1.5)."""
+    velocity_without_paper_figure: float = PAPER_FIGURE3_VELOCITY
+    """[m/s] for robots whose paper velocity the text does not state (``evaluation.paper``)."""
 
 
 SMOOTH_GOAL = SmoothGoal()
