@@ -13,7 +13,8 @@ world-major, legs ordered FL, FR, HL, HR.
 
 Optionally (issue 14, not in the paper) the frequency and the amplitude command each pass a first-order low-pass
 filter once per control step before the oscillators see them (:func:`low_pass_gain`, :func:`low_pass_command`;
-``EnvConfig.cpg``).
+``EnvConfig.cpg``), and the phases may be coupled towards a gait (:func:`coupled_oscillator_step`; the paper
+deliberately has no coupling, so it is off by default).
 """
 
 import math
@@ -210,3 +211,54 @@ def oscillator_step(
     r_out[worldid, legid] = mu + e[0]
     dr_out[worldid, legid] = e[1]
     theta_out[worldid, legid] = wrap_two_pi(theta_in[worldid, legid] + omega_in[worldid, legid] * dt)
+
+
+@wp.kernel
+def coupled_oscillator_step(
+    # Data in:
+    mu_in: wp.array2d[float],
+    omega_in: wp.array2d[float],
+    r_in: wp.array2d[float],
+    dr_in: wp.array2d[float],
+    theta_in: wp.array2d[float],
+    # In:
+    gait_offset: wp.vec4,
+    coupling_weight: float,
+    dt: float,
+    # Data out:
+    r_out: wp.array2d[float],
+    dr_out: wp.array2d[float],
+    theta_out: wp.array2d[float],
+):
+    """:func:`oscillator_step` with each leg's phase pulled towards a gait (optional, not in the paper: issues 12 and
+    14). Launch with ``dim = world_count``: a thread reads all four phases of its world before writing any, so the
+    arrays may still alias.
+
+    ``theta_i' = omega_i + w sum_{j != i} sin(theta_j - theta_i - (psi_j - psi_i))``, ``w = coupling_weight``
+    [rad/s], ``psi = gait_offset`` [rad]: with ``delta_i = theta_i - psi_i`` this is Kuramoto's
+    ``delta_i' = omega_i + w sum_j sin(delta_j - delta_i)``, which for ``w > 0`` draws the legs' phase differences
+    to the gait's (a small error decays at rate ``4 w`` when the legs share one frequency). Integrated by explicit
+    Euler over ``dt`` (``w dt`` is of order 1e-2: the phase error of the step is far below float32's); the amplitude
+    keeps its exact flow.
+
+    Args:
+        mu_in, omega_in, r_in, dr_in, theta_in: as :func:`oscillator_step`, shape (world_count, 4).
+        gait_offset: the gait's phase of each leg FL, FR, HL, HR [rad] (``numpy_control.GAIT_PHASE_OFFSETS``).
+        coupling_weight: w [rad/s], >= 0 (``CpgConfig.phase_coupling``).
+        dt: physics step [s].
+        r_out, dr_out, theta_out: the state after the step, shape (world_count, 4); theta in [0, 2 pi).
+    """
+    worldid = wp.tid()
+    theta = wp.vec4(theta_in[worldid, 0], theta_in[worldid, 1], theta_in[worldid, 2], theta_in[worldid, 3])
+    k = 0.5 * CONVERGENCE_A
+    for legid in range(LEG_COUNT):
+        pull = float(0.0)
+        for other in range(LEG_COUNT):
+            if other != legid:
+                pull += wp.sin(theta[other] - theta[legid] - (gait_offset[other] - gait_offset[legid]))
+        mu = mu_in[worldid, legid]
+        e = critically_damped_step(r_in[worldid, legid] - mu, dr_in[worldid, legid], k, dt)
+        r_out[worldid, legid] = mu + e[0]
+        dr_out[worldid, legid] = e[1]
+        omega = omega_in[worldid, legid] + coupling_weight * pull
+        theta_out[worldid, legid] = wrap_two_pi(theta[legid] + omega * dt)

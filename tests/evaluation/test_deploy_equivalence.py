@@ -10,7 +10,8 @@ rotated into the base frame, joint angles) and the env's last observation (foot 
   numpy CPG, pattern formation and IK from the policy's float32 differences.
 
 Resets after a fall re-sync the oscillators (the env draws random phases). ``paper_obs_filtered`` runs the paper
-policy with the CPG frequency and amplitude filters on both sides (``[env.cpg]``, issue 14). The omni policy
+policy with the CPG frequency and amplitude filters on both sides (``[env.cpg]``, issue 14), ``paper_obs_coupled``
+with the phase coupling towards a walk. The omni policy
 (commands, steering: 16 actions, 64 observations) runs with a different held command per env, given to each
 controller as well.
 """
@@ -56,8 +57,12 @@ POLICIES = {
     "heading_obs": ("heading_checkpoint", "heading_onnx_policy", 55, 8),
     "omni": ("omni_checkpoint", "omni_onnx_policy", 64, 16),
     "paper_obs_filtered": ("checkpoint", "onnx_policy", 53, 8),
+    "paper_obs_coupled": ("checkpoint", "onnx_policy", 53, 8),
 }
-CPG_FILTERS = {"paper_obs_filtered": CpgConfig(frequency_tau_s=0.2, amplitude_tau_s=0.1)}
+CPG_FILTERS = {
+    "paper_obs_filtered": CpgConfig(frequency_tau_s=0.2, amplitude_tau_s=0.1),
+    "paper_obs_coupled": CpgConfig(phase_coupling=3.0, coupling_gait="walk"),
+}
 """The CPG filters of a run (default: none); different time constants, so that one applied for the other shows."""
 COMMANDS = ((0.5, 0.0, 0.0), (0.0, 0.3, 0.2), (-0.4, 0.1, -0.5))
 """The omni run's command of each env (a1, anymal_c, dog1): different, so that a row mixed up shows."""
@@ -81,6 +86,7 @@ def _sync(controller: DeploymentController, rt, world: int) -> None:
         (SECONDS, "heading_obs"),
         (SECONDS, "omni"),
         (SECONDS, "paper_obs_filtered"),
+        (SECONDS, "paper_obs_coupled"),
         pytest.param(5.0, "paper_obs", marks=pytest.mark.slow),
     ],
 )

@@ -118,6 +118,25 @@ def test_oscillator_and_action_mapping_match(controllers):
                 np.testing.assert_allclose(got, want.numpy()[w], atol=TOL * 10, rtol=1e-6)
 
 
+def test_the_coupled_oscillator_step_matches_the_kernel(controllers):
+    rng = np.random.default_rng(2)
+    for c in controllers:
+        n, dev = c.world_count, c.group.device
+        mu, r = rng.uniform(0.5, 4.0, (n, 4)).astype(np.float32), rng.uniform(0.0, 4.5, (n, 4)).astype(np.float32)
+        dr = rng.uniform(-50, 50, (n, 4)).astype(np.float32)
+        theta = rng.uniform(0.0, 2 * np.pi, (n, 4)).astype(np.float32)
+        omega = rng.uniform(0.0, 31.4, (n, 4)).astype(np.float32)
+        for gait in nc.GAIT_PHASE_OFFSETS:
+            psi, weight = nc.gait_phase_offsets(gait).astype(np.float32), float(rng.uniform(0.5, 10.0))
+            out = [wp.zeros((n, 4), dtype=float, device=dev) for _ in range(3)]
+            ins = [wp.array(x, device=dev) for x in (mu, omega, r, dr, theta)]
+            wp.launch(cpg.coupled_oscillator_step, dim=n, inputs=[*ins, wp.vec4(*psi), weight, 0.001], outputs=out)
+            for w in range(n):
+                got = nc.coupled_oscillator_step(mu[w], omega[w], r[w], dr[w], theta[w], 0.001, psi, weight)
+                for port, kernel in zip(got, out, strict=True):
+                    np.testing.assert_allclose(port, kernel.numpy()[w], atol=TOL * 10, rtol=1e-6, err_msg=gait)
+
+
 def test_pattern_ik_and_fk_match(controllers):
     rng = np.random.default_rng(2)
     for c in controllers:

@@ -158,6 +158,8 @@ class DeploymentController:
         """The frequency filter's gain per policy step (1: no filter)."""
         self.amplitude_gain = nc.low_pass_gain(self.dt * self.decimation, self.amplitude_tau_s)
         """The amplitude filter's gain per policy step (1: no filter)."""
+        self.gait_offsets = self._array(nc.gait_phase_offsets(self.cpg.coupling_gait))
+        """The legs' phases the coupling pulls towards [rad] (``cpg.coupling_gait``; read where it is on)."""
         layout = policy_layout(self.session, onnx_path)
         self.obs_dim, self.action_dim = layout.obs_dim, layout.action_dim
         self.steering = self.action_dim == nc.STEERING_ACTION_DIM
@@ -281,7 +283,12 @@ class DeploymentController:
             self.mu = self._filtered(self.mu, mu_cmd, self.amplitude_gain)
             if self.steering:
                 self.stride_direction = nc.stride_direction(self.action)
-        self.r, self.dr, self.theta = nc.oscillator_step(self.mu, self.omega, self.r, self.dr, self.theta, self.dt)
+        if self.cpg.phase_coupling > 0.0:
+            self.r, self.dr, self.theta = nc.coupled_oscillator_step(
+                *(self.mu, self.omega, self.r, self.dr, self.theta, self.dt), self.gait_offsets, self.cpg.phase_coupling
+            )
+        else:
+            self.r, self.dr, self.theta = nc.oscillator_step(self.mu, self.omega, self.r, self.dr, self.theta, self.dt)
         self.q_des_prev = self.q_des
         self._targets()
         self.step_count += 1

@@ -138,6 +138,52 @@ def oscillator_step(
     return mu + e, de, wrap_two_pi(theta + omega * t)
 
 
+GAIT_PHASE_OFFSETS: dict[str, tuple[float, float, float, float]] = {
+    "trot": (0.0, 0.5, 0.5, 0.0),
+    "pace": (0.0, 0.5, 0.0, 0.5),
+    "bound": (0.0, 0.0, 0.5, 0.5),
+    "pronk": (0.0, 0.0, 0.0, 0.0),
+    "walk": (0.0, 0.5, 0.75, 0.25),
+}
+"""Each gait's phase of the legs FL, FR, HL, HR [cycles] (only differences matter): the target of the optional
+phase coupling (``CpgConfig.phase_coupling``). ``walk`` is the lateral-sequence walk FL, HR, FR, HL."""
+
+
+def gait_phase_offsets(gait: str) -> np.ndarray:
+    """The legs' phases of ``gait`` (a key of :data:`GAIT_PHASE_OFFSETS`) [rad], (4,) float64."""
+    if gait not in GAIT_PHASE_OFFSETS:
+        raise ValueError(f"unknown gait {gait!r} (known: {', '.join(GAIT_PHASE_OFFSETS)})")
+    return TWO_PI * np.asarray(GAIT_PHASE_OFFSETS[gait], dtype=np.float64)
+
+
+def phase_coupling_rate(theta: np.ndarray, gait_offsets: np.ndarray, weight: float) -> np.ndarray:
+    """Each leg's coupling term [rad/s] (``cpg.coupled_oscillator_step``):
+    ``weight sum_{j != i} sin(theta_j - theta_i - (psi_j - psi_i))``, with ``psi = gait_offsets`` [rad]; summed over
+    ``j`` in leg order, as the kernel does."""
+    psi = np.asarray(gait_offsets).astype(theta.dtype)
+    pull = np.zeros_like(theta)
+    for i in range(LEG_COUNT):
+        for j in range(LEG_COUNT):
+            if j != i:
+                pull[i] = pull[i] + _sin(theta[j] - theta[i] - (psi[j] - psi[i]))
+    return _c(weight, theta) * pull
+
+
+def coupled_oscillator_step(
+    mu: np.ndarray,
+    omega: np.ndarray,
+    r: np.ndarray,
+    dr: np.ndarray,
+    theta: np.ndarray,
+    dt: float,
+    gait_offsets: np.ndarray,
+    weight: float,
+) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """:func:`oscillator_step` with the phases pulled towards a gait, ``theta' = omega + phase_coupling_rate``
+    (explicit Euler over ``dt``; ``cpg.coupled_oscillator_step``)."""
+    return oscillator_step(mu, omega + phase_coupling_rate(theta, gait_offsets, weight), r, dr, theta, dt)
+
+
 # ----------------------------------------------------------------------------------------------
 # Pattern formation (kernels/pattern.py)
 

@@ -13,8 +13,16 @@ import newton
 import numpy as np
 import warp as wp
 
+from manyquad.evaluation.numpy_control import gait_phase_offsets
 from manyquad.kernels.action_layout import action_dim, action_layout
-from manyquad.kernels.cpg import MU_MIN, action_to_cpg_command, low_pass_command, low_pass_gain, oscillator_step
+from manyquad.kernels.cpg import (
+    MU_MIN,
+    action_to_cpg_command,
+    coupled_oscillator_step,
+    low_pass_command,
+    low_pass_gain,
+    oscillator_step,
+)
 from manyquad.kernels.joint_pd import joint_pd
 from manyquad.kernels.leg_kinematics import foot_position_base, leg_ik
 from manyquad.kernels.pattern import action_to_stride_direction, foot_target, foot_target_steered
@@ -43,9 +51,9 @@ class CpgController:
         False gives the paper's law ``Kp (q* - q) - Kd q'``, which lags a moving target by Kd / Kp.
         ``steering``: the steering action layout (16 actions, ``kernels/action_layout.py``) and pattern formation
         (each leg's stride along its own direction, ``kernels/pattern.py``); False: the paper's 8 actions.
-        ``cpg``: the CPG commands' low-pass filters, stepped once per control step of ``control_dt`` [s], and the
-        frequency floor (``EnvConfig.cpg``); None: the paper's CPG (no filter: ``omega`` and ``mu`` are the
-        commands themselves, the same launches).
+        ``cpg``: the CPG commands' low-pass filters, stepped once per control step of ``control_dt`` [s], the
+        frequency floor and the phase coupling (``EnvConfig.cpg``); None: the paper's CPG (no filter: ``omega`` and
+        ``mu`` are the commands themselves, the same launches).
         ``velocity_command``: each world's velocity command, (worlds, 3) (e.g. rows of the env's buffer); needed by
         ``cpg.stand_on_zero_command`` (a zero command lifts the frequency floor), else unread.
         """
@@ -55,6 +63,10 @@ class CpgController:
         """The lowest frequency command [Hz] (``CpgConfig.frequency_min_hz``)."""
         self.stand_on_zero_command = int(cpg.stand_on_zero_command)
         """1: a world whose velocity command is zero may command 0 Hz (``CpgConfig.stand_on_zero_command``)."""
+        self.phase_coupling = float(cpg.phase_coupling)
+        """Weight of the phase coupling [rad/s] (``CpgConfig.phase_coupling``; 0: the paper's uncoupled launch)."""
+        self.gait_offset = wp.vec4(*gait_phase_offsets(cpg.coupling_gait).astype(np.float32))
+        """The legs' phases of ``cpg.coupling_gait`` [rad], the coupling's target."""
         if cpg.stand_on_zero_command and velocity_command is None:
             raise ValueError("CpgController: cpg.stand_on_zero_command needs the velocity_command array")
         self.steering = steering
@@ -167,13 +179,23 @@ class CpgController:
         worlds, legs = self.world_count, LEG_COUNT
         joint_q, joint_qd, joint_f = state.joint_q, state.joint_qd, control.joint_f
         assert joint_q is not None and joint_qd is not None and joint_f is not None  # the robots have joints
-        wp.launch(
-            oscillator_step,
-            dim=(worlds, legs),
-            inputs=[self.mu, self.omega, self.r, self.dr, self.theta, self.dt],
-            outputs=[self.r, self.dr, self.theta],
-            device=device,
-        )
+        oscillators = [self.mu, self.omega, self.r, self.dr, self.theta]
+        if self.phase_coupling > 0.0:
+            wp.launch(
+                coupled_oscillator_step,
+                dim=worlds,
+                inputs=[*oscillators, self.gait_offset, self.phase_coupling, self.dt],
+                outputs=[self.r, self.dr, self.theta],
+                device=device,
+            )
+        else:
+            wp.launch(
+                oscillator_step,
+                dim=(worlds, legs),
+                inputs=[*oscillators, self.dt],
+                outputs=[self.r, self.dr, self.theta],
+                device=device,
+            )
         self.compute_targets()
         wp.launch(
             joint_pd,

@@ -1,6 +1,6 @@
-"""How the policy's CPG commands reach the oscillators beyond the paper's mapping (issues 14 and 15): low-pass filters
-and a frequency floor. No physics imports: the env config, the numpy deployment controller and the ONNX export all
-read it.
+"""How the policy's CPG commands reach the oscillators beyond the paper's mapping (issues 12, 14 and 15): low-pass
+filters, a frequency floor and a phase coupling towards a gait. No physics imports: the env config, the numpy
+deployment controller and the ONNX export all read it.
 """
 
 from __future__ import annotations
@@ -10,7 +10,7 @@ from collections.abc import Mapping
 from dataclasses import dataclass, fields
 from typing import Any
 
-from manyquad.evaluation.numpy_control import F_MAX_HZ, F_MIN_HZ
+from manyquad.evaluation.numpy_control import F_MAX_HZ, F_MIN_HZ, GAIT_PHASE_OFFSETS
 
 METADATA_PREFIX = "manyquad.cpg."
 """ONNX metadata keys under which ``manyquad export`` records the fields that differ from the paper's CPG
@@ -48,6 +48,18 @@ class CpgConfig:
     every other command keeps the floor (``kernels/cpg.py``, ``action_to_cpg_command``). Under the floor alone
     the GPU omni policy steps in place and drifts at up to 0.09 m/s (docs/results.md, "The GPU run")."""
 
+    phase_coupling: float = 0.0
+    """Weight w [rad/s] of a coupling between the four oscillators' phases that pulls them towards
+    ``coupling_gait``: ``theta_i' = omega_i + w sum_{j != i} sin(theta_j - theta_i - (psi_j - psi_i))``
+    (``kernels/cpg.py``, ``coupled_oscillator_step``); a small phase error decays at rate ``4 w``. 0: off, the
+    paper's uncoupled oscillators ("we do not consider explicit phase coupling"). Without it the policy can bring
+    legs into step only by stopping some and running others (the bang-bang frequencies of issue 14), and LittleDog
+    tips over while its random initial phases are still far from the trot (docs/results.md, ``paper_heading``)."""
+
+    coupling_gait: str = "trot"
+    """The gait ``phase_coupling`` pulls towards: a key of ``numpy_control.GAIT_PHASE_OFFSETS`` (trot, pace, bound,
+    pronk, walk). Read only where ``phase_coupling`` > 0."""
+
     def __post_init__(self):
         def finite(value) -> bool:
             return isinstance(value, (int, float)) and not isinstance(value, bool) and math.isfinite(value)
@@ -56,6 +68,14 @@ class CpgConfig:
             tau = getattr(self, name)
             if not finite(tau) or tau < 0.0:
                 raise ValueError(f"CpgConfig.{name} must be finite and >= 0 s (0: off), got {tau!r}")
+        if not finite(self.phase_coupling) or self.phase_coupling < 0.0:
+            raise ValueError(
+                f"CpgConfig.phase_coupling must be finite and >= 0 rad/s (0: off), got {self.phase_coupling!r}"
+            )
+        if self.coupling_gait not in GAIT_PHASE_OFFSETS:
+            raise ValueError(
+                f"CpgConfig.coupling_gait must be one of {', '.join(GAIT_PHASE_OFFSETS)}, got {self.coupling_gait!r}"
+            )
         f_min = self.frequency_min_hz
         if not finite(f_min) or not F_MIN_HZ <= f_min < F_MAX_HZ:
             raise ValueError(
@@ -77,7 +97,7 @@ class CpgConfig:
         paper's CPG)."""
         default = CpgConfig()
         return {
-            METADATA_PREFIX + f.name: repr(float(getattr(self, f.name)))  # a flag as 1.0
+            METADATA_PREFIX + f.name: _metadata_value(getattr(self, f.name))
             for f in fields(self)
             if getattr(self, f.name) != getattr(default, f.name)
         }
@@ -89,7 +109,9 @@ class CpgConfig:
         values: dict[str, Any] = {}  # float fields and bool flags
         for f in fields(cls):
             key = METADATA_PREFIX + f.name
-            if key in metadata:
+            if key in metadata and f.type == "str":
+                values[f.name] = metadata[key]
+            elif key in metadata:
                 try:
                     value = float(metadata[key])
                 except ValueError:
@@ -100,4 +122,12 @@ class CpgConfig:
                     values[f.name] = value == 1.0
                 else:
                     values[f.name] = value
-        return cls(**values)
+        try:
+            return cls(**values)
+        except ValueError as exc:
+            raise ValueError(f"{source}: {exc}") from None
+
+
+def _metadata_value(value: float | bool | str) -> str:
+    """A field's value as metadata text: a name as itself, a number or a flag as ``repr(float)`` (a flag as 1.0)."""
+    return value if isinstance(value, str) else repr(float(value))
