@@ -42,10 +42,17 @@ def _rollout(
     return env, torch.stack(out)
 
 
-@pytest.mark.parametrize("filters", [(0.0, 0.0), (0.2, 0.1)])  # with the CPG filters (issue 14) too
-def test_the_captured_graph_replays_the_eager_step(filters):
+@pytest.mark.parametrize(
+    "cpg",
+    [
+        CpgConfig(),
+        CpgConfig(frequency_tau_s=0.2, amplitude_tau_s=0.1),  # with the CPG filters (issue 14) too
+        CpgConfig(phase_coupling=4.0),  # and the coupled oscillators (one thread per world)
+    ],
+    ids=["paper", "filters", "coupled"],
+)
+def test_the_captured_graph_replays_the_eager_step(cpg):
     assert torch.cuda.current_stream().cuda_stream == 0  # torch's default: the legacy stream, no capture there
-    cpg = CpgConfig(frequency_tau_s=filters[0], amplitude_tau_s=filters[1])
     graphed, with_graph = _rollout(CUDA, use_graph=True, steps=20, cpg=cpg)
     eager, without_graph = _rollout(CUDA, use_graph=False, steps=20, cpg=cpg)
     assert graphed.captured and not eager.captured
