@@ -8,9 +8,9 @@ env clips to [-1, 1] (``kernels/cpg.py``). N and A follow the policy's layouts (
 (``[env.commands]``) takes the velocity command (v_x [m/s], v_y [m/s], yaw rate [rad/s], heading frame) as its last 3
 observations; steering gives A = 16 (the stride directions after the paper's 8) and previous_action 16 entries
 (the omni policy: N = 64, A = 16). ``manyquad.evaluation.deploy`` assembles any of these. A policy trained with the
-CPG filters or a frequency floor (``[env.cpg] frequency_tau_s``, ``amplitude_tau_s``, ``frequency_min_hz`` > 0,
-``stand_on_zero_command``) records
-them in the file's metadata (``CpgConfig.to_metadata``: ``deploy.FREQUENCY_TAU_METADATA`` and the like), which the
+CPG filters, a frequency floor or the phase coupling (``[env.cpg] frequency_tau_s``, ``amplitude_tau_s``,
+``frequency_min_hz`` > 0, ``stand_on_zero_command``, ``phase_coupling``, ``coupling_gait``) records them in the
+file's metadata (``CpgConfig.to_metadata``: ``deploy.FREQUENCY_TAU_METADATA`` and the like), which the
 deployment controller applies.
 """
 
