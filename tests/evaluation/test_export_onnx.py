@@ -52,9 +52,9 @@ def test_onnx_holds_the_trained_normalizer(checkpoint, onnx_policy):
 
 
 def test_the_cpg_filters_travel_with_the_onnx_policy(checkpoint, onnx_policy, tmp_path):
-    """A policy trained with ``[env.cpg] frequency_tau_s`` / ``amplitude_tau_s`` / ``frequency_min_hz`` records them
-    in the ONNX metadata, and the deployment controller filters and maps with them; a file without them (the
-    paper CPG's) means none; a config overrides."""
+    """A policy trained with ``[env.cpg] frequency_tau_s`` / ``amplitude_tau_s`` / ``frequency_min_hz`` /
+    ``phase_coupling`` / ``coupling_gait`` records them in the ONNX metadata, and the deployment controller filters,
+    maps and couples with them; a file without them (the paper CPG's) means none; a config overrides."""
     from manyquad.envs import CpgConfig
     from manyquad.evaluation.deploy import (
         AMPLITUDE_TAU_METADATA,
@@ -66,7 +66,13 @@ def test_the_cpg_filters_travel_with_the_onnx_policy(checkpoint, onnx_policy, tm
     from manyquad.robots.usd_reader import load_robot_usd, robot_usd_path
 
     state = torch.load(checkpoint, map_location="cpu", weights_only=False)
-    cpg = {"frequency_tau_s": 0.2, "amplitude_tau_s": 0.05, "frequency_min_hz": 1.5}
+    cpg = {
+        "frequency_tau_s": 0.2,
+        "amplitude_tau_s": 0.05,
+        "frequency_min_hz": 1.5,
+        "phase_coupling": 3.0,
+        "coupling_gait": "bound",
+    }
     state["infos"]["train_config"]["env"]["cpg"] = cpg
     filtered = tmp_path / "filtered.pt"
     torch.save(state, filtered)
@@ -75,11 +81,13 @@ def test_the_cpg_filters_travel_with_the_onnx_policy(checkpoint, onnx_policy, tm
     metadata = session.get_modelmeta().custom_metadata_map
     keys = (FREQUENCY_TAU_METADATA, AMPLITUDE_TAU_METADATA, FREQUENCY_MIN_METADATA)
     assert tuple(metadata[key] for key in keys) == ("0.2", "0.05", "1.5")
+    assert (metadata["manyquad.cpg.phase_coupling"], metadata["manyquad.cpg.coupling_gait"]) == ("3.0", "bound")
     asset = load_robot_usd(robot_usd_path("a1"))
     deployed = DeploymentController(asset.params, asset.geometry, path)
     assert deployed.frequency_gain == pytest.approx(1.0 - np.exp(-0.01 / 0.2), rel=1e-12)
     assert deployed.amplitude_gain == pytest.approx(1.0 - np.exp(-0.01 / 0.05), rel=1e-12)
     assert deployed.cpg == CpgConfig(**cpg)
+    np.testing.assert_allclose(deployed.gait_offsets, [0.0, 0.0, np.pi, np.pi], rtol=1e-7)
     unfiltered = DeploymentController(asset.params, asset.geometry, onnx_policy)
     assert (unfiltered.frequency_gain, unfiltered.amplitude_gain) == (1.0, 1.0)
     assert unfiltered.cpg == CpgConfig()
