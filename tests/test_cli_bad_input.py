@@ -222,6 +222,28 @@ CASES: dict[str, tuple[Callable[[Path], list], str]] = {
         lambda t: ["play", "--checkpoint", POLICY, "--command", "zero", "--command-file", t / "x.toml"],
         "not allowed with",
     ),
+    "play --phase-coupling negative": (
+        lambda t: ["play", "--checkpoint", POLICY, "--robots", "a1", "--phase-coupling", "-1"],
+        "CpgConfig.phase_coupling must be finite and >= 0 rad/s",
+    ),
+    "play --coupling-gait unknown": (
+        lambda t: [
+            "play",
+            "--checkpoint",
+            POLICY,
+            "--robots",
+            "a1",
+            "--phase-coupling",
+            "2",
+            "--coupling-gait",
+            "amble",
+        ],
+        "CpgConfig.coupling_gait must be one of trot, pace, bound, pronk, walk, got 'amble'",
+    ),
+    "play --phase-coupling, commanded policy": (
+        lambda t: ["play", "--checkpoint", ROOT / "policies" / "omni_cpu.pt", "--phase-coupling", "2"],
+        "--phase-coupling and --coupling-gait are for policies without velocity commands",
+    ),
     "play --figure, policy without commands": (
         lambda t: ["play", "--checkpoint", POLICY, "--figure", t / "f.png"],
         "takes no commands",

@@ -78,3 +78,22 @@ def test_evaluation_runs_full_episodes_whatever_training_spread():
     cfg = evaluation_env_config(trained, ["a1", "go1"], 3, "cpu", seed=4)
     assert cfg.robots == {"a1": 3, "go1": 3} and cfg.seed == 4
     assert not cfg.reset.spread_time_outs and cfg.reset.yaw_range == 0.2
+
+
+def test_play_couples_the_phases_when_asked(quick_run, env_factory, tmp_path):
+    """``--phase-coupling`` on a policy trained without it: the envs run the coupled oscillators (another gait,
+    another velocity) and the header and JSON say so; one robot, a short run."""
+    from manyquad.training.play import play
+
+    if env_factory is not None:
+        pytest.skip("the fake env has no oscillators to couple")
+    run, _ = quick_run
+    report = tmp_path / "coupled.json"
+    argv = ["play", "--checkpoint", run / "model_2.pt", "--robots", "a1", "--seconds", 0.3, "--envs", 2]
+    out = run_cli([*argv, "--phase-coupling", 4.0, "--coupling-gait", "pace", "--json", report])
+    assert "phases coupled: w = 4.0 rad/s, pace" in out
+    data = json.loads(report.read_text())
+    assert (data["phase_coupling"], data["coupling_gait"]) == (4.0, "pace")
+    coupled = play(run / "model_2.pt", robots=["a1"], seconds=0.3, envs_per_robot=2, phase_coupling=4.0)
+    plain = play(run / "model_2.pt", robots=["a1"], seconds=0.3, envs_per_robot=2)
+    assert coupled[0]["forward_velocity"] != plain[0]["forward_velocity"]  # the coupling changed the gait

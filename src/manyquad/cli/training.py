@@ -81,6 +81,13 @@ def add_parser(subparsers: argparse._SubParsersAction) -> None:
         "--command-file", type=Path, metavar="TOML", help="a timed sequence of commands ([[segment]] duration, vx...)"
     )
     play.add_argument("--seed", type=int, help="override the checkpoint's env seed (initial conditions, draws)")
+    play.add_argument(
+        "--phase-coupling",
+        type=float,
+        metavar="W",
+        help="couple the CPG phases with weight W [rad/s] instead of the policy's ([env.cpg] phase_coupling)",
+    )
+    play.add_argument("--coupling-gait", metavar="GAIT", help="the gait the coupling pulls towards (default: trot)")
     play.add_argument("--json", type=Path, help="also write the table as JSON to this file")
     play.add_argument(
         "--figure",
@@ -210,11 +217,15 @@ def _play_plain(args: argparse.Namespace, robots: list[str] | None) -> int:
             env_factory=args.env_factory,
             envs_per_robot=args.envs,
             seed=args.seed,
+            phase_coupling=args.phase_coupling,
+            coupling_gait=args.coupling_gait,
         )
-    except ValueError as exc:  # an unknown robot
+    except ValueError as exc:  # an unknown robot, a bad coupling
         raise SystemExit(f"play: {exc}") from None
     envs = f", means over {args.envs} envs per robot" if args.envs > 1 else ""
-    print(f"policy {args.checkpoint}, {seconds:g} s per robot, deterministic (actor mean){envs}")
+    coupled = args.phase_coupling is not None or args.coupling_gait is not None
+    coupling = f", phases coupled: w = {args.phase_coupling} rad/s, {args.coupling_gait or 'trot'}" if coupled else ""
+    print(f"policy {args.checkpoint}, {seconds:g} s per robot, deterministic (actor mean){envs}{coupling}")
     print(format_table(rows))
     if args.json:
         report = {
@@ -222,6 +233,8 @@ def _play_plain(args: argparse.Namespace, robots: list[str] | None) -> int:
             "seconds": seconds,
             "envs_per_robot": args.envs,
             "device": args.device,
+            "phase_coupling": args.phase_coupling,
+            "coupling_gait": args.coupling_gait,
             "robots": rows,
         }
         args.json.parent.mkdir(parents=True, exist_ok=True)
@@ -235,6 +248,8 @@ def _play_commands(args: argparse.Namespace, robots: list[str] | None, commanded
     from manyquad.evaluation.tracking import GOAL, GOAL_COLUMNS, format_rows
     from manyquad.evaluation.tracking_figure import plot_tracking
 
+    if args.phase_coupling is not None or args.coupling_gait is not None:
+        raise SystemExit("play: --phase-coupling and --coupling-gait are for policies without velocity commands")
     if not commanded:
         flag = "--command" if args.velocity_command is not None else "--command-file"
         raise SystemExit(
@@ -266,8 +281,10 @@ def _play_commands(args: argparse.Namespace, robots: list[str] | None, commanded
             env_factory=args.env_factory,
             envs_per_robot=args.envs,
             seed=args.seed,
+            phase_coupling=args.phase_coupling,
+            coupling_gait=args.coupling_gait,
         )
-    except ValueError as exc:  # an unknown robot
+    except ValueError as exc:  # an unknown robot, a bad coupling
         raise SystemExit(f"play: {exc}") from None
     envs = f", means over {args.envs} envs per robot" if args.envs > 1 else ""
     print(f"policy {args.checkpoint}, {seconds:g} s per robot, deterministic (actor mean){envs}, seed {result.seed}")

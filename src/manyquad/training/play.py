@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import dataclasses
 from pathlib import Path
 from typing import Any
 
@@ -33,6 +34,8 @@ def play(
     env_factory: str | None = None,
     envs_per_robot: int = 8,
     seed: int | None = None,
+    phase_coupling: float | None = None,
+    coupling_gait: str | None = None,
 ) -> list[dict[str, Any]]:
     """Run the policy for ``seconds`` of simulated time on ``envs_per_robot`` envs per robot (each from its own
     random initial condition); one row of statistics per robot, means over its envs.
@@ -45,12 +48,18 @@ def play(
     measures them (``ManyQuadrupedEnv``), rows also hold the mean ``lateral_velocity`` [m/s] and ``yaw_rate``
     [rad/s] in the heading frame. ``seed``: the env's seed instead of the checkpoint's (other initial conditions).
     A commanded policy (``[env.commands]``) is played by :mod:`manyquad.evaluation.command_play` instead.
+    ``phase_coupling`` [rad/s] and ``coupling_gait``: the CPG's phase coupling (``CpgConfig``) instead of the one the
+    policy was trained with, e.g. to try it on a policy trained without (docs/results.md, "paper_heading").
     """
     if not isinstance(envs_per_robot, int) or envs_per_robot < 1:
         raise ValueError(f"envs per robot must be a positive integer, got {envs_per_robot!r}")
     state, cfg = load_policy_checkpoint(checkpoint, device)
     names = robots or list(cfg.env.robots)
-    overrides = {} if seed is None else {"seed": seed}
+    overrides: dict[str, Any] = {} if seed is None else {"seed": seed}
+    coupling = {"phase_coupling": phase_coupling, "coupling_gait": coupling_gait}
+    if any(value is not None for value in coupling.values()):
+        given = {key: value for key, value in coupling.items() if value is not None}
+        overrides["cpg"] = dataclasses.replace(cfg.env.cpg, **given)  # CpgConfig checks the values
     env_cfg = evaluation_env_config(cfg.env, names, envs_per_robot, device, **overrides)
     env = resolve_env_factory(env_factory)(env_cfg)
     obs = env.get_observations()
