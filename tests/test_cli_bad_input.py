@@ -240,6 +240,10 @@ CASES: dict[str, tuple[Callable[[Path], list], str]] = {
         ],
         "CpgConfig.coupling_gait must be one of trot, pace, bound, pronk, walk, got 'amble'",
     ),
+    "play --coupling-gait alone": (
+        lambda t: ["play", "--checkpoint", POLICY, "--coupling-gait", "pace"],
+        "--coupling-gait needs --phase-coupling W",
+    ),
     "play --phase-coupling, commanded policy": (
         lambda t: ["play", "--checkpoint", ROOT / "policies" / "omni_cpu.pt", "--phase-coupling", "2"],
         "--phase-coupling and --coupling-gait are for policies without velocity commands",

@@ -208,6 +208,8 @@ def _play_plain(args: argparse.Namespace, robots: list[str] | None) -> int:
     from manyquad.training.play import format_table, play
 
     seconds = args.seconds or 20.0
+    if args.coupling_gait is not None and args.phase_coupling is None:
+        raise SystemExit("play: --coupling-gait needs --phase-coupling W (the coupling's weight)")
     try:
         rows = play(
             args.checkpoint,
@@ -223,8 +225,9 @@ def _play_plain(args: argparse.Namespace, robots: list[str] | None) -> int:
     except ValueError as exc:  # an unknown robot, a bad coupling
         raise SystemExit(f"play: {exc}") from None
     envs = f", means over {args.envs} envs per robot" if args.envs > 1 else ""
-    coupled = args.phase_coupling is not None or args.coupling_gait is not None
-    coupling = f", phases coupled: w = {args.phase_coupling} rad/s, {args.coupling_gait or 'trot'}" if coupled else ""
+    coupled = args.phase_coupling is not None
+    gait = args.coupling_gait or "the trained gait"
+    coupling = f", phases coupled: w = {args.phase_coupling} rad/s, {gait}" if coupled else ""
     print(f"policy {args.checkpoint}, {seconds:g} s per robot, deterministic (actor mean){envs}{coupling}")
     print(format_table(rows))
     if args.json:
@@ -281,10 +284,8 @@ def _play_commands(args: argparse.Namespace, robots: list[str] | None, commanded
             env_factory=args.env_factory,
             envs_per_robot=args.envs,
             seed=args.seed,
-            phase_coupling=args.phase_coupling,
-            coupling_gait=args.coupling_gait,
         )
-    except ValueError as exc:  # an unknown robot, a bad coupling
+    except ValueError as exc:  # an unknown robot
         raise SystemExit(f"play: {exc}") from None
     envs = f", means over {args.envs} envs per robot" if args.envs > 1 else ""
     print(f"policy {args.checkpoint}, {seconds:g} s per robot, deterministic (actor mean){envs}, seed {result.seed}")

@@ -56,10 +56,13 @@ def play(
     state, cfg = load_policy_checkpoint(checkpoint, device)
     names = robots or list(cfg.env.robots)
     overrides: dict[str, Any] = {} if seed is None else {"seed": seed}
-    coupling = {"phase_coupling": phase_coupling, "coupling_gait": coupling_gait}
-    if any(value is not None for value in coupling.values()):
-        given = {key: value for key, value in coupling.items() if value is not None}
-        overrides["cpg"] = dataclasses.replace(cfg.env.cpg, **given)  # CpgConfig checks the values
+    if phase_coupling is not None or coupling_gait is not None:
+        cpg = cfg.env.cpg  # CpgConfig checks the values
+        overrides["cpg"] = dataclasses.replace(
+            cpg,
+            phase_coupling=cpg.phase_coupling if phase_coupling is None else phase_coupling,
+            coupling_gait=cpg.coupling_gait if coupling_gait is None else coupling_gait,
+        )
     env_cfg = evaluation_env_config(cfg.env, names, envs_per_robot, device, **overrides)
     env = resolve_env_factory(env_factory)(env_cfg)
     obs = env.get_observations()
