@@ -7,6 +7,7 @@ with the low-pass filter on the CPG frequency command, which its config carries 
 (issue 17) sees the heading and was trained on the paper's 13 robots, without HyQ, Dog3 and B1.
 ``smooth_amplitude_cpu.pt`` (issue 14) adds the filter on the amplitude command. ``omni_cpu.pt`` (issue 15) takes
 velocity commands, steers each leg's stride and runs its oscillators at 1 Hz or more (``[env.cpg] frequency_min_hz``).
+``smooth_coupled_cpu.pt`` (issue 14) is ``smooth_amplitude_cpu``'s env with the phases coupled towards a trot.
 The GPU-trained ``heldout_h200.pt`` (13 robots), ``hardware_h200.pt`` (A1 and Go1 at v_max 1 m/s, issue 17) and
 ``omni_h200.pt`` (issue 15) see the paper's observation (the omni one with its commands), like ``fast_h200.pt``.
 """
@@ -34,6 +35,7 @@ HARDWARE_POLICY = POLICIES / "hardware_h200.pt"
 OMNI_GPU_POLICY = POLICIES / "omni_h200.pt"
 HARDWARE16_POLICY = POLICIES / "hardware16_h100.pt"
 HELDOUT_HEADING_POLICY = POLICIES / "heldout_heading_h100.pt"
+SMOOTH_COUPLED_POLICY = POLICIES / "smooth_coupled_cpu.pt"
 HELD_OUT = ("b1", "dog3", "hyq")
 """The paper's held-out robots (its Section V-B)."""
 OBSERVATION_SIZE = {
@@ -51,6 +53,7 @@ OBSERVATION_SIZE = {
     OMNI_GPU_POLICY: 64,
     HARDWARE16_POLICY: 55,
     HELDOUT_HEADING_POLICY: 55,
+    SMOOTH_COUPLED_POLICY: 55,
 }
 TRAINED_ON = {HELDOUT_POLICY: 13, HELDOUT_GPU_POLICY: 13, HARDWARE_POLICY: 2, HELDOUT_HEADING_POLICY: 13}
 """How many robots a policy was trained on, where not all 16."""
@@ -134,6 +137,18 @@ def test_the_amplitude_filtered_policy_keeps_both_cpg_commands_steady_on_dog2():
     result, _ = evaluate_checkpoint(SMOOTH_AMPLITUDE_POLICY, ["dog2"], seconds=5.0, warmup_s=2.0, envs_per_robot=1)
     (row,) = result.rows
     assert row["falls"] == 0 and row["forward_velocity"] > 1.2, row
+    assert row["cpg_frequency_hz"]["std"] < 0.5 and row["cpg_amplitude"]["std"] < 0.5, row
+
+
+def test_the_coupled_smooth_policy_keeps_both_cpg_commands_steady_on_dog1():
+    # docs/results.md (issue 14), 868 iterations, Dog1 over 8 envs x 18 s: f std 0.14 Hz, r std 0.25, 2.05 m/s.
+    state = torch.load(SMOOTH_COUPLED_POLICY, map_location="cpu", weights_only=False)
+    cpg = state["infos"]["train_config"]["env"]["cpg"]
+    assert (cpg["frequency_tau_s"], cpg["amplitude_tau_s"]) == (0.2, 0.2)
+    assert (cpg["phase_coupling"], cpg["coupling_gait"]) == (4.0, "trot")
+    result, _ = evaluate_checkpoint(SMOOTH_COUPLED_POLICY, ["dog1"], seconds=5.0, warmup_s=2.0, envs_per_robot=1)
+    (row,) = result.rows
+    assert row["falls"] == 0 and row["forward_velocity"] > 1.5, row
     assert row["cpg_frequency_hz"]["std"] < 0.5 and row["cpg_amplitude"]["std"] < 0.5, row
 
 
