@@ -121,8 +121,10 @@ def test_the_phases_settle_into_the_gait_at_the_predicted_rate(device, rng, gait
     start = gait_error(theta0)
     assert errors[-1].max() < 1e-3, f"{gait}: phases still {errors[-1].max():.3g} rad from the gait; {rng.msg}"
     np.testing.assert_allclose(gait_error(uncoupled.theta.numpy()), start, atol=2e-3, err_msg=rng.msg)
-    # Linear regime (errors below 0.05 rad): over 0.5 s the error shrinks by exp(-4 w 0.5) = exp(-4).
-    small = (errors[0] < 0.05) & (errors[0] > 1e-3)
+    # Linear regime (errors below 0.1 rad): over 0.5 s the error shrinks by exp(-4 w 0.5) = exp(-4). Above 0.01 rad,
+    # so that 0.5 s later it is still far above the float32 floor (phase rounding of ~2.4e-7 rad a step, which the
+    # coupling holds at about 2.4e-7 / (4 w dt) = 3e-5 rad).
+    small = (errors[0] < 0.1) & (errors[0] > 0.01)
     assert small.any(), f"no world in the linear regime after 0.5 s: {errors[0]}; {rng.msg}"
     ratio = errors[1][small] / errors[0][small]
     np.testing.assert_allclose(ratio, np.exp(-4.0 * weight * 0.5), rtol=0.1, err_msg=rng.msg)
