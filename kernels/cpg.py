@@ -167,6 +167,14 @@ def low_pass_command(
     filtered_out[worldid, legid] = first_order_low_pass(filtered_in[worldid, legid], command_in[worldid, legid], gain)
 
 
+@wp.func
+def amplitude_flow(r: float, dr: float, mu: float, dt: float) -> wp.vec2:
+    """Exact flow over ``dt`` of ``r'' = a (a/4 (mu - r) - r')`` with ``mu`` held (:func:`oscillator_step` says
+    why): ``(r(dt), r'(dt))``."""
+    e = critically_damped_step(r - mu, dr, 0.5 * CONVERGENCE_A, dt)
+    return wp.vec2(mu + e[0], e[1])
+
+
 @wp.kernel
 def oscillator_step(
     # Data in:
@@ -205,11 +213,9 @@ def oscillator_step(
         r_out, dr_out, theta_out: the state after the step, shape (world_count, 4); theta in [0, 2 pi).
     """
     worldid, legid = wp.tid()
-    mu = mu_in[worldid, legid]
-    k = 0.5 * CONVERGENCE_A
-    e = critically_damped_step(r_in[worldid, legid] - mu, dr_in[worldid, legid], k, dt)
-    r_out[worldid, legid] = mu + e[0]
-    dr_out[worldid, legid] = e[1]
+    amplitude = amplitude_flow(r_in[worldid, legid], dr_in[worldid, legid], mu_in[worldid, legid], dt)
+    r_out[worldid, legid] = amplitude[0]
+    dr_out[worldid, legid] = amplitude[1]
     theta_out[worldid, legid] = wrap_two_pi(theta_in[worldid, legid] + omega_in[worldid, legid] * dt)
 
 
@@ -250,15 +256,13 @@ def coupled_oscillator_step(
     """
     worldid = wp.tid()
     theta = wp.vec4(theta_in[worldid, 0], theta_in[worldid, 1], theta_in[worldid, 2], theta_in[worldid, 3])
-    k = 0.5 * CONVERGENCE_A
     for legid in range(LEG_COUNT):
         pull = float(0.0)
         for other in range(LEG_COUNT):
             if other != legid:
                 pull += wp.sin(theta[other] - theta[legid] - (gait_offset[other] - gait_offset[legid]))
-        mu = mu_in[worldid, legid]
-        e = critically_damped_step(r_in[worldid, legid] - mu, dr_in[worldid, legid], k, dt)
-        r_out[worldid, legid] = mu + e[0]
-        dr_out[worldid, legid] = e[1]
+        amplitude = amplitude_flow(r_in[worldid, legid], dr_in[worldid, legid], mu_in[worldid, legid], dt)
+        r_out[worldid, legid] = amplitude[0]
+        dr_out[worldid, legid] = amplitude[1]
         omega = omega_in[worldid, legid] + coupling_weight * pull
         theta_out[worldid, legid] = wrap_two_pi(theta[legid] + omega * dt)

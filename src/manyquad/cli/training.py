@@ -87,7 +87,9 @@ def add_parser(subparsers: argparse._SubParsersAction) -> None:
         metavar="W",
         help="couple the CPG phases with weight W [rad/s] instead of the policy's ([env.cpg] phase_coupling)",
     )
-    play.add_argument("--coupling-gait", metavar="GAIT", help="the gait the coupling pulls towards (default: trot)")
+    play.add_argument(
+        "--coupling-gait", metavar="GAIT", help="the gait the coupling pulls towards (default: the policy's)"
+    )
     play.add_argument("--json", type=Path, help="also write the table as JSON to this file")
     play.add_argument(
         "--figure",

@@ -284,8 +284,9 @@ class DeploymentController:
             if self.steering:
                 self.stride_direction = nc.stride_direction(self.action)
         if self.cpg.phase_coupling > 0.0:
+            oscillators = (self.mu, self.omega, self.r, self.dr, self.theta, self.dt)
             self.r, self.dr, self.theta = nc.coupled_oscillator_step(
-                *(self.mu, self.omega, self.r, self.dr, self.theta, self.dt), self.gait_offsets, self.cpg.phase_coupling
+                *oscillators, self.gait_offsets, self.cpg.phase_coupling
             )
         else:
             self.r, self.dr, self.theta = nc.oscillator_step(self.mu, self.omega, self.r, self.dr, self.theta, self.dt)
