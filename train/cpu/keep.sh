@@ -13,10 +13,13 @@ run=${1:?usage: keep.sh RUN_DIR NAME}
 name=${2:?usage: keep.sh RUN_DIR NAME}
 latest=$run/checkpoint_latest.json
 [ -f "$latest" ] || { echo "keep.sh: $latest not found (not a run folder, or no checkpoint yet)" >&2; exit 2; }
-checkpoint=$(python3 -c "import json, sys; print(json.load(open(sys.argv[1]))['checkpoint'])" "$latest")
-[ -f "$run/$checkpoint" ] || { echo "keep.sh: $latest names $checkpoint, which is not in $run" >&2; exit 2; }
+# The checkpoint --resume would take (the pointer's, or a newer file if the run died between file and pointer).
+checkpoint=$(${PYTHON:-.venv/bin/python} -c "import sys
+from manyquad.training.checkpoint import latest_checkpoint
+path = latest_checkpoint(sys.argv[1])
+sys.exit(f'keep.sh: no checkpoint file in {sys.argv[1]}') if path is None else print(path)" "$run")
 dest=train/cpu/resume/$name
 rm -rf "$dest"
 mkdir -p "$dest"
-cp "$run/config.json" "$latest" "$run/$checkpoint" "$dest/"
-echo "keep.sh: $dest holds $checkpoint ($(du -h "$dest/$checkpoint" | cut -f1)); resume with: cp -r $dest runs/$name"
+cp "$run/config.json" "$latest" "$checkpoint" "$dest/"
+echo "keep.sh: $dest holds $(basename "$checkpoint") ($(du -h "$checkpoint" | cut -f1)); resume with: cp -r $dest runs/$name"
