@@ -27,6 +27,15 @@ HELDOUT_BASELINE_COLUMNS = (
 )
 PAYLOAD_COLUMNS = (("load_kg", "load [kg]", "{:.1f}"), ("load_fraction", "load/mass", "{:.0%}"))
 TERRAIN_COLUMNS = (("ground", "ground", "{}"),)
+OPEN_LOOP_COLUMNS = (
+    ("cells", "cells", "{}"),
+    ("forward_cells", "cells forward", "{}"),
+    ("best_forward_velocity", "best v_x [m/s]", "{:.2f}"),
+    ("best_amplitude_mu", "at mu", "{:.2f}"),
+    ("best_frequency_hz", "at f [Hz]", "{:.2f}"),
+    ("best_falls", "its falls", "{}"),
+    ("falls", "falls (all cells)", "{}"),
+)
 
 
 def add_parser(subparsers: argparse._SubParsersAction) -> None:
@@ -89,6 +98,20 @@ def add_parser(subparsers: argparse._SubParsersAction) -> None:
         p.add_argument("--json", type=Path, help="also write the rows as JSON to this file")
     for p in (payload, terrain):
         p.add_argument("--figure", type=Path, help="also plot velocity and falls against the load/roughness (PNG)")
+    open_loop = which.add_parser(
+        "open-loop",
+        help="no policy: each robot under a grid of constant CPG commands (amplitude x frequency), from rest",
+    )
+    open_loop.add_argument("--config", required=True, help="training config (file, or a name in train/configs)")
+    open_loop.add_argument("--robots", default=None, help="`all`, or names separated by commas (default: config's)")
+    open_loop.add_argument("--levels", type=positive_int, default=5, help="raw action values over [-1, 1] per axis")
+    open_loop.add_argument("--envs", type=positive_int, default=2, help="envs per grid cell (means)")
+    open_loop.add_argument("--seconds", type=positive_float, default=5.0, help="simulated time [s]")
+    open_loop.add_argument("--warmup", type=non_negative_float, default=1.0, help="seconds not averaged [s]")
+    open_loop.add_argument("--device", type=device, default="cpu", help="device (cpu, cuda, cuda:N)")
+    open_loop.add_argument("--json", type=Path, help="also write every cell's row as JSON to this file")
+    open_loop.add_argument("--figure", type=Path, help="also draw a heat map of v_x per robot (PNG)")
+    open_loop.set_defaults(func=_open_loop)
     held.set_defaults(func=_heldout)
     zero.set_defaults(func=_zero_shot)
     payload.set_defaults(func=_payload)
@@ -257,6 +280,43 @@ def _print_rows(
 
         path = condition_figure(rows, figure[0], figure[1], args.figure, title.split(":")[0])
         print(f"wrote {path}")
+    return 0
+
+
+def _open_loop(args: argparse.Namespace) -> int:
+    import json
+
+    from manyquad.evaluation.open_loop import open_loop_grid, summary_rows
+    from manyquad.evaluation.report import text_table
+    from manyquad.training.config import load_config, resolve_config_path
+
+    for out, what in ((args.json, "--json"), (args.figure, "--figure")):
+        if out is not None:
+            check_writable_file(out, what)
+    try:
+        cfg = load_config(resolve_config_path(args.config))
+        robots = _robots(args) or list(cfg.env.robots)
+        rows = open_loop_grid(
+            cfg.env, robots, levels=args.levels, envs_per_cell=args.envs, seconds=args.seconds,
+            warmup_s=args.warmup, device=args.device,
+        )  # fmt: skip
+    except ValueError as exc:
+        raise SystemExit(f"experiment open-loop: {exc}") from None
+    print(
+        f"constant CPG commands, no policy: config {args.config}, {args.levels}x{args.levels} cells x {args.envs}"
+        f" envs, {args.seconds:g} s from rest (v_x after {args.warmup:g} s); a cell walks forward at >= 0.1 m/s"
+        " without a fall"
+    )
+    print(text_table(summary_rows(rows), OPEN_LOOP_COLUMNS))
+    if args.json:
+        report = {"config": args.config, "seconds": args.seconds, "warmup_s": args.warmup, "rows": rows}
+        args.json.parent.mkdir(parents=True, exist_ok=True)
+        args.json.write_text(json.dumps(report, indent=2, allow_nan=False) + "\n")
+    if args.figure:
+        from manyquad.evaluation.experiment_figures import open_loop_figure
+
+        title = f"constant CPG commands from rest, no policy ({args.config}): v_x after {args.warmup:g} s"
+        print(f"wrote {open_loop_figure(rows, args.figure, title)}")
     return 0
 
 

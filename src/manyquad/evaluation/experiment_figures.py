@@ -45,3 +45,50 @@ def condition_figure(
     fig.savefig(path, dpi=110)
     plt.close(fig)
     return path
+
+
+def open_loop_figure(rows: Sequence[dict[str, Any]], path: str | Path, title: str = "") -> Path:
+    """One heat map per robot of :func:`manyquad.evaluation.open_loop.open_loop_grid`'s rows: forward velocity
+    over amplitude command (rows) x frequency command (columns), red backward, blue forward (one colour scale for
+    all robots), each cell's falls written in it; a PNG at ``path``."""
+    if not rows:
+        raise ValueError("no rows to plot")
+    plt = pyplot()
+    robots = list(dict.fromkeys(row["robot"] for row in rows))
+    mus = sorted({row["amplitude_mu"] for row in rows})
+    freqs = sorted({row["frequency_hz"] for row in rows})
+    limit = max(0.1, max(abs(row["forward_velocity"]) for row in rows))
+    cols = min(4, len(robots))
+    nrows = -(-len(robots) // cols)
+    fig, axes = plt.subplots(
+        nrows, cols, figsize=(3.0 * cols + 1.0, 2.6 * nrows + 0.6), squeeze=False, layout="constrained"
+    )
+    image = None
+    for k, (ax, robot) in enumerate(zip(axes.flat, robots, strict=False)):
+        grid = np.full((len(mus), len(freqs)), np.nan)
+        falls = np.zeros_like(grid)
+        for row in rows:
+            if row["robot"] == robot:
+                i, j = mus.index(row["amplitude_mu"]), freqs.index(row["frequency_hz"])
+                grid[i, j], falls[i, j] = row["forward_velocity"], row["falls"]
+        image = ax.imshow(grid, origin="lower", cmap="RdBu", vmin=-limit, vmax=limit, aspect="auto")
+        for i in range(len(mus)):
+            for j in range(len(freqs)):
+                if falls[i, j] > 0:
+                    ax.text(j, i, f"{int(falls[i, j])}", ha="center", va="center", fontsize=7)
+        ax.set_xticks(range(len(freqs)), [f"{f:g}" for f in freqs], fontsize=7)
+        ax.set_yticks(range(len(mus)), [f"{m:g}" for m in mus], fontsize=7)
+        ax.set_title(robot, fontsize=9)
+        if k % cols == 0:  # the axes are the same in every panel: label the outer ones only
+            ax.set_ylabel("amplitude command mu", fontsize=7)
+        if k + cols >= len(robots):
+            ax.set_xlabel("frequency command [Hz]", fontsize=7)
+    for ax in list(axes.flat)[len(robots) :]:
+        ax.axis("off")
+    fig.colorbar(image, ax=axes, shrink=0.6, label="forward velocity [m/s] (numbers: falls)")
+    if title:
+        fig.suptitle(title, fontsize=10)
+    path = Path(path)
+    fig.savefig(path, dpi=110)
+    plt.close(fig)
+    return path
