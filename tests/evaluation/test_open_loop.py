@@ -112,3 +112,9 @@ def test_the_command_names_a_bad_config(tmp_path, capsys):
 def test_the_figure_refuses_no_rows(tmp_path):
     with pytest.raises(ValueError, match="no rows"):
         open_loop_figure([], tmp_path / "x.png")
+
+
+def test_long_grids_report_progress():
+    lines = []
+    open_loop_grid(_env_config(), ["solo"], levels=2, envs_per_cell=1, seconds=1.2, warmup_s=0.1, progress=lines.append)
+    assert len(lines) == 1 and lines[0].startswith("open-loop: 1.0/1.2 s simulated, 4 envs") and "ETA" in lines[0]

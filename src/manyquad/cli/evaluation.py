@@ -285,6 +285,7 @@ def _print_rows(
 
 def _open_loop(args: argparse.Namespace) -> int:
     import json
+    import sys
 
     from manyquad.evaluation.open_loop import open_loop_grid, summary_rows
     from manyquad.evaluation.report import text_table
@@ -298,7 +299,7 @@ def _open_loop(args: argparse.Namespace) -> int:
         robots = _robots(args) or list(cfg.env.robots)
         rows = open_loop_grid(
             cfg.env, robots, levels=args.levels, envs_per_cell=args.envs, seconds=args.seconds,
-            warmup_s=args.warmup, device=args.device,
+            warmup_s=args.warmup, device=args.device, progress=lambda line: print(line, file=sys.stderr, flush=True),
         )  # fmt: skip
     except ValueError as exc:
         raise SystemExit(f"experiment open-loop: {exc}") from None

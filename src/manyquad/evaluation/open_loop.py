@@ -12,6 +12,7 @@ not found that yet earns nothing on the robot (the total reward is clipped at 0,
 
 from __future__ import annotations
 
+import time
 from collections.abc import Callable, Sequence
 from typing import Any
 
@@ -52,6 +53,7 @@ def open_loop_grid(
     warmup_s: float = 1.0,
     device: str = "cpu",
     env_factory: str | Callable[[EnvConfig], Any] | None = None,
+    progress: Callable[[str], None] | None = None,
 ) -> list[dict[str, Any]]:
     """Every robot of ``robots`` under each of ``levels x levels`` constant commands, ``envs_per_cell`` envs each.
 
@@ -61,7 +63,8 @@ def open_loop_grid(
     envs' means), ``falls`` (count over the whole rollout; a fall resets the env, which then rises again under the
     same command) and ``tilt_deg`` (mean after the warm-up). ``env_config``: the env's settings (a training config's
     ``env``: its CPG filters, coupling and PD apply). ``env_factory``: a ``module:callable`` name or a callable
-    taking the EnvConfig (default: the project's env).
+    taking the EnvConfig (default: the project's env). ``progress``: called with a line (simulated time, env steps/s,
+    ETA) about every simulated second.
     """
     if not robots:
         raise ValueError("name at least one robot")
@@ -81,8 +84,12 @@ def open_loop_grid(
     velocity = torch.zeros(env.num_envs, dtype=torch.float64, device=device)
     tilt = torch.zeros_like(velocity)
     falls = torch.zeros_like(velocity)
+    report_every = max(1, round(1.0 / cfg.control_dt))
+    start = time.perf_counter()
     with torch.inference_mode():
         for step in range(steps):
+            if progress is not None and step > 0 and step % report_every == 0:
+                progress(_progress_line(step, steps, env.num_envs, time.perf_counter() - start, cfg.control_dt))
             env.step(action)
             m = env.metrics()
             falls += m["fell"].double()
@@ -110,6 +117,14 @@ def open_loop_grid(
                 }
             )
     return rows
+
+
+def _progress_line(step: int, steps: int, envs: int, elapsed: float, control_dt: float) -> str:
+    rate = step / elapsed
+    return (
+        f"open-loop: {step * control_dt:.1f}/{steps * control_dt:.1f} s simulated, {envs} envs,"
+        f" {rate * envs:,.0f} env steps/s, ETA {(steps - step) / rate:.0f} s"
+    )
 
 
 def _cell_of_env(env_robot: torch.Tensor, envs_per_cell: int) -> torch.Tensor:
