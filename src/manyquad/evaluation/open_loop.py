@@ -62,9 +62,10 @@ def open_loop_grid(
     [m/s] (mean over the cell's envs and the steps after ``warmup_s``), ``forward_velocity_sd`` (the spread of the
     envs' means), ``falls`` (count over the whole rollout; a fall resets the env, which then rises again under the
     same command) and ``tilt_deg`` (mean after the warm-up). ``env_config``: the env's settings (a training config's
-    ``env``: its CPG filters, coupling and PD apply). ``env_factory``: a ``module:callable`` name or a callable
-    taking the EnvConfig (default: the project's env). ``progress``: called with a line (simulated time, env steps/s,
-    ETA) about every simulated second.
+    ``env``: its CPG filters, coupling and PD apply; a commanded config still draws its commands, and one that stands
+    on a zero command, ``CpgConfig.stand_on_zero_command``, runs f from 0 there, not the row's). ``env_factory``: a
+    ``module:callable`` name or a callable taking the EnvConfig (default: the project's env). ``progress``: called
+    with a line (simulated time, env steps/s, ETA) about every simulated second.
     """
     if not robots:
         raise ValueError("name at least one robot")
