@@ -20,6 +20,7 @@ import numpy as np
 import torch
 
 from manyquad.envs.config import EnvConfig
+from manyquad.evaluation.numpy_control import map_unit_interval
 from manyquad.kernels.action_layout import action_layout, block_offset
 from manyquad.kernels.cpg import F_MAX_HZ, LEG_COUNT, MU_MAX, MU_MIN
 from manyquad.training.env_factory import resolve_env_factory
@@ -34,13 +35,13 @@ def command_levels(count: int) -> np.ndarray:
 
 
 def amplitude_of_action(action: float) -> float:
-    """The amplitude command mu a raw action maps to (``cpg.action_to_cpg_command``)."""
-    return MU_MIN + 0.5 * (float(np.clip(action, -1.0, 1.0)) + 1.0) * (MU_MAX - MU_MIN)
+    """The amplitude command mu a raw action maps to (``cpg.action_to_cpg_command``), in float64."""
+    return float(map_unit_interval(np.asarray(action, dtype=np.float64), MU_MIN, MU_MAX))
 
 
 def frequency_of_action(action: float, f_min_hz: float) -> float:
     """The frequency command [Hz] a raw action maps to, with the config's lowest frequency ``f_min_hz``."""
-    return f_min_hz + 0.5 * (float(np.clip(action, -1.0, 1.0)) + 1.0) * (F_MAX_HZ - f_min_hz)
+    return float(map_unit_interval(np.asarray(action, dtype=np.float64), f_min_hz, F_MAX_HZ))
 
 
 def open_loop_grid(
@@ -73,12 +74,13 @@ def open_loop_grid(
         raise ValueError(f"envs per cell must be a positive integer, got {envs_per_cell!r}")
     if not 0.0 <= warmup_s < seconds:
         raise ValueError(f"the warm-up ({warmup_s:g} s) must be in [0, seconds = {seconds:g} s)")
-    grid = [(a, f) for a in command_levels(levels) for f in command_levels(levels)]
+    values = command_levels(levels)
+    grid = [(a, f) for a in values for f in values]
     cfg = evaluation_env_config(env_config, list(robots), len(grid) * envs_per_cell, device)
-    factory = env_factory if callable(env_factory) else resolve_env_factory(env_factory)
-    env = factory(cfg)
+    env = resolve_env_factory(env_factory)(cfg)
     env.get_observations()
-    cell = _cell_of_env(env.env_robot.to(device), envs_per_cell)
+    env_robot = env.env_robot.to(device)
+    cell = _cell_of_env(env_robot, envs_per_cell)
     action = _grid_actions(grid, cell, env.num_actions, cfg.steering, device)
     steps = max(1, round(seconds / cfg.control_dt))
     warm = min(steps - 1, round(warmup_s / cfg.control_dt))
@@ -99,7 +101,6 @@ def open_loop_grid(
                 tilt += torch.rad2deg(m["tilt"])
     velocity /= steps - warm
     tilt /= steps - warm
-    env_robot = env.env_robot.to(device)
     rows = []
     for index, name in enumerate(env.robot_names):
         for c, (a_amp, a_freq) in enumerate(grid):

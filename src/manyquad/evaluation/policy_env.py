@@ -61,8 +61,7 @@ def make_policy_env(
     state, cfg = load_policy_checkpoint(checkpoint, device)
     names = list(robots) if robots else list(cfg.env.robots)
     env_cfg = evaluation_env_config(cfg.env, names, envs_per_robot, device, **env_overrides)
-    factory = env_factory if callable(env_factory) else resolve_env_factory(env_factory)
-    env = factory(env_cfg)
+    env = resolve_env_factory(env_factory)(env_cfg)
     actor = build_actor(state, env.get_observations(), env.num_actions, device, source=str(checkpoint))
     return PolicyEnv(env=env, actor=actor, train_config=cfg, env_config=env_cfg)
 

@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import importlib
 from collections.abc import Callable
+from typing import Any
 
 from rsl_rl.env import VecEnv
 
@@ -13,8 +14,11 @@ DEFAULT_ENV_FACTORY = "manyquad.envs:ManyQuadrupedEnv"
 """The project's vectorized env (an ``rsl_rl.env.VecEnv``)."""
 
 
-def resolve_env_factory(spec: str | None = None) -> Callable[[EnvConfig], VecEnv]:
-    """The callable named ``module.path:attr`` (default: :data:`DEFAULT_ENV_FACTORY`)."""
+def resolve_env_factory(spec: str | Callable[[EnvConfig], Any] | None = None) -> Callable[[EnvConfig], VecEnv]:
+    """The callable named ``module.path:attr`` (default: :data:`DEFAULT_ENV_FACTORY`); a callable is returned as
+    it is (a test's env, say)."""
+    if callable(spec):
+        return spec
     spec = spec or DEFAULT_ENV_FACTORY
     module_name, sep, attr = spec.partition(":")
     if not sep or not module_name or not attr:
