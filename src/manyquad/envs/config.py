@@ -215,6 +215,12 @@ class EnvConfig:
     """Pattern formation that steers (issue 15; not the paper's): each leg strides along its own horizontal direction,
     set by 8 more action entries (``kernels/action_layout.py``, ``kernels/pattern.py``). Off: the paper's 8 actions,
     every foot striding along x."""
+    pd_gain_scale: dict[str, float] = field(default_factory=dict)
+    """Robot name -> factor on its Table I Kp, Kd times the factor's square root (beyond the paper; empty: the
+    paper's gains). For a robot whose joints are too soft for its weight to walk on a constant CPG command
+    (Laikago, docs/results.md "No policy: which constant CPG commands walk each robot"). Names not in ``robots``
+    must be robots (a misspelt one is refused) but need not be in ``robots``, so that a config of all 16 can be played
+    on a few."""
     use_graph: bool = True
     """Capture the whole control step as one graph (CUDA graph on GPU, Warp's replay on CPU)."""
     robot_dirs: list[str] = field(default_factory=list)
@@ -242,6 +248,13 @@ class EnvConfig:
                 raise ValueError(f"EnvConfig.robots: {err}") from None
             if not isinstance(count, int) or isinstance(count, bool) or count < 1:
                 raise ValueError(f"EnvConfig.robots[{name!r}] must be a positive integer, got {count!r}")
+        for name, scale in self.pd_gain_scale.items():
+            try:
+                check_robot_ref(name, self.robot_dirs)  # a misspelt name would otherwise scale nothing
+            except ValueError as err:
+                raise ValueError(f"EnvConfig.pd_gain_scale: {err}") from None
+            if isinstance(scale, bool) or not isinstance(scale, int | float) or not (0.0 < scale < math.inf):
+                raise ValueError(f"EnvConfig.pd_gain_scale[{name!r}] must be a finite positive number, got {scale!r}")
         if not (self.device == "cpu" or self.device.startswith("cuda")):
             raise ValueError(f"EnvConfig.device must be 'cpu' or 'cuda[:N]', got {self.device!r}")
         if not 0.0 < self.v_max <= 10.0:

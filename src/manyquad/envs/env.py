@@ -115,7 +115,14 @@ class ManyQuadrupedEnv(VecEnv):
         self.device = str(self.wp_device) if not self.wp_device.is_cpu else "cpu"
         sim_config = SimConfig(physics_dt=cfg.physics_dt, control_mode="torque")
         ground, self.ground_grid = make_ground(cfg.terrain)
-        self.groups = build_groups(cfg.robots, self.wp_device, sim_config, ground=ground, robot_dirs=cfg.robot_dirs)
+        self.groups = build_groups(
+            cfg.robots,
+            self.wp_device,
+            sim_config,
+            ground=ground,
+            robot_dirs=cfg.robot_dirs,
+            gain_scale={name: s for name, s in cfg.pd_gain_scale.items() if name in cfg.robots},
+        )
         self._ground_heights = self.ground_grid.to_device(self.wp_device)
         self.num_envs = sum(g.world_count for g in self.groups)
         self.action_layout = action_layout(cfg.steering)

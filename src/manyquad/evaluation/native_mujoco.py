@@ -32,7 +32,8 @@ The loop reproduces the env's (``envs/env.py``, ``kernels/env_step.py``, ``kerne
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass
+from collections.abc import Mapping
+from dataclasses import dataclass, field
 from pathlib import Path
 from typing import TYPE_CHECKING, Any
 
@@ -77,6 +78,9 @@ class LoopSettings:
     cpg: CpgConfig | None = None
     """The CPG filters and frequency floor (``EnvConfig.cpg``); None: those the ONNX file records (``manyquad
     export``: ``CpgConfig.to_metadata``; the paper's CPG for a file without them)."""
+    pd_gain_scale: Mapping[str, float] = field(default_factory=dict)
+    """Robot name -> factor on its PD gains (``EnvConfig.pd_gain_scale``; :func:`manyquad.sim.groups.scale_pd_gains`
+    applies it to the asset the loop is given)."""
 
     @property
     def substeps(self) -> int:
@@ -98,6 +102,7 @@ class LoopSettings:
             base_contact_height=t.base_contact_height,
             foot_contact_height=FOOT_CONTACT_HEIGHT,
             cpg=cfg.cpg,
+            pd_gain_scale=dict(cfg.pd_gain_scale),
         )
 
 

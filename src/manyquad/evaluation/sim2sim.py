@@ -249,6 +249,7 @@ def sim2sim(
     """
     from manyquad.envs.config import EnvConfig
     from manyquad.robots.usd_reader import load_robot_usd, robot_usd_path
+    from manyquad.sim.groups import scale_pd_gains
 
     if onnx is None and checkpoint is None:
         raise ManyquadError("sim2sim needs --onnx or --checkpoint")
@@ -277,6 +278,8 @@ def sim2sim(
         for name in robots:
             start = time.perf_counter()
             asset = load_robot_usd(robot_usd_path(name))
+            if name in settings.pd_gain_scale:  # the gains the policy was trained with
+                asset = scale_pd_gains(asset, settings.pd_gain_scale[name])
             path = _mjcf_file(name, mjcf_dir, Path(tmp), settings.physics_dt)
             robot = load_mjcf_robot(path, asset.params.dof, settings.physics_dt)
             native = run_native(robot, asset, onnx, seconds, settings, command)

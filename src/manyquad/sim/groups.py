@@ -12,6 +12,8 @@ batched kernels: arrays are world-major, legs ordered FL, FR, HL, HR.
 from __future__ import annotations
 
 import copy
+import dataclasses
+import math
 from collections.abc import Callable, Mapping, Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -129,9 +131,15 @@ def load_assets(
     usd_dir: str | Path | None = None,
     config: SimConfig | None = None,
     robot_dirs: Sequence[str | Path] = (),
+    gain_scale: Mapping[str, float] | None = None,
 ) -> dict[str, RobotAsset]:
     """Import each named robot once: from ``usd_dir`` if given, else as :func:`robot_usd_path` finds it (a USD
-    path, the committed library, or a folder of ``robot_dirs``)."""
+    path, the committed library, or a folder of ``robot_dirs``); ``gain_scale``: robot name -> factor on its file's
+    PD gains (:func:`scale_pd_gains`)."""
+    gain_scale = gain_scale or {}
+    unknown = sorted(set(gain_scale) - set(names))
+    if unknown:
+        raise ValueError(f"gain scale names robots not in the mix: {', '.join(unknown)}")
     lift = (config or SimConfig()).fixed_base_lift
     assets = {}
     for name in names:
@@ -140,8 +148,19 @@ def load_assets(
         if lift is not None:
             params = read_robot_params(path)
             height = params.nominal_base_z + lift * params.paper.h
-        assets[name] = load_robot_usd(path, fixed_base_height=height)
+        asset = load_robot_usd(path, fixed_base_height=height)
+        assets[name] = scale_pd_gains(asset, gain_scale[name]) if name in gain_scale else asset
     return assets
+
+
+def scale_pd_gains(asset: RobotAsset, scale: float) -> RobotAsset:
+    """The asset with Kp times ``scale`` and Kd times its square root: the joint gets stiffer with the damping ratio
+    of a PD about a fixed load kept (zeta = Kd / (2 sqrt(Kp m)))."""
+    if not (math.isfinite(scale) and scale > 0.0):
+        raise ValueError(f"{asset.path}: PD gain scale must be finite and positive, got {scale}")
+    paper = asset.params.paper
+    paper = dataclasses.replace(paper, kp=paper.kp * scale, kd=paper.kd * math.sqrt(scale))
+    return dataclasses.replace(asset, params=dataclasses.replace(asset.params, paper=paper))
 
 
 def _world_layout(mix: Mapping[str, int], names: list[str]) -> np.ndarray:
@@ -266,17 +285,19 @@ def build_groups(
     groups: Sequence[Sequence[str]] | None = None,
     ground: Callable[[newton.ModelBuilder], None] | None = None,
     robot_dirs: Sequence[str | Path] = (),
+    gain_scale: Mapping[str, float] | None = None,
 ) -> list[RobotGroup]:
     """One :class:`RobotGroup` per topology group of ``mix`` ({robot name: world count}).
 
     ``ground``: passed to each :func:`build_group` (default: Newton's ground plane); ``robot_dirs``: folders of
-    robot ``.usda`` files that names may refer to (:func:`load_assets`).
+    robot ``.usda`` files that names may refer to; ``gain_scale``: per robot, a factor on its PD gains
+    (:func:`load_assets`).
     """
     for name, count in mix.items():
         if not isinstance(count, int) or count < 1:
             raise ValueError(f"robot mix: {name!r} needs a positive integer world count, got {count!r}")
     if not mix:
         raise ValueError("robot mix is empty")
-    assets = load_assets(list(mix), usd_dir, config, robot_dirs)
+    assets = load_assets(list(mix), usd_dir, config, robot_dirs, gain_scale)
     groups = groups or group_by_topology(assets)
     return [build_group(list(g), mix, assets, device, config, ground) for g in groups]
