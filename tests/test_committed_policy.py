@@ -7,7 +7,8 @@ with the low-pass filter on the CPG frequency command, which its config carries 
 (issue 17) sees the heading and was trained on the paper's 13 robots, without HyQ, Dog3 and B1.
 ``smooth_amplitude_cpu.pt`` (issue 14) adds the filter on the amplitude command. ``omni_cpu.pt`` (issue 15) takes
 velocity commands, steers each leg's stride and runs its oscillators at 1 Hz or more (``[env.cpg] frequency_min_hz``).
-``smooth_coupled_cpu.pt`` (issue 14) is ``smooth_amplitude_cpu``'s env with the phases coupled towards a trot.
+``smooth_coupled_cpu.pt`` (issue 14) is ``smooth_amplitude_cpu``'s env with the phases coupled towards a trot;
+``smooth_coupled_gains_cpu.pt`` adds Laikago's PD gains doubled (``[env] pd_gain_scale``).
 The GPU-trained ``heldout_h200.pt`` (13 robots), ``hardware_h200.pt`` (A1 and Go1 at v_max 1 m/s, issue 17) and
 ``omni_h200.pt`` (issue 15) see the paper's observation (the omni one with its commands), like ``fast_h200.pt``.
 """
@@ -36,6 +37,7 @@ OMNI_GPU_POLICY = POLICIES / "omni_h200.pt"
 HARDWARE16_POLICY = POLICIES / "hardware16_h100.pt"
 HELDOUT_HEADING_POLICY = POLICIES / "heldout_heading_h100.pt"
 SMOOTH_COUPLED_POLICY = POLICIES / "smooth_coupled_cpu.pt"
+SMOOTH_GAINS_POLICY = POLICIES / "smooth_coupled_gains_cpu.pt"
 HELD_OUT = ("b1", "dog3", "hyq")
 """The paper's held-out robots (its Section V-B)."""
 OBSERVATION_SIZE = {
@@ -54,6 +56,7 @@ OBSERVATION_SIZE = {
     HARDWARE16_POLICY: 55,
     HELDOUT_HEADING_POLICY: 55,
     SMOOTH_COUPLED_POLICY: 55,
+    SMOOTH_GAINS_POLICY: 55,
 }
 TRAINED_ON = {HELDOUT_POLICY: 13, HELDOUT_GPU_POLICY: 13, HARDWARE_POLICY: 2, HELDOUT_HEADING_POLICY: 13}
 """How many robots a policy was trained on, where not all 16."""
@@ -147,6 +150,18 @@ def test_the_coupled_smooth_policy_keeps_both_cpg_commands_steady_on_dog1():
     assert (cpg["frequency_tau_s"], cpg["amplitude_tau_s"]) == (0.2, 0.2)
     assert (cpg["phase_coupling"], cpg["coupling_gait"]) == (4.0, "trot")
     result, _ = evaluate_checkpoint(SMOOTH_COUPLED_POLICY, ["dog1"], seconds=5.0, warmup_s=2.0, envs_per_robot=1)
+    (row,) = result.rows
+    assert row["falls"] == 0 and row["forward_velocity"] > 1.5, row
+    assert row["cpg_frequency_hz"]["std"] < 0.5 and row["cpg_amplitude"]["std"] < 0.5, row
+
+
+def test_the_gains_policy_walks_laikago_smooth_at_the_gains_it_was_trained_with():
+    # docs/results.md (issue 14), "Laikago's gains doubled": Laikago over 8 envs x 18 s walks at 2.2 m/s with no fall,
+    # f std 0.35 Hz, r std 0.34 (at Table I's gains no smooth policy ever walked it).
+    state = torch.load(SMOOTH_GAINS_POLICY, map_location="cpu", weights_only=False)
+    env = state["infos"]["train_config"]["env"]
+    assert env["pd_gain_scale"] == {"laikago": 2.0} and env["cpg"]["phase_coupling"] == 4.0
+    result, _ = evaluate_checkpoint(SMOOTH_GAINS_POLICY, ["laikago"], seconds=5.0, warmup_s=2.0, envs_per_robot=1)
     (row,) = result.rows
     assert row["falls"] == 0 and row["forward_velocity"] > 1.5, row
     assert row["cpg_frequency_hz"]["std"] < 0.5 and row["cpg_amplitude"]["std"] < 0.5, row
