@@ -218,9 +218,8 @@ class EnvConfig:
     pd_gain_scale: dict[str, float] = field(default_factory=dict)
     """Robot name -> factor on its Table I Kp, Kd times the factor's square root (beyond the paper; empty: the
     paper's gains). For a robot whose joints are too soft for its weight to walk on a constant CPG command
-    (Laikago, docs/results.md "No policy: which constant CPG commands walk each robot"). Names not in ``robots``
-    must be robots (a misspelt one is refused) but need not be in ``robots``, so that a config of all 16 can be played
-    on a few."""
+    (Laikago, docs/results.md "No policy: which constant CPG commands walk each robot"). Each name must be a robot
+    (a misspelt one is refused) but need not be in ``robots``, so that a config of all 16 can be played on a few."""
     use_graph: bool = True
     """Capture the whole control step as one graph (CUDA graph on GPU, Warp's replay on CPU)."""
     robot_dirs: list[str] = field(default_factory=list)
