@@ -17,6 +17,8 @@ the oscillators' state before this step's update, the previous raw action and th
 
 from __future__ import annotations
 
+import math
+from collections.abc import Mapping
 from dataclasses import dataclass
 from pathlib import Path
 from typing import TYPE_CHECKING
@@ -57,6 +59,32 @@ AMPLITUDE_TAU_METADATA = METADATA_PREFIX + "amplitude_tau_s"
 """ONNX metadata key of ``[env.cpg] amplitude_tau_s`` [s], recorded likewise (only where it is > 0)."""
 FREQUENCY_MIN_METADATA = METADATA_PREFIX + "frequency_min_hz"
 """ONNX metadata key of ``[env.cpg] frequency_min_hz`` [Hz], recorded likewise (only where it is > 0)."""
+PD_GAIN_SCALE_METADATA = "manyquad.pd_gain_scale."
+"""Prefix of the ONNX metadata keys under which ``manyquad export`` records ``[env] pd_gain_scale``, one key per
+robot (``manyquad.pd_gain_scale.laikago`` = ``'2.0'``): the policy was trained with that robot's file gains times
+the factor (Kp x s, Kd x sqrt(s), ``manyquad.sim.groups.scale_pd_gains``), and its joint PD must use them too."""
+
+
+def pd_gain_scale_metadata(scale: Mapping[str, float]) -> dict[str, str]:
+    """``{PD_GAIN_SCALE_METADATA + robot: repr(factor)}`` (empty for the file gains everywhere, the paper's)."""
+    return {PD_GAIN_SCALE_METADATA + name: repr(float(factor)) for name, factor in sorted(scale.items())}
+
+
+def pd_gain_scale_from_metadata(metadata: Mapping[str, str], source: str = "metadata") -> dict[str, float]:
+    """Inverse of :func:`pd_gain_scale_metadata`; other keys are ignored. A factor that is not a finite positive
+    number raises ``ValueError`` naming the key and ``source``."""
+    scale = {}
+    for key, text in metadata.items():
+        if not key.startswith(PD_GAIN_SCALE_METADATA):
+            continue
+        try:
+            factor = float(text)
+        except ValueError:
+            factor = math.nan
+        if not (math.isfinite(factor) and factor > 0.0):
+            raise ValueError(f"{source}: {key} must be a finite positive number, got {text!r}")
+        scale[key.removeprefix(PD_GAIN_SCALE_METADATA)] = factor
+    return scale
 
 
 @dataclass(frozen=True)
@@ -154,6 +182,10 @@ class DeploymentController:
         recorded = self.session.get_modelmeta().custom_metadata_map
         self.cpg = cpg if cpg is not None else CpgConfig.from_metadata(recorded, source=str(onnx_path))
         """The CPG filters and frequency floor this controller applies."""
+        self.pd_gain_scale = pd_gain_scale_from_metadata(recorded, source=str(onnx_path))
+        """Robot name -> the factor on its file's PD gains the policy was trained with (:data:`PD_GAIN_SCALE_METADATA`;
+        empty: the file's gains). This controller gives joint targets only: the joint PD that tracks them must use
+        Kp x factor and Kd x sqrt(factor) for a robot listed here."""
         self.frequency_gain = nc.low_pass_gain(self.dt * self.decimation, self.frequency_tau_s)
         """The frequency filter's gain per policy step (1: no filter)."""
         self.amplitude_gain = nc.low_pass_gain(self.dt * self.decimation, self.amplitude_tau_s)

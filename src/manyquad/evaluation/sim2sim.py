@@ -40,7 +40,7 @@ from typing import TYPE_CHECKING, Any
 import numpy as np
 
 from manyquad.errors import ManyquadError
-from manyquad.evaluation.deploy import PolicyLayout, policy_layout
+from manyquad.evaluation.deploy import PolicyLayout, pd_gain_scale_from_metadata, policy_layout
 from manyquad.evaluation.native_mujoco import (
     Command,
     LoopSettings,
@@ -214,6 +214,20 @@ def check_onnx_policy(path: str | Path) -> PolicyLayout:
         raise ManyquadError(str(exc)) from None
 
 
+def onnx_pd_gain_scale(path: str | Path) -> dict[str, float]:
+    """The PD gain factors the ONNX policy ``path`` records (``deploy.PD_GAIN_SCALE_METADATA``; empty: the robot
+    files' gains); :class:`ManyquadError` naming the file if it is no policy :func:`check_onnx_policy` takes or a
+    recorded factor is not a finite positive number."""
+    import onnxruntime
+
+    check_onnx_policy(path)
+    session = onnxruntime.InferenceSession(str(path), providers=["CPUExecutionProvider"])
+    try:
+        return pd_gain_scale_from_metadata(session.get_modelmeta().custom_metadata_map, source=str(path))
+    except ValueError as exc:
+        raise ManyquadError(str(exc)) from None
+
+
 def check_command(policy: str | Path, layout: PolicyLayout, command: Command | None) -> None:
     """:class:`ManyquadError` naming the policy if it observes a velocity command and none is given, or is given
     one that it does not observe."""
@@ -242,7 +256,8 @@ def sim2sim(
     ``velocity_ratio`` = native / ours of the forward velocity.
 
     ``onnx``: the policy (default: the checkpoint's actor, exported to a temporary file). ``checkpoint``: runs our
-    env too, and gives the loop its settings (else ``EnvConfig``'s defaults, and the CPG the ONNX file records).
+    env too, and gives the loop its settings (else ``EnvConfig``'s defaults, and the CPG and the PD gain factors the
+    ONNX file records).
     ``mjcf_dir``: ``<robot>.xml`` files of ``manyquad export --mjcf`` (default: exported to a temporary folder
     first). ``command``: the velocity command both sides hold, required by a policy that observes one and refused
     by one that does not (:func:`check_command`); the summaries then hold the :data:`TRACKING_KEYS` too.
@@ -259,7 +274,8 @@ def sim2sim(
 
         settings = LoopSettings.from_env_config(load_policy_checkpoint(checkpoint, "cpu")[1].env)
     else:
-        settings = dataclasses.replace(LoopSettings.from_env_config(EnvConfig()), cpg=None)  # the ONNX file's
+        recorded = onnx_pd_gain_scale(onnx)  # the ONNX file's CPG and gains
+        settings = dataclasses.replace(LoopSettings.from_env_config(EnvConfig()), cpg=None, pd_gain_scale=recorded)
     policy_name = onnx if onnx is not None else checkpoint
     with tempfile.TemporaryDirectory(prefix="manyquad_sim2sim_") as tmp:
         if onnx is None:
