@@ -46,8 +46,12 @@ def test_eval_writes_reports_and_figures(checkpoint, tmp_path):
         assert len(row["duty_factor"]["per_leg"]) == 4
         assert 0.0 <= row["cpg_frequency_hz"]["mean"] <= 5.0 and 0.5 <= row["cpg_amplitude"]["mean"] <= 4.0
     markdown = (out / "report.md").read_text()
-    assert "| smooth goal |" in markdown and "smooth-CPG goal (issue 14): " in stdout
-    assert all(row["smooth_goal"] == "yes" or row["smooth_goal"].startswith("no: ") for row in report["robots"])
+    assert "| smooth goal |" in markdown and "| smooth per leg |" in markdown
+    assert "smooth-CPG goal (issue 14): " in stdout and "; per leg over time: " in stdout
+    for key in ("smooth_goal", "smooth_goal_over_time"):
+        assert all(row[key] == "yes" or row[key].startswith("no: ") for row in report["robots"])
+    for row in report["robots"]:  # each leg's spread over time is part of the pooled spread
+        assert 0.0 <= row["cpg_frequency_hz"]["time_std"] <= row["cpg_frequency_hz"]["std"] + 1e-9
     for figure in FIGURES:
         data = (out / figure).read_bytes()
         assert data[:8] == b"\x89PNG\r\n\x1a\n" and len(data) > 10_000, figure
@@ -80,6 +84,7 @@ def test_summary_definitions():
     assert a["duty_factor"]["per_leg"] == [0.5, 0.5, 0.0, 0.0] and a["duty_factor"]["mean"] == 0.25
     assert a["cpg_frequency_hz"]["mean"] == 2.5 and a["cpg_frequency_hz"]["fr_mean"] == 2.0
     assert math.isclose(a["cpg_frequency_hz"]["std"], np.std([1.0, 2.0, 3.0, 4.0]))
+    assert a["cpg_frequency_hz"]["time_std"] == 0.0 and a["cpg_frequency_hz"]["fr_time_std"] == 0.0  # steady legs
     b = robot_summary(rec, "b", mass=5.0)
     assert b["falls"] == 1 and b["cost_of_transport"] is None  # no forward distance
     assert math.isclose(b["heading_change_deg"], np.degrees(0.4)) and a["heading_change_deg"] == 0.0
@@ -102,14 +107,34 @@ def test_eval_every_robot_of_the_library(checkpoint, tmp_path):
         assert all(math.isfinite(x) for x in _numbers(row)), row
 
 
-def _goal_row(robot="a1", paper=None, v=1.6, falls=0, f_std=0.2, r_std=0.3):
+def test_cpg_spreads_over_time_match_a_float64_reference_on_random_series():
+    """``time_std``: RMS over envs and legs of each leg's std over time; ``fr_time_std``: the front-right leg's."""
+    rng = np.random.default_rng()
+    steps, envs = 200, 3
+    rec = Recording(robot_names=["a"], env_robot=np.zeros(envs, dtype=int), control_dt=0.01)
+    rec.data = {key: np.zeros((steps, envs)) for key in SERIES}
+    for key in ("cpg_frequency", "cpg_amplitude", "foot_contact"):
+        rec.data[key] = np.zeros((steps, envs, 4))
+    rec.data["action_raw"] = rec.data["action"] = np.zeros((steps, envs, 8))
+    level = rng.uniform(0.0, 5.0, size=(1, envs, 4))
+    wobble = rng.uniform(0.0, 1.0, size=(1, envs, 4))
+    rec.data["cpg_frequency"] = level + wobble * rng.normal(size=(steps, envs, 4))
+    f = robot_summary(rec, "a", mass=1.0)["cpg_frequency_hz"]
+    per_leg_env = [np.std(rec.data["cpg_frequency"][:, e, leg]) for e in range(envs) for leg in range(4)]
+    assert f["time_std"] == pytest.approx(math.sqrt(sum(x * x for x in per_leg_env) / len(per_leg_env)), rel=1e-12)
+    front_right = [np.std(rec.data["cpg_frequency"][:, e, 1]) for e in range(envs)]
+    assert f["fr_time_std"] == pytest.approx(math.sqrt(sum(x * x for x in front_right) / envs), rel=1e-12)
+    assert f["std"] > f["time_std"]  # the legs' levels differ: the pooled std counts that too
+
+
+def _goal_row(robot="a1", paper=None, v=1.6, falls=0, f_std=0.2, r_std=0.3, f_time_std=None, r_time_std=None):
     return {
         "robot": robot,
         "paper_forward_velocity": paper,
         "forward_velocity": v,
         "falls": falls,
-        "cpg_frequency_hz": {"mean": 4.0, "std": f_std},
-        "cpg_amplitude": {"mean": 2.5, "std": r_std},
+        "cpg_frequency_hz": {"mean": 4.0, "std": f_std, "time_std": f_std if f_time_std is None else f_time_std},
+        "cpg_amplitude": {"mean": 2.5, "std": r_std, "time_std": r_std if r_time_std is None else r_time_std},
     }
 
 
@@ -121,4 +146,13 @@ def test_smooth_goal_names_each_miss_and_takes_the_papers_velocity_where_it_stat
     assert smooth_goal_misses(_goal_row(falls=2, f_std=0.5, r_std=0.97)) == ["2 falls", "f std 0.50", "r std 0.97"]
     rows = with_smooth_goal([_goal_row(), _goal_row(robot="spot", paper=1.55, v=1.2), _goal_row(robot="dog2")])
     assert [row["smooth_goal"] for row in rows] == ["yes", "no: v_x 1.20 < 1.55", "yes"]
-    assert smooth_goal_summary(rows) == "smooth-CPG goal (issue 14): 2 of 3 robots (a1, dog2)"
+    assert smooth_goal_summary(rows) == (
+        "smooth-CPG goal (issue 14): 2 of 3 robots (a1, dog2); per leg over time: 2 of 3 robots (a1, dog2)"
+    )
+    steady_legs = _goal_row(robot="dog3", f_std=0.92, f_time_std=0.22)  # hind legs at 5 Hz, front legs at 3.2
+    assert smooth_goal_misses(steady_legs) == ["f std 0.92"]
+    assert smooth_goal_misses(steady_legs, over_time=True) == []
+    wobbly = _goal_row(f_std=0.7, f_time_std=0.6, r_std=0.4, r_time_std=0.55)
+    assert smooth_goal_misses(wobbly, over_time=True) == ["f std/leg 0.60", "r std/leg 0.55"]
+    (row,) = with_smooth_goal([steady_legs])
+    assert (row["smooth_goal"], row["smooth_goal_over_time"]) == ("no: f std 0.92", "yes")

@@ -13,8 +13,11 @@ Definitions (over the recorded steps after ``warmup_s``, and over the robot's en
 - ``cost_of_transport``: ``sum_t sum_j |tau_j qd_j| dt / (m g distance)`` [-] with the joint work summed at the
   physics rate, ``m`` the robot's total mass (its asset) and ``g = 9.81 m/s^2``; ``None`` when the distance is not
   positive (the robot did not go forward: no transport to cost);
-- ``cpg_frequency`` / ``cpg_amplitude``: mean and std over time and the 4 legs of ``omega / 2 pi`` [Hz] and r [-],
-  and the front-right leg's mean;
+- ``cpg_frequency`` / ``cpg_amplitude``: mean and std (``std``) over time, the 4 legs and the envs of
+  ``omega / 2 pi`` [Hz] and r [-], and the front-right leg's mean. ``time_std``: how much each leg's command varies
+  over time, the RMS over legs and envs of each leg's std over time (a gait that holds its hind legs at another
+  steady frequency than its front legs has a large ``std`` and a ``time_std`` of 0); ``fr_time_std``: that of the
+  front-right leg alone (the leg of the paper's Figure 3);
 - ``duty_factor``: fraction of the time each foot is in contact, per leg and its mean over the legs;
 - ``action``: how the policy drives the CPG. ``saturated``: fraction of the policy's outputs beyond the applied
   range [-1, 1] (None where the outputs were not recorded), per action (mu FL..HR, f FL..HR) and overall;
@@ -42,6 +45,18 @@ FRONT_RIGHT = 1
 def mean_std(values: np.ndarray) -> dict[str, float]:
     """``{"mean", "std"}`` of all of ``values``."""
     return {"mean": float(np.mean(values)), "std": float(np.std(values))}
+
+
+def cpg_command_stats(values: np.ndarray) -> dict[str, float]:
+    """``values``: (steps, envs, 4 legs) of one CPG command. :func:`mean_std` of all of it, the front-right leg's
+    mean and the spreads over time (module docstring: ``time_std``, ``fr_time_std``)."""
+    over_time = np.std(values, axis=0)  # (envs, legs)
+    return {
+        **mean_std(values),
+        "time_std": float(np.sqrt(np.mean(over_time**2))),
+        "fr_mean": float(np.mean(values[..., FRONT_RIGHT])),
+        "fr_time_std": float(np.sqrt(np.mean(over_time[:, FRONT_RIGHT] ** 2))),
+    }
 
 
 def robot_summary(
@@ -81,8 +96,8 @@ def robot_summary(
         "heading_change_deg": float(np.degrees(np.mean(np.abs(d["yaw_since_reset"])))),
         "energy_j": energy,
         "cost_of_transport": cot,
-        "cpg_frequency_hz": {**mean_std(d["cpg_frequency"]), "fr_mean": float(np.mean(d["cpg_frequency"][..., 1]))},
-        "cpg_amplitude": {**mean_std(d["cpg_amplitude"]), "fr_mean": float(np.mean(d["cpg_amplitude"][..., 1]))},
+        "cpg_frequency_hz": cpg_command_stats(d["cpg_frequency"]),
+        "cpg_amplitude": cpg_command_stats(d["cpg_amplitude"]),
         "duty_factor": {"mean": float(np.mean(duty)), "per_leg": [float(x) for x in duty]},
         "action": _action_stats(d["action"], d["action_raw"]),
     }

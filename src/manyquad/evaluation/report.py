@@ -23,8 +23,15 @@ TABLE_COLUMNS = (
 )
 """Summary table: dotted key into a robot's summary, header, format."""
 
-EVAL_COLUMNS = (*TABLE_COLUMNS, ("smooth_goal", "smooth goal", "{}"))
-"""``manyquad eval``'s table: the summary and issue 14's goal (:mod:`manyquad.evaluation.smooth_goal`)."""
+EVAL_COLUMNS = (
+    *TABLE_COLUMNS,
+    ("cpg_frequency_hz.time_std", "f std/leg", "{:.2f}"),
+    ("cpg_amplitude.time_std", "r std/leg", "{:.2f}"),
+    ("smooth_goal", "smooth goal", "{}"),
+    ("smooth_goal_over_time", "smooth per leg", "{}"),
+)
+"""``manyquad eval``'s table: the summary, each leg's CPG command spread over time, and issue 14's goal in both
+readings (:mod:`manyquad.evaluation.smooth_goal`)."""
 
 
 def _get(row: dict[str, Any], dotted: str) -> Any:
@@ -80,7 +87,9 @@ def robot_markdown(row: dict[str, Any], meta: dict[str, Any], figures: Sequence[
         f"| joint work sum abs(tau qd) dt [J] | {row['energy_j']:.2f} |",
         f"| cost of transport [-] | {'n/a (no forward distance)' if cot is None else f'{cot:.3f}'} |",
         f"| CPG frequency [Hz], mean / std / FR mean | {f['mean']:.3f} / {f['std']:.3f} / {f['fr_mean']:.3f} |",
+        f"| CPG frequency [Hz], std per leg over time / FR's | {f['time_std']:.3f} / {f['fr_time_std']:.3f} |",
         f"| CPG amplitude r, mean / std / FR mean | {r['mean']:.3f} / {r['std']:.3f} / {r['fr_mean']:.3f} |",
+        f"| CPG amplitude r, std per leg over time / FR's | {r['time_std']:.3f} / {r['fr_time_std']:.3f} |",
         f"| duty factor, mean over legs | {duty['mean']:.3f} |",
         "| duty factor FL / FR / HL / HR | " + " / ".join(f"{x:.3f}" for x in duty["per_leg"]) + " |",
     ]

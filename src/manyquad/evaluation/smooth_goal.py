@@ -4,6 +4,12 @@ A robot meets it when, over the evaluated seconds (after the warm-up), its legs'
 vary by less than 0.5 Hz and 0.5 (std over steps, legs and envs), it walks at least at the paper's velocity,
 and it falls at most once in all its envs. Where the paper's text gives no velocity, its Figure 3 shows about
 1.5 m/s, which the goal takes.
+
+The pooled std counts steady differences between legs too (a gait whose hind legs hold 5 Hz and front legs 3.2 Hz
+has a pooled std of 0.9 Hz without any change over time). The paper's Figure 3 plots one leg over time, and the
+issue is about commands that jump from step to step, so each row also gets ``smooth_goal_over_time``: the same goal
+on each leg's std over time (``time_std``, :mod:`manyquad.evaluation.metrics`). ``smooth_goal`` stays the strict
+reading.
 """
 
 from __future__ import annotations
@@ -29,8 +35,11 @@ class SmoothGoal:
 SMOOTH_GOAL = SmoothGoal()
 
 
-def smooth_goal_misses(row: dict[str, Any], goal: SmoothGoal = SMOOTH_GOAL) -> list[str]:
-    """What keeps one robot's summary row (``evaluation.metrics``) from the goal; empty when it meets it."""
+def smooth_goal_misses(row: dict[str, Any], goal: SmoothGoal = SMOOTH_GOAL, over_time: bool = False) -> list[str]:
+    """What keeps one robot's summary row (``evaluation.metrics``) from the goal; empty when it meets it.
+    ``over_time``: bound each leg's std over time (``time_std``) instead of the pooled ``std``."""
+    spread = "time_std" if over_time else "std"
+    label = "/leg" if over_time else ""
     paper = row["paper_forward_velocity"]
     velocity_goal = goal.velocity_without_paper_figure if paper is None else paper
     misses = []
@@ -38,23 +47,38 @@ def smooth_goal_misses(row: dict[str, Any], goal: SmoothGoal = SMOOTH_GOAL) -> l
         misses.append(f"v_x {row['forward_velocity']:.2f} < {velocity_goal:g}")
     if row["falls"] > goal.max_falls:
         misses.append(f"{row['falls']} falls")
-    if row["cpg_frequency_hz"]["std"] >= goal.frequency_std_hz:
-        misses.append(f"f std {row['cpg_frequency_hz']['std']:.2f}")
-    if row["cpg_amplitude"]["std"] >= goal.amplitude_std:
-        misses.append(f"r std {row['cpg_amplitude']['std']:.2f}")
+    if row["cpg_frequency_hz"][spread] >= goal.frequency_std_hz:
+        misses.append(f"f std{label} {row['cpg_frequency_hz'][spread]:.2f}")
+    if row["cpg_amplitude"][spread] >= goal.amplitude_std:
+        misses.append(f"r std{label} {row['cpg_amplitude'][spread]:.2f}")
     return misses
 
 
+def _verdict(misses: list[str]) -> str:
+    return "yes" if not misses else "no: " + ", ".join(misses)
+
+
 def with_smooth_goal(rows: Sequence[dict[str, Any]], goal: SmoothGoal = SMOOTH_GOAL) -> list[dict[str, Any]]:
-    """The rows with ``smooth_goal`` added: ``"yes"`` or what it misses (``"no: f std 0.97, 16 falls"``)."""
-    out = []
-    for row in rows:
-        misses = smooth_goal_misses(row, goal)
-        out.append({**row, "smooth_goal": "yes" if not misses else "no: " + ", ".join(misses)})
-    return out
+    """The rows with ``smooth_goal`` and ``smooth_goal_over_time`` added: ``"yes"`` or what it misses (``"no: f std
+    0.97, 16 falls"``)."""
+    return [
+        {
+            **row,
+            "smooth_goal": _verdict(smooth_goal_misses(row, goal)),
+            "smooth_goal_over_time": _verdict(smooth_goal_misses(row, goal, over_time=True)),
+        }
+        for row in rows
+    ]
+
+
+def _met(rows: Sequence[dict[str, Any]], key: str) -> str:
+    met = [row["robot"] for row in rows if row[key] == "yes"]
+    return f"{len(met)} of {len(rows)} robots" + (f" ({', '.join(met)})" if met else "")
 
 
 def smooth_goal_summary(rows: Sequence[dict[str, Any]]) -> str:
-    """One line: how many robots meet the goal, and which."""
-    met = [row["robot"] for row in rows if row["smooth_goal"] == "yes"]
-    return f"smooth-CPG goal (issue 14): {len(met)} of {len(rows)} robots" + (f" ({', '.join(met)})" if met else "")
+    """One line: how many robots meet the goal, and which; then the same per leg over time."""
+    return (
+        f"smooth-CPG goal (issue 14): {_met(rows, 'smooth_goal')}; "
+        f"per leg over time: {_met(rows, 'smooth_goal_over_time')}"
+    )
