@@ -274,6 +274,7 @@ def sim2sim(
 
         settings = LoopSettings.from_env_config(load_policy_checkpoint(checkpoint, "cpu")[1].env)
     else:
+        assert onnx is not None
         recorded = onnx_pd_gain_scale(onnx)  # the ONNX file's CPG and gains
         settings = dataclasses.replace(LoopSettings.from_env_config(EnvConfig()), cpg=None, pd_gain_scale=recorded)
     policy_name = onnx if onnx is not None else checkpoint
