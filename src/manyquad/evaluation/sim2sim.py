@@ -215,12 +215,11 @@ def check_onnx_policy(path: str | Path) -> PolicyLayout:
 
 
 def onnx_pd_gain_scale(path: str | Path) -> dict[str, float]:
-    """The PD gain factors the ONNX policy ``path`` records (``deploy.PD_GAIN_SCALE_METADATA``; empty: the robot
-    files' gains); :class:`ManyquadError` naming the file if it is no policy :func:`check_onnx_policy` takes or a
+    """The PD gain factors the ONNX policy ``path`` (one :func:`check_onnx_policy` took) records
+    (``deploy.PD_GAIN_SCALE_METADATA``; empty: the robot files' gains); :class:`ManyquadError` naming the file if a
     recorded factor is not a finite positive number."""
     import onnxruntime
 
-    check_onnx_policy(path)
     session = onnxruntime.InferenceSession(str(path), providers=["CPUExecutionProvider"])
     try:
         return pd_gain_scale_from_metadata(session.get_modelmeta().custom_metadata_map, source=str(path))
@@ -273,10 +272,6 @@ def sim2sim(
         from manyquad.training.policy_file import load_policy_checkpoint
 
         settings = LoopSettings.from_env_config(load_policy_checkpoint(checkpoint, "cpu")[1].env)
-    else:
-        assert onnx is not None
-        recorded = onnx_pd_gain_scale(onnx)  # the ONNX file's CPG and gains
-        settings = dataclasses.replace(LoopSettings.from_env_config(EnvConfig()), cpg=None, pd_gain_scale=recorded)
     policy_name = onnx if onnx is not None else checkpoint
     with tempfile.TemporaryDirectory(prefix="manyquad_sim2sim_") as tmp:
         if onnx is None:
@@ -286,6 +281,9 @@ def sim2sim(
             onnx = export_onnx(checkpoint, Path(tmp) / "policy.onnx")[0]
         assert policy_name is not None
         check_command(policy_name, check_onnx_policy(onnx), command)
+        if checkpoint is None:  # the CPG and the gains the ONNX file records
+            recorded = onnx_pd_gain_scale(onnx)
+            settings = dataclasses.replace(LoopSettings.from_env_config(EnvConfig()), cpg=None, pd_gain_scale=recorded)
         ours: dict[str, dict[str, Any]] = {}
         if checkpoint is not None:
             start = time.perf_counter()
