@@ -9,7 +9,7 @@ import numpy as np
 import pytest
 from evaluation_helpers import run_cli
 
-from manyquad.evaluation.metrics import GRAVITY, robot_summary
+from manyquad.evaluation.metrics import GRAVITY, robot_summary, stepping_frequency
 from manyquad.evaluation.recorder import SERIES, Recording
 from manyquad.evaluation.smooth_goal import smooth_goal_misses, smooth_goal_summary, with_smooth_goal
 
@@ -52,6 +52,11 @@ def test_eval_writes_reports_and_figures(checkpoint, tmp_path):
         assert all(row[key] == "yes" or row[key].startswith("no: ") for row in report["robots"])
     for row in report["robots"]:  # each leg's spread over time is part of the pooled spread
         assert 0.0 <= row["cpg_frequency_hz"]["time_std"] <= row["cpg_frequency_hz"]["std"] + 1e-9
+    for row in report["robots"]:  # uncoupled oscillators step at their commanded rates (1 step of 200 apart)
+        f, stepped = row["cpg_frequency_hz"], row["stepping_frequency_hz"]
+        assert stepped["mean"] == pytest.approx(f["mean"], abs=0.05) and stepped["leg_std"] >= 0.0
+        assert stepped["per_leg"][1] == pytest.approx(f["fr_mean"], abs=0.05)
+    assert "| f stepped |" in markdown and "| phase rate stepped [Hz]" in (out / "a1.md").read_text()
     for figure in FIGURES:
         data = (out / figure).read_bytes()
         assert data[:8] == b"\x89PNG\r\n\x1a\n" and len(data) > 10_000, figure
@@ -61,7 +66,7 @@ def test_eval_writes_reports_and_figures(checkpoint, tmp_path):
 def _recording(steps: int = 100) -> Recording:
     rec = Recording(robot_names=["a", "b"], env_robot=np.array([0, 1]), control_dt=0.01)
     rec.data = {key: np.zeros((steps, 2)) for key in SERIES}
-    for key in ("cpg_frequency", "cpg_amplitude", "foot_contact"):
+    for key in ("cpg_frequency", "cpg_amplitude", "cpg_phase", "foot_contact"):
         rec.data[key] = np.zeros((steps, 2, 4))
     rec.data["forward_velocity"][:, 0] = 0.5  # robot a: 0.5 m/s for 1 s
     rec.data["energy"][:, 0] = np.linspace(0.2, 20.0, steps)  # cumulative joint work [J]
@@ -113,7 +118,7 @@ def test_cpg_spreads_over_time_match_a_float64_reference_on_random_series():
     steps, envs = 200, 3
     rec = Recording(robot_names=["a"], env_robot=np.zeros(envs, dtype=int), control_dt=0.01)
     rec.data = {key: np.zeros((steps, envs)) for key in SERIES}
-    for key in ("cpg_frequency", "cpg_amplitude", "foot_contact"):
+    for key in ("cpg_frequency", "cpg_amplitude", "cpg_phase", "foot_contact"):
         rec.data[key] = np.zeros((steps, envs, 4))
     rec.data["action_raw"] = rec.data["action"] = np.zeros((steps, envs, 8))
     level = rng.uniform(0.0, 5.0, size=(1, envs, 4))
@@ -125,6 +130,28 @@ def test_cpg_spreads_over_time_match_a_float64_reference_on_random_series():
     front_right = [np.std(rec.data["cpg_frequency"][:, e, 1]) for e in range(envs)]
     assert f["fr_time_std"] == pytest.approx(math.sqrt(sum(x * x for x in front_right) / envs), rel=1e-12)
     assert f["std"] > f["time_std"]  # the legs' levels differ: the pooled std counts that too
+
+
+def test_stepping_frequency_matches_a_float64_reference_on_random_phase_rates():
+    """Phases integrated from random per-step rates, wrapped into [0, 2 pi), with random resets that jump them."""
+    rng = np.random.default_rng()
+    steps, envs, dt = 300, 3, 0.01
+    rate_hz = rng.uniform(0.0, 7.0, size=(steps, envs, 4))
+    phase = np.cumsum(2.0 * np.pi * rate_hz * dt, axis=0)
+    reset = (rng.uniform(size=(steps, envs)) < 0.02).astype(float)
+    reset[0] = 0.0
+    phase = np.where(reset[..., None] == 1.0, rng.uniform(0.0, 2.0 * np.pi, size=phase.shape), phase)
+    for t in range(1, steps):  # after a reset the phase runs on from its new value
+        jumped = reset[t] == 1.0
+        phase[t, ~jumped] = phase[t - 1, ~jumped] + 2.0 * np.pi * rate_hz[t, ~jumped] * dt
+    got = stepping_frequency(np.mod(phase, 2.0 * np.pi), reset, dt)
+    kept = reset[1:] == 0.0
+    per_leg = [rate_hz[1:, :, leg][kept].mean() for leg in range(4)]
+    assert got["per_leg"] == pytest.approx(per_leg, rel=1e-9)
+    assert got["mean"] == pytest.approx(np.mean(per_leg), rel=1e-9)
+    env_leg = np.array([[rate_hz[1:, e, leg][kept[:, e]].mean() for leg in range(4)] for e in range(envs)])
+    assert got["leg_std"] == pytest.approx(math.sqrt(np.mean(np.std(env_leg, axis=1) ** 2)), rel=1e-9)
+    assert stepping_frequency(phase[:2], np.ones((2, envs)), dt)["mean"] is None  # every step a reset: no rate
 
 
 def _goal_row(robot="a1", paper=None, v=1.6, falls=0, f_std=0.2, r_std=0.3, f_time_std=None, r_time_std=None):

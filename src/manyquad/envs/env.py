@@ -597,7 +597,9 @@ class ManyQuadrupedEnv(VecEnv):
             "cpg_frequency": torch.cat([wp.to_torch(x.omega) for x in c]) / (2.0 * np.pi),
             "cpg_amplitude": torch.cat([wp.to_torch(x.r) for x in c]),
             "cpg_amplitude_command": torch.cat([wp.to_torch(x.mu) for x in c]),
+            "cpg_phase": torch.cat([wp.to_torch(x.theta) for x in c]),
             "fell": (self._done_t.bool() & ~self._time_out_t.bool()).clone(),
+            "reset": self._done_t.bool().clone(),
             "foot_contact": torch.cat([wp.to_torch(rt.foot_contact) for rt in self._runtimes]),
             "yaw_since_reset": torch.cat([wp.to_torch(rt.yaw_since_reset) for rt in self._runtimes]),
         }

@@ -18,6 +18,11 @@ Definitions (over the recorded steps after ``warmup_s``, and over the robot's en
   over time, the RMS over legs and envs of each leg's std over time (a gait that holds its hind legs at another
   steady frequency than its front legs has a large ``std`` and a ``time_std`` of 0); ``fr_time_std``: that of the
   front-right leg alone (the leg of the paper's Figure 3);
+- ``stepping_frequency_hz``: the rate each oscillator's phase actually advances, ``mean dtheta/dt / 2 pi`` [Hz]
+  over the steps and envs (the steps of a reset left out), per leg (``per_leg``) and its mean over the legs; with
+  coupled oscillators it differs from the commanded ``omega / 2 pi`` (the coupling pulls legs with different commands
+  to one rhythm). ``leg_std``: the RMS over envs of the std over the 4 legs of each env's per-leg rates (0 when all
+  legs step at one frequency, whatever their commands);
 - ``duty_factor``: fraction of the time each foot is in contact, per leg and its mean over the legs;
 - ``action``: how the policy drives the CPG. ``saturated``: fraction of the policy's outputs beyond the applied
   range [-1, 1] (None where the outputs were not recorded), per action (mu FL..HR, f FL..HR) and overall;
@@ -59,6 +64,24 @@ def cpg_command_stats(values: np.ndarray) -> dict[str, float]:
     }
 
 
+def stepping_frequency(phase: np.ndarray, reset: np.ndarray, control_dt: float) -> dict[str, Any]:
+    """``phase``: (steps, envs, 4) oscillator phases [rad], each wrapped into [0, 2 pi); ``reset``: (steps, envs), 1
+    where the env was reset at that step (its phase jumped). The phase advances far less than pi per control step
+    (5 Hz at 0.01 s: 0.31 rad), so the wrapped difference of two records is the advance. Module docstring for the
+    keys."""
+    advance = np.angle(np.exp(1j * np.diff(phase, axis=0)))  # (steps - 1, envs, 4), in (-pi, pi]
+    valid = (reset[1:] == 0)[..., None] * np.ones_like(advance)
+    count = valid.sum(axis=0)  # (envs, 4)
+    if not np.any(count > 0):
+        return {"mean": None, "per_leg": None, "leg_std": None}
+    to_hz = 1.0 / (2.0 * np.pi * control_dt)
+    per_env_leg = np.sum(advance * valid, axis=0) / np.maximum(count, 1) * to_hz  # (envs, 4)
+    per_leg = np.sum(advance * valid, axis=(0, 1)) / np.maximum(count.sum(axis=0), 1) * to_hz
+    stepped = count[:, 0] > 0
+    leg_std = np.sqrt(np.mean(np.std(per_env_leg[stepped], axis=1) ** 2))
+    return {"mean": float(np.mean(per_leg)), "per_leg": [float(x) for x in per_leg], "leg_std": float(leg_std)}
+
+
 def robot_summary(
     rec: Recording,
     robot: str,
@@ -98,6 +121,7 @@ def robot_summary(
         "cost_of_transport": cot,
         "cpg_frequency_hz": cpg_command_stats(d["cpg_frequency"]),
         "cpg_amplitude": cpg_command_stats(d["cpg_amplitude"]),
+        "stepping_frequency_hz": stepping_frequency(d["cpg_phase"], d["reset"], rec.control_dt),
         "duty_factor": {"mean": float(np.mean(duty)), "per_leg": [float(x) for x in duty]},
         "action": _action_stats(d["action"], d["action_raw"]),
     }

@@ -25,8 +25,10 @@ SERIES = (
     "tilt",
     "yaw_since_reset",
     "fell",
+    "reset",
     "cpg_frequency",
     "cpg_amplitude",
+    "cpg_phase",
     "foot_contact",
     "base_pos_w",
     "foot_target_h",
@@ -51,8 +53,10 @@ class Recording:
     data: dict[str, np.ndarray] = field(default_factory=dict)
     """``forward_velocity`` [m/s]; ``lin_vel_h`` (steps, envs, 2) [m/s], ``yaw_rate`` [rad/s] and ``command``
     (steps, envs, 3), as ``env.metrics()`` gives them (the heading frame's velocities over the step; the command of
-    a commanded policy, else 0); ``tilt`` [rad], ``fell`` (0/1), ``cpg_frequency`` [Hz] and ``cpg_amplitude``
-    (r) (steps, envs, 4), ``foot_contact`` (0/1, 4 legs), ``base_pos_w`` [m], ``foot_target_h`` and
+    a commanded policy, else 0); ``tilt`` [rad], ``fell`` (0/1), ``reset`` (0/1: the episode ended at this step, by a
+    fall or a time-out, and the env was reset), ``cpg_frequency`` [Hz] and ``cpg_amplitude`` (r) (steps, envs, 4),
+    ``cpg_phase`` (steps, envs, 4) [rad] each oscillator's phase in [0, 2 pi), ``foot_contact`` (0/1, 4 legs),
+    ``base_pos_w`` [m], ``foot_target_h`` and
     ``foot_measured_h`` (steps, envs, 4, 3) [m] in each leg's hip (HFE) frame, ``foot_pos_w`` (steps, envs, 4, 3) [m],
     ``energy`` (steps, envs) [J], cumulative joint work ``sum |tau qd| dt`` since the recorder was attached;
     ``action_raw`` (steps, envs, 8): the policy's output as it was passed to the env (NaN where not given),
@@ -125,9 +129,10 @@ class RolloutRecorder:
         raw = np.full_like(applied, np.nan) if action_raw is None else action_raw.detach().cpu().numpy()
         self._series["action_raw"].append(raw.astype(np.float64))
         metric_keys = ("forward_velocity", "lin_vel_h", "yaw_rate", "command", "tilt", "yaw_since_reset")
-        for key in (*metric_keys, "cpg_frequency", "cpg_amplitude", "foot_contact"):
+        for key in (*metric_keys, "cpg_frequency", "cpg_amplitude", "cpg_phase", "foot_contact"):
             self._series[key].append(m[key].astype(np.float64))
-        self._series["fell"].append(m["fell"].astype(np.float64))
+        for key in ("fell", "reset"):
+            self._series[key].append(m[key].astype(np.float64))
         parts: dict[str, list[np.ndarray]] = {k: [] for k in ("base_pos_w", "foot_target_h", "foot_measured_h")}
         parts |= {"foot_pos_w": [], "energy": []}
         for group in self._groups:

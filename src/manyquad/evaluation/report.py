@@ -27,11 +27,13 @@ EVAL_COLUMNS = (
     *TABLE_COLUMNS,
     ("cpg_frequency_hz.time_std", "f std/leg", "{:.2f}"),
     ("cpg_amplitude.time_std", "r std/leg", "{:.2f}"),
+    ("stepping_frequency_hz.mean", "f stepped", "{:.2f}"),
+    ("stepping_frequency_hz.leg_std", "stepped std/legs", "{:.2f}"),
     ("smooth_goal", "smooth goal", "{}"),
     ("smooth_goal_over_time", "smooth per leg", "{}"),
 )
-"""``manyquad eval``'s table: the summary, each leg's CPG command spread over time, and issue 14's goal in both
-readings (:mod:`manyquad.evaluation.smooth_goal`)."""
+"""``manyquad eval``'s table: the summary, each leg's CPG command spread over time, the frequency the legs step at
+and how much it differs between them, and issue 14's goal in both readings (:mod:`manyquad.evaluation.smooth_goal`)."""
 
 
 def _get(row: dict[str, Any], dotted: str) -> Any:
@@ -90,12 +92,20 @@ def robot_markdown(row: dict[str, Any], meta: dict[str, Any], figures: Sequence[
         f"| CPG frequency [Hz], std per leg over time / FR's | {f['time_std']:.3f} / {f['fr_time_std']:.3f} |",
         f"| CPG amplitude r, mean / std / FR mean | {r['mean']:.3f} / {r['std']:.3f} / {r['fr_mean']:.3f} |",
         f"| CPG amplitude r, std per leg over time / FR's | {r['time_std']:.3f} / {r['fr_time_std']:.3f} |",
+        _stepping_line(row["stepping_frequency_hz"]),
         f"| duty factor, mean over legs | {duty['mean']:.3f} |",
         "| duty factor FL / FR / HL / HR | " + " / ".join(f"{x:.3f}" for x in duty["per_leg"]) + " |",
     ]
     if figures:
         lines += ["", "Figures (all robots): " + ", ".join(f"[{Path(p).name}]({Path(p).name})" for p in figures)]
     return "\n".join(lines) + "\n"
+
+
+def _stepping_line(stepped: dict[str, Any]) -> str:
+    label = "| phase rate stepped [Hz], FL / FR / HL / HR / std over legs |"
+    if stepped["per_leg"] is None:
+        return label + " n/a |"
+    return label + " " + " / ".join(f"{x:.3f}" for x in [*stepped["per_leg"], stepped["leg_std"]]) + " |"
 
 
 def write_reports(
