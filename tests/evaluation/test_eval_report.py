@@ -151,6 +151,9 @@ def test_stepping_frequency_matches_a_float64_reference_on_random_phase_rates():
     assert got["mean"] == pytest.approx(np.mean(per_leg), rel=1e-9)
     env_leg = np.array([[rate_hz[1:, e, leg][kept[:, e]].mean() for leg in range(4)] for e in range(envs)])
     assert got["leg_std"] == pytest.approx(math.sqrt(np.mean(np.std(env_leg, axis=1) ** 2)), rel=1e-9)
+    env_leg_std = [np.std(rate_hz[1:, e, leg][kept[:, e]]) for e in range(envs) for leg in range(4)]
+    assert got["time_std"] == pytest.approx(math.sqrt(np.mean(np.square(env_leg_std))), rel=1e-9)
+    assert got["std"] == pytest.approx(np.std(rate_hz[1:][kept]), rel=1e-9)
     assert stepping_frequency(phase[:2], np.ones((2, envs)), dt)["mean"] is None  # every step a reset: no rate
 
 

@@ -22,7 +22,8 @@ Definitions (over the recorded steps after ``warmup_s``, and over the robot's en
   over the steps and envs (the steps of a reset left out), per leg (``per_leg``) and its mean over the legs; with
   coupled oscillators it differs from the commanded ``omega / 2 pi`` (the coupling pulls legs with different commands
   to one rhythm). ``leg_std``: the RMS over envs of the std over the 4 legs of each env's per-leg rates (0 when all
-  legs step at one frequency, whatever their commands);
+  legs step at one frequency, whatever their commands); ``time_std``: the RMS over envs and legs of each leg's rate's
+  std over time; ``std``: the std of all per-step rates (legs, envs, time pooled, as the command's ``std``);
 - ``duty_factor``: fraction of the time each foot is in contact, per leg and its mean over the legs;
 - ``action``: how the policy drives the CPG. ``saturated``: fraction of the policy's outputs beyond the applied
   range [-1, 1] (None where the outputs were not recorded), per action (mu FL..HR, f FL..HR) and overall;
@@ -70,16 +71,20 @@ def stepping_frequency(phase: np.ndarray, reset: np.ndarray, control_dt: float) 
     (5 Hz at 0.01 s: 0.31 rad), so the wrapped difference of two records is the advance. Module docstring for the
     keys."""
     advance = np.angle(np.exp(1j * np.diff(phase, axis=0)))  # (steps - 1, envs, 4), in (-pi, pi]
-    valid = (reset[1:] == 0)[..., None] * np.ones_like(advance)
-    count = valid.sum(axis=0)  # (envs, 4)
-    if not np.any(count > 0):
-        return {"mean": None, "per_leg": None, "leg_std": None}
-    to_hz = 1.0 / (2.0 * np.pi * control_dt)
-    per_env_leg = np.sum(advance * valid, axis=0) / np.maximum(count, 1) * to_hz  # (envs, 4)
-    per_leg = np.sum(advance * valid, axis=(0, 1)) / np.maximum(count.sum(axis=0), 1) * to_hz
-    stepped = count[:, 0] > 0
-    leg_std = np.sqrt(np.mean(np.std(per_env_leg[stepped], axis=1) ** 2))
-    return {"mean": float(np.mean(per_leg)), "per_leg": [float(x) for x in per_leg], "leg_std": float(leg_std)}
+    jumped = np.broadcast_to((reset[1:] != 0)[..., None], advance.shape)
+    if jumped.all():
+        return {"mean": None, "std": None, "per_leg": None, "leg_std": None, "time_std": None}
+    rate = np.ma.masked_array(advance / (2.0 * np.pi * control_dt), mask=jumped)  # [Hz] per step and leg
+    stepped = ~jumped.all(axis=(0, 2))  # the envs with at least one step that was not a reset
+    per_env_leg = rate.mean(axis=0)[stepped]  # (envs, 4)
+    over_time = rate.std(axis=0)[stepped]
+    return {
+        "mean": float(rate.mean()),
+        "std": float(rate.std()),
+        "per_leg": [float(x) for x in rate.reshape(-1, rate.shape[-1]).mean(axis=0)],
+        "leg_std": float(np.sqrt(np.mean(per_env_leg.std(axis=1) ** 2))),
+        "time_std": float(np.sqrt(np.mean(over_time**2))),
+    }
 
 
 def robot_summary(

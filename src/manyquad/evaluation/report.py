@@ -102,10 +102,11 @@ def robot_markdown(row: dict[str, Any], meta: dict[str, Any], figures: Sequence[
 
 
 def _stepping_line(stepped: dict[str, Any]) -> str:
-    label = "| phase rate stepped [Hz], FL / FR / HL / HR / std over legs |"
+    label = "| phase rate stepped [Hz], FL / FR / HL / HR; std over legs / per leg over time / pooled |"
     if stepped["per_leg"] is None:
         return label + " n/a |"
-    return label + " " + " / ".join(f"{x:.3f}" for x in [*stepped["per_leg"], stepped["leg_std"]]) + " |"
+    legs = " / ".join(f"{x:.3f}" for x in stepped["per_leg"])
+    return f"{label} {legs}; {stepped['leg_std']:.3f} / {stepped['time_std']:.3f} / {stepped['std']:.3f} |"
 
 
 def write_reports(
