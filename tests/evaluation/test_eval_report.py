@@ -14,7 +14,7 @@ from manyquad.evaluation.recorder import SERIES, Recording
 from manyquad.evaluation.smooth_goal import smooth_goal_misses, smooth_goal_summary, with_smooth_goal
 
 ROBOTS = ("a1", "dog1")
-FIGURES = ("figure3.png", "gait.png", "foot_trajectory.png")
+FIGURES = ("figure3.png", "gait.png", "foot_trajectory.png", "leg_frequencies.png")
 
 
 def _numbers(value):

@@ -1,4 +1,5 @@
-"""Figures of a rollout (PNG, matplotlib's Agg backend): the paper's Figure 3, gait diagrams, foot trajectories."""
+"""Figures of a rollout (PNG, matplotlib's Agg backend): the paper's Figure 3, gait diagrams, foot trajectories, and
+each leg's commanded CPG frequency beside the rate its oscillator actually steps at."""
 
 from __future__ import annotations
 
@@ -123,6 +124,40 @@ def foot_trajectory(rec: Recording, path: str | Path, leg: int = FRONT_RIGHT, la
     return _save(fig, path)
 
 
+def leg_frequencies(rec: Recording, path: str | Path, last_s: float = 4.0) -> Path:
+    """Each leg's commanded CPG frequency (solid) and the rate its phase advances (dashed), over the last ``last_s``
+    seconds, per robot (first env). Uncoupled the two lines coincide; with phase coupling the legs can step at one
+    rate while their commands differ."""
+    plt = pyplot()
+    names = rec.robot_names
+    columns = min(4, len(names))
+    rows = math.ceil(len(names) / columns)
+    fig, axes = plt.subplots(rows, columns, figsize=(3.4 * columns, 2.4 * rows + 0.8), squeeze=False, sharey=True)
+    first = max(1, rec.steps - round(last_s / rec.control_dt))
+    t = rec.time[first:]
+    for i, name in enumerate(names):
+        ax = axes[i // columns, i % columns]
+        row = _first_row(rec, name)
+        phase = rec.data["cpg_phase"][first - 1 :, row]
+        rate = np.angle(np.exp(1j * np.diff(phase, axis=0))) / (2.0 * np.pi * rec.control_dt)
+        rate[rec.data["reset"][first:, row] > 0.5] = np.nan  # a reset jumps the phase: no rate there
+        for leg in range(4):
+            ax.plot(t, rec.data["cpg_frequency"][first:, row, leg], lw=1.0, color=f"C{leg}", label=LEG_LABELS[leg])
+            ax.plot(t, rate[:, leg], lw=1.0, ls="--", color=f"C{leg}")
+        ax.grid(alpha=0.3)
+        ax.set_title(name, fontsize=9, loc="left")
+        if i % columns == 0:
+            ax.set_ylabel("[Hz]")
+        if i // columns == rows - 1:
+            ax.set_xlabel("time [s]")
+    for j in range(len(names), rows * columns):
+        axes[j // columns, j % columns].axis("off")
+    axes[0, 0].legend(fontsize=7, ncol=2, loc="lower left")
+    fig.suptitle("Each leg's CPG frequency: commanded (solid) and stepped, the phase's rate (dashed)")
+    fig.tight_layout()
+    return _save(fig, path)
+
+
 def _save(fig, path: str | Path) -> Path:
     path = Path(path)
     path.parent.mkdir(parents=True, exist_ok=True)
@@ -134,10 +169,12 @@ def _save(fig, path: str | Path) -> Path:
 
 
 def write_figures(rec: Recording, out_dir: str | Path, contact: np.ndarray | None = None) -> list[Path]:
-    """The three figures into ``out_dir``: ``figure3.png``, ``gait.png``, ``foot_trajectory.png``."""
+    """The four figures into ``out_dir``: ``figure3.png``, ``gait.png``, ``foot_trajectory.png``,
+    ``leg_frequencies.png``."""
     out = Path(out_dir)
     return [
         figure3(rec, out / "figure3.png"),
         gait_diagram(rec, out / "gait.png", contact=contact),
         foot_trajectory(rec, out / "foot_trajectory.png"),
+        leg_frequencies(rec, out / "leg_frequencies.png"),
     ]
