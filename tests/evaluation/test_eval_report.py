@@ -123,12 +123,18 @@ def test_cpg_spreads_over_time_match_a_float64_reference_on_random_series():
     rec.data["action_raw"] = rec.data["action"] = np.zeros((steps, envs, 8))
     level = rng.uniform(0.0, 5.0, size=(1, envs, 4))
     wobble = rng.uniform(0.0, 1.0, size=(1, envs, 4))
-    rec.data["cpg_frequency"] = level + wobble * rng.normal(size=(steps, envs, 4))
+    walk = level + wobble * rng.normal(size=(steps, envs, 4))
+    rec.data["reset"] = (rng.uniform(size=(steps, envs)) < 0.05).astype(float)
+    rec.data["reset"][-1] = 1.0  # the time-out at a full-length episode's last step
+    rec.data["cpg_frequency"] = np.where(rec.data["reset"][..., None] == 1.0, 0.0, walk)  # restarted oscillators
     f = robot_summary(rec, "a", mass=1.0)["cpg_frequency_hz"]
-    per_leg_env = [np.std(rec.data["cpg_frequency"][:, e, leg]) for e in range(envs) for leg in range(4)]
+    kept = rec.data["reset"] == 0.0
+    assert f["mean"] == pytest.approx(walk[kept].mean(), rel=1e-12) and f["std"] == pytest.approx(walk[kept].std())
+    per_leg_env = [np.std(walk[kept[:, e], e, leg]) for e in range(envs) for leg in range(4)]
     assert f["time_std"] == pytest.approx(math.sqrt(sum(x * x for x in per_leg_env) / len(per_leg_env)), rel=1e-12)
-    front_right = [np.std(rec.data["cpg_frequency"][:, e, 1]) for e in range(envs)]
+    front_right = [np.std(walk[kept[:, e], e, 1]) for e in range(envs)]
     assert f["fr_time_std"] == pytest.approx(math.sqrt(sum(x * x for x in front_right) / envs), rel=1e-12)
+    assert f["fr_mean"] == pytest.approx(walk[..., 1][kept].mean(), rel=1e-12)
     assert f["std"] > f["time_std"]  # the legs' levels differ: the pooled std counts that too
 
 

@@ -44,6 +44,8 @@ def figure3(rec: Recording, path: str | Path) -> Path:
             ax = axes[row, col]
             for k, name in enumerate(group):
                 values = rec.data[key][:, _first_row(rec, name)]
+                if leg is not None:  # a reset restarts the oscillators: that step holds no command
+                    values = np.where(rec.data["reset"][:, _first_row(rec, name), None] > 0.5, np.nan, values)
                 ax.plot(t, values if leg is None else values[:, leg], lw=1.0, color=f"C{k}", label=name)
                 if row == 0:  # falls (the env resets the robot there): thin dotted lines in the robot's colour
                     for t_fall in t[rec.data["fell"][:, _first_row(rec, name)] > 0.5]:
@@ -142,7 +144,8 @@ def leg_frequencies(rec: Recording, path: str | Path, last_s: float = 4.0) -> Pa
         rate = np.angle(np.exp(1j * np.diff(phase, axis=0))) / (2.0 * np.pi * rec.control_dt)
         rate[rec.data["reset"][first:, row] > 0.5] = np.nan  # a reset jumps the phase: no rate there
         for leg in range(4):
-            ax.plot(t, rec.data["cpg_frequency"][first:, row, leg], lw=1.0, color=f"C{leg}", label=LEG_LABELS[leg])
+            commanded = np.where(np.isnan(rate[:, leg]), np.nan, rec.data["cpg_frequency"][first:, row, leg])
+            ax.plot(t, commanded, lw=1.0, color=f"C{leg}", label=LEG_LABELS[leg])
             ax.plot(t, rate[:, leg], lw=1.0, ls="--", color=f"C{leg}")
         ax.grid(alpha=0.3)
         ax.set_title(name, fontsize=9, loc="left")

@@ -14,10 +14,11 @@ Definitions (over the recorded steps after ``warmup_s``, and over the robot's en
   physics rate, ``m`` the robot's total mass (its asset) and ``g = 9.81 m/s^2``; ``None`` when the distance is not
   positive (the robot did not go forward: no transport to cost);
 - ``cpg_frequency`` / ``cpg_amplitude``: mean and std (``std``) over time, the 4 legs and the envs of
-  ``omega / 2 pi`` [Hz] and r [-], and the front-right leg's mean. ``time_std``: how much each leg's command varies
-  over time, the RMS over legs and envs of each leg's std over time (a gait that holds its hind legs at another
-  steady frequency than its front legs has a large ``std`` and a ``time_std`` of 0); ``fr_time_std``: that of the
-  front-right leg alone (the leg of the paper's Figure 3);
+  ``omega / 2 pi`` [Hz] and r [-], and the front-right leg's mean, leaving out the steps at which an env was reset
+  (a fall, or the time-out that ends a full-length episode at its last step: the oscillators restart there).
+  ``time_std``: how much each leg's command varies over time, the RMS over legs and envs of each leg's std over time
+  (a gait that holds its hind legs at another steady frequency than its front legs has a large ``std`` and a
+  ``time_std`` of 0); ``fr_time_std``: that of the front-right leg alone (the leg of the paper's Figure 3);
 - ``stepping_frequency_hz``: the rate each oscillator's phase actually advances, ``mean dtheta/dt / 2 pi`` [Hz]
   over the steps and envs (the steps of a reset left out), per leg (``per_leg``) and its mean over the legs; with
   coupled oscillators it differs from the commanded ``omega / 2 pi`` (the coupling pulls legs with different commands
@@ -53,14 +54,17 @@ def mean_std(values: np.ndarray) -> dict[str, float]:
     return {"mean": float(np.mean(values)), "std": float(np.std(values))}
 
 
-def cpg_command_stats(values: np.ndarray) -> dict[str, float]:
-    """``values``: (steps, envs, 4 legs) of one CPG command. :func:`mean_std` of all of it, the front-right leg's
-    mean and the spreads over time (module docstring: ``time_std``, ``fr_time_std``)."""
-    over_time = np.std(values, axis=0)  # (envs, legs)
+def cpg_command_stats(values: np.ndarray, reset: np.ndarray) -> dict[str, float]:
+    """``values``: (steps, envs, 4 legs) of one CPG command; ``reset``: (steps, envs), 1 where the env was reset at
+    that step (those steps hold the new episode's initial state, not a command: left out). :func:`mean_std` of the
+    rest, the front-right leg's mean and the spreads over time (module docstring: ``time_std``, ``fr_time_std``)."""
+    kept = np.ma.masked_array(values, mask=np.broadcast_to(reset[..., None] != 0, values.shape))
+    over_time = kept.std(axis=0).filled(0.0)  # (envs, legs)
     return {
-        **mean_std(values),
+        "mean": float(kept.mean()),
+        "std": float(kept.std()),
         "time_std": float(np.sqrt(np.mean(over_time**2))),
-        "fr_mean": float(np.mean(values[..., FRONT_RIGHT])),
+        "fr_mean": float(kept[..., FRONT_RIGHT].mean()),
         "fr_time_std": float(np.sqrt(np.mean(over_time[:, FRONT_RIGHT] ** 2))),
     }
 
@@ -124,8 +128,8 @@ def robot_summary(
         "heading_change_deg": float(np.degrees(np.mean(np.abs(d["yaw_since_reset"])))),
         "energy_j": energy,
         "cost_of_transport": cot,
-        "cpg_frequency_hz": cpg_command_stats(d["cpg_frequency"]),
-        "cpg_amplitude": cpg_command_stats(d["cpg_amplitude"]),
+        "cpg_frequency_hz": cpg_command_stats(d["cpg_frequency"], d["reset"]),
+        "cpg_amplitude": cpg_command_stats(d["cpg_amplitude"], d["reset"]),
         "stepping_frequency_hz": stepping_frequency(d["cpg_phase"], d["reset"], rec.control_dt),
         "duty_factor": {"mean": float(np.mean(duty)), "per_leg": [float(x) for x in duty]},
         "action": _action_stats(d["action"], d["action_raw"]),
