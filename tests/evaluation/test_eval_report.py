@@ -46,9 +46,9 @@ def test_eval_writes_reports_and_figures(checkpoint, tmp_path):
         assert len(row["duty_factor"]["per_leg"]) == 4
         assert 0.0 <= row["cpg_frequency_hz"]["mean"] <= 5.0 and 0.5 <= row["cpg_amplitude"]["mean"] <= 4.0
     markdown = (out / "report.md").read_text()
-    assert "| smooth goal |" in markdown and "| smooth per leg |" in markdown
-    assert "smooth-CPG goal (issue 14): " in stdout and "; per leg over time: " in stdout
-    for key in ("smooth_goal", "smooth_goal_over_time"):
+    assert "| smooth goal |" in markdown and "| smooth per leg |" in markdown and "| smooth stepped |" in markdown
+    assert "smooth-CPG goal (issue 14): " in stdout and "; per leg over time: " in stdout and "; stepped: " in stdout
+    for key in ("smooth_goal", "smooth_goal_over_time", "smooth_goal_stepped"):
         assert all(row[key] == "yes" or row[key].startswith("no: ") for row in report["robots"])
     for row in report["robots"]:  # each leg's spread over time is part of the pooled spread
         assert 0.0 <= row["cpg_frequency_hz"]["time_std"] <= row["cpg_frequency_hz"]["std"] + 1e-9
@@ -163,7 +163,9 @@ def test_stepping_frequency_matches_a_float64_reference_on_random_phase_rates():
     assert stepping_frequency(phase[:2], np.ones((2, envs)), dt)["mean"] is None  # every step a reset: no rate
 
 
-def _goal_row(robot="a1", paper=None, v=1.6, falls=0, f_std=0.2, r_std=0.3, f_time_std=None, r_time_std=None):
+def _goal_row(
+    robot="a1", paper=None, v=1.6, falls=0, f_std=0.2, r_std=0.3, f_time_std=None, r_time_std=None, stepped_std=0.1
+):
     return {
         "robot": robot,
         "paper_forward_velocity": paper,
@@ -171,6 +173,7 @@ def _goal_row(robot="a1", paper=None, v=1.6, falls=0, f_std=0.2, r_std=0.3, f_ti
         "falls": falls,
         "cpg_frequency_hz": {"mean": 4.0, "std": f_std, "time_std": f_std if f_time_std is None else f_time_std},
         "cpg_amplitude": {"mean": 2.5, "std": r_std, "time_std": r_std if r_time_std is None else r_time_std},
+        "stepping_frequency_hz": {"mean": 4.0, "std": stepped_std},
     }
 
 
@@ -183,12 +186,22 @@ def test_smooth_goal_names_each_miss_and_takes_the_papers_velocity_where_it_stat
     rows = with_smooth_goal([_goal_row(), _goal_row(robot="spot", paper=1.55, v=1.2), _goal_row(robot="dog2")])
     assert [row["smooth_goal"] for row in rows] == ["yes", "no: v_x 1.20 < 1.55", "yes"]
     assert smooth_goal_summary(rows) == (
-        "smooth-CPG goal (issue 14): 2 of 3 robots (a1, dog2); per leg over time: 2 of 3 robots (a1, dog2)"
+        "smooth-CPG goal (issue 14): 2 of 3 robots (a1, dog2); per leg over time: 2 of 3 robots (a1, dog2); "
+        "stepped: 2 of 3 robots (a1, dog2)"
     )
     steady_legs = _goal_row(robot="dog3", f_std=0.92, f_time_std=0.22)  # hind legs at 5 Hz, front legs at 3.2
     assert smooth_goal_misses(steady_legs) == ["f std 0.92"]
-    assert smooth_goal_misses(steady_legs, over_time=True) == []
-    wobbly = _goal_row(f_std=0.7, f_time_std=0.6, r_std=0.4, r_time_std=0.55)
-    assert smooth_goal_misses(wobbly, over_time=True) == ["f std/leg 0.60", "r std/leg 0.55"]
+    assert smooth_goal_misses(steady_legs, reading="per_leg") == []
+    wobbly = _goal_row(f_std=0.7, f_time_std=0.6, r_std=0.4, r_time_std=0.55, stepped_std=0.65)
+    assert smooth_goal_misses(wobbly, reading="per_leg") == ["f std/leg 0.60", "r std/leg 0.55"]
+    assert smooth_goal_misses(wobbly, reading="stepped") == ["f std stepped 0.65"]  # the amplitude pooled
     (row,) = with_smooth_goal([steady_legs])
-    assert (row["smooth_goal"], row["smooth_goal_over_time"]) == ("no: f std 0.92", "yes")
+    assert (row["smooth_goal"], row["smooth_goal_over_time"], row["smooth_goal_stepped"]) == (
+        "no: f std 0.92",
+        "yes",
+        "yes",
+    )
+    no_rate = _goal_row(stepped_std=None)
+    assert smooth_goal_misses(no_rate, reading="stepped") == ["f std stepped n/a"]
+    with pytest.raises(ValueError, match="reading must be one of"):
+        smooth_goal_misses(no_rate, reading="stride")

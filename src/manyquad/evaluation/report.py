@@ -31,9 +31,11 @@ EVAL_COLUMNS = (
     ("stepping_frequency_hz.leg_std", "stepped std/legs", "{:.2f}"),
     ("smooth_goal", "smooth goal", "{}"),
     ("smooth_goal_over_time", "smooth per leg", "{}"),
+    ("smooth_goal_stepped", "smooth stepped", "{}"),
 )
 """``manyquad eval``'s table: the summary, each leg's CPG command spread over time, the frequency the legs step at
-and how much it differs between them, and issue 14's goal in both readings (:mod:`manyquad.evaluation.smooth_goal`)."""
+and how much it differs between them, and issue 14's goal in its three readings
+(:mod:`manyquad.evaluation.smooth_goal`)."""
 
 
 def _get(row: dict[str, Any], dotted: str) -> Any:

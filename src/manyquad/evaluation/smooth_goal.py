@@ -8,8 +8,10 @@ and it falls at most once in all its envs. Where the paper's text gives no veloc
 The pooled std counts steady differences between legs too (a gait whose hind legs hold 5 Hz and front legs 3.2 Hz
 has a pooled std of 0.9 Hz without any change over time). The paper's Figure 3 plots one leg over time, and the
 issue is about commands that jump from step to step, so each row also gets ``smooth_goal_over_time``: the same goal
-on each leg's std over time (``time_std``, :mod:`manyquad.evaluation.metrics`). ``smooth_goal`` stays the strict
-reading.
+on each leg's std over time (``time_std``, :mod:`manyquad.evaluation.metrics`), and ``smooth_goal_stepped``: the
+frequency bound on the rate the oscillators' phases actually advance (``stepping_frequency_hz``, pooled like
+``std``), which phase coupling (beyond the paper) makes differ from the commanded frequency: coupled legs with
+different commands step at one rate. ``smooth_goal`` stays the strict reading.
 """
 
 from __future__ import annotations
@@ -35,11 +37,21 @@ class SmoothGoal:
 SMOOTH_GOAL = SmoothGoal()
 
 
-def smooth_goal_misses(row: dict[str, Any], goal: SmoothGoal = SMOOTH_GOAL, over_time: bool = False) -> list[str]:
+READINGS = {
+    "pooled": ("smooth_goal", "cpg_frequency_hz", "std", "", "std", ""),
+    "per_leg": ("smooth_goal_over_time", "cpg_frequency_hz", "time_std", "/leg", "time_std", "/leg"),
+    "stepped": ("smooth_goal_stepped", "stepping_frequency_hz", "std", " stepped", "std", ""),
+}
+"""Reading -> (row key, frequency block, its spread, label; the amplitude's spread, label)."""
+
+
+def smooth_goal_misses(row: dict[str, Any], goal: SmoothGoal = SMOOTH_GOAL, reading: str = "pooled") -> list[str]:
     """What keeps one robot's summary row (``evaluation.metrics``) from the goal; empty when it meets it.
-    ``over_time``: bound each leg's std over time (``time_std``) instead of the pooled ``std``."""
-    spread = "time_std" if over_time else "std"
-    label = "/leg" if over_time else ""
+    ``reading``: ``"pooled"`` (the strict one), ``"per_leg"`` (each leg's std over time) or ``"stepped"`` (the
+    phase's rate for the frequency), :data:`READINGS`."""
+    if reading not in READINGS:
+        raise ValueError(f"smooth-goal reading must be one of {sorted(READINGS)}, got {reading!r}")
+    _, frequency, f_spread, f_label, r_spread, r_label = READINGS[reading]
     paper = row["paper_forward_velocity"]
     velocity_goal = goal.velocity_without_paper_figure if paper is None else paper
     misses = []
@@ -47,10 +59,13 @@ def smooth_goal_misses(row: dict[str, Any], goal: SmoothGoal = SMOOTH_GOAL, over
         misses.append(f"v_x {row['forward_velocity']:.2f} < {velocity_goal:g}")
     if row["falls"] > goal.max_falls:
         misses.append(f"{row['falls']} falls")
-    if row["cpg_frequency_hz"][spread] >= goal.frequency_std_hz:
-        misses.append(f"f std{label} {row['cpg_frequency_hz'][spread]:.2f}")
-    if row["cpg_amplitude"][spread] >= goal.amplitude_std:
-        misses.append(f"r std{label} {row['cpg_amplitude'][spread]:.2f}")
+    f_std = row[frequency][f_spread]
+    if f_std is None:  # no step of the rollout kept a rate (every step a reset)
+        misses.append(f"f std{f_label} n/a")
+    elif f_std >= goal.frequency_std_hz:
+        misses.append(f"f std{f_label} {f_std:.2f}")
+    if row["cpg_amplitude"][r_spread] >= goal.amplitude_std:
+        misses.append(f"r std{r_label} {row['cpg_amplitude'][r_spread]:.2f}")
     return misses
 
 
@@ -59,14 +74,10 @@ def _verdict(misses: list[str]) -> str:
 
 
 def with_smooth_goal(rows: Sequence[dict[str, Any]], goal: SmoothGoal = SMOOTH_GOAL) -> list[dict[str, Any]]:
-    """The rows with ``smooth_goal`` and ``smooth_goal_over_time`` added: ``"yes"`` or what it misses (``"no: f std
-    0.97, 16 falls"``)."""
+    """The rows with ``smooth_goal``, ``smooth_goal_over_time`` and ``smooth_goal_stepped`` added: ``"yes"`` or what
+    it misses (``"no: f std 0.97, 16 falls"``)."""
     return [
-        {
-            **row,
-            "smooth_goal": _verdict(smooth_goal_misses(row, goal)),
-            "smooth_goal_over_time": _verdict(smooth_goal_misses(row, goal, over_time=True)),
-        }
+        {**row, **{key: _verdict(smooth_goal_misses(row, goal, reading)) for reading, (key, *_) in READINGS.items()}}
         for row in rows
     ]
 
@@ -77,8 +88,9 @@ def _met(rows: Sequence[dict[str, Any]], key: str) -> str:
 
 
 def smooth_goal_summary(rows: Sequence[dict[str, Any]]) -> str:
-    """One line: how many robots meet the goal, and which; then the same per leg over time."""
+    """One line: how many robots meet the goal, and which; then the same per leg over time, and stepped."""
     return (
         f"smooth-CPG goal (issue 14): {_met(rows, 'smooth_goal')}; "
-        f"per leg over time: {_met(rows, 'smooth_goal_over_time')}"
+        f"per leg over time: {_met(rows, 'smooth_goal_over_time')}; "
+        f"stepped: {_met(rows, 'smooth_goal_stepped')}"
     )
