@@ -1,4 +1,5 @@
-"""Reward terms on the policy's actions: how far its outputs leave the applied range, and how fast they change.
+"""Reward terms on the policy's actions: how far its outputs leave the applied range, how fast they change, and how
+much the legs' frequency commands differ.
 
 Not in the paper (issue 14): the paper's policy output is clipped to [-1, 1] with no cost beyond it, and a policy
 trained that way pushes its mean far past the clip (median |output| about 15 for ``paper_h200.pt``), which makes
@@ -6,6 +7,7 @@ every CPG command bang-bang. Both terms are off with zero weights (not launched)
 paper's, bit for bit. They are the omni config's smoothness terms too (issue 15).
 
     action_bound = -sum_i min(max(|a_raw_i| - 1, 0), EXCESS_CAP)^2,     action_rate = -sum_i (a_i - a_prev_i)^2,
+    frequency_spread = -sum_legs (a_f,leg - mean_legs a_f)^2,
 
 with ``a_raw`` the policy's output, ``a`` the applied (clipped) action and ``a_prev`` the previous step's (the
 action the policy observed; the rest action after a reset). Each kernel writes ``weight * value`` into its column
@@ -14,8 +16,11 @@ of ``reward_terms_out``, like the terms of ``reward_terms.py``; launch with ``di
 
 import warp as wp
 
+from .action_layout import FREQUENCY_OFFSET, LEGS
+
 wp.set_module_options({"enable_backward": False})
 
+LEG_COUNT = wp.constant(LEGS)
 EXCESS_CAP = wp.constant(100.0)
 """Cap on |a_raw| - 1 per action: keeps the bound term finite for any float the policy can output."""
 
@@ -67,3 +72,25 @@ def action_rate_term(
     """``action_rate``: ``-weight * sum_i (a_i - a_prev_i)^2`` (applied actions, this step's and the observed one)."""
     w = wp.tid()
     reward_terms_out[w, column] = -weight * action_change_sq(action_in, action_prev_in, w)
+
+
+@wp.kernel
+def frequency_spread_term(
+    weight: float,
+    column: int,
+    # Data in:
+    action_in: wp.array2d[float],
+    # Data out:
+    reward_terms_out: wp.array2d[float],
+):
+    """``frequency_spread``: ``-weight * sum_legs (a_f,leg - mean_legs a_f)^2`` (the applied frequency block)."""
+    w = wp.tid()
+    mean = float(0.0)
+    for leg in range(LEG_COUNT):
+        mean += action_in[w, FREQUENCY_OFFSET + leg]
+    mean /= float(LEG_COUNT)
+    spread = float(0.0)
+    for leg in range(LEG_COUNT):
+        deviation = action_in[w, FREQUENCY_OFFSET + leg] - mean
+        spread += deviation * deviation
+    reward_terms_out[w, column] = -weight * spread

@@ -31,10 +31,11 @@ REWARD_TERMS = (
     "ang_vel_xy",
     "lin_vel_progress",
     "yaw_rate_progress",
+    "frequency_spread",
 )
 """The terms' names, in the order of the ``reward_terms`` columns (the paper's first). Each has a weight
-``RewardConfig.<name>_weight`` and a kernel (``manyquad.envs.rewards``); ``action_bound`` and ``action_rate`` are
-in ``kernels/action_terms.py``."""
+``RewardConfig.<name>_weight`` and a kernel (``manyquad.envs.rewards``); ``action_bound``, ``action_rate`` and
+``frequency_spread`` are in ``kernels/action_terms.py``."""
 
 
 # ----------------------------------------------------------------------------------------------

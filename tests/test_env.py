@@ -9,6 +9,7 @@ import warp as wp
 
 from manyquad.envs import EnvConfig, ManyQuadrupedEnv, ResetConfig, RewardConfig
 from manyquad.kernels import env_step as k
+from manyquad.kernels.reward_terms import REWARD_TERMS
 
 MIX = {"a1": 2, "little_dog": 1, "hyq": 1, "dog1": 1}
 
@@ -87,8 +88,9 @@ def test_unclipped_reward_total_matches_numpy():
 
 
 def test_action_terms_match_numpy():
-    """The action terms (not the paper's): outputs beyond [-1, 1] and the change of the applied action."""
-    reward = RewardConfig(action_bound_weight=0.02, action_rate_weight=0.005)
+    """The action terms (not the paper's): outputs beyond [-1, 1], the change of the applied action and the spread of
+    the legs' frequency actions."""
+    reward = RewardConfig(action_bound_weight=0.02, action_rate_weight=0.005, frequency_spread_weight=0.03)
     env = ManyQuadrupedEnv(EnvConfig(robots={"a1": 2, "hyq": 1}, seed=5, reward=reward))
     _check_rewards_against_numpy(env, action_scale=3.0)
 
@@ -112,6 +114,9 @@ def _check_rewards_against_numpy(env, action_scale: float = 1.0):
     excess = np.clip(np.abs(raw) - 1.0, 0.0, 100.0)
     bound = -env.cfg.reward.action_bound_weight * np.sum(excess**2, axis=1)
     rate = -env.cfg.reward.action_rate_weight * np.sum((np.clip(raw, -1.0, 1.0) - previous) ** 2, axis=1)
+    frequency = np.clip(raw, -1.0, 1.0)[:, 4:8]
+    spread = -env.cfg.reward.frequency_spread_weight * np.sum((frequency - frequency.mean(1, keepdims=True)) ** 2, 1)
+    spread_column = REWARD_TERMS.index("frequency_spread")
     cfg = env.cfg
     terms = env._reward_terms_t.numpy()
     for rt, (q0, qd0, rpy0) in zip(env._runtimes, before, strict=True):
@@ -132,8 +137,10 @@ def _check_rewards_against_numpy(env, action_scale: float = 1.0):
             energy = -cfg.reward.energy_weight * abs(power)
             expected = [forward, orientation, energy, bound[row], rate[row]]
             np.testing.assert_allclose(terms[row, :5], expected, rtol=1e-4, atol=1e-6)
-            assert (terms[row, 5:] == 0.0).all()  # the terms the paper does not have are off
-            total = forward + orientation + energy + bound[row] + rate[row]
+            assert terms[row, spread_column] == pytest.approx(spread[row], rel=1e-4, abs=1e-6)
+            others = [c for c in range(5, len(REWARD_TERMS)) if c != spread_column]
+            assert (terms[row, others] == 0.0).all()  # the commanded policy's terms are off
+            total = forward + orientation + energy + bound[row] + rate[row] + spread[row]
             if cfg.reward.only_positive_total:
                 total = max(total, 0.0)
             assert rew[row].item() == pytest.approx(total, rel=1e-4, abs=1e-6)

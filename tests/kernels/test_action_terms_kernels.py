@@ -51,3 +51,23 @@ def test_action_rate_term_matches_numpy(device, rng):
     rate = np.sum((applied.astype(np.float32).astype(np.float64) - previous.astype(np.float32)) ** 2, axis=1)
     np.testing.assert_allclose(got, -weight * rate, rtol=2e-6, atol=1e-7, err_msg=rng.msg)
     assert got[2] == 0.0, rng.msg
+
+
+def test_frequency_spread_term_matches_numpy(device, rng):
+    g = rng.gen
+    actions = int(g.choice([8, 16]))
+    applied = g.uniform(-1.0, 1.0, (W, actions))
+    applied[3, 4:8] = applied[3, 4]  # every leg at one frequency: no spread term, whatever the amplitudes
+    weight, column = float(g.uniform(0.0, 0.1)), int(g.integers(0, COLUMNS))
+    got = _launch(
+        action_terms.frequency_spread_term,
+        weight,
+        column,
+        [_f32(applied, device)],
+        g.uniform(-1, 1, (W, COLUMNS)),
+        device,
+    )
+    frequency = applied.astype(np.float32).astype(np.float64)[:, 4:8]  # the layout's frequency block
+    spread = np.sum((frequency - frequency.mean(axis=1, keepdims=True)) ** 2, axis=1)
+    np.testing.assert_allclose(got, -weight * spread, rtol=2e-5, atol=1e-7, err_msg=rng.msg)
+    assert abs(got[3]) < 1e-7, rng.msg

@@ -67,6 +67,10 @@ class RewardConfig:
     yaw_rate_progress_weight: float = 0.0
     """Weight of ``min(yaw_rate sign(c_yaw), |c_yaw|) dt``, the turn in the commanded sense per control step
     [1/rad] (issue 15; needs ``EnvConfig.commands``)."""
+    frequency_spread_weight: float = 0.0
+    """Weight of the penalty ``sum_legs (a_f,leg - mean_legs a_f)^2`` on how much the legs' applied frequency
+    actions differ (not in the paper; issue 14): with the phases coupled the legs step at one rate whatever their
+    commands, and without a cost a policy holds them apart (Dog3: front legs 3.2 Hz, hind legs 5 Hz)."""
 
     lin_vel_sigma: float = 0.25
     """Width of the linear tracking term [m^2/s^2]: it pays 1/e at a squared error of this (legged_gym's 0.25)."""

@@ -64,6 +64,7 @@ TERMS: dict[str, RewardTerm] = {
     "ang_vel_xy": RewardTerm(rt.ang_vel_xy_term, lambda x: [x.motion]),
     "lin_vel_progress": RewardTerm(rt.lin_vel_progress_term, lambda x: [x.cfg.control_dt, x.motion, x.command]),
     "yaw_rate_progress": RewardTerm(rt.yaw_rate_progress_term, lambda x: [x.cfg.control_dt, x.motion, x.command]),
+    "frequency_spread": RewardTerm(at.frequency_spread_term, lambda x: [x.action]),
 }
 """Every reward term by name (keys: exactly ``REWARD_TERMS``)."""
 
