@@ -56,9 +56,12 @@ def mean_std(values: np.ndarray) -> dict[str, float]:
 
 def cpg_command_stats(values: np.ndarray, reset: np.ndarray) -> dict[str, float]:
     """``values``: (steps, envs, 4 legs) of one CPG command; ``reset``: (steps, envs), 1 where the env was reset at
-    that step (those steps hold the new episode's initial state, not a command: left out). :func:`mean_std` of the
-    rest, the front-right leg's mean and the spreads over time (module docstring: ``time_std``, ``fr_time_std``)."""
+    that step (those steps hold the new episode's initial state, not a command: left out). The mean and std of the
+    rest, the front-right leg's mean and the spreads over time (module docstring: ``time_std``, ``fr_time_std``);
+    a :class:`ValueError` if every step is a reset (nothing to measure)."""
     kept = np.ma.masked_array(values, mask=np.broadcast_to(reset[..., None] != 0, values.shape))
+    if kept.mask.all():
+        raise ValueError("every recorded step is a reset: no CPG command to measure (record more steps)")
     over_time = kept.std(axis=0).filled(0.0)  # (envs, legs)
     return {
         "mean": float(kept.mean()),
