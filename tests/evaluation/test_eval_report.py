@@ -9,7 +9,7 @@ import numpy as np
 import pytest
 from evaluation_helpers import run_cli
 
-from manyquad.evaluation.metrics import GRAVITY, robot_summary, stepping_frequency
+from manyquad.evaluation.metrics import GRAVITY, cpg_command_stats, robot_summary, stepping_frequency
 from manyquad.evaluation.recorder import SERIES, Recording
 from manyquad.evaluation.smooth_goal import smooth_goal_misses, smooth_goal_summary, with_smooth_goal
 
@@ -135,6 +135,8 @@ def test_cpg_spreads_over_time_match_a_float64_reference_on_random_series():
     front_right = [np.std(walk[kept[:, e], e, 1]) for e in range(envs)]
     assert f["fr_time_std"] == pytest.approx(math.sqrt(sum(x * x for x in front_right) / envs), rel=1e-12)
     assert f["fr_mean"] == pytest.approx(walk[..., 1][kept].mean(), rel=1e-12)
+    with pytest.raises(ValueError, match="every recorded step is a reset"):
+        cpg_command_stats(walk[:2], np.ones((2, envs)))
     assert f["std"] > f["time_std"]  # the legs' levels differ: the pooled std counts that too
 
 
