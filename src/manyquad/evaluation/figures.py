@@ -8,7 +8,7 @@ from pathlib import Path
 
 import numpy as np
 
-from manyquad.evaluation.metrics import FRONT_RIGHT
+from manyquad.evaluation.metrics import FRONT_RIGHT, phase_rate_hz
 from manyquad.evaluation.recorder import Recording
 from manyquad.plotting import pyplot
 
@@ -141,7 +141,7 @@ def leg_frequencies(rec: Recording, path: str | Path, last_s: float = 4.0) -> Pa
         ax = axes[i // columns, i % columns]
         row = _first_row(rec, name)
         phase = rec.data["cpg_phase"][first - 1 :, row]
-        rate = np.angle(np.exp(1j * np.diff(phase, axis=0))) / (2.0 * np.pi * rec.control_dt)
+        rate = phase_rate_hz(phase, rec.control_dt)
         rate[rec.data["reset"][first:, row] > 0.5] = np.nan  # a reset jumps the phase: no rate there
         for leg in range(4):
             commanded = np.where(np.isnan(rate[:, leg]), np.nan, rec.data["cpg_frequency"][first:, row, leg])

@@ -72,16 +72,21 @@ def cpg_command_stats(values: np.ndarray, reset: np.ndarray) -> dict[str, float]
     }
 
 
+def phase_rate_hz(phase: np.ndarray, control_dt: float) -> np.ndarray:
+    """The rate [Hz] each phase advanced between two records: ``phase`` (steps, ...) wrapped into [0, 2 pi), each
+    advance far less than pi per control step (5 Hz at 0.01 s: 0.31 rad); shape (steps - 1, ...)."""
+    return np.angle(np.exp(1j * np.diff(phase, axis=0))) / (2.0 * np.pi * control_dt)
+
+
 def stepping_frequency(phase: np.ndarray, reset: np.ndarray, control_dt: float) -> dict[str, Any]:
     """``phase``: (steps, envs, 4) oscillator phases [rad], each wrapped into [0, 2 pi); ``reset``: (steps, envs), 1
-    where the env was reset at that step (its phase jumped). The phase advances far less than pi per control step
-    (5 Hz at 0.01 s: 0.31 rad), so the wrapped difference of two records is the advance. Module docstring for the
-    keys."""
-    advance = np.angle(np.exp(1j * np.diff(phase, axis=0)))  # (steps - 1, envs, 4), in (-pi, pi]
+    where the env was reset at that step (its phase jumped): :func:`phase_rate_hz` of the other steps. Module
+    docstring for the keys."""
+    advance = phase_rate_hz(phase, control_dt)  # (steps - 1, envs, 4) [Hz]
     jumped = np.broadcast_to((reset[1:] != 0)[..., None], advance.shape)
     if jumped.all():
         return {"mean": None, "std": None, "per_leg": None, "leg_std": None, "time_std": None}
-    rate = np.ma.masked_array(advance / (2.0 * np.pi * control_dt), mask=jumped)  # [Hz] per step and leg
+    rate = np.ma.masked_array(advance, mask=jumped)  # [Hz] per step and leg
     stepped = ~jumped.all(axis=(0, 2))  # the envs with at least one step that was not a reset
     per_env_leg = rate.mean(axis=0)[stepped]  # (envs, 4)
     over_time = rate.std(axis=0)[stepped]
