@@ -69,6 +69,14 @@ def add_parser(subparsers: argparse._SubParsersAction) -> None:
     rec.add_argument("--device", type=device, default="cpu", help="device (cpu, cuda, cuda:N)")
     rec.set_defaults(func=_record)
 
+    cmp = subparsers.add_parser(
+        "compare", help="two `manyquad eval` reports side by side: velocity, falls, CPG spreads, the smooth goal"
+    )
+    cmp.add_argument("before", type=Path, help="the first evaluation: its report.json or the folder holding it")
+    cmp.add_argument("after", type=Path, help="the second evaluation, the same way")
+    cmp.add_argument("-o", "--out", type=Path, default=None, help="also write the comparison to this Markdown file")
+    cmp.set_defaults(func=_compare)
+
     ex = subparsers.add_parser("experiment", help="the paper's experiments: heldout, payload, terrain, zero-shot")
     which = ex.add_subparsers(dest="experiment", required=True)
     held = which.add_parser("heldout", help="the trained robots and the held-out hyq, dog3, b1")
@@ -212,6 +220,20 @@ def _eval(args: argparse.Namespace) -> int:
     print(text_table(result.rows, EVAL_COLUMNS))
     print(smooth_goal_summary(result.rows))
     print(f"wrote {len(paths)} files to {args.out}")
+    return 0
+
+
+def _compare(args: argparse.Namespace) -> int:
+    from manyquad.evaluation.compare import compare_reports
+
+    if args.out is not None:
+        check_writable_file(args.out, "--out")
+    markdown = compare_reports(args.before, args.after)
+    print(markdown, end="")
+    if args.out is not None:
+        args.out.parent.mkdir(parents=True, exist_ok=True)
+        args.out.write_text(markdown)
+        print(f"wrote {args.out}")
     return 0
 
 
