@@ -18,7 +18,8 @@ ROBOTS = ("a1", "dog1")
 def report_dir(checkpoint, tmp_path_factory):
     """A real evaluation of the tiny run's policy on both robots (1 s, 2 envs each)."""
     out = tmp_path_factory.mktemp("eval_for_compare")
-    run_cli(["eval", "--checkpoint", checkpoint, "--robots", ",".join(ROBOTS), "--seconds", 1, "--envs", 2, "--out", out])
+    robots = ",".join(ROBOTS)
+    run_cli(["eval", "--checkpoint", checkpoint, "--robots", robots, "--seconds", 1, "--envs", 2, "--out", out])
     return out
 
 
@@ -70,13 +71,17 @@ def test_bad_reports_are_refused_by_name(report_dir, tmp_path):
         load_report(tmp_path / "missing")
     broken = tmp_path / "broken.json"
     broken.write_text("{not json")
-    with pytest.raises(ManyquadError, match="broken.json: not a readable evaluation report"):
+    with pytest.raises(ManyquadError, match=r"broken\.json: not a readable evaluation report"):
         load_report(broken)
     report = json.loads((report_dir / "report.json").read_text())
     del report["robots"][1]["cpg_amplitude"]["time_std"]
     lacking = tmp_path / "lacking.json"
     lacking.write_text(json.dumps(report))
-    with pytest.raises(ManyquadError, match=r"lacking.json: robot dog1 has no field 'cpg_amplitude.time_std'"):
+    with pytest.raises(ManyquadError, match=r"lacking\.json: robot dog1 has no field 'cpg_amplitude\.time_std'"):
+        load_report(lacking)
+    report["robots"][1]["cpg_amplitude"]["time_std"] = "0.3"
+    lacking.write_text(json.dumps(report))
+    with pytest.raises(ManyquadError, match=r"dog1's field 'cpg_amplitude\.time_std' must be a number, got '0\.3'"):
         load_report(lacking)
     lacking.write_text(json.dumps({**report, "robots": []}))
     with pytest.raises(ManyquadError, match="field 'robots' must be a non-empty list"):

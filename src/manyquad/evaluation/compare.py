@@ -69,11 +69,14 @@ def load_report(path: str | Path) -> dict[str, Any]:
         name = row.get("robot", f"row {i}") if isinstance(row, dict) else f"row {i}"
         for dotted in REQUIRED_FIELDS:
             try:
-                _field(row, dotted)
+                value = _field(row, dotted)
             except KeyError:
                 raise ManyquadError(
                     f"{file}: robot {name} has no field '{dotted}' (written by an older `manyquad eval`? run it again)"
                 ) from None
+            numeric = value is None or (isinstance(value, (int, float)) and not isinstance(value, bool))
+            if dotted != "robot" and not numeric:
+                raise ManyquadError(f"{file}: robot {name}'s field '{dotted}' must be a number, got {value!r}")
     report["path"] = str(file)
     return report
 
