@@ -83,6 +83,11 @@ def test_bad_reports_are_refused_by_name(report_dir, tmp_path):
     lacking.write_text(json.dumps(report))
     with pytest.raises(ManyquadError, match=r"dog1's field 'cpg_amplitude\.time_std' must be a number, got '0\.3'"):
         load_report(lacking)
+    report["robots"][1]["cpg_amplitude"]["time_std"] = 0.3
+    report["robots"][0]["falls"] = None
+    lacking.write_text(json.dumps(report))
+    with pytest.raises(ManyquadError, match=r"robot a1's field 'falls' must be a number, got None"):
+        load_report(lacking)
     lacking.write_text(json.dumps({**report, "robots": []}))
     with pytest.raises(ManyquadError, match="field 'robots' must be a non-empty list"):
         load_report(lacking)

@@ -29,6 +29,9 @@ REQUIRED_FIELDS = (
 )
 """What a robot's row needs for the comparison (dotted: a field of a block)."""
 
+MAY_BE_NULL = ("paper_forward_velocity", "stepping_frequency_hz.std")
+"""Fields an evaluation leaves null: no paper velocity in the text; no step of the rollout kept a phase rate."""
+
 SETTINGS = ("seconds", "warmup_s")
 """The evaluation's settings that must agree for a like-for-like comparison (with the envs per robot)."""
 
@@ -74,8 +77,8 @@ def load_report(path: str | Path) -> dict[str, Any]:
                 raise ManyquadError(
                     f"{file}: robot {name} has no field '{dotted}' (written by an older `manyquad eval`? run it again)"
                 ) from None
-            numeric = value is None or (isinstance(value, (int, float)) and not isinstance(value, bool))
-            if dotted != "robot" and not numeric:
+            numeric = isinstance(value, (int, float)) and not isinstance(value, bool)
+            if dotted != "robot" and not numeric and not (value is None and dotted in MAY_BE_NULL):
                 raise ManyquadError(f"{file}: robot {name}'s field '{dotted}' must be a number, got {value!r}")
     report["path"] = str(file)
     return report
@@ -120,7 +123,7 @@ def comparison_markdown(pairs: Sequence[tuple[dict[str, Any], dict[str, Any]]]) 
     lines = ["| " + " | ".join(head) + " |", "|---|" + "---:|" * (2 + len(SPREADS)) + "---|" * len(goals)]
     for b, a in pairs:
         cells = [a["robot"], _pair(b["forward_velocity"], a["forward_velocity"], "{:.2f}")]
-        cells.append(_pair(b["falls"], a["falls"], "{:d}"))
+        cells.append(_pair(b["falls"], a["falls"], "{:g}"))
         cells += [_pair(_field(b, key), _field(a, key), "{:.2f}") for key, _ in SPREADS]
         cells += [a[key] for key, _ in goals]
         lines.append("| " + " | ".join(cells) + " |")
