@@ -1,5 +1,5 @@
-"""``manyquad eval``, ``record``, ``experiment`` and ``export``: the parsers here, the work in the modules they name
-(imported only when a command runs)."""
+"""``manyquad eval``, ``record``, ``compare``, ``experiment`` and ``export``: the parsers here, the work in the
+modules they name (imported only when a command runs)."""
 
 from __future__ import annotations
 
