@@ -14,6 +14,7 @@ from pathlib import Path
 from typing import Any
 
 from manyquad.errors import ManyquadError
+from manyquad.evaluation.report import row_field, table_cell
 from manyquad.evaluation.smooth_goal import READINGS, with_smooth_goal
 
 REQUIRED_FIELDS = (
@@ -44,15 +45,6 @@ SPREADS = (
 """The spread columns, each as before / after: dotted key, header."""
 
 
-def _field(row: dict[str, Any], dotted: str) -> Any:
-    value: Any = row
-    for part in dotted.split("."):
-        if not isinstance(value, dict) or part not in value:
-            raise KeyError(dotted)
-        value = value[part]
-    return value
-
-
 def load_report(path: str | Path) -> dict[str, Any]:
     """One evaluation: ``path`` is its ``report.json`` or the folder holding it (``manyquad eval --out``).
     Raises :class:`ManyquadError` naming the file and, for a row that lacks a field, the robot and the field."""
@@ -72,7 +64,7 @@ def load_report(path: str | Path) -> dict[str, Any]:
         name = row.get("robot", f"row {i}") if isinstance(row, dict) else f"row {i}"
         for dotted in REQUIRED_FIELDS:
             try:
-                value = _field(row, dotted)
+                value = row_field(row, dotted)
             except KeyError:
                 raise ManyquadError(
                     f"{file}: robot {name} has no field '{dotted}' (written by an older `manyquad eval`? run it again)"
@@ -111,8 +103,8 @@ def setting_differences(before: dict[str, Any], after: dict[str, Any]) -> list[s
     return differences
 
 
-def _pair(before: Any, after: Any, fmt: str) -> str:
-    return " / ".join("n/a" if v is None else fmt.format(v) for v in (before, after))
+def _pair(before: dict[str, Any], after: dict[str, Any], key: str, fmt: str) -> str:
+    return " / ".join(table_cell(row, key, fmt) for row in (before, after))
 
 
 def comparison_markdown(pairs: Sequence[tuple[dict[str, Any], dict[str, Any]]]) -> str:
@@ -122,9 +114,8 @@ def comparison_markdown(pairs: Sequence[tuple[dict[str, Any], dict[str, Any]]]) 
     head += [f"{label} goal after" for _, label in goals]
     lines = ["| " + " | ".join(head) + " |", "|---|" + "---:|" * (2 + len(SPREADS)) + "---|" * len(goals)]
     for b, a in pairs:
-        cells = [a["robot"], _pair(b["forward_velocity"], a["forward_velocity"], "{:.2f}")]
-        cells.append(_pair(b["falls"], a["falls"], "{:g}"))
-        cells += [_pair(_field(b, key), _field(a, key), "{:.2f}") for key, _ in SPREADS]
+        cells = [a["robot"], _pair(b, a, "forward_velocity", "{:.2f}"), _pair(b, a, "falls", "{:g}")]
+        cells += [_pair(b, a, key, "{:.2f}") for key, _ in SPREADS]
         cells += [a[key] for key, _ in goals]
         lines.append("| " + " | ".join(cells) + " |")
     return "\n".join(lines)

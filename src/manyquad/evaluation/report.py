@@ -38,15 +38,19 @@ and how much it differs between them, and issue 14's goal in its three readings
 (:mod:`manyquad.evaluation.smooth_goal`)."""
 
 
-def _get(row: dict[str, Any], dotted: str) -> Any:
+def row_field(row: dict[str, Any], dotted: str) -> Any:
+    """A robot row's field by dotted key (``"cpg_frequency_hz.std"``); KeyError when a part of it is missing."""
     value: Any = row
     for part in dotted.split("."):
+        if not isinstance(value, dict) or part not in value:
+            raise KeyError(dotted)
         value = value[part]
     return value
 
 
-def _cell(row: dict[str, Any], key: str, fmt: str) -> str:
-    value = _get(row, key)
+def table_cell(row: dict[str, Any], key: str, fmt: str) -> str:
+    """One table cell: the field formatted, ``n/a`` where it is null."""
+    value = row_field(row, key)
     return "n/a" if value is None else fmt.format(value)
 
 
@@ -54,13 +58,13 @@ def markdown_table(rows: Sequence[dict[str, Any]], columns=TABLE_COLUMNS) -> str
     """The rows as one Markdown table, a line per robot."""
     head = "| robot | " + " | ".join(h for _, h, _ in columns) + " |"
     rule = "|---|" + "---:|" * len(columns)
-    body = ["| " + row["robot"] + " | " + " | ".join(_cell(row, k, f) for k, _, f in columns) + " |" for row in rows]
+    body = ["| " + " | ".join([row["robot"], *(table_cell(row, k, f) for k, _, f in columns)]) + " |" for row in rows]
     return "\n".join([head, rule, *body])
 
 
 def text_table(rows: Sequence[dict[str, Any]], columns=TABLE_COLUMNS, first: str = "robot") -> str:
     """The rows as a fixed-width text table (for the terminal)."""
-    cells = [[str(row[first])] + [_cell(row, k, f) for k, _, f in columns] for row in rows]
+    cells = [[str(row[first])] + [table_cell(row, k, f) for k, _, f in columns] for row in rows]
     headers = [first] + [h for _, h, _ in columns]
     widths = [max(len(x) for x in col) for col in zip(headers, *cells, strict=True)]
 
