@@ -95,7 +95,9 @@ def test_summary_definitions():
     assert math.isclose(b["heading_change_deg"], np.degrees(0.4)) and a["heading_change_deg"] == 0.0
     assert a["action"]["saturated_per_action"] == [1.0] + [0.0] * 7 and a["action"]["saturated"] == 1 / 8
     assert a["action"]["at_bound"] == 1 / 8 and math.isclose(a["action"]["step_change"], 2.0 / 8)
-    assert b["action"]["saturated"] is None and b["action"]["step_change"] == 0.0
+    assert a["action"]["raw_abs_median_per_action"] == [3.0] + [0.0] * 7
+    assert b["action"]["saturated"] is None and b["action"]["raw_abs_median_per_action"] is None
+    assert b["action"]["step_change"] == 0.0
     late = robot_summary(rec, "a", mass=10.0, warmup_s=0.5)  # energy counted from the warm-up's end
     assert math.isclose(late["seconds"], 0.5) and math.isclose(late["energy_j"], 20.0 - rec.data["energy"][49, 0])
 

@@ -28,6 +28,8 @@ Definitions (over the recorded steps after ``warmup_s``, and over the robot's en
 - ``duty_factor``: fraction of the time each foot is in contact, per leg and its mean over the legs;
 - ``action``: how the policy drives the CPG. ``saturated``: fraction of the policy's outputs beyond the applied
   range [-1, 1] (None where the outputs were not recorded), per action (mu FL..HR, f FL..HR) and overall;
+  ``raw_abs_median_per_action``: the median |output| per action (how far past the clip a saturated output sits:
+  just past 1 yields to a small cost on the excess, far past it is a pinned command);
   ``at_bound``: fraction of applied actions within 0.01 of -1 or 1 (the command pinned at its limit);
   ``step_change``: mean |a_t - a_{t-1}| of the applied action per control step (0 for a constant command,
   up to 2 for one that jumps between its limits every step).
@@ -146,11 +148,15 @@ def robot_summary(
 
 def _action_stats(applied: np.ndarray, raw: np.ndarray) -> dict[str, Any]:
     """``applied``/``raw``: (steps, envs, 8). See the module docstring (``action``)."""
-    saturated = None if np.isnan(raw).all() else (np.abs(raw) > 1.0).reshape(-1, raw.shape[-1]).mean(axis=0)
+    recorded = not np.isnan(raw).all()
+    flat_abs = np.abs(raw).reshape(-1, raw.shape[-1])
+    saturated = (flat_abs > 1.0).mean(axis=0) if recorded else None
+    raw_median = np.median(flat_abs, axis=0) if recorded else None
     change = np.abs(np.diff(applied, axis=0)).mean() if len(applied) > 1 else 0.0
     return {
         "saturated": None if saturated is None else float(saturated.mean()),
         "saturated_per_action": None if saturated is None else [float(x) for x in saturated],
+        "raw_abs_median_per_action": None if raw_median is None else [float(x) for x in raw_median],
         "at_bound": float(np.mean(np.abs(applied) > 0.99)),
         "step_change": float(change),
     }
