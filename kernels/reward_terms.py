@@ -32,6 +32,7 @@ REWARD_TERMS = (
     "lin_vel_progress",
     "yaw_rate_progress",
     "frequency_spread",
+    "overspeed",
 )
 """The terms' names, in the order of the ``reward_terms`` columns (the paper's first). Each has a weight
 ``RewardConfig.<name>_weight`` and a kernel (``manyquad.envs.rewards``); ``action_bound``, ``action_rate`` and
@@ -46,6 +47,12 @@ REWARD_TERMS = (
 def forward_progress(progress_x: float, forward_max: float) -> float:
     """``min(dx, forward_max)``: the base's world-x progress over the step [m], capped at ``v_max dt`` [m]."""
     return wp.min(progress_x, forward_max)
+
+
+@wp.func
+def overspeed_progress(progress_x: float, forward_max: float) -> float:
+    """``max(dx - forward_max, 0)``: the step's world-x progress beyond ``v_max dt`` [m]."""
+    return wp.max(progress_x - forward_max, 0.0)
 
 
 @wp.func
@@ -96,6 +103,22 @@ def forward_term(
     """``forward``: ``weight * min(dx, forward_max)`` (the paper's; ``forward_max = v_max dt`` [m])."""
     w = wp.tid()
     reward_terms_out[w, column] = weight * forward_progress(motion_in[w, M_PROGRESS_X], forward_max)
+
+
+@wp.kernel
+def overspeed_term(
+    weight: float,
+    column: int,
+    forward_max: float,
+    # Data in:
+    motion_in: wp.array2d[float],
+    # Data out:
+    reward_terms_out: wp.array2d[float],
+):
+    """``overspeed``: ``-weight * max(dx - forward_max, 0)``, the progress beyond ``v_max dt`` as a penalty (with
+    ``forward``'s weight the reward falls as fast above v_max as it rose below it)."""
+    w = wp.tid()
+    reward_terms_out[w, column] = weight * -overspeed_progress(motion_in[w, M_PROGRESS_X], forward_max)
 
 
 @wp.kernel

@@ -89,9 +89,11 @@ def test_unclipped_reward_total_matches_numpy():
 
 def test_action_terms_match_numpy():
     """The action terms (not the paper's): outputs beyond [-1, 1], the change of the applied action and the spread of
-    the legs' frequency actions."""
-    reward = RewardConfig(action_bound_weight=0.02, action_rate_weight=0.005, frequency_spread_weight=0.03)
-    env = ManyQuadrupedEnv(EnvConfig(robots={"a1": 2, "hyq": 1}, seed=5, reward=reward))
+    the legs' frequency actions; and the penalty on progress beyond v_max (at a v_max that random actions pass)."""
+    reward = RewardConfig(
+        action_bound_weight=0.02, action_rate_weight=0.005, frequency_spread_weight=0.03, overspeed_weight=8.0
+    )
+    env = ManyQuadrupedEnv(EnvConfig(robots={"a1": 2, "hyq": 1}, seed=5, reward=reward, v_max=0.02))
     _check_rewards_against_numpy(env, action_scale=3.0)
 
 
@@ -117,7 +119,9 @@ def _check_rewards_against_numpy(env, action_scale: float = 1.0):
     frequency = np.clip(raw, -1.0, 1.0)[:, 4:8]
     spread = -env.cfg.reward.frequency_spread_weight * np.sum((frequency - frequency.mean(1, keepdims=True)) ** 2, 1)
     spread_column = REWARD_TERMS.index("frequency_spread")
+    overspeed_column = REWARD_TERMS.index("overspeed")
     cfg = env.cfg
+    overspeeding = 0
     terms = env._reward_terms_t.numpy()
     for rt, (q0, qd0, rpy0) in zip(env._runtimes, before, strict=True):
         g = rt.group
@@ -130,6 +134,8 @@ def _check_rewards_against_numpy(env, action_scale: float = 1.0):
             if dones[row]:
                 continue  # a reset world's state is its new episode's
             forward = cfg.reward.forward_weight * min(q1[w, 0] - q0[w, 0], cfg.v_max * cfg.control_dt)
+            overspeed = -cfg.reward.overspeed_weight * max(q1[w, 0] - q0[w, 0] - cfg.v_max * cfg.control_dt, 0.0)
+            overspeeding += overspeed < 0.0
             d = _rpy(q1[w, 3:7] / np.linalg.norm(q1[w, 3:7])) - rpy0[w]
             d[2] = math.atan2(math.sin(d[2]), math.cos(d[2]))
             orientation = -cfg.reward.orientation_weight * np.linalg.norm(d)
@@ -138,12 +144,14 @@ def _check_rewards_against_numpy(env, action_scale: float = 1.0):
             expected = [forward, orientation, energy, bound[row], rate[row]]
             np.testing.assert_allclose(terms[row, :5], expected, rtol=1e-4, atol=1e-6)
             assert terms[row, spread_column] == pytest.approx(spread[row], rel=1e-4, abs=1e-6)
-            others = [c for c in range(5, len(REWARD_TERMS)) if c != spread_column]
+            assert terms[row, overspeed_column] == pytest.approx(overspeed, rel=1e-4, abs=1e-6)
+            others = [c for c in range(5, len(REWARD_TERMS)) if c not in (spread_column, overspeed_column)]
             assert (terms[row, others] == 0.0).all()  # the commanded policy's terms are off
-            total = forward + orientation + energy + bound[row] + rate[row] + spread[row]
+            total = forward + orientation + energy + bound[row] + rate[row] + spread[row] + overspeed
             if cfg.reward.only_positive_total:
                 total = max(total, 0.0)
             assert rew[row].item() == pytest.approx(total, rel=1e-4, abs=1e-6)
+    assert overspeeding > 0 or cfg.reward.overspeed_weight == 0.0  # the term was exercised where it is on
 
 
 def test_reset_touches_only_done_envs(env):

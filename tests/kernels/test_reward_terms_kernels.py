@@ -40,6 +40,8 @@ def _reference(name: str, m: np.ndarray, command: np.ndarray, rpy0: np.ndarray, 
     rpy = _col(m, "rpy", 3)
     if name == "forward":
         return np.minimum(_col(m, "progress_x"), params["forward_max"])
+    if name == "overspeed":
+        return -np.maximum(_col(m, "progress_x") - params["forward_max"], 0.0)
     if name == "orientation":
         d = rpy - rpy0
         d[:, 2] = _wrap(d[:, 2])
@@ -73,6 +75,7 @@ def _reference(name: str, m: np.ndarray, command: np.ndarray, rpy0: np.ndarray, 
     "name",
     [
         "forward",
+        "overspeed",
         "orientation",
         "energy",
         "lin_vel_tracking",
@@ -95,6 +98,7 @@ def test_reward_term_matches_numpy(device, rng, name):
     weight, column = float(g.uniform(0.01, 10.0)), rt.REWARD_TERMS.index(name)
     inputs = {
         "forward": [params["forward_max"], _f32(m, device)],
+        "overspeed": [params["forward_max"], _f32(m, device)],
         "orientation": [_f32(m, device), wp.array(rpy0.astype(np.float32), dtype=wp.vec3, device=device)],
         "lin_vel_tracking": [params["sigma"], _f32(m, device), _f32(command, device)],
         "yaw_rate_tracking": [params["sigma"], _f32(m, device), _f32(command, device)],
@@ -118,6 +122,9 @@ def test_reward_term_matches_numpy(device, rng, name):
         assert (got[:, column] <= cap * (1 + 1e-5) + 1e-9).all(), rng.msg
         np.testing.assert_allclose(got[:4, column], cap[:4], rtol=1e-5, err_msg=rng.msg)  # on the command: the cap
         assert (got[:, column] < 0.0).any() and (got[:, column] > 0.0).any(), rng.msg
+    if name == "overspeed":  # zero at or below the cap, a penalty above it: both occur
+        below = _col(m, "progress_x") <= params["forward_max"]
+        assert (got[below, column] == 0.0).all() and (got[~below, column] < 0.0).all() and (~below).any(), rng.msg
     if name.endswith("tracking"):
         np.testing.assert_allclose(got[:4, column], weight, rtol=1e-6, err_msg=rng.msg)  # on the command: the weight
         # In [0, weight]: exp(-e^2 / sigma) of a large error underflows to 0 in float32 (sigma 0.05, e 3: exp(-180)).

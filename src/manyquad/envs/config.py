@@ -71,6 +71,11 @@ class RewardConfig:
     """Weight of the penalty ``sum_legs (a_f,leg - mean_legs a_f)^2`` on how much the legs' applied frequency
     actions differ (not in the paper; issue 14): with the phases coupled the legs step at one rate whatever their
     commands, and without a cost a policy holds them apart (Dog3: front legs 3.2 Hz, hind legs 5 Hz)."""
+    overspeed_weight: float = 0.0
+    """Weight of the penalty ``max(dx - v_max dt, 0)`` on the forward progress beyond v_max per control step [1/m]
+    (issue 14; 0 = our reading of the paper, whose forward term only stops paying at v_max). The paper's text says
+    its reward penalizes velocities above 1.5 m/s; with ``min(dx, v_max dt)`` alone nothing does, and the trained
+    policies walk at about 2 m/s with every frequency at the top of its range."""
 
     lin_vel_sigma: float = 0.25
     """Width of the linear tracking term [m^2/s^2]: it pays 1/e at a squared error of this (legged_gym's 0.25)."""

@@ -65,6 +65,7 @@ TERMS: dict[str, RewardTerm] = {
     "lin_vel_progress": RewardTerm(rt.lin_vel_progress_term, lambda x: [x.cfg.control_dt, x.motion, x.command]),
     "yaw_rate_progress": RewardTerm(rt.yaw_rate_progress_term, lambda x: [x.cfg.control_dt, x.motion, x.command]),
     "frequency_spread": RewardTerm(at.frequency_spread_term, lambda x: [x.action]),
+    "overspeed": RewardTerm(rt.overspeed_term, lambda x: [x.cfg.v_max * x.cfg.control_dt, x.motion]),
 }
 """Every reward term by name (keys: exactly ``REWARD_TERMS``)."""
 
