@@ -8,7 +8,8 @@ with the low-pass filter on the CPG frequency command, which its config carries 
 ``smooth_amplitude_cpu.pt`` (issue 14) adds the filter on the amplitude command. ``omni_cpu.pt`` (issue 15) takes
 velocity commands, steers each leg's stride and runs its oscillators at 1 Hz or more (``[env.cpg] frequency_min_hz``).
 ``smooth_coupled_cpu.pt`` (issue 14) is ``smooth_amplitude_cpu``'s env with the phases coupled towards a trot;
-``smooth_coupled_gains_cpu.pt`` adds Laikago's PD gains doubled (``[env] pd_gain_scale``).
+``smooth_coupled_gains_cpu.pt`` adds Laikago's PD gains doubled (``[env] pd_gain_scale``);
+``smooth_coupled_spread_half_cpu.pt`` Aliengo's too and a cost on the spread of the legs' frequency commands.
 The GPU-trained ``heldout_h200.pt`` (13 robots), ``hardware_h200.pt`` (A1 and Go1 at v_max 1 m/s, issue 17) and
 ``omni_h200.pt`` (issue 15) see the paper's observation (the omni one with its commands), like ``fast_h200.pt``.
 """
@@ -38,6 +39,7 @@ HARDWARE16_POLICY = POLICIES / "hardware16_h100.pt"
 HELDOUT_HEADING_POLICY = POLICIES / "heldout_heading_h100.pt"
 SMOOTH_COUPLED_POLICY = POLICIES / "smooth_coupled_cpu.pt"
 SMOOTH_GAINS_POLICY = POLICIES / "smooth_coupled_gains_cpu.pt"
+SMOOTH_SPREAD_POLICY = POLICIES / "smooth_coupled_spread_half_cpu.pt"
 HELD_OUT = ("b1", "dog3", "hyq")
 """The paper's held-out robots (its Section V-B)."""
 OBSERVATION_SIZE = {
@@ -57,6 +59,7 @@ OBSERVATION_SIZE = {
     HELDOUT_HEADING_POLICY: 55,
     SMOOTH_COUPLED_POLICY: 55,
     SMOOTH_GAINS_POLICY: 55,
+    SMOOTH_SPREAD_POLICY: 55,
 }
 TRAINED_ON = {HELDOUT_POLICY: 13, HELDOUT_GPU_POLICY: 13, HARDWARE_POLICY: 2, HELDOUT_HEADING_POLICY: 13}
 """How many robots a policy was trained on, where not all 16."""
@@ -165,6 +168,18 @@ def test_the_gains_policy_walks_laikago_smooth_at_the_gains_it_was_trained_with(
     (row,) = result.rows
     assert row["falls"] == 0 and row["forward_velocity"] > 1.5, row
     assert row["cpg_frequency_hz"]["std"] < 0.5 and row["cpg_amplitude"]["std"] < 0.5, row
+
+
+def test_the_spread_policy_steps_dog3_at_one_frequency():
+    # docs/results.md, "The spread policy" (issue 14): under smooth_coupled_gains_cpu.pt Dog3 holds its front legs
+    # at about 3.2 Hz and its hind legs at 5 (pooled f std 0.92 Hz over 8 envs); the spread cost makes it one command.
+    state = torch.load(SMOOTH_SPREAD_POLICY, map_location="cpu", weights_only=False)
+    env = state["infos"]["train_config"]["env"]
+    assert env["reward"]["frequency_spread_weight"] == 0.01 and env["pd_gain_scale"]["aliengo"] == 2.0
+    result, _ = evaluate_checkpoint(SMOOTH_SPREAD_POLICY, ["dog3"], seconds=5.0, warmup_s=2.0, envs_per_robot=1)
+    (row,) = result.rows
+    assert row["falls"] == 0 and row["forward_velocity"] > 1.5, row
+    assert row["cpg_frequency_hz"]["std"] < 0.3 and row["cpg_amplitude"]["std"] < 0.5, row
 
 
 def _held_commands(policy, cases) -> list[dict]:
