@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import textwrap
 from collections.abc import Sequence
 from pathlib import Path
 from typing import Any
@@ -60,9 +61,8 @@ def open_loop_figure(rows: Sequence[dict[str, Any]], path: str | Path, title: st
     limit = max(0.1, max(abs(row["forward_velocity"]) for row in rows))
     cols = min(4, len(robots))
     nrows = -(-len(robots) // cols)
-    fig, axes = plt.subplots(
-        nrows, cols, figsize=(3.0 * cols + 1.0, 2.6 * nrows + 0.6), squeeze=False, layout="constrained"
-    )
+    width = 3.0 * cols + 1.0
+    fig, axes = plt.subplots(nrows, cols, figsize=(width, 2.6 * nrows + 0.6), squeeze=False, layout="constrained")
     image = None
     for k, (ax, robot) in enumerate(zip(axes.flat, robots, strict=False)):
         grid = np.full((len(mus), len(freqs)), np.nan)
@@ -86,8 +86,8 @@ def open_loop_figure(rows: Sequence[dict[str, Any]], path: str | Path, title: st
     for ax in list(axes.flat)[len(robots) :]:
         ax.axis("off")
     fig.colorbar(image, ax=axes, shrink=0.6, label="forward velocity [m/s] (numbers: falls)")
-    if title:
-        fig.suptitle(title, fontsize=10)
+    if title:  # wrapped to the figure's width (about 12 characters an inch at 10 pt): one robot's panel is narrow
+        fig.suptitle(textwrap.fill(title, width=int(12 * width)), fontsize=10)
     path = Path(path)
     fig.savefig(path, dpi=110)
     plt.close(fig)
