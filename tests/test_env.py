@@ -133,8 +133,9 @@ def _check_rewards_against_numpy(env, action_scale: float = 1.0):
             row = rt.rows.start + w
             if dones[row]:
                 continue  # a reset world's state is its new episode's
-            forward = cfg.reward.forward_weight * min(q1[w, 0] - q0[w, 0], cfg.v_max * cfg.control_dt)
-            overspeed = -cfg.reward.overspeed_weight * max(q1[w, 0] - q0[w, 0] - cfg.v_max * cfg.control_dt, 0.0)
+            progress, cap = q1[w, 0] - q0[w, 0], cfg.v_max * cfg.control_dt
+            forward = cfg.reward.forward_weight * min(progress, cap)
+            overspeed = -cfg.reward.overspeed_weight * max(progress - cap, 0.0)
             overspeeding += overspeed < 0.0
             d = _rpy(q1[w, 3:7] / np.linalg.norm(q1[w, 3:7])) - rpy0[w]
             d[2] = math.atan2(math.sin(d[2]), math.cos(d[2]))
