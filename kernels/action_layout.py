@@ -9,7 +9,7 @@ paper's entries keep their offsets in both layouts and its kernels read them thr
 block       first  rest  meaning (raw entry clipped to [-1, 1])
 ==========  =====  ====  ==============================================================================
 amplitude   0      -1    amplitude command mu in [MU_MIN, MU_MAX] (``cpg.action_to_cpg_command``)
-frequency   4      -1    oscillator frequency f in [F_MIN_HZ, F_MAX_HZ] (``cpg.action_to_cpg_command``)
+frequency   4      -1    frequency f in [f_min, f_max] Hz (``cpg.action_to_cpg_command``)
 stride_x    8       0    stride direction, forward component (``pattern.action_to_stride_direction``)
 stride_y    12      0    stride direction, lateral component (+ left)
 ==========  =====  ====  ==============================================================================

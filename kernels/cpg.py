@@ -6,9 +6,10 @@ One oscillator per leg, no coupling (DESIGN.md, "Rhythm generator"):
 
 The policy's amplitude and frequency entries per world (``kernels/action_layout.py``: the paper's 8 actions
 ``[mu_FL, mu_FR, mu_HL, mu_HR, f_FL, f_FR, f_HL, f_HR]``, which later layouts extend) are clipped to [-1, 1] and
-mapped linearly to ``mu in [MU_MIN, MU_MAX]`` and ``f in [f_min, F_MAX_HZ]``, ``omega = 2 pi f`` (``f_min`` =
+mapped linearly to ``mu in [MU_MIN, MU_MAX]`` and ``f in [f_min, f_max]``, ``omega = 2 pi f`` (``f_min`` =
 ``F_MIN_HZ`` = 0 in the paper; ``CpgConfig.frequency_min_hz`` raises it, and ``stand_on_zero_command`` lowers it
-back to 0 under a zero velocity command). Arrays are
+back to 0 under a zero velocity command; ``f_max`` = ``F_MAX_HZ`` = 5 Hz in the paper, per robot
+``EnvConfig.frequency_max_hz``). Arrays are
 world-major, legs ordered FL, FR, HL, HR.
 
 Optionally (issue 14, not in the paper) the frequency and the amplitude command each pass a first-order low-pass
@@ -34,7 +35,8 @@ MU_MAX = wp.constant(4.0)
 F_MIN_HZ = wp.constant(0.0)
 """Lower bound of the oscillator frequency command [Hz] (the paper's; a config may raise it, ``f_min_hz``)."""
 F_MAX_HZ = wp.constant(5.0)
-"""Upper bound of the oscillator frequency command [Hz]."""
+"""Upper bound of the oscillator frequency command [Hz] (the paper's, for every robot; ``EnvConfig.frequency_max_hz``
+may set another per robot)."""
 CONVERGENCE_A = wp.constant(150.0)
 """Convergence factor a of the amplitude equation [1/s]."""
 TWO_PI = wp.constant(6.283185307179586)
@@ -85,6 +87,7 @@ def action_to_cpg_command(
     # Data in:
     action_in: wp.array2d[float],
     velocity_command_in: wp.array2d[float],
+    f_max_hz_in: wp.array[float],
     # In:
     f_min_hz: float,
     stand_on_zero_command: int,
@@ -95,7 +98,8 @@ def action_to_cpg_command(
     """Map the raw policy action to the oscillators' commands. Launch with ``dim = world_count``.
 
     ``mu = MU_MIN + (clip(a_leg, -1, 1) + 1) / 2 (MU_MAX - MU_MIN)`` [-],
-    ``omega = 2 pi (f_lo + (clip(a_4+leg, -1, 1) + 1) / 2 (F_MAX_HZ - f_lo))`` [rad/s], with ``f_lo = f_min_hz``,
+    ``omega = 2 pi (f_lo + (clip(a_4+leg, -1, 1) + 1) / 2 (f_hi - f_lo))`` [rad/s], with ``f_hi`` the world's
+    ceiling (``F_MAX_HZ`` in the paper), ``f_lo = f_min_hz``,
     or ``F_MIN_HZ`` where ``stand_on_zero_command`` is set and the world's velocity command is exactly zero.
 
     Args:
@@ -103,6 +107,8 @@ def action_to_cpg_command(
             (the blocks at ``AMPLITUDE_OFFSET`` and ``FREQUENCY_OFFSET``; other blocks are not read here).
         velocity_command_in: each world's velocity command (v_x, v_y, yaw rate), shape (world_count, 3); read only
             with ``stand_on_zero_command``.
+        f_max_hz_in: each world's highest frequency command [Hz], shape (world_count,), above ``f_min_hz`` (the
+            paper's: ``F_MAX_HZ`` everywhere; ``EnvConfig.frequency_max_hz``).
         f_min_hz: the lowest frequency command [Hz], in [F_MIN_HZ, F_MAX_HZ) (the paper's: F_MIN_HZ = 0;
             ``CpgConfig.frequency_min_hz``).
         stand_on_zero_command: 1: lift the floor to F_MIN_HZ under a zero command, so that the legs can stop
@@ -112,13 +118,14 @@ def action_to_cpg_command(
     """
     worldid = wp.tid()
     f_lo = f_min_hz
+    f_hi = f_max_hz_in[worldid]
     if stand_on_zero_command != 0:
         v = velocity_command_in
         if v[worldid, 0] == 0.0 and v[worldid, 1] == 0.0 and v[worldid, 2] == 0.0:
             f_lo = F_MIN_HZ
     for legid in range(LEG_COUNT):
         mu_out[worldid, legid] = map_unit_interval(action_in[worldid, AMPLITUDE_OFFSET + legid], MU_MIN, MU_MAX)
-        f_hz = map_unit_interval(action_in[worldid, FREQUENCY_OFFSET + legid], f_lo, F_MAX_HZ)
+        f_hz = map_unit_interval(action_in[worldid, FREQUENCY_OFFSET + legid], f_lo, f_hi)
         omega_out[worldid, legid] = TWO_PI * f_hz
 
 

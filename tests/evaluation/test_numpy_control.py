@@ -104,14 +104,16 @@ def test_oscillator_and_action_mapping_match(controllers):
         command = rng.uniform(-1.0, 1.0, (n, 3)).astype(np.float32)
         command[rng.random(n) < 0.5] = 0.0  # ... lifted under a zero command (``stand_on_zero_command``)
         stand = bool(rng.random() < 0.5)
+        f_max = rng.uniform(f_min + 0.1, 20.0, n).astype(np.float32)  # per-world ceilings (``frequency_max_hz``)
         mu, omega = wp.zeros((n, 4), dtype=float, device=dev), wp.zeros((n, 4), dtype=float, device=dev)
-        inputs = [wp.array(action, device=dev), wp.array(command, device=dev), f_min, int(stand)]
+        inputs = [wp.array(action, device=dev), wp.array(command, device=dev), wp.array(f_max, device=dev), f_min]
+        inputs.append(int(stand))
         wp.launch(cpg.action_to_cpg_command, dim=n, inputs=inputs, outputs=[mu, omega])
         out = [wp.zeros((n, 4), dtype=float, device=dev) for _ in range(3)]
         ins = [wp.array(x, device=dev) for x in (r, dr, theta)]
         wp.launch(cpg.oscillator_step, dim=(n, 4), inputs=[mu, omega, *ins, 0.001], outputs=out)
         for w in range(n):
-            mu_np, omega_np = nc.action_to_cpg_command(action[w], f_min, command[w], stand)
+            mu_np, omega_np = nc.action_to_cpg_command(action[w], f_min, command[w], stand, float(f_max[w]))
             np.testing.assert_allclose(mu_np, mu.numpy()[w], atol=TOL, rtol=0)
             np.testing.assert_allclose(omega_np, omega.numpy()[w], atol=TOL * 10, rtol=0)
             for got, want in zip(nc.oscillator_step(mu_np, omega_np, r[w], dr[w], theta[w], 0.001), out, strict=True):

@@ -63,11 +63,17 @@ def test_constants_are_the_design_values():
     assert cpg.ACTION_DIM == 8
 
 
-@pytest.mark.parametrize("f_min_hz, stand", [(0.0, False), ("random", False), ("random", True)])
-def test_action_mapping_clips_and_maps_linearly(device, rng, f_min_hz, stand):
-    """The paper's range (f_min = 0), a random frequency floor in (0, 5) Hz (``CpgConfig.frequency_min_hz``), and
-    the floor lifted where the velocity command is exactly zero (``stand_on_zero_command``)."""
+@pytest.mark.parametrize(
+    "f_min_hz, stand, ceilings",
+    [(0.0, False, False), ("random", False, False), ("random", True, False), (0.0, False, True)],
+)
+def test_action_mapping_clips_and_maps_linearly(device, rng, f_min_hz, stand, ceilings):
+    """The paper's range (f_min = 0), a random frequency floor in (0, 5) Hz (``CpgConfig.frequency_min_hz``), the
+    floor lifted where the velocity command is exactly zero (``stand_on_zero_command``), and random per-world
+    ceilings in (f_min, 20] Hz (``EnvConfig.frequency_max_hz``; else the paper's 5 Hz everywhere)."""
     f_min = float(rng.gen.uniform(0.1, 4.9)) if f_min_hz == "random" else f_min_hz
+    f_max = rng.gen.uniform(f_min + 0.1, 20.0, W) if ceilings else np.full(W, 5.0)
+    f_max = f_max.astype(np.float32).astype(np.float64)
     action = rng.gen.uniform(-3.0, 3.0, size=(W, 8))
     action[0] = [-1.0, 1.0, -1.0, 1.0, 1.0, -1.0, 0.0, -5.0]  # the end points and beyond
     action[1] = [0.0, -1e-7, 1e-7, 10.0, -10.0, 0.5, -0.5, 1.0]
@@ -80,7 +86,7 @@ def test_action_mapping_clips_and_maps_linearly(device, rng, f_min_hz, stand):
     wp.launch(
         cpg.action_to_cpg_command,
         dim=W,
-        inputs=[_arr(action, device), _arr(command, device), f_min, int(stand)],
+        inputs=[_arr(action, device), _arr(command, device), _arr(f_max, device), f_min, int(stand)],
         outputs=[mu, omega],
         device=device,
     )
@@ -88,13 +94,14 @@ def test_action_mapping_clips_and_maps_linearly(device, rng, f_min_hz, stand):
     u = np.clip(action.astype(np.float32).astype(np.float64), -1.0, 1.0)
     f_lo = np.where(zero & stand, 0.0, f_min)[:, None]
     mu_ref = 0.5 + (u[:, :4] + 1.0) / 2.0 * (4.0 - 0.5)
-    omega_ref = 2.0 * np.pi * (f_lo + (u[:, 4:] + 1.0) / 2.0 * (5.0 - f_lo))
+    omega_ref = 2.0 * np.pi * (f_lo + (u[:, 4:] + 1.0) / 2.0 * (f_max[:, None] - f_lo))
     np.testing.assert_allclose(mu.numpy(), mu_ref, rtol=1e-6, atol=1e-6, err_msg=rng.msg)
     np.testing.assert_allclose(omega.numpy(), omega_ref, rtol=1e-6, atol=1e-5, err_msg=rng.msg)
     assert mu.numpy().min() >= 0.5 and mu.numpy().max() <= 4.0, rng.msg
     omega_np = omega.numpy()
     assert (omega_np.min(axis=1) >= 2.0 * np.pi * f_lo[:, 0] * (1.0 - 1e-6)).all(), rng.msg
-    assert omega_np.max() <= 2.0 * np.pi * 5.0 * (1.0 + 1e-6), rng.msg
+    assert (omega_np.max(axis=1) <= 2.0 * np.pi * f_max * (1.0 + 1e-6)).all(), rng.msg
+    assert omega_np[0, 0] == pytest.approx(2.0 * np.pi * f_max[0], rel=1e-6), rng.msg  # a = 1: the world's ceiling
     stopped = omega_np[0, 1] == 0.0  # world 0: a zero command and a[5] = -1, the bottom of the range
     assert stopped == (stand or f_min == 0.0), rng.msg
 

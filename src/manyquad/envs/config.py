@@ -7,7 +7,7 @@ from dataclasses import dataclass, field, fields
 from pathlib import Path
 
 from manyquad.assets import robot_names as library_robot_names
-from manyquad.sim.cpg_config import CpgConfig  # (the env config's CPG filters and frequency floor)
+from manyquad.sim.cpg_config import CpgConfig, check_frequency_ceilings  # (the CPG filters, floor and ceilings)
 from manyquad.sim.terrain_config import TERRAIN_KINDS, TerrainConfig  # noqa: F401 (the env config's terrain)
 
 
@@ -229,6 +229,11 @@ class EnvConfig:
     paper's gains). For a robot whose joints are too soft for its weight to walk on a constant CPG command
     (Laikago, docs/results.md "No policy: which constant CPG commands walk each robot"). Each name must be a robot
     (a misspelt one is refused) but need not be in ``robots``, so that a config of all 16 can be played on a few."""
+    frequency_max_hz: dict[str, float] = field(default_factory=dict)
+    """Robot name -> the top of its frequency command's range [Hz] (beyond the paper, whose range is [0, 5] Hz for
+    every robot; a robot not named keeps 5). Trained policies sit at the top of the range, so for a robot whose best
+    constant CPG command lies elsewhere (Spot-Micro 6 Hz, B1 3 Hz; docs/results.md, "A frequency ceiling per robot").
+    The names are checked as ``pd_gain_scale``'s; the observation keeps the paper's scale (omega / 2 pi 5 Hz)."""
     use_graph: bool = True
     """Capture the whole control step as one graph (CUDA graph on GPU, Warp's replay on CPU)."""
     robot_dirs: list[str] = field(default_factory=list)
@@ -263,6 +268,12 @@ class EnvConfig:
                 raise ValueError(f"EnvConfig.pd_gain_scale: {err}") from None
             if isinstance(scale, bool) or not isinstance(scale, int | float) or not (0.0 < scale < math.inf):
                 raise ValueError(f"EnvConfig.pd_gain_scale[{name!r}] must be a finite positive number, got {scale!r}")
+        for name in self.frequency_max_hz:
+            try:
+                check_robot_ref(name, self.robot_dirs)
+            except ValueError as err:
+                raise ValueError(f"EnvConfig.frequency_max_hz: {err}") from None
+        check_frequency_ceilings(self.frequency_max_hz, self.cpg.frequency_min_hz, "EnvConfig.frequency_max_hz")
         if not (self.device == "cpu" or self.device.startswith("cuda")):
             raise ValueError(f"EnvConfig.device must be 'cpu' or 'cuda[:N]', got {self.device!r}")
         if not 0.0 < self.v_max <= 10.0:

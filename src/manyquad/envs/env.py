@@ -169,6 +169,7 @@ class ManyQuadrupedEnv(VecEnv):
                 cpg=cfg.cpg,
                 control_dt=cfg.control_dt,
                 velocity_command=self._command[rows],
+                frequency_max_hz=cfg.frequency_max_hz,
             )
             stepper = GroupStepper(
                 g,

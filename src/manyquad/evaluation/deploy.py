@@ -26,7 +26,7 @@ from typing import TYPE_CHECKING
 import numpy as np
 
 from manyquad.evaluation import numpy_control as nc
-from manyquad.sim.cpg_config import METADATA_PREFIX, CpgConfig
+from manyquad.sim.cpg_config import METADATA_PREFIX, CpgConfig, check_frequency_ceilings
 
 if TYPE_CHECKING:
     import onnxruntime
@@ -65,26 +65,43 @@ robot (``manyquad.pd_gain_scale.laikago`` = ``'2.0'``): the policy was trained w
 the factor (Kp x s, Kd x sqrt(s), ``manyquad.sim.groups.scale_pd_gains``), and its joint PD must use them too."""
 
 
+FREQUENCY_MAX_METADATA = "manyquad.frequency_max_hz."
+"""Prefix of the ONNX metadata keys under which ``manyquad export`` records ``[env] frequency_max_hz``, one key per
+robot (``manyquad.frequency_max_hz.spot_micro`` = ``'7.0'``): that robot's frequency action maps onto [f_min, this]
+instead of the paper's [f_min, 5 Hz]."""
+
+
+def per_robot_metadata(prefix: str, values: Mapping[str, float]) -> dict[str, str]:
+    """``{prefix + robot: repr(value)}``, one key per robot (empty for an empty mapping)."""
+    return {prefix + name: repr(float(value)) for name, value in sorted(values.items())}
+
+
+def per_robot_from_metadata(prefix: str, metadata: Mapping[str, str], source: str = "metadata") -> dict[str, float]:
+    """Inverse of :func:`per_robot_metadata`; other keys are ignored. A value that is not a finite positive number
+    raises ``ValueError`` naming the key and ``source``."""
+    values = {}
+    for key, text in metadata.items():
+        if not key.startswith(prefix):
+            continue
+        try:
+            value = float(text)
+        except ValueError:
+            value = math.nan
+        if not (math.isfinite(value) and value > 0.0):
+            raise ValueError(f"{source}: {key} must be a finite positive number, got {text!r}")
+        values[key.removeprefix(prefix)] = value
+    return values
+
+
 def pd_gain_scale_metadata(scale: Mapping[str, float]) -> dict[str, str]:
     """``{PD_GAIN_SCALE_METADATA + robot: repr(factor)}`` (empty for the file gains everywhere, the paper's)."""
-    return {PD_GAIN_SCALE_METADATA + name: repr(float(factor)) for name, factor in sorted(scale.items())}
+    return per_robot_metadata(PD_GAIN_SCALE_METADATA, scale)
 
 
 def pd_gain_scale_from_metadata(metadata: Mapping[str, str], source: str = "metadata") -> dict[str, float]:
     """Inverse of :func:`pd_gain_scale_metadata`; other keys are ignored. A factor that is not a finite positive
     number raises ``ValueError`` naming the key and ``source``."""
-    scale = {}
-    for key, text in metadata.items():
-        if not key.startswith(PD_GAIN_SCALE_METADATA):
-            continue
-        try:
-            factor = float(text)
-        except ValueError:
-            factor = math.nan
-        if not (math.isfinite(factor) and factor > 0.0):
-            raise ValueError(f"{source}: {key} must be a finite positive number, got {text!r}")
-        scale[key.removeprefix(PD_GAIN_SCALE_METADATA)] = factor
-    return scale
+    return per_robot_from_metadata(PD_GAIN_SCALE_METADATA, metadata, source)
 
 
 @dataclass(frozen=True)
@@ -151,6 +168,7 @@ class DeploymentController:
         dtype: type = np.float32,
         initial_phase: np.ndarray | None = None,
         cpg: CpgConfig | None = None,
+        frequency_max_hz: float | None = None,
     ):
         """``params``, ``geometry``: the robot's (``RobotAsset.params``/``.geometry``, read from its USD file).
 
@@ -160,6 +178,8 @@ class DeploymentController:
         policy was trained with, as ``manyquad export`` records them in the ONNX file (``CpgConfig.to_metadata``:
         :data:`FREQUENCY_TAU_METADATA` and the like; the paper's CPG for a file without them). A config overrides
         them.
+        ``frequency_max_hz``: the top of this robot's frequency command range [Hz]; None: the one recorded for
+        ``params.name`` (:data:`FREQUENCY_MAX_METADATA`, ``EnvConfig.frequency_max_hz``), else the paper's 5 Hz.
         """
         import onnxruntime
 
@@ -186,6 +206,12 @@ class DeploymentController:
         """Robot name -> the factor on its file's PD gains the policy was trained with (:data:`PD_GAIN_SCALE_METADATA`;
         empty: the file's gains). This controller gives joint targets only: the joint PD that tracks them must use
         Kp x factor and Kd x sqrt(factor) for a robot listed here."""
+        recorded_max = per_robot_from_metadata(FREQUENCY_MAX_METADATA, recorded, source=str(onnx_path))
+        if frequency_max_hz is None:
+            frequency_max_hz = recorded_max.get(params.name, nc.F_MAX_HZ)
+        check_frequency_ceilings({params.name: frequency_max_hz}, self.cpg.frequency_min_hz, f"{onnx_path}: f_max_hz")
+        self.f_max_hz = float(frequency_max_hz)
+        """The top of the frequency command's range [Hz] for this robot."""
         self.frequency_gain = nc.low_pass_gain(self.dt * self.decimation, self.frequency_tau_s)
         """The frequency filter's gain per policy step (1: no filter)."""
         self.amplitude_gain = nc.low_pass_gain(self.dt * self.decimation, self.amplitude_tau_s)
@@ -309,7 +335,7 @@ class DeploymentController:
             self.observation = self.observe(sensors)
             self.action = np.clip(self.policy(self.observation), -1.0, 1.0)  # as the env: the CPG's range
             mu_cmd, omega_cmd = nc.action_to_cpg_command(
-                self.action, self.cpg.frequency_min_hz, self.command, self.cpg.stand_on_zero_command
+                self.action, self.cpg.frequency_min_hz, self.command, self.cpg.stand_on_zero_command, self.f_max_hz
             )
             self.omega = self._filtered(self.omega, omega_cmd, self.frequency_gain)
             self.mu = self._filtered(self.mu, mu_cmd, self.amplitude_gain)

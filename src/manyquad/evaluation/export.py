@@ -11,7 +11,7 @@ observations; steering gives A = 16 (the stride directions after the paper's 8) 
 CPG filters, a frequency floor or the phase coupling (``[env.cpg] frequency_tau_s``, ``amplitude_tau_s``,
 ``frequency_min_hz`` > 0, ``stand_on_zero_command``, ``phase_coupling``, ``coupling_gait``) records them in the
 file's metadata (``CpgConfig.to_metadata``: ``deploy.FREQUENCY_TAU_METADATA`` and the like), which the
-deployment controller applies; one trained with ``[env] pd_gain_scale`` records it too
+deployment controller applies; one trained with ``[env] pd_gain_scale`` or ``frequency_max_hz`` records it too
 (``deploy.PD_GAIN_SCALE_METADATA``), which sim2sim's native loop applies to its joint PD.
 """
 
@@ -25,7 +25,7 @@ import torch
 from rsl_rl.models import MLPModel
 from tensordict import TensorDict
 
-from manyquad.evaluation.deploy import pd_gain_scale_metadata
+from manyquad.evaluation.deploy import FREQUENCY_MAX_METADATA, pd_gain_scale_metadata, per_robot_metadata
 from manyquad.training.policy_file import build_actor, load_policy_checkpoint
 
 OPSET = 18
@@ -72,7 +72,11 @@ def export_onnx(checkpoint: str | Path, out_path: str | Path) -> tuple[Path, int
     env = load_policy_checkpoint(checkpoint, "cpu")[1].env
     # the deployment controller must map and filter the CPG commands as the env did (issues 14, 15), and the joint
     # PD use the gains the policy was trained with
-    recorded = env.cpg.to_metadata() | pd_gain_scale_metadata(env.pd_gain_scale)
+    recorded = (
+        env.cpg.to_metadata()
+        | pd_gain_scale_metadata(env.pd_gain_scale)
+        | per_robot_metadata(FREQUENCY_MAX_METADATA, env.frequency_max_hz)
+    )
     if recorded:
         import onnx
 

@@ -41,6 +41,7 @@ import numpy as np
 
 from manyquad.errors import ManyquadError
 from manyquad.evaluation.deploy import DeploymentController, SensorReadings
+from manyquad.evaluation.numpy_control import F_MAX_HZ
 from manyquad.sim.cpg_config import CpgConfig
 
 if TYPE_CHECKING:
@@ -81,6 +82,9 @@ class LoopSettings:
     pd_gain_scale: Mapping[str, float] = field(default_factory=dict)
     """Robot name -> factor on its PD gains (``EnvConfig.pd_gain_scale``; :func:`manyquad.sim.groups.scale_pd_gains`
     applies it to the asset the loop is given)."""
+    frequency_max_hz: Mapping[str, float] | None = None
+    """Robot name -> the top of its frequency command range [Hz] (``EnvConfig.frequency_max_hz``; a robot not named:
+    the paper's 5 Hz); None: those the ONNX file records (``deploy.FREQUENCY_MAX_METADATA``)."""
 
     @property
     def substeps(self) -> int:
@@ -103,6 +107,7 @@ class LoopSettings:
             foot_contact_height=FOOT_CONTACT_HEIGHT,
             cpg=cfg.cpg,
             pd_gain_scale=dict(cfg.pd_gain_scale),
+            frequency_max_hz=dict(cfg.frequency_max_hz),
         )
 
 
@@ -203,6 +208,7 @@ class NativeLoop:
         self.robot, self.params, self.settings = robot, asset.params, settings
         self.model = m = robot.model
         self.data = mujoco.MjData(m)
+        ceilings = settings.frequency_max_hz
         self.controller = DeploymentController(
             asset.params,
             asset.geometry,
@@ -210,6 +216,7 @@ class NativeLoop:
             physics_dt=settings.physics_dt,
             decimation=settings.substeps,
             cpg=settings.cpg,
+            frequency_max_hz=None if ceilings is None else ceilings.get(asset.params.name, F_MAX_HZ),
         )
         if command is not None:
             self.controller.set_command(command)

@@ -88,17 +88,19 @@ def action_to_cpg_command(
     f_min_hz: float = F_MIN_HZ,
     velocity_command: np.ndarray | None = None,
     stand_on_zero_command: bool = False,
+    f_max_hz: float = F_MAX_HZ,
 ) -> tuple[np.ndarray, np.ndarray]:
     """Raw policy action (8,) or (16,) -> (mu (4,) [-], omega (4,) [rad/s]) from its first 8 entries, the frequency
-    mapped onto [f_min_hz, F_MAX_HZ], or onto [F_MIN_HZ, F_MAX_HZ] with ``stand_on_zero_command`` where
-    ``velocity_command`` (3,) is exactly zero (``cpg.action_to_cpg_command``)."""
+    mapped onto [f_min_hz, f_max_hz], or onto [F_MIN_HZ, f_max_hz] with ``stand_on_zero_command`` where
+    ``velocity_command`` (3,) is exactly zero (``cpg.action_to_cpg_command``; ``f_max_hz``: the robot's ceiling,
+    ``EnvConfig.frequency_max_hz``, the paper's F_MAX_HZ by default)."""
     if stand_on_zero_command:
         if velocity_command is None:
             raise ValueError("action_to_cpg_command: stand_on_zero_command needs the velocity command")
         if not np.any(velocity_command):
             f_min_hz = F_MIN_HZ
     mu = map_unit_interval(action[:LEG_COUNT], MU_MIN, MU_MAX)
-    f_hz = map_unit_interval(action[LEG_COUNT:ACTION_DIM], f_min_hz, F_MAX_HZ)
+    f_hz = map_unit_interval(action[LEG_COUNT:ACTION_DIM], f_min_hz, f_max_hz)
     return mu, _c(TWO_PI, action) * f_hz
 
 

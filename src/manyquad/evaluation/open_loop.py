@@ -39,9 +39,10 @@ def amplitude_of_action(action: float) -> float:
     return float(map_unit_interval(np.asarray(action, dtype=np.float64), MU_MIN, MU_MAX))
 
 
-def frequency_of_action(action: float, f_min_hz: float) -> float:
-    """The frequency command [Hz] a raw action maps to, with the config's lowest frequency ``f_min_hz``."""
-    return float(map_unit_interval(np.asarray(action, dtype=np.float64), f_min_hz, F_MAX_HZ))
+def frequency_of_action(action: float, f_min_hz: float, f_max_hz: float = F_MAX_HZ) -> float:
+    """The frequency command [Hz] a raw action maps to, with the config's lowest frequency ``f_min_hz`` and the
+    robot's highest ``f_max_hz`` (``EnvConfig.frequency_max_hz``)."""
+    return float(map_unit_interval(np.asarray(action, dtype=np.float64), f_min_hz, f_max_hz))
 
 
 def open_loop_grid(
@@ -102,6 +103,10 @@ def open_loop_grid(
     velocity /= steps - warm
     tilt /= steps - warm
     rows = []
+
+    def f_max_of(name: str) -> float:
+        return cfg.frequency_max_hz.get(name, F_MAX_HZ)
+
     for index, name in enumerate(env.robot_names):
         for c, (a_amp, a_freq) in enumerate(grid):
             mask = (env_robot == index) & (cell == c)
@@ -111,7 +116,7 @@ def open_loop_grid(
                     "amplitude_action": float(a_amp),
                     "frequency_action": float(a_freq),
                     "amplitude_mu": amplitude_of_action(a_amp),
-                    "frequency_hz": frequency_of_action(a_freq, cfg.cpg.frequency_min_hz),
+                    "frequency_hz": frequency_of_action(a_freq, cfg.cpg.frequency_min_hz, f_max_of(name)),
                     "forward_velocity": velocity[mask].mean().item(),
                     "forward_velocity_sd": velocity[mask].std(correction=0).item(),
                     "falls": round(falls[mask].sum().item()),

@@ -281,9 +281,11 @@ def sim2sim(
             onnx = export_onnx(checkpoint, Path(tmp) / "policy.onnx")[0]
         assert policy_name is not None
         check_command(policy_name, check_onnx_policy(onnx), command)
-        if checkpoint is None:  # the CPG and the gains the ONNX file records
+        if checkpoint is None:  # the CPG, the gains and the frequency ceilings the ONNX file records
             recorded = onnx_pd_gain_scale(onnx)
-            settings = dataclasses.replace(LoopSettings.from_env_config(EnvConfig()), cpg=None, pd_gain_scale=recorded)
+            settings = dataclasses.replace(
+                LoopSettings.from_env_config(EnvConfig()), cpg=None, pd_gain_scale=recorded, frequency_max_hz=None
+            )
         ours: dict[str, dict[str, Any]] = {}
         if checkpoint is not None:
             start = time.perf_counter()

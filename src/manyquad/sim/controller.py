@@ -9,6 +9,8 @@ captured in one graph by :class:`manyquad.sim.stepping.GroupStepper`.
 
 from __future__ import annotations
 
+from collections.abc import Mapping
+
 import newton
 import numpy as np
 import warp as wp
@@ -16,6 +18,7 @@ import warp as wp
 from manyquad.evaluation.numpy_control import gait_phase_offsets
 from manyquad.kernels.action_layout import action_dim, action_layout
 from manyquad.kernels.cpg import (
+    F_MAX_HZ,
     MU_MIN,
     action_to_cpg_command,
     coupled_oscillator_step,
@@ -44,6 +47,7 @@ class CpgController:
         cpg: CpgConfig | None = None,
         control_dt: float = 0.01,
         velocity_command: wp.array | None = None,
+        frequency_max_hz: Mapping[str, float] | None = None,
     ):
         """``action``: a (worlds, actions) array the policy writes into (e.g. rows of the env's buffer); else owned.
 
@@ -56,6 +60,8 @@ class CpgController:
         ``mu`` are the commands themselves, the same launches).
         ``velocity_command``: each world's velocity command, (worlds, 3) (e.g. rows of the env's buffer); needed by
         ``cpg.stand_on_zero_command`` (a zero command lifts the frequency floor), else unread.
+        ``frequency_max_hz``: robot name -> the top of its frequency command's range [Hz]
+        (``EnvConfig.frequency_max_hz``); a robot not named keeps the paper's ``F_MAX_HZ``.
         """
         cpg = cpg if cpg is not None else CpgConfig()
         frequency_tau_s, amplitude_tau_s = cpg.frequency_tau_s, cpg.amplitude_tau_s
@@ -86,6 +92,13 @@ class CpgController:
             return wp.array(values, dtype=wp.vec3, device=device)
 
         # Model: robot parameters per world.
+        ceilings = frequency_max_hz or {}
+        self.f_max_hz: wp.array = wp.array(
+            np.array([ceilings.get(group.robots[r], F_MAX_HZ) for r in group.world_robot_np], dtype=np.float32),
+            dtype=float,
+            device=device,
+        )
+        """(worlds,) the top of each world's frequency command range [Hz] (the paper's ``F_MAX_HZ`` by default)."""
         self.height = scalar(lambda a: a.params.paper.h)
         self.step_length = scalar(lambda a: a.params.paper.step_length)
         self.clearance = scalar(lambda a: a.params.paper.clearance)
@@ -145,10 +158,11 @@ class CpgController:
         device = self.group.device
         omega_cmd = self.omega if self.omega_cmd is None else self.omega_cmd
         mu_cmd = self.mu if self.mu_cmd is None else self.mu_cmd
+        commands = [self.action, self.velocity_command, self.f_max_hz]
         wp.launch(
             action_to_cpg_command,
             dim=self.world_count,
-            inputs=[self.action, self.velocity_command, self.frequency_min_hz, self.stand_on_zero_command],
+            inputs=[*commands, self.frequency_min_hz, self.stand_on_zero_command],
             outputs=[mu_cmd, omega_cmd],
             device=device,
         )

@@ -128,6 +128,23 @@ class CpgConfig:
             raise ValueError(f"{source}: {exc}") from None
 
 
+FREQUENCY_CEILING_LIMIT_HZ = 20.0
+"""The highest ceiling a robot's frequency command may have [Hz]: 50 physics steps of 1 ms per cycle, and a fifth of
+a cycle per 10 ms control step."""
+
+
+def check_frequency_ceilings(ceilings: Mapping[str, float], f_min_hz: float, source: str) -> None:
+    """Raise ``ValueError`` naming ``source`` and the robot unless every ceiling [Hz] is a number in
+    (``f_min_hz``, ``FREQUENCY_CEILING_LIMIT_HZ``]: the range the frequency action maps onto must not be empty."""
+    for name, f_max in ceilings.items():
+        number = isinstance(f_max, int | float) and not isinstance(f_max, bool)
+        if not number or not f_min_hz < f_max <= FREQUENCY_CEILING_LIMIT_HZ:
+            raise ValueError(
+                f"{source}[{name!r}] must be a number in ({f_min_hz}, {FREQUENCY_CEILING_LIMIT_HZ}] Hz (above the"
+                f" frequency floor), got {f_max!r}"
+            )
+
+
 def _metadata_value(value: float | bool | str) -> str:
     """A field's value as metadata text: a name as itself, a number or a flag as ``repr(float)`` (a flag as 1.0)."""
     return value if isinstance(value, str) else repr(float(value))
