@@ -12,6 +12,7 @@ velocity commands, steers each leg's stride and runs its oscillators at 1 Hz or 
 ``smooth_coupled_spread_half_cpu.pt`` Aliengo's too and a cost on the spread of the legs' frequency commands.
 The GPU-trained ``heldout_h200.pt`` (13 robots), ``hardware_h200.pt`` (A1 and Go1 at v_max 1 m/s, issue 17) and
 ``omni_h200.pt`` (issue 15) see the paper's observation (the omni one with its commands), like ``fast_h200.pt``.
+The headline ``paper_heading_h100.pt`` is the paper's experiment (1.4e8 samples, one H100) with the heading observed.
 """
 
 import math
@@ -40,6 +41,7 @@ HELDOUT_HEADING_POLICY = POLICIES / "heldout_heading_h100.pt"
 SMOOTH_COUPLED_POLICY = POLICIES / "smooth_coupled_cpu.pt"
 SMOOTH_GAINS_POLICY = POLICIES / "smooth_coupled_gains_cpu.pt"
 SMOOTH_SPREAD_POLICY = POLICIES / "smooth_coupled_spread_half_cpu.pt"
+PAPER_HEADING_POLICY = POLICIES / "paper_heading_h100.pt"
 HELD_OUT = ("b1", "dog3", "hyq")
 """The paper's held-out robots (its Section V-B)."""
 OBSERVATION_SIZE = {
@@ -60,6 +62,7 @@ OBSERVATION_SIZE = {
     SMOOTH_COUPLED_POLICY: 55,
     SMOOTH_GAINS_POLICY: 55,
     SMOOTH_SPREAD_POLICY: 55,
+    PAPER_HEADING_POLICY: 55,
 }
 TRAINED_ON = {HELDOUT_POLICY: 13, HELDOUT_GPU_POLICY: 13, HARDWARE_POLICY: 2, HELDOUT_HEADING_POLICY: 13}
 """How many robots a policy was trained on, where not all 16."""
@@ -108,6 +111,16 @@ def test_heading_policy_holds_its_heading_over_20_s():
 def test_the_paper_policy_walks_a1_and_anymal_c_at_90_percent_of_the_papers_velocity():
     rows = play(PAPER_POLICY, robots=["a1", "anymal_c"], seconds=20.0)
     for row, paper in zip(rows, (1.5, 1.4), strict=True):  # the paper: about 1.5 (its Figure 3), 1.4 (its text)
+        assert row["falls"] == 0 and row["forward_velocity"] > 0.9 * paper, row
+
+
+def test_the_headline_policy_starts_little_dog_and_walks_spot_micro_at_the_papers_velocity():
+    # docs/results.md, "Finished: policies/paper_heading_h100.pt": over 8 envs x 20 s every robot at 103-165 % of the
+    # paper, no fall; at 1061 iterations LittleDog fell 4 times while starting, so its first seconds are the check.
+    state = torch.load(PAPER_HEADING_POLICY, map_location="cpu", weights_only=False)
+    assert state["infos"]["train_config"]["runner"]["total_samples"] == 1.4e8
+    rows = play(PAPER_HEADING_POLICY, robots=["little_dog", "spot_micro"], seconds=4.0)
+    for row, paper in zip(rows, (0.8, 1.2), strict=True):  # the paper's text: LittleDog 0.8, Spot-Micro 1.2 m/s
         assert row["falls"] == 0 and row["forward_velocity"] > 0.9 * paper, row
 
 
