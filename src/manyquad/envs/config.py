@@ -254,25 +254,23 @@ class EnvConfig:
         for folder in self.robot_dirs:
             if not Path(folder).expanduser().is_dir():
                 raise ValueError(f"EnvConfig.robot_dirs: {folder!r} is not a folder")
-        for name, count in self.robots.items():
-            try:
+
+        def check_name(key: str, name: str) -> None:
+            try:  # a misspelt name in pd_gain_scale or frequency_max_hz would otherwise do nothing
                 check_robot_ref(name, self.robot_dirs)
             except ValueError as err:
-                raise ValueError(f"EnvConfig.robots: {err}") from None
+                raise ValueError(f"EnvConfig.{key}: {err}") from None
+
+        for name, count in self.robots.items():
+            check_name("robots", name)
             if not isinstance(count, int) or isinstance(count, bool) or count < 1:
                 raise ValueError(f"EnvConfig.robots[{name!r}] must be a positive integer, got {count!r}")
         for name, scale in self.pd_gain_scale.items():
-            try:
-                check_robot_ref(name, self.robot_dirs)  # a misspelt name would otherwise scale nothing
-            except ValueError as err:
-                raise ValueError(f"EnvConfig.pd_gain_scale: {err}") from None
+            check_name("pd_gain_scale", name)
             if isinstance(scale, bool) or not isinstance(scale, int | float) or not (0.0 < scale < math.inf):
                 raise ValueError(f"EnvConfig.pd_gain_scale[{name!r}] must be a finite positive number, got {scale!r}")
         for name in self.frequency_max_hz:
-            try:
-                check_robot_ref(name, self.robot_dirs)
-            except ValueError as err:
-                raise ValueError(f"EnvConfig.frequency_max_hz: {err}") from None
+            check_name("frequency_max_hz", name)
         check_frequency_ceilings(self.frequency_max_hz, self.cpg.frequency_min_hz, "EnvConfig.frequency_max_hz")
         if not (self.device == "cpu" or self.device.startswith("cuda")):
             raise ValueError(f"EnvConfig.device must be 'cpu' or 'cuda[:N]', got {self.device!r}")

@@ -11,8 +11,9 @@ observations; steering gives A = 16 (the stride directions after the paper's 8) 
 CPG filters, a frequency floor or the phase coupling (``[env.cpg] frequency_tau_s``, ``amplitude_tau_s``,
 ``frequency_min_hz`` > 0, ``stand_on_zero_command``, ``phase_coupling``, ``coupling_gait``) records them in the
 file's metadata (``CpgConfig.to_metadata``: ``deploy.FREQUENCY_TAU_METADATA`` and the like), which the
-deployment controller applies; one trained with ``[env] pd_gain_scale`` or ``frequency_max_hz`` records it too
-(``deploy.PD_GAIN_SCALE_METADATA``), which sim2sim's native loop applies to its joint PD.
+deployment controller applies; one trained with ``[env] pd_gain_scale`` records it too
+(``deploy.PD_GAIN_SCALE_METADATA``), which sim2sim's native loop applies to its joint PD, and one trained with
+``[env] frequency_max_hz`` its ceilings (``deploy.FREQUENCY_MAX_METADATA``), which the deployment controller applies.
 """
 
 from __future__ import annotations

@@ -103,11 +103,8 @@ def open_loop_grid(
     velocity /= steps - warm
     tilt /= steps - warm
     rows = []
-
-    def f_max_of(name: str) -> float:
-        return cfg.frequency_max_hz.get(name, F_MAX_HZ)
-
     for index, name in enumerate(env.robot_names):
+        f_max_hz = cfg.frequency_max_hz.get(name, F_MAX_HZ)
         for c, (a_amp, a_freq) in enumerate(grid):
             mask = (env_robot == index) & (cell == c)
             rows.append(
@@ -116,7 +113,7 @@ def open_loop_grid(
                     "amplitude_action": float(a_amp),
                     "frequency_action": float(a_freq),
                     "amplitude_mu": amplitude_of_action(a_amp),
-                    "frequency_hz": frequency_of_action(a_freq, cfg.cpg.frequency_min_hz, f_max_of(name)),
+                    "frequency_hz": frequency_of_action(a_freq, cfg.cpg.frequency_min_hz, f_max_hz),
                     "forward_velocity": velocity[mask].mean().item(),
                     "forward_velocity_sd": velocity[mask].std(correction=0).item(),
                     "falls": round(falls[mask].sum().item()),
