@@ -42,6 +42,7 @@ SMOOTH_COUPLED_POLICY = POLICIES / "smooth_coupled_cpu.pt"
 SMOOTH_GAINS_POLICY = POLICIES / "smooth_coupled_gains_cpu.pt"
 SMOOTH_SPREAD_POLICY = POLICIES / "smooth_coupled_spread_half_cpu.pt"
 PAPER_HEADING_POLICY = POLICIES / "paper_heading_h100.pt"
+FAST_COUPLED_POLICY = POLICIES / "fast_heading_coupled_h100.pt"
 HELD_OUT = ("b1", "dog3", "hyq")
 """The paper's held-out robots (its Section V-B)."""
 OBSERVATION_SIZE = {
@@ -63,6 +64,7 @@ OBSERVATION_SIZE = {
     SMOOTH_GAINS_POLICY: 55,
     SMOOTH_SPREAD_POLICY: 55,
     PAPER_HEADING_POLICY: 55,
+    FAST_COUPLED_POLICY: 55,
 }
 TRAINED_ON = {HELDOUT_POLICY: 13, HELDOUT_GPU_POLICY: 13, HARDWARE_POLICY: 2, HELDOUT_HEADING_POLICY: 13}
 """How many robots a policy was trained on, where not all 16."""
@@ -122,6 +124,19 @@ def test_the_headline_policy_starts_little_dog_and_walks_spot_micro_at_the_paper
     rows = play(PAPER_HEADING_POLICY, robots=["little_dog", "spot_micro"], seconds=4.0)
     for row, paper in zip(rows, (0.8, 1.2), strict=True):  # the paper's text: LittleDog 0.8, Spot-Micro 1.2 m/s
         assert row["falls"] == 0 and row["forward_velocity"] > 0.9 * paper, row
+
+
+def test_the_four_minute_policy_starts_little_dog_and_walks_spot_micro_at_the_papers_velocity():
+    # docs/results.md, "The 4-minute layout, as good": fast_heading's 16384 x 12 layout with the trot coupling, 1.4e8
+    # samples; over 8 envs x 20 s every robot at 99-168 % of the paper, LittleDog and Spot falling once each while
+    # starting. Uncoupled, the same layout let LittleDog fall 3 times while starting and left Spot-Micro at 90 %.
+    state = torch.load(FAST_COUPLED_POLICY, map_location="cpu", weights_only=False)
+    config = state["infos"]["train_config"]
+    assert config["runner"]["total_samples"] == 1.4e8 and sum(config["env"]["robots"].values()) == 16384
+    assert config["env"]["cpg"]["phase_coupling"] == 4.0
+    little_dog, spot_micro = play(FAST_COUPLED_POLICY, robots=["little_dog", "spot_micro"], seconds=4.0)
+    assert little_dog["falls"] <= 1 and little_dog["forward_velocity"] > 0.9 * 0.8, little_dog  # the paper: 0.8 m/s
+    assert spot_micro["falls"] == 0 and spot_micro["forward_velocity"] > 0.9 * 1.2, spot_micro  # the paper: 1.2 m/s
 
 
 def test_the_smooth_policy_keeps_its_cpg_frequency_steady_where_the_unfiltered_one_jumps():
