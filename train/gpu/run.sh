@@ -9,6 +9,9 @@
 # ../shared/gpu in the same call, so that ratios compare like with like), train (the CONFIG run in
 # .gpu_run/CONFIG, resumed if one is there), eval (play the latest checkpoint).
 #
+# Before the staging calls, `bash train/gpu/slim.sh on` leaves the policies, figures and resume checkpoints out
+# of the working tree (3 MiB instead of 44), so stage.sh's 56 MiB parts fit a call: 3 staging calls, not 9 of
+# train/gpu/resplit.sh's 19 MiB; `slim.sh off` after them.
 # Start each call with `source .gpu/install.sh` (../shared/gpu/README.md). A call may last 10 minutes:
 # training stops itself in time (CALL_SECONDS) and leaves a checkpoint in .gpu_run/run; the next
 # call on the same warm machine resumes from it (or carry .gpu_run/ to a fresh machine).

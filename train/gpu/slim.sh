@@ -1,0 +1,23 @@
+#!/usr/bin/env bash
+# Shrink the working tree a device call carries, so that one staged part of 56 MiB (../shared/gpu/stage.sh's
+# size) fits beside it in the call's 64 MiB: the policies, figures and resume checkpoints (about 41 MiB, none
+# of which the GPU run reads) leave the working tree through git's sparse checkout and come back with `off`.
+# Seen on an H100 (2026-12-22): with it on, the call's checkout held none of those files (3 MiB travelled); a full
+# 3-part staging with it has not run yet (the session's device time ended first).
+#   bash train/gpu/slim.sh on    # before the device calls
+#   bash train/gpu/slim.sh off   # after them (or before a call that resumes from train/gpu/resume/)
+# Nothing is deleted from git: `git status` stays clean while it is on.
+set -euo pipefail
+case "${1:-}" in
+  on)
+    git sparse-checkout set --no-cone '/*' '!/policies/' '!/docs/figures/' '!/train/cpu/resume/' '!/train/gpu/resume/'
+    ;;
+  off)
+    git sparse-checkout disable
+    ;;
+  *)
+    echo "usage: bash train/gpu/slim.sh on|off" >&2
+    exit 2
+    ;;
+esac
+echo "slim: $1; tracked files in the working tree: $(git ls-files -z | xargs -0 -r du -ck 2>/dev/null | tail -1 | cut -f1) KiB"
