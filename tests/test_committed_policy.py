@@ -38,6 +38,7 @@ HARDWARE_POLICY = POLICIES / "hardware_h200.pt"
 OMNI_GPU_POLICY = POLICIES / "omni_h200.pt"
 HARDWARE16_POLICY = POLICIES / "hardware16_h100.pt"
 HELDOUT_HEADING_POLICY = POLICIES / "heldout_heading_h100.pt"
+HELDOUT_COUPLED_POLICY = POLICIES / "heldout_coupled_cpu.pt"
 SMOOTH_COUPLED_POLICY = POLICIES / "smooth_coupled_cpu.pt"
 SMOOTH_GAINS_POLICY = POLICIES / "smooth_coupled_gains_cpu.pt"
 SMOOTH_SPREAD_POLICY = POLICIES / "smooth_coupled_spread_half_cpu.pt"
@@ -60,13 +61,20 @@ OBSERVATION_SIZE = {
     OMNI_GPU_POLICY: 64,
     HARDWARE16_POLICY: 55,
     HELDOUT_HEADING_POLICY: 55,
+    HELDOUT_COUPLED_POLICY: 55,
     SMOOTH_COUPLED_POLICY: 55,
     SMOOTH_GAINS_POLICY: 55,
     SMOOTH_SPREAD_POLICY: 55,
     PAPER_HEADING_POLICY: 55,
     FAST_COUPLED_POLICY: 55,
 }
-TRAINED_ON = {HELDOUT_POLICY: 13, HELDOUT_GPU_POLICY: 13, HARDWARE_POLICY: 2, HELDOUT_HEADING_POLICY: 13}
+TRAINED_ON = {
+    HELDOUT_POLICY: 13,
+    HELDOUT_GPU_POLICY: 13,
+    HARDWARE_POLICY: 2,
+    HELDOUT_HEADING_POLICY: 13,
+    HELDOUT_COUPLED_POLICY: 13,
+}
 """How many robots a policy was trained on, where not all 16."""
 
 
@@ -79,7 +87,7 @@ def test_committed_policy_is_the_actor_alone_for_this_observation(policy):
     trained_on = set(state["infos"]["robot_names"])
     assert len(trained_on) == TRAINED_ON.get(policy, 16)
     assert trained_on.isdisjoint(HELD_OUT) == (
-        policy in (HELDOUT_POLICY, HELDOUT_GPU_POLICY, HARDWARE_POLICY, HELDOUT_HEADING_POLICY)
+        policy in (HELDOUT_POLICY, HELDOUT_GPU_POLICY, HARDWARE_POLICY, HELDOUT_HEADING_POLICY, HELDOUT_COUPLED_POLICY)
     )
     assert state["infos"]["obs_dims"]["policy"] == OBSERVATION_SIZE[policy]
     observes_heading = state["infos"]["train_config"]["env"].get("observe_heading", False)  # absent: before it existed
@@ -282,3 +290,14 @@ def test_the_heading_heldout_policy_walks_dog3_and_b1_which_it_never_saw():
     rows = play(HELDOUT_HEADING_POLICY, robots=["b1", "dog3"], seconds=4.0)
     assert [row["robot"] for row in rows] == ["b1", "dog3"]
     assert all(row["falls"] == 0 and row["forward_velocity"] > 1.0 for row in rows), rows
+
+
+def test_the_coupled_heldout_policy_walks_dog3_which_the_uncoupled_cpu_one_could_not():
+    # docs/results.md (issue 17), "The phases coupled": over 8 envs x 20 s Dog3 2.27 m/s (126 % of all16_cpu_heading.pt)
+    # and B1 1.63 with no fall; heldout_cpu.pt, the same config uncoupled, walked Dog3 at 0.71 m/s with 8 falls.
+    state = torch.load(HELDOUT_COUPLED_POLICY, map_location="cpu", weights_only=False)
+    assert state["infos"]["train_config"]["env"]["cpg"]["phase_coupling"] == 4.0
+    rows = {row["robot"]: row for row in play(HELDOUT_COUPLED_POLICY, robots=["dog3", "b1"], seconds=4.0)}
+    dog3, b1 = rows["dog3"], rows["b1"]
+    assert dog3["falls"] == 0 and dog3["forward_velocity"] > 0.8 * 1.80, dog3  # all16_cpu_heading.pt: 1.80 m/s
+    assert b1["falls"] == 0 and b1["forward_velocity"] > 0.8 * 1.65, b1  # all16_cpu_heading.pt: 1.65 m/s
