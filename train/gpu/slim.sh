@@ -1,7 +1,8 @@
 #!/usr/bin/env bash
 # Shrink the working tree a device call carries, so that one staged part of 56 MiB (../shared/gpu/stage.sh's
-# size) fits beside it in the call's 64 MiB: the policies, figures and resume checkpoints (about 41 MiB, none
-# of which the GPU run reads) leave the working tree through git's sparse checkout and come back with `off`.
+# size) fits beside it in the call's 64 MiB: the policies, figures and resume checkpoints (about 41 MiB) leave the
+# working tree through git's sparse checkout and come back with `off`. Of them the GPU run reads only
+# train/gpu/resume/ (a run committed there resumes from it): with it left out, run.sh refuses that run by name.
 # Seen on an H100 (2026-12-22): with it on, the call's checkout held none of those files (3 MiB travelled); a full
 # 3-part staging with it has not run yet (the session's device time ended first).
 #   bash train/gpu/slim.sh on    # before the device calls
