@@ -142,7 +142,8 @@ def test_the_four_minute_policy_starts_little_dog_and_walks_spot_micro_at_the_pa
     config = state["infos"]["train_config"]
     assert config["runner"]["total_samples"] == 1.4e8 and sum(config["env"]["robots"].values()) == 16384
     assert config["env"]["cpg"]["phase_coupling"] == 4.0
-    little_dog, spot_micro = play(FAST_COUPLED_POLICY, robots=["little_dog", "spot_micro"], seconds=4.0)
+    rows = {row["robot"]: row for row in play(FAST_COUPLED_POLICY, robots=["little_dog", "spot_micro"], seconds=4.0)}
+    little_dog, spot_micro = rows["little_dog"], rows["spot_micro"]
     assert little_dog["falls"] <= 1 and little_dog["forward_velocity"] > 0.9 * 0.8, little_dog  # the paper: 0.8 m/s
     assert spot_micro["falls"] == 0 and spot_micro["forward_velocity"] > 0.9 * 1.2, spot_micro  # the paper: 1.2 m/s
 
