@@ -13,6 +13,8 @@ velocity commands, steers each leg's stride and runs its oscillators at 1 Hz or 
 The GPU-trained ``heldout_h200.pt`` (13 robots), ``hardware_h200.pt`` (A1 and Go1 at v_max 1 m/s, issue 17) and
 ``omni_h200.pt`` (issue 15) see the paper's observation (the omni one with its commands), like ``fast_h200.pt``.
 The headline ``paper_heading_h100.pt`` is the paper's experiment (1.4e8 samples, one H100) with the heading observed.
+``smooth_coupled_spread_ceiling_h100.pt`` (issue 14) is the spread policy's config with per-robot frequency ceilings,
+trained from scratch to the paper's 1.4e8 samples on one H100.
 """
 
 import math
@@ -44,6 +46,7 @@ SMOOTH_GAINS_POLICY = POLICIES / "smooth_coupled_gains_cpu.pt"
 SMOOTH_SPREAD_POLICY = POLICIES / "smooth_coupled_spread_half_cpu.pt"
 PAPER_HEADING_POLICY = POLICIES / "paper_heading_h100.pt"
 FAST_COUPLED_POLICY = POLICIES / "fast_heading_coupled_h100.pt"
+SMOOTH_CEILING_POLICY = POLICIES / "smooth_coupled_spread_ceiling_h100.pt"
 HELD_OUT = ("b1", "dog3", "hyq")
 """The paper's held-out robots (its Section V-B)."""
 OBSERVATION_SIZE = {
@@ -67,6 +70,7 @@ OBSERVATION_SIZE = {
     SMOOTH_SPREAD_POLICY: 55,
     PAPER_HEADING_POLICY: 55,
     FAST_COUPLED_POLICY: 55,
+    SMOOTH_CEILING_POLICY: 55,
 }
 TRAINED_ON = {
     HELDOUT_POLICY: 13,
@@ -217,6 +221,24 @@ def test_the_spread_policy_steps_dog3_at_one_frequency():
     (row,) = result.rows
     assert row["falls"] == 0 and row["forward_velocity"] > 1.5, row
     assert row["cpg_frequency_hz"]["std"] < 0.3 and row["cpg_amplitude"]["std"] < 0.5, row
+
+
+def test_the_gpu_smooth_policy_walks_b1_and_spot_micro_smooth_at_their_frequency_ceilings():
+    # docs/results.md, "The smooth policy on the GPU" (issue 14): over 8 envs x 18 s every robot meets the smooth goal;
+    # B1 1.81 m/s at its 3 Hz ceiling and Spot-Micro 1.55 at its 6 Hz one (the paper: 1.55 and 1.2), f std <= 0.06 Hz.
+    state = torch.load(SMOOTH_CEILING_POLICY, map_location="cpu", weights_only=False)
+    env = state["infos"]["train_config"]["env"]
+    assert env["frequency_max_hz"] == {"spot_micro": 6.0, "b1": 3.0}
+    assert state["infos"]["train_config"]["runner"]["total_samples"] == 1.4e8
+    result, _ = evaluate_checkpoint(
+        SMOOTH_CEILING_POLICY, ["b1", "spot_micro"], seconds=5.0, warmup_s=2.0, envs_per_robot=1
+    )
+    rows = {row["robot"]: row for row in result.rows}
+    for robot, paper_velocity, ceiling in (("b1", 1.55, 3.0), ("spot_micro", 1.2, 6.0)):
+        row = rows[robot]
+        assert row["falls"] == 0 and row["forward_velocity"] > 0.9 * paper_velocity, row
+        assert row["cpg_frequency_hz"]["std"] < 0.5 and row["cpg_amplitude"]["std"] < 0.5, row
+        assert row["cpg_frequency_hz"]["mean"] == pytest.approx(ceiling, abs=0.3), row
 
 
 def _held_commands(policy, cases) -> list[dict]:
