@@ -13,6 +13,7 @@ velocity commands, steers each leg's stride and runs its oscillators at 1 Hz or 
 The GPU-trained ``heldout_h200.pt`` (13 robots), ``hardware_h200.pt`` (A1 and Go1 at v_max 1 m/s, issue 17) and
 ``omni_h200.pt`` (issue 15) see the paper's observation (the omni one with its commands), like ``fast_h200.pt``.
 The headline ``paper_heading_h100.pt`` is the paper's experiment (1.4e8 samples, one H100) with the heading observed.
+``all16_coupled_cpu.pt`` (issue 17) is ``heldout_coupled_cpu.pt``'s setup with all 16 robots: its baseline.
 ``smooth_coupled_spread_ceiling_h100.pt`` (issue 14) is the spread policy's config with per-robot frequency ceilings,
 trained from scratch to the paper's 1.4e8 samples on one H100.
 """
@@ -47,6 +48,7 @@ SMOOTH_SPREAD_POLICY = POLICIES / "smooth_coupled_spread_half_cpu.pt"
 PAPER_HEADING_POLICY = POLICIES / "paper_heading_h100.pt"
 FAST_COUPLED_POLICY = POLICIES / "fast_heading_coupled_h100.pt"
 SMOOTH_CEILING_POLICY = POLICIES / "smooth_coupled_spread_ceiling_h100.pt"
+COUPLED_BASELINE_POLICY = POLICIES / "all16_coupled_cpu.pt"
 HELD_OUT = ("b1", "dog3", "hyq")
 """The paper's held-out robots (its Section V-B)."""
 OBSERVATION_SIZE = {
@@ -71,6 +73,7 @@ OBSERVATION_SIZE = {
     PAPER_HEADING_POLICY: 55,
     FAST_COUPLED_POLICY: 55,
     SMOOTH_CEILING_POLICY: 55,
+    COUPLED_BASELINE_POLICY: 55,
 }
 TRAINED_ON = {
     HELDOUT_POLICY: 13,
@@ -324,3 +327,15 @@ def test_the_coupled_heldout_policy_walks_dog3_which_the_uncoupled_cpu_one_could
     dog3, b1 = rows["dog3"], rows["b1"]
     assert dog3["falls"] == 0 and dog3["forward_velocity"] > 0.8 * 1.80, dog3  # all16_cpu_heading.pt: 1.80 m/s
     assert b1["falls"] == 0 and b1["forward_velocity"] > 0.8 * 1.65, b1  # all16_cpu_heading.pt: 1.65 m/s
+
+
+def test_the_coupled_all16_baseline_walks_hyq_dog3_and_b1():
+    # docs/results.md, "The coupled all-16 baseline" (issue 17): over 8 envs x 20 s HyQ 1.55 m/s (3 falls, after its
+    # start), Dog3 1.73 and B1 1.66 with none; heldout_coupled_cpu.pt, which never saw them, walks them at 98-131 %.
+    state = torch.load(COUPLED_BASELINE_POLICY, map_location="cpu", weights_only=False)
+    config = state["infos"]["train_config"]
+    assert config["env"]["cpg"]["phase_coupling"] == 4.0 and len(state["infos"]["robot_names"]) == 16
+    rows = {row["robot"]: row for row in play(COUPLED_BASELINE_POLICY, robots=list(HELD_OUT), seconds=4.0)}
+    for robot in HELD_OUT:
+        assert rows[robot]["forward_velocity"] > 1.0, rows[robot]
+    assert rows["dog3"]["falls"] == 0 and rows["b1"]["falls"] == 0, rows
