@@ -78,15 +78,15 @@ for stage in $STAGES; do
       # A run that must span sessions is committed under train/gpu/resume/ (.gpu_run/ is ignored and goes with
       # the machine): a fresh machine resumes from there.
       committed=train/gpu/resume/$RUN/checkpoint_latest.json
-      if [ ! -f "$run/checkpoint_latest.json" ] && [ ! -f "$committed" ] \
-        && git ls-files --error-unmatch "$committed" >/dev/null 2>&1; then
-        # Tracked but not here: train/gpu/slim.sh left it out. Training fresh would silently redo the run.
-        echo "== $committed is committed but not in this checkout (train/gpu/slim.sh on?): not training $RUN" >&2
-        continue
-      fi
-      if [ ! -f "$run/checkpoint_latest.json" ] && [ -f "$committed" ]; then
-        echo "== resuming from the committed train/gpu/resume/$RUN"
-        mkdir -p .gpu_run && cp -r "train/gpu/resume/$RUN" "$run"
+      if [ ! -f "$run/checkpoint_latest.json" ]; then
+        if [ -f "$committed" ]; then
+          echo "== resuming from the committed train/gpu/resume/$RUN"
+          mkdir -p .gpu_run && cp -r "train/gpu/resume/$RUN" "$run"
+        elif git ls-files --error-unmatch "$committed" >/dev/null 2>&1; then
+          # Tracked but not here: train/gpu/slim.sh left it out. Training fresh would silently redo the run.
+          echo "== $committed is committed but not in this checkout (train/gpu/slim.sh on?): not training $RUN" >&2
+          continue
+        fi
       fi
       if [ -f "$run/checkpoint_latest.json" ]; then
         echo "== manyquad train --resume $run"

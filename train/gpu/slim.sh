@@ -3,8 +3,8 @@
 # size) fits beside it in the call's 64 MiB: the policies, figures and resume checkpoints (about 41 MiB) leave the
 # working tree through git's sparse checkout and come back with `off`. Of them the GPU run reads only
 # train/gpu/resume/ (a run committed there resumes from it): with it left out, run.sh refuses that run by name.
-# Seen on an H100 (2026-12-22): with it on, the call's checkout held none of those files (3 MiB travelled); a full
-# 3-part staging with it has not run yet (the session's device time ended first).
+# Seen on an H100 (2026-12-22): with it on, the call's checkout held none of those files (3 MiB travelled), and
+# the three staging calls of stage.sh's 56 MiB parts went through, the third installing and training.
 #   bash train/gpu/slim.sh on    # before the device calls
 #   bash train/gpu/slim.sh off   # after them (or before a call that resumes from train/gpu/resume/)
 # Nothing is deleted from git: `git status` stays clean while it is on.
