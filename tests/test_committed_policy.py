@@ -85,6 +85,11 @@ TRAINED_ON = {
 """How many robots a policy was trained on, where not all 16."""
 
 
+def _play_by_robot(policy, robots: list[str], seconds: float = 4.0) -> dict[str, dict]:
+    """``play``'s rows keyed by robot name: play orders its rows by topology group, not as ``robots`` names them."""
+    return {row["robot"]: row for row in play(policy, robots=robots, seconds=seconds)}
+
+
 @pytest.mark.parametrize("policy", OBSERVATION_SIZE, ids=lambda p: p.stem)
 def test_committed_policy_is_the_actor_alone_for_this_observation(policy):
     assert policy.stat().st_size < 2_000_000  # the MLP and its normalizer, no optimizer or critic
@@ -149,7 +154,7 @@ def test_the_four_minute_policy_starts_little_dog_and_walks_spot_micro_at_the_pa
     config = state["infos"]["train_config"]
     assert config["runner"]["total_samples"] == 1.4e8 and sum(config["env"]["robots"].values()) == 16384
     assert config["env"]["cpg"]["phase_coupling"] == 4.0
-    rows = {row["robot"]: row for row in play(FAST_COUPLED_POLICY, robots=["little_dog", "spot_micro"], seconds=4.0)}
+    rows = _play_by_robot(FAST_COUPLED_POLICY, ["little_dog", "spot_micro"])
     little_dog, spot_micro = rows["little_dog"], rows["spot_micro"]
     assert little_dog["falls"] <= 1 and little_dog["forward_velocity"] > 0.9 * 0.8, little_dog  # the paper: 0.8 m/s
     assert spot_micro["falls"] == 0 and spot_micro["forward_velocity"] > 0.9 * 1.2, spot_micro  # the paper: 1.2 m/s
@@ -323,7 +328,7 @@ def test_the_coupled_heldout_policy_walks_dog3_which_the_uncoupled_cpu_one_could
     # and B1 1.63 with no fall; heldout_cpu.pt, the same config uncoupled, walked Dog3 at 0.71 m/s with 8 falls.
     state = torch.load(HELDOUT_COUPLED_POLICY, map_location="cpu", weights_only=False)
     assert state["infos"]["train_config"]["env"]["cpg"]["phase_coupling"] == 4.0
-    rows = {row["robot"]: row for row in play(HELDOUT_COUPLED_POLICY, robots=["dog3", "b1"], seconds=4.0)}
+    rows = _play_by_robot(HELDOUT_COUPLED_POLICY, ["dog3", "b1"])
     dog3, b1 = rows["dog3"], rows["b1"]
     assert dog3["falls"] == 0 and dog3["forward_velocity"] > 0.8 * 1.80, dog3  # all16_cpu_heading.pt: 1.80 m/s
     assert b1["falls"] == 0 and b1["forward_velocity"] > 0.8 * 1.65, b1  # all16_cpu_heading.pt: 1.65 m/s
@@ -335,7 +340,7 @@ def test_the_coupled_all16_baseline_walks_hyq_dog3_and_b1():
     state = torch.load(COUPLED_BASELINE_POLICY, map_location="cpu", weights_only=False)
     config = state["infos"]["train_config"]
     assert config["env"]["cpg"]["phase_coupling"] == 4.0 and len(state["infos"]["robot_names"]) == 16
-    rows = {row["robot"]: row for row in play(COUPLED_BASELINE_POLICY, robots=list(HELD_OUT), seconds=4.0)}
+    rows = _play_by_robot(COUPLED_BASELINE_POLICY, list(HELD_OUT))
     for robot in HELD_OUT:
         assert rows[robot]["forward_velocity"] > 1.0, rows[robot]
     assert rows["dog3"]["falls"] == 0 and rows["b1"]["falls"] == 0, rows
