@@ -58,6 +58,8 @@ def reset_done_worlds(
     joint_noise: float,
     drop_height: float,
     random_phase: int,
+    start_in_gait: int,
+    gait_offset: wp.vec4,
     mu_min: float,
     episode_steps: int,
     spread_time_outs: int,
@@ -82,6 +84,9 @@ def reset_done_worlds(
     action_out: wp.array2d[float],
 ):
     """Put each done world back in its nominal pose with seeded noise (yaw, joints, CPG phase).
+
+    With ``start_in_gait`` the legs' phases are ``gait_offset`` (each in [0, 2 pi)) shifted by FL's draw (or by 0
+    without ``random_phase``), wrapped into [0, 2 pi).
 
     The base starts ``drop_height`` [m] above its nominal height at the origin, at rest.
     ``world_mask_out`` marks the reset worlds, for ``solver.reset`` (MuJoCo's warm start and applied
@@ -112,6 +117,7 @@ def reset_done_worlds(
         joint_qd_out[w, i] = 0.0
     for j in range(q_index.shape[1]):
         joint_q_out[w, q_index[w, j]] = nominal_q[w, j] + joint_noise * (2.0 * wp.randf(rng) - 1.0)
+    common_phase = float(0.0)
     for leg in range(LEGS):
         cpg_r_out[w, leg] = mu_min
         cpg_dr_out[w, leg] = 0.0
@@ -120,6 +126,14 @@ def reset_done_worlds(
             phase = 6.2831853 * wp.randf(rng)
             if phase >= 6.2831853:
                 phase = 0.0
+        if leg == 0:
+            common_phase = phase
+        if start_in_gait != 0:
+            # FL's draw shifts the gait's pattern; the other legs' draws are still made, so the stream after them
+            # (the time-out below) is the same either way.
+            phase = common_phase + gait_offset[leg]
+            if phase >= 6.2831853:
+                phase -= 6.2831853
         cpg_theta_out[w, leg] = phase
     # The oscillators start at rest (r = mu_min, f = 0), and the previous action reads as that command
     # (``action_rest``: ``action_layout.rest_action``, -1 for the oscillators' entries).

@@ -8,8 +8,10 @@ import torch
 import warp as wp
 
 from manyquad.envs import EnvConfig, ManyQuadrupedEnv, ResetConfig, RewardConfig
+from manyquad.evaluation.numpy_control import gait_phase_offsets
 from manyquad.kernels import env_step as k
 from manyquad.kernels.reward_terms import REWARD_TERMS
+from manyquad.sim.cpg_config import CpgConfig
 
 MIX = {"a1": 2, "little_dog": 1, "hyq": 1, "dog1": 1}
 
@@ -176,6 +178,32 @@ def test_reset_touches_only_done_envs(env):
     nominal_z = g.assets[g.world_robot_np[victim]].params.nominal_base_z
     assert abs(q_after[victim, 2].item() - (nominal_z + env.cfg.reset.drop_height)) < 1e-5
     assert q_after[victim, 0].item() == 0.0 and others_before[victim, 2].item() == pytest.approx(0.02)
+
+
+def _reset_state(reset: ResetConfig, gait: str = "trot") -> tuple[np.ndarray, list[np.ndarray], np.ndarray]:
+    """Phases, joint positions (per group: 12- and 16-joint robots) and time-out lengths of every world right after
+    construction (its first reset)."""
+    env = ManyQuadrupedEnv(EnvConfig(robots=dict(MIX), seed=7, reset=reset, cpg=CpgConfig(coupling_gait=gait)))
+    theta = np.concatenate([rt.controller.theta.numpy() for rt in env._runtimes]).astype(np.float64)
+    q = [rt.group.state_0.joint_q.numpy() for rt in env._runtimes]
+    lengths = np.concatenate([rt.time_out_length.numpy() for rt in env._runtimes])
+    return theta, q, lengths
+
+
+@pytest.mark.parametrize("gait", ["trot", "walk"])
+def test_start_in_gait_shifts_the_gait_by_the_first_legs_draw_and_changes_nothing_else(gait):
+    spread = dict(spread_time_outs=True)
+    theta, q, lengths = _reset_state(ResetConfig(**spread), gait)
+    in_gait, q_gait, lengths_gait = _reset_state(ResetConfig(start_in_gait=True, **spread), gait)
+    offsets = gait_phase_offsets(gait)
+    expected = np.mod(theta[:, :1] + offsets[None, :], 2.0 * np.pi)  # float64 reference
+    np.testing.assert_allclose(in_gait, expected, atol=1e-5)
+    assert len(np.unique(np.round(theta[:, 0], 4))) == len(theta)  # the common phase is still drawn per env
+    for group_q_gait, group_q in zip(q_gait, q, strict=True):
+        np.testing.assert_array_equal(group_q_gait, group_q)
+    np.testing.assert_array_equal(lengths_gait, lengths)
+    fixed, _, _ = _reset_state(ResetConfig(start_in_gait=True, random_phase=False), gait)
+    np.testing.assert_allclose(fixed, np.broadcast_to(offsets, fixed.shape), atol=1e-6)
 
 
 def test_nan_in_one_world_resets_only_that_world(env):

@@ -5,19 +5,28 @@
 # train/gpu/resume/ (a run committed there resumes from it): with it left out, run.sh refuses that run by name.
 # Seen on an H100 (2026-12-22): with it on, the call's checkout held none of those files (3 MiB travelled), and
 # the three staging calls of stage.sh's 56 MiB parts went through, the third installing and training.
-#   bash train/gpu/slim.sh on    # before the device calls
-#   bash train/gpu/slim.sh off   # after them (or before a call that resumes from train/gpu/resume/)
+#   bash train/gpu/slim.sh on            # before the device calls
+#   bash train/gpu/slim.sh on omni_stand # the same, but train/gpu/resume/omni_stand/ stays (4.6 MiB: it fits
+#                                        # beside the 49 MiB third part, so the installing call can resume it)
+#   bash train/gpu/slim.sh off           # after them (or before a call that resumes from train/gpu/resume/)
 # Nothing is deleted from git: `git status` stays clean while it is on.
 set -euo pipefail
 case "${1:-}" in
   on)
-    git sparse-checkout set --no-cone '/*' '!/policies/' '!/docs/figures/' '!/train/cpu/resume/' '!/train/gpu/resume/'
+    keep=()
+    for run in "${@:2}"; do
+      [ -d "train/gpu/resume/$run" ] || git cat-file -e "HEAD:train/gpu/resume/$run" 2>/dev/null \
+        || { echo "slim: no committed run train/gpu/resume/$run" >&2; exit 2; }
+      keep+=("/train/gpu/resume/$run/")  # a later pattern wins: this run comes back
+    done
+    git sparse-checkout set --no-cone '/*' '!/policies/' '!/docs/figures/' '!/train/cpu/resume/' '!/train/gpu/resume/' \
+      "${keep[@]}"
     ;;
   off)
     git sparse-checkout disable
     ;;
   *)
-    echo "usage: bash train/gpu/slim.sh on|off" >&2
+    echo "usage: bash train/gpu/slim.sh on [RESUME_RUN...] | off" >&2
     exit 2
     ;;
 esac

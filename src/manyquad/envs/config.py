@@ -182,6 +182,12 @@ class ResetConfig:
     """The base starts this far above its nominal standing height [m]."""
     random_phase: bool = True
     """Start each leg's oscillator at a random phase in [0, 2 pi) (else 0)."""
+    start_in_gait: bool = False
+    """Start the legs' phases in the pattern of ``cpg.coupling_gait`` (a trot: FR and HL half a cycle from FL),
+    shifted together by one phase, random with ``random_phase`` (else 0), instead of one phase per leg. Beyond the
+    paper, which is silent on the start: from independent random phases a coupled, smoothed policy spends its first
+    second bringing the legs into step, and LittleDog, A1 and Aliengo fall doing so (docs/results.md, "Starting in
+    the gait"). A controller on hardware starts its oscillators where it likes, so this costs a user nothing."""
     spread_time_outs: bool = False
     """After a fall (and at the start), draw the new episode's time-out uniformly in [1, episode_length] control
     steps instead of the full length (``reset_done_worlds`` in ``kernels/env_step.py``). Training configs set it:

@@ -348,6 +348,8 @@ class ManyQuadrupedEnv(VecEnv):
                 reset.joint_noise,
                 reset.drop_height,
                 int(reset.random_phase),
+                int(reset.start_in_gait),
+                c.gait_offset,
                 MU_MIN,
                 cfg.max_episode_length,
                 int(reset.spread_time_outs),
