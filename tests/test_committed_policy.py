@@ -15,7 +15,10 @@ The GPU-trained ``heldout_h200.pt`` (13 robots), ``hardware_h200.pt`` (A1 and Go
 The headline ``paper_heading_h100.pt`` is the paper's experiment (1.4e8 samples, one H100) with the heading observed.
 ``all16_coupled_cpu.pt`` (issue 17) is ``heldout_coupled_cpu.pt``'s setup with all 16 robots: its baseline.
 ``smooth_coupled_spread_ceiling_h100.pt`` (issue 14) is the spread policy's config with per-robot frequency ceilings,
-trained from scratch to the paper's 1.4e8 samples on one H100.
+trained from scratch to the paper's 1.4e8 samples on one H100. ``omni_stand_h100.pt`` (issue 15) is ``omni``'s env with
+the legs free to stop under the zero command (``[env.cpg] stand_on_zero_command``), 6e8 samples on one H100.
+``smooth_coupled_spread_ceiling_gait_h100.pt`` (issue 14) is the ceiling policy's config with every episode started in
+the trot's phases (``[env.reset] start_in_gait``), 1.4e8 samples on one H100.
 """
 
 import math
@@ -49,6 +52,8 @@ PAPER_HEADING_POLICY = POLICIES / "paper_heading_h100.pt"
 FAST_COUPLED_POLICY = POLICIES / "fast_heading_coupled_h100.pt"
 SMOOTH_CEILING_POLICY = POLICIES / "smooth_coupled_spread_ceiling_h100.pt"
 COUPLED_BASELINE_POLICY = POLICIES / "all16_coupled_cpu.pt"
+OMNI_STAND_POLICY = POLICIES / "omni_stand_h100.pt"
+SMOOTH_GAIT_POLICY = POLICIES / "smooth_coupled_spread_ceiling_gait_h100.pt"
 HELD_OUT = ("b1", "dog3", "hyq")
 """The paper's held-out robots (its Section V-B)."""
 OBSERVATION_SIZE = {
@@ -74,6 +79,8 @@ OBSERVATION_SIZE = {
     FAST_COUPLED_POLICY: 55,
     SMOOTH_CEILING_POLICY: 55,
     COUPLED_BASELINE_POLICY: 55,
+    OMNI_STAND_POLICY: 64,
+    SMOOTH_GAIT_POLICY: 55,
 }
 TRAINED_ON = {
     HELDOUT_POLICY: 13,
@@ -249,6 +256,25 @@ def test_the_gpu_smooth_policy_walks_b1_and_spot_micro_smooth_at_their_frequency
         assert row["cpg_frequency_hz"]["mean"] == pytest.approx(ceiling, abs=0.3), row
 
 
+def test_the_gait_start_smooth_policy_walks_little_dog_and_aliengo_smooth_and_starts_a1_and_aliengo():
+    # docs/results.md, "Starting in the gait" (issue 14): every robot smooth over 8 envs x 18 s without a fall; from
+    # rest A1 and Aliengo no longer fall (the ceiling policy: 2 each in 8 envs), LittleDog still may (2 in 8).
+    state = torch.load(SMOOTH_GAIT_POLICY, map_location="cpu", weights_only=False)
+    env = state["infos"]["train_config"]["env"]
+    assert env["reset"]["start_in_gait"] and env["cpg"]["coupling_gait"] == "trot"
+    assert state["infos"]["train_config"]["runner"]["total_samples"] == 1.4e8
+    result, _ = evaluate_checkpoint(
+        SMOOTH_GAIT_POLICY, ["little_dog", "aliengo"], seconds=5.0, warmup_s=2.0, envs_per_robot=1
+    )
+    rows = {row["robot"]: row for row in result.rows}
+    for robot, velocity in (("little_dog", 0.8), ("aliengo", 1.2)):  # the paper's 0.8; Aliengo: 2/3 of its 1.84
+        row = rows[robot]
+        assert row["falls"] == 0 and row["forward_velocity"] > velocity, row
+        assert row["cpg_frequency_hz"]["std"] < 0.5 and row["cpg_amplitude"]["std"] < 0.5, row
+    started = _play_by_robot(SMOOTH_GAIT_POLICY, ["a1", "aliengo"], seconds=2.0)  # from rest: the start
+    assert all(row["falls"] == 0 for row in started.values()), started
+
+
 def _held_commands(policy, cases) -> list[dict]:
     """An omni policy (steering, commands, the 1 Hz floor) playing each (robot, command) of ``cases`` for 4 s from
     one env: its rows, after checking that none fell."""
@@ -302,6 +328,15 @@ def test_the_gpu_omni_policy_follows_forward_sideways_and_turning_commands():
     assert forward["forward_velocity"] > 0.7 and forward["tracking_error"] < 0.3, forward
     assert sideways["lateral_velocity"] < -0.25 and sideways["tracking_error"] < 0.2, sideways
     assert turning["yaw_rate"] < -0.5 and turning["yaw_rate_error"] < 0.3 and turning["speed"] < 0.2, turning
+
+
+def test_the_stand_omni_policy_holds_still_on_zero_and_turns_on_command():
+    # docs/results.md (issue 15), "omni_stand": 8 of 16 robots meet the goal; HyQ holds still at 0.026 m/s over 4 s.
+    state = torch.load(OMNI_STAND_POLICY, map_location="cpu", weights_only=False)
+    assert state["infos"]["train_config"]["env"]["cpg"]["stand_on_zero_command"]
+    still, turning = _held_commands(OMNI_STAND_POLICY, (("hyq", (0.0, 0.0, 0.0)), ("anymal_c", (0.0, 0.0, 0.8))))
+    assert still["speed"] < 0.035, still  # omni_h200.pt: 0.042
+    assert turning["yaw_rate"] > 0.5 and turning["yaw_rate_error"] < 0.3 and turning["speed"] < 0.2, turning
 
 
 def test_the_16_robot_hardware_policy_carries_15_kg_on_a1_at_more_than_0_8_metres_per_second():

@@ -6,8 +6,8 @@
 # Seen on an H100 (2026-12-22): with it on, the call's checkout held none of those files (3 MiB travelled), and
 # the three staging calls of stage.sh's 56 MiB parts went through, the third installing and training.
 #   bash train/gpu/slim.sh on            # before the device calls
-#   bash train/gpu/slim.sh on omni_stand # the same, but train/gpu/resume/omni_stand/ stays (4.6 MiB: it fits
-#                                        # beside the 49 MiB third part, so the installing call can resume it)
+#   bash train/gpu/slim.sh on RUN        # the same, but train/gpu/resume/RUN/ stays (omni_stand's 4.6 MiB fit
+#                                        # beside the 49 MiB third part, so the installing call resumed it, 2026-12-23)
 #   bash train/gpu/slim.sh off           # after them (or before a call that resumes from train/gpu/resume/)
 # Nothing is deleted from git: `git status` stays clean while it is on.
 set -euo pipefail
