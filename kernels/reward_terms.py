@@ -33,6 +33,8 @@ REWARD_TERMS = (
     "yaw_rate_progress",
     "frequency_spread",
     "overspeed",
+    "lin_vel_abs_error",
+    "yaw_rate_abs_error",
 )
 """The terms' names, in the order of the ``reward_terms`` columns (the paper's first). Each has a weight
 ``RewardConfig.<name>_weight`` and a kernel (``manyquad.envs.rewards``); ``action_bound``, ``action_rate`` and
@@ -69,10 +71,9 @@ def tracking_kernel(error_sq: float, sigma: float) -> float:
 
 
 @wp.func
-def lin_vel_error_sq(lin_vel_h: wp.vec2, command: wp.vec2) -> float:
-    """``|v_xy - c_xy|^2`` [m^2/s^2] in the heading frame."""
-    e = lin_vel_h - command
-    return wp.dot(e, e)
+def lin_vel_error(motion: wp.array2d[float], command: wp.array2d[float], w: int) -> wp.vec2:
+    """``v_xy - c_xy`` [m/s] of world ``w``: its step's mean horizontal velocity against its command, heading frame."""
+    return wp.vec2(motion[w, M_LIN_VEL_H] - command[w, 0], motion[w, M_LIN_VEL_H + 1] - command[w, 1])
 
 
 @wp.func
@@ -165,9 +166,8 @@ def lin_vel_tracking_term(
     """``lin_vel_tracking``: ``weight * exp(-|v_xy - c_xy|^2 / sigma)``, the step's mean horizontal velocity against
     the command in the heading frame (``sigma`` [m^2/s^2])."""
     w = wp.tid()
-    v = wp.vec2(motion_in[w, M_LIN_VEL_H], motion_in[w, M_LIN_VEL_H + 1])
-    c = wp.vec2(command_in[w, 0], command_in[w, 1])
-    reward_terms_out[w, column] = weight * tracking_kernel(lin_vel_error_sq(v, c), sigma)
+    e = lin_vel_error(motion_in, command_in, w)
+    reward_terms_out[w, column] = weight * tracking_kernel(wp.dot(e, e), sigma)
 
 
 @wp.kernel
@@ -270,6 +270,40 @@ def yaw_rate_progress_term(
     v = wp.vec2(motion_in[w, M_YAW_RATE], 0.0)
     c = wp.vec2(command_in[w, 2], 0.0)
     reward_terms_out[w, column] = weight * progress_along_command(v, c, dt)
+
+
+@wp.kernel
+def lin_vel_abs_error_term(
+    weight: float,
+    column: int,
+    dt: float,
+    # Data in:
+    motion_in: wp.array2d[float],
+    command_in: wp.array2d[float],
+    # Data out:
+    reward_terms_out: wp.array2d[float],
+):
+    """``lin_vel_abs_error``: ``-weight * |v_xy - c_xy| dt`` [m], issue 15's linear error as a cost. Its slope does
+    not vanish at the command, where the tracking kernel's does (a 0.06 m/s drift under the zero command costs
+    that kernel 2 % of its pay)."""
+    w = wp.tid()
+    reward_terms_out[w, column] = weight * -wp.length(lin_vel_error(motion_in, command_in, w)) * dt
+
+
+@wp.kernel
+def yaw_rate_abs_error_term(
+    weight: float,
+    column: int,
+    dt: float,
+    # Data in:
+    motion_in: wp.array2d[float],
+    command_in: wp.array2d[float],
+    # Data out:
+    reward_terms_out: wp.array2d[float],
+):
+    """``yaw_rate_abs_error``: ``-weight * |yaw_rate - c_yaw| dt`` [rad], issue 15's yaw-rate error as a cost."""
+    w = wp.tid()
+    reward_terms_out[w, column] = weight * -wp.abs(motion_in[w, M_YAW_RATE] - command_in[w, 2]) * dt
 
 
 # ----------------------------------------------------------------------------------------------

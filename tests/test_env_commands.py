@@ -27,6 +27,8 @@ OMNI_REWARD = RewardConfig(
     ang_vel_xy_weight=5e-4,
     action_rate_weight=0.003,
     action_bound_weight=0.002,
+    lin_vel_abs_error_weight=4.0,
+    yaw_rate_abs_error_weight=2.0,
     only_positive_total=False,
 )
 
@@ -148,7 +150,14 @@ def test_heading_frame_velocities_and_the_new_terms_match_numpy(env):
     along = np.where(speed > 0, np.minimum(np.sum(v_h * command[:, :2], axis=1) / np.maximum(speed, 1e-12), speed), 0)
     progress = r.lin_vel_progress_weight * along * dt
     turn = r.yaw_rate_progress_weight * np.minimum(turned / dt * np.sign(command[:, 2]), np.abs(command[:, 2])) * dt
-    for name, expected in (("lin_vel_progress", progress), ("yaw_rate_progress", turn)):
+    lin_abs = -r.lin_vel_abs_error_weight * np.linalg.norm(v_h - command[:, :2], axis=1) * dt
+    yaw_abs = -r.yaw_rate_abs_error_weight * np.abs(turned / dt - command[:, 2]) * dt
+    for name, expected in (
+        ("lin_vel_progress", progress),
+        ("yaw_rate_progress", turn),
+        ("lin_vel_abs_error", lin_abs),
+        ("yaw_rate_abs_error", yaw_abs),
+    ):
         got = terms[live, rt.REWARD_TERMS.index(name)]
         np.testing.assert_allclose(got, expected[live], rtol=1e-3, atol=2e-5, err_msg=name)
     for off in ("forward", "orientation"):

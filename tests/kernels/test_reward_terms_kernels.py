@@ -68,6 +68,10 @@ def _reference(name: str, m: np.ndarray, command: np.ndarray, rpy0: np.ndarray, 
         speed = np.linalg.norm(c, axis=1)
         along = np.sum(v * c, axis=1) / np.where(speed > 0.0, speed, 1.0)
         return np.where(speed > 0.0, np.minimum(along, speed), 0.0) * params["dt"]
+    if name == "lin_vel_abs_error":
+        return -np.linalg.norm(_col(m, "lin_vel_h", 2) - command[:, :2], axis=1) * params["dt"]
+    if name == "yaw_rate_abs_error":
+        return -np.abs(_col(m, "yaw_rate") - command[:, 2]) * params["dt"]
     raise AssertionError(name)
 
 
@@ -85,6 +89,8 @@ def _reference(name: str, m: np.ndarray, command: np.ndarray, rpy0: np.ndarray, 
         "ang_vel_xy",
         "lin_vel_progress",
         "yaw_rate_progress",
+        "lin_vel_abs_error",
+        "yaw_rate_abs_error",
     ],
 )
 def test_reward_term_matches_numpy(device, rng, name):
@@ -104,6 +110,8 @@ def test_reward_term_matches_numpy(device, rng, name):
         "yaw_rate_tracking": [params["sigma"], _f32(m, device), _f32(command, device)],
         "lin_vel_progress": [params["dt"], _f32(m, device), _f32(command, device)],
         "yaw_rate_progress": [params["dt"], _f32(m, device), _f32(command, device)],
+        "lin_vel_abs_error": [params["dt"], _f32(m, device), _f32(command, device)],
+        "yaw_rate_abs_error": [params["dt"], _f32(m, device), _f32(command, device)],
     }.get(name, [_f32(m, device)])
     sentinel = g.uniform(-1.0, 1.0, (W, COLUMNS))
     terms = _f32(sentinel, device)
@@ -125,6 +133,9 @@ def test_reward_term_matches_numpy(device, rng, name):
     if name == "overspeed":  # zero at or below the cap, a penalty above it: both occur
         below = _col(m, "progress_x") <= params["forward_max"]
         assert (got[below, column] == 0.0).all() and (got[~below, column] < 0.0).all() and (~below).any(), rng.msg
+    if name.endswith("abs_error"):  # 0 on the command, a cost everywhere else
+        np.testing.assert_allclose(got[:4, column], 0.0, atol=1e-6 * weight, err_msg=rng.msg)
+        assert (got[4:, column] < 0.0).all(), rng.msg
     if name.endswith("tracking"):
         np.testing.assert_allclose(got[:4, column], weight, rtol=1e-6, err_msg=rng.msg)  # on the command: the weight
         # In [0, weight]: exp(-e^2 / sigma) of a large error underflows to 0 in float32 (sigma 0.05, e 3: exp(-180)).

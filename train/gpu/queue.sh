@@ -9,7 +9,10 @@
 set -uo pipefail
 : "${OUT:?set OUT to the output folder}"
 : "${QUEUE:?set QUEUE to the configs to train, in order}"
-started=$(date +%s)
+# CALL_STARTED: the call's start (epoch seconds), when steps before this script (an install) count against
+# CALL_SECONDS too; e.g. `CALL_STARTED=$(date +%s)` as the call's first command (2026-12-23: without it, an
+# installing call given 575 s ran past its 600 s limit, and the runs came back without their last iterations).
+started=${CALL_STARTED:-$(date +%s)}
 CALL_SECONDS=${CALL_SECONDS:-570}
 MIN_TRAIN_SECONDS=${MIN_TRAIN_SECONDS:-120}   # less than this left: do not start another run (set-up takes ~40 s)
 

@@ -12,7 +12,10 @@
 set -uo pipefail
 : "${OUT:?set OUT to the output folder}"
 : "${QUEUES:?set QUEUES to queues of configs separated by |}"
-started=$(date +%s)
+# CALL_STARTED: the call's start (epoch seconds), when steps before this script (an install) count against
+# CALL_SECONDS too; e.g. `CALL_STARTED=$(date +%s)` as the call's first command (2026-12-23: without it, an
+# installing call given 575 s ran past its 600 s limit, and the runs came back without their last iterations).
+started=${CALL_STARTED:-$(date +%s)}
 CALL_SECONDS=${CALL_SECONDS:-570}
 export SKIP_INSTALL=1
 
@@ -22,7 +25,7 @@ fi
 IFS='|' read -ra queues <<<"$QUEUES"
 for i in "${!queues[@]}"; do
   left=$(( CALL_SECONDS - ($(date +%s) - started) ))
-  LOG=$OUT/log_$i.txt QUEUE=${queues[$i]} CALL_SECONDS=$left bash train/gpu/queue.sh >"/tmp/queue_$i.txt" 2>&1 &
+  CALL_STARTED= LOG=$OUT/log_$i.txt QUEUE=${queues[$i]} CALL_SECONDS=$left bash train/gpu/queue.sh >"/tmp/queue_$i.txt" 2>&1 &
 done
 wait
 for i in "${!queues[@]}"; do echo "== queue $i (${queues[$i]}):"; grep '^==' "/tmp/queue_$i.txt"; done

@@ -76,6 +76,12 @@ class RewardConfig:
     (issue 14; 0 = our reading of the paper, whose forward term only stops paying at v_max). The paper's text says
     its reward penalizes velocities above 1.5 m/s; with ``min(dx, v_max dt)`` alone nothing does, and the trained
     policies walk at about 2 m/s with every frequency at the top of its range."""
+    lin_vel_abs_error_weight: float = 0.0
+    """Weight of the penalty ``|v_xy - c_xy| dt`` per control step [1/m]: issue 15's linear tracking error itself
+    (not squared, not in a kernel), so that a small error costs in proportion where ``exp(-e^2 / sigma)`` is flat:
+    the committed commanded policies drift at 0.02-0.09 m/s under the zero command (needs ``EnvConfig.commands``)."""
+    yaw_rate_abs_error_weight: float = 0.0
+    """Weight of the penalty ``|yaw_rate - c_yaw| dt`` per control step [1/rad] (needs ``EnvConfig.commands``)."""
 
     lin_vel_sigma: float = 0.25
     """Width of the linear tracking term [m^2/s^2]: it pays 1/e at a squared error of this (legged_gym's 0.25)."""
@@ -104,7 +110,14 @@ class RewardConfig:
                 raise ValueError(f"RewardConfig.{name} must be > 0, got {getattr(self, name)}")
 
 
-COMMAND_TERMS = ("lin_vel_tracking", "yaw_rate_tracking", "lin_vel_progress", "yaw_rate_progress")
+COMMAND_TERMS = (
+    "lin_vel_tracking",
+    "yaw_rate_tracking",
+    "lin_vel_progress",
+    "yaw_rate_progress",
+    "lin_vel_abs_error",
+    "yaw_rate_abs_error",
+)
 """Reward terms that read the velocity command: on only with ``EnvConfig.commands``."""
 
 

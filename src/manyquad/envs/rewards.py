@@ -66,6 +66,8 @@ TERMS: dict[str, RewardTerm] = {
     "yaw_rate_progress": RewardTerm(rt.yaw_rate_progress_term, lambda x: [x.cfg.control_dt, x.motion, x.command]),
     "frequency_spread": RewardTerm(at.frequency_spread_term, lambda x: [x.action]),
     "overspeed": RewardTerm(rt.overspeed_term, lambda x: [x.cfg.v_max * x.cfg.control_dt, x.motion]),
+    "lin_vel_abs_error": RewardTerm(rt.lin_vel_abs_error_term, lambda x: [x.cfg.control_dt, x.motion, x.command]),
+    "yaw_rate_abs_error": RewardTerm(rt.yaw_rate_abs_error_term, lambda x: [x.cfg.control_dt, x.motion, x.command]),
 }
 """Every reward term by name (keys: exactly ``REWARD_TERMS``)."""
 

@@ -104,6 +104,25 @@ def pd_gain_scale_from_metadata(metadata: Mapping[str, str], source: str = "meta
     return per_robot_from_metadata(PD_GAIN_SCALE_METADATA, metadata, source)
 
 
+START_IN_GAIT_METADATA = "manyquad.reset.start_in_gait"
+"""ONNX metadata key under which ``manyquad export`` records ``[env.reset] start_in_gait`` (``'1'``, only where it is
+on): the policy was trained from episodes started in its coupling gait's phases, so the controller starts there."""
+
+
+def start_in_gait_metadata(start_in_gait: bool) -> dict[str, str]:
+    """``{START_IN_GAIT_METADATA: '1'}`` where the policy starts in its gait, else empty (the paper's start)."""
+    return {START_IN_GAIT_METADATA: "1"} if start_in_gait else {}
+
+
+def start_in_gait_from_metadata(metadata: Mapping[str, str], source: str = "metadata") -> bool:
+    """Inverse of :func:`start_in_gait_metadata`; ``ValueError`` naming the key and ``source`` for a value other than
+    ``'0'`` or ``'1'``."""
+    text = metadata.get(START_IN_GAIT_METADATA, "0")
+    if text not in ("0", "1"):
+        raise ValueError(f"{source}: {START_IN_GAIT_METADATA} must be '0' or '1', got {text!r}")
+    return text == "1"
+
+
 @dataclass(frozen=True)
 class PolicyLayout:
     """What an ONNX policy's sizes say it takes and gives (module docstring)."""
@@ -180,6 +199,9 @@ class DeploymentController:
         them.
         ``frequency_max_hz``: the top of this robot's frequency command range [Hz]; None: the one recorded for
         ``params.name`` (:data:`FREQUENCY_MAX_METADATA`, ``EnvConfig.frequency_max_hz``), else the paper's 5 Hz.
+        ``initial_phase``: the legs' phases [rad] at the start (and at :meth:`reset` without ``theta``); None: the
+        coupling gait's phases where the file records that the policy was trained starting in them
+        (:data:`START_IN_GAIT_METADATA`), else 0 for every leg.
         """
         import onnxruntime
 
@@ -218,6 +240,11 @@ class DeploymentController:
         """The amplitude filter's gain per policy step (1: no filter)."""
         self.gait_offsets = self._array(nc.gait_phase_offsets(self.cpg.coupling_gait))
         """The legs' phases the coupling pulls towards [rad] (``cpg.coupling_gait``; read where it is on)."""
+        if initial_phase is None:
+            in_gait = start_in_gait_from_metadata(recorded, source=str(onnx_path))
+            initial_phase = self.gait_offsets if in_gait else np.zeros(nc.LEG_COUNT)
+        self.initial_phase = self._array(initial_phase)
+        """The legs' phases [rad] an episode starts from (``initial_phase``)."""
         layout = policy_layout(self.session, onnx_path)
         self.obs_dim, self.action_dim = layout.obs_dim, layout.action_dim
         self.steering = self.action_dim == nc.STEERING_ACTION_DIM
@@ -227,7 +254,7 @@ class DeploymentController:
             raise ValueError(f"{onnx_path}: cpg.stand_on_zero_command needs a policy that observes a velocity command")
         self.command = self._array(np.zeros(COMMAND_OBS_DIM))
         """The velocity command the policy observes (v_x [m/s], v_y [m/s], yaw rate [rad/s]), heading frame."""
-        self.reset(theta=initial_phase)
+        self.reset()
 
     def _array(self, values) -> np.ndarray:
         return np.array(values, dtype=self.dtype)
@@ -240,14 +267,15 @@ class DeploymentController:
         omega: np.ndarray | None = None,
         mu: np.ndarray | None = None,
     ) -> None:
-        """Start an episode: oscillators at ``r = MU_MIN``, ``r' = 0``, phase ``theta`` [rad] (default 0), the
+        """Start an episode: oscillators at ``r = MU_MIN``, ``r' = 0``, phase ``theta`` [rad] (default: the
+        controller's ``initial_phase``), the
         previous action -1 (mu = MU_MIN, f = 0: the command at rest, as the env's reset), and the next
         :meth:`step` a policy step. ``r``, ``dr``, ``omega`` [rad/s], ``mu`` override the oscillator state (to mirror
         another controller exactly)."""
         legs = nc.LEG_COUNT
         self.r = self._array(np.full(legs, nc.MU_MIN) if r is None else r)
         self.dr = self._array(np.zeros(legs) if dr is None else dr)
-        self.theta = self._array(np.zeros(legs) if theta is None else theta)
+        self.theta = self._array(self.initial_phase if theta is None else theta)
         self.omega = self._array(np.zeros(legs) if omega is None else omega)
         self.mu = self._array(np.full(legs, nc.MU_MIN) if mu is None else mu)
         self.action = self._array(nc.ACTION_REST[self.action_dim])  # the command at rest, as the env's reset

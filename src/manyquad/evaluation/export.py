@@ -13,7 +13,9 @@ CPG filters, a frequency floor or the phase coupling (``[env.cpg] frequency_tau_
 file's metadata (``CpgConfig.to_metadata``: ``deploy.FREQUENCY_TAU_METADATA`` and the like), which the
 deployment controller applies; one trained with ``[env] pd_gain_scale`` records it too
 (``deploy.PD_GAIN_SCALE_METADATA``), which sim2sim's native loop applies to its joint PD, and one trained with
-``[env] frequency_max_hz`` its ceilings (``deploy.FREQUENCY_MAX_METADATA``), which the deployment controller applies.
+``[env] frequency_max_hz`` its ceilings (``deploy.FREQUENCY_MAX_METADATA``), which the deployment controller applies,
+and one trained with ``[env.reset] start_in_gait`` that start (``deploy.START_IN_GAIT_METADATA``), which the
+deployment controller takes for its initial phases.
 """
 
 from __future__ import annotations
@@ -26,7 +28,12 @@ import torch
 from rsl_rl.models import MLPModel
 from tensordict import TensorDict
 
-from manyquad.evaluation.deploy import FREQUENCY_MAX_METADATA, pd_gain_scale_metadata, per_robot_metadata
+from manyquad.evaluation.deploy import (
+    FREQUENCY_MAX_METADATA,
+    pd_gain_scale_metadata,
+    per_robot_metadata,
+    start_in_gait_metadata,
+)
 from manyquad.training.policy_file import build_actor, load_policy_checkpoint
 
 OPSET = 18
@@ -72,11 +79,12 @@ def export_onnx(checkpoint: str | Path, out_path: str | Path) -> tuple[Path, int
     )
     env = load_policy_checkpoint(checkpoint, "cpu")[1].env
     # the deployment controller must map and filter the CPG commands as the env did (issues 14, 15), and the joint
-    # PD use the gains the policy was trained with
+    # PD use the gains the policy was trained with, and its oscillators start where training started them
     recorded = (
         env.cpg.to_metadata()
         | pd_gain_scale_metadata(env.pd_gain_scale)
         | per_robot_metadata(FREQUENCY_MAX_METADATA, env.frequency_max_hz)
+        | start_in_gait_metadata(env.reset.start_in_gait)
     )
     if recorded:
         import onnx
