@@ -78,7 +78,7 @@ class RewardConfig:
     policies walk at about 2 m/s with every frequency at the top of its range."""
     lin_vel_abs_error_weight: float = 0.0
     """Weight of the penalty ``|v_xy - c_xy| dt`` per control step [1/m]: issue 15's linear tracking error itself
-    (not squared, not in a kernel), so that a small error costs in proportion where ``exp(-e^2 / sigma)`` is flat:
+    (not squared, not inside an exp), so that a small error costs in proportion where ``exp(-e^2 / sigma)`` is flat:
     the committed commanded policies drift at 0.02-0.09 m/s under the zero command (needs ``EnvConfig.commands``)."""
     yaw_rate_abs_error_weight: float = 0.0
     """Weight of the penalty ``|yaw_rate - c_yaw| dt`` per control step [1/rad] (needs ``EnvConfig.commands``)."""
