@@ -17,6 +17,12 @@ Steering (not in the paper; issue 15, ``EnvConfig.steering``): each leg strides 
 
     x = x_off_signed - L_step s u_x cos(theta),    y = y_lateral - L_step s u_y cos(theta),    z as above.
 
+Swing lift that follows the frequency (not in the paper; issue 15, ``[env.cpg] swing_lift_full_hz``): with
+steering the lift and the stance depth may scale with the leg's phase rate, ``L_clrnc, L_pntr x
+min(1, omega / omega_full)``, so that a leg the policy stops (omega -> 0, allowed under a zero command with
+``stand_on_zero_command``) puts its foot down at -h wherever its phase stopped, instead of holding it in the air.
+``omega_full`` = 0: off (a factor of exactly 1, the earlier steered targets bit for bit).
+
 ``u = (1, 0)`` is the paper's pattern; ``u = (-1, 0)`` walks backward, ``(0, +-1)`` sideways; front and hind legs
 striding sideways in opposite directions turn the body in place; ``u = 0`` steps in place at any amplitude.
 Why a Cartesian vector and not an angle ``phi`` (``u = (cos phi, sin phi)``): the phase runs one way only
@@ -59,6 +65,15 @@ def foot_height(theta: float, h: float, clearance: float, penetration: float) ->
 
 
 @wp.func
+def swing_lift(omega: float, full_rate: float) -> float:
+    """The factor on the lift and the stance depth, ``clip(omega / full_rate, 0, 1)`` [-]; ``full_rate`` [rad/s]
+    <= 0: off, exactly 1."""
+    if full_rate <= 0.0:
+        return 1.0
+    return wp.clamp(omega / full_rate, 0.0, 1.0)
+
+
+@wp.func
 def foot_target_hip_steered(
     r: float,
     theta: float,
@@ -69,14 +84,16 @@ def foot_target_hip_steered(
     x_off_signed: float,
     y_lateral: float,
     direction: wp.vec2,
+    lift: float,
 ) -> wp.vec3:
     """Foot target in the leg's HFE frame [m] with the stride along ``direction`` (unit disk, base axes):
-    ``(x_off_signed - L_step s u_x cos(theta), y_lateral - L_step s u_y cos(theta), foot_height(theta))``."""
+    ``(x_off_signed - L_step s u_x cos(theta), y_lateral - L_step s u_y cos(theta), foot_height(theta))``, the
+    height's lift and depth times ``lift`` [-] (:func:`swing_lift`; 1: the paper's height)."""
     stride = step_length * stride_fraction(r) * wp.cos(theta)
     return wp.vec3(
         x_off_signed - stride * direction[0],
         y_lateral - stride * direction[1],
-        foot_height(theta, h, clearance, penetration),
+        foot_height(theta, h, clearance * lift, penetration * lift),
     )
 
 
@@ -94,11 +111,11 @@ def foot_target_hip(
     """Foot target in the leg's HFE frame [m] from the oscillator state (r [-], theta [rad]) and the gait params.
 
     ``(x_off_signed - L_step s(r) cos(theta), y_lateral, foot_height(theta))``; lengths in [m]: the paper's form,
-    :func:`foot_target_hip_steered` with every stride forward (the same floats: ``stride * 1`` and ``y - stride * 0``
-    are exact).
+    :func:`foot_target_hip_steered` with every stride forward and no lift factor (the same floats: ``stride * 1``,
+    ``y - stride * 0`` and ``clearance * 1`` are exact).
     """
     return foot_target_hip_steered(
-        r, theta, h, step_length, clearance, penetration, x_off_signed, y_lateral, wp.vec2(1.0, 0.0)
+        r, theta, h, step_length, clearance, penetration, x_off_signed, y_lateral, wp.vec2(1.0, 0.0), 1.0
     )
 
 
@@ -183,12 +200,15 @@ def foot_target_steered(
     r_in: wp.array2d[float],
     theta_in: wp.array2d[float],
     direction_in: wp.array2d[wp.vec2],
+    omega_in: wp.array2d[float],
+    swing_lift_full_rate: float,
     # Data out:
     foot_pos_h_out: wp.array2d[wp.vec3],
 ):
     """:func:`foot_target` with each leg's stride along ``direction_in`` (world_count, 4) [-]
-    (``foot_target_hip_steered``). Launch with ``dim = (world_count, 4)``; the other arguments as
-    :func:`foot_target`'s."""
+    (``foot_target_hip_steered``), and its lift and depth times :func:`swing_lift` of the leg's phase rate
+    ``omega_in`` (world_count, 4) [rad/s] against ``swing_lift_full_rate`` [rad/s] (0: off). Launch with
+    ``dim = (world_count, 4)``; the other arguments as :func:`foot_target`'s."""
     worldid, legid = wp.tid()
     foot_pos_h_out[worldid, legid] = foot_target_hip_steered(
         r_in[worldid, legid],
@@ -200,4 +220,5 @@ def foot_target_steered(
         leg_x_offset_sign(legid) * x_offset[worldid],
         y_lateral[worldid, legid],
         direction_in[worldid, legid],
+        swing_lift(omega_in[worldid, legid], swing_lift_full_rate),
     )

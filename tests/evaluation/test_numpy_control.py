@@ -18,6 +18,7 @@ from manyquad.evaluation import deploy
 from manyquad.evaluation import numpy_control as nc
 from manyquad.kernels import action_layout, cpg, env_step, leg_kinematics, observation
 from manyquad.sim.controller import CpgController
+from manyquad.sim.cpg_config import CpgConfig
 
 TOL = 2e-6
 """float32 numpy vs float32 Warp: the same operations; transcendental functions round differently in rare cases."""
@@ -205,6 +206,35 @@ def test_steering_stride_direction_and_foot_targets_match(library_groups):
     args = (r, theta, 0.3, 0.08, 0.07, 0.01, 0.02, np.array([0.1, -0.1, 0.1, -0.1]))
     forward = np.tile([1.0, 0.0], (4, 1))
     np.testing.assert_array_equal(nc.foot_target_hip_steered(*args, forward), nc.foot_target_hip(*args))
+
+
+def test_swing_lift_foot_targets_match_the_controller(library_groups):
+    """``cpg.swing_lift_full_hz``: the numpy port's lifted targets are the controller's (deployment = training)."""
+    rng = np.random.default_rng(5)
+    cpg = CpgConfig(frequency_min_hz=1.0, swing_lift_full_hz=2.0)
+    full_rate = 2.0 * np.pi * 2.0
+    for g in library_groups[:1]:
+        c = CpgController(g, 0.001, steering=True, cpg=cpg, velocity_command=None)
+        n = c.world_count
+        action = rng.uniform(-1.5, 1.5, (n, nc.STEERING_ACTION_DIM)).astype(np.float32)
+        c.action.assign(action)
+        c.begin_control_step()
+        c.r.assign(rng.uniform(0.0, 4.5, (n, 4)).astype(np.float32))
+        c.theta.assign(rng.uniform(0.0, 2 * np.pi, (n, 4)).astype(np.float32))
+        omega = rng.uniform(0.0, 2.0 * full_rate, (n, 4)).astype(np.float32)
+        c.omega.assign(omega)
+        c.compute_targets()
+        r, theta, direction = c.r.numpy(), c.theta.numpy(), c.stride_direction.numpy()
+        for w in range(n):
+            p = g.assets[g.world_robot_np[w]].params.paper
+            pattern = (r[w], theta[w], p.h, p.step_length, p.clearance, p.penetration, p.x_offset)
+            lift = nc.swing_lift(omega[w], full_rate)
+            target = nc.foot_target_hip_steered(*pattern, c.y_lateral.numpy()[w], direction[w], lift)
+            np.testing.assert_allclose(target, c.foot_pos_h.numpy()[w], atol=TOL, rtol=0)
+    np.testing.assert_array_equal(nc.swing_lift(np.array([-1.0, 0.0, 6.0, 30.0]), 12.0), [0.0, 0.0, 0.5, 1.0])
+    np.testing.assert_array_equal(nc.swing_lift(np.array([0.0, 3.0]), 0.0), [1.0, 1.0])  # off
+    with pytest.raises(ValueError, match="swing_lift_full_hz scales steering"):
+        CpgController(library_groups[0], 0.001, steering=False, cpg=cpg)
 
 
 def test_float64_port_is_close_to_float32():

@@ -89,7 +89,9 @@ def test_steered_foot_target_matches_the_equations_and_the_paper_s_along_x(devic
 
     out = wp.zeros((W, 4), dtype=wp.vec3, device=device)
     direction = wp.array(u.astype(np.float32), dtype=wp.vec2, device=device)
-    wp.launch(pattern.foot_target_steered, dim=(W, 4), inputs=[*params, direction], outputs=[out], device=device)
+    omega = _arr(g.uniform(0.0, 30.0, (W, 4)), device)  # read only with the lift on
+    inputs = [*params, direction, omega, 0.0]
+    wp.launch(pattern.foot_target_steered, dim=(W, 4), inputs=inputs, outputs=[out], device=device)
     base = _reference(r, theta, h, step, clearance, penetration, x_off, y_lateral)
     s = np.clip((r - MU_MIN) / (MU_MAX - MU_MIN), 0.0, 1.0)
     stride = step[:, None] * s * np.cos(theta)
@@ -102,3 +104,40 @@ def test_steered_foot_target_matches_the_equations_and_the_paper_s_along_x(devic
     paper = wp.zeros((W, 4), dtype=wp.vec3, device=device)
     wp.launch(pattern.foot_target, dim=(W, 4), inputs=params, outputs=[paper], device=device)
     np.testing.assert_array_equal(out.numpy()[0], paper.numpy()[0])  # u = (1, 0): the paper's targets, bit for bit
+
+
+def test_swing_lift_scales_the_lift_and_depth_with_the_phase_rate(device, rng):
+    """``[env.cpg] swing_lift_full_hz``: below the full rate the swing lift and the stance depth scale with omega;
+    at omega = 0 every foot is at -h; the factor is clipped to [0, 1]; off (0) is the earlier target bit for bit."""
+    g = rng.gen
+    r, theta = g.uniform(0.0, 5.0, (W, 4)), g.uniform(0.0, 2.0 * np.pi, (W, 4))
+    h, step = g.uniform(0.15, 1.0, W), g.uniform(0.0, 0.3, W)
+    clearance, penetration = g.uniform(0.02, 0.15, W), g.uniform(0.005, 0.03, W)
+    x_off = g.uniform(0.0, 0.15, W)
+    y_lateral = g.uniform(0.0, 0.2, (W, 4)) * np.array([1.0, -1.0, 1.0, -1.0])
+    u = _unit_disk(g.uniform(-1.5, 1.5, (W, 4)), g.uniform(-1.5, 1.5, (W, 4)))
+    full_rate = float(np.float32(2.0 * np.pi * g.uniform(0.5, 3.0)))
+    omega = g.uniform(-1.0, 2.0, (W, 4)) * full_rate  # below 0, inside and above the full rate
+    omega[0] = 0.0  # a stopped world
+    inputs32 = [x.astype(np.float32) for x in (r, theta, h, step, clearance, penetration, x_off, y_lateral, u, omega)]
+    r, theta, h, step, clearance, penetration, x_off, y_lateral, u, omega = (x.astype(np.float64) for x in inputs32)
+    params = [_arr(x, device) for x in (h, step, clearance, penetration, x_off, y_lateral, r, theta)]
+    direction = wp.array(u.astype(np.float32), dtype=wp.vec2, device=device)
+
+    def launch(rate: float) -> np.ndarray:
+        out = wp.zeros((W, 4), dtype=wp.vec3, device=device)
+        inputs = [*params, direction, _arr(omega, device), rate]
+        wp.launch(pattern.foot_target_steered, dim=(W, 4), inputs=inputs, outputs=[out], device=device)
+        return out.numpy()
+
+    lifted, off = launch(full_rate), launch(0.0)
+    factor = np.clip(omega / full_rate, 0.0, 1.0)
+    sin = np.sin(theta)
+    z = np.where(sin > 0.0, clearance[:, None] * factor * sin, penetration[:, None] * factor * sin) - h[:, None]
+    np.testing.assert_allclose(lifted[..., 2], z, atol=2e-6, rtol=0.0, err_msg=rng.msg)
+    np.testing.assert_array_equal(lifted[..., :2], off[..., :2])  # the stride is the policy's, lift or not
+    np.testing.assert_allclose(lifted[0, :, 2], -h[0], atol=1e-6, err_msg=rng.msg)  # stopped: all four feet down
+    assert ((factor > 0.1) & (factor < 0.9)).any() and (factor == 0.0).sum() > 4 and (factor == 1.0).any()
+    expected_off = _reference(r, theta, h, step, clearance, penetration, x_off, y_lateral)[..., 2]
+    np.testing.assert_allclose(off[..., 2], expected_off, atol=2e-6, rtol=0.0, err_msg=rng.msg)
+    assert np.abs(lifted[..., 2] - off[..., 2]).max() > 1e-3, "the lift must change the targets below the full rate"

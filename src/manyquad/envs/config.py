@@ -300,6 +300,8 @@ class EnvConfig:
         ratio = self.control_dt / self.physics_dt
         if abs(ratio - round(ratio)) > 1e-6:
             raise ValueError(f"EnvConfig.control_dt ({self.control_dt}) must be a multiple of physics_dt")
+        if self.cpg.swing_lift_full_hz > 0.0 and not self.steering:
+            raise ValueError("EnvConfig.cpg.swing_lift_full_hz scales steering's pattern formation: set steering")
         if not self.commands.enabled:
             needing = [term for term in COMMAND_TERMS if self.reward.weight(term) > 0.0]
             if needing:

@@ -250,6 +250,8 @@ class DeploymentController:
         self.steering = self.action_dim == nc.STEERING_ACTION_DIM
         """The policy sets each leg's stride direction too (``kernels/pattern.py``, steering)."""
         self.observes_heading, self.observes_command = layout.observes_heading, layout.observes_command
+        if self.cpg.swing_lift_full_hz > 0.0 and not self.steering:
+            raise ValueError(f"{onnx_path}: cpg.swing_lift_full_hz scales steering's pattern formation (16 actions)")
         if self.cpg.stand_on_zero_command and not self.observes_command:
             raise ValueError(f"{onnx_path}: cpg.stand_on_zero_command needs a policy that observes a velocity command")
         self.command = self._array(np.zeros(COMMAND_OBS_DIM))
@@ -386,7 +388,8 @@ class DeploymentController:
         direction of the last policy step)."""
         pattern = (self.r, self.theta, self.h, self.step_length, self.clearance, self.penetration, self.x_offset)
         if self.steering:
-            self.foot_pos_h = nc.foot_target_hip_steered(*pattern, self.y_lateral, self.stride_direction)
+            lift = nc.swing_lift(self.omega, 2.0 * math.pi * self.cpg.swing_lift_full_hz)
+            self.foot_pos_h = nc.foot_target_hip_steered(*pattern, self.y_lateral, self.stride_direction, lift)
         else:
             self.foot_pos_h = nc.foot_target_hip(*pattern, self.y_lateral)
         self.q_des = nc.leg_ik(self.geometry, self.foot_pos_h, self.joint_lower, self.joint_upper)

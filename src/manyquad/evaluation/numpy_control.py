@@ -219,6 +219,14 @@ def stride_direction(action: np.ndarray) -> np.ndarray:
     return d / np.maximum(one, length)[:, None]
 
 
+def swing_lift(omega: np.ndarray, full_rate: float) -> np.ndarray:
+    """The factor (4,) [-] on each leg's lift and stance depth, ``clip(omega / full_rate, 0, 1)``
+    (``pattern.swing_lift``); ``full_rate`` [rad/s] <= 0: off, exactly 1."""
+    if full_rate <= 0.0:
+        return np.ones_like(omega)
+    return np.clip(omega / _c(full_rate, omega), _c(0.0, omega), _c(1.0, omega))
+
+
 def foot_target_hip_steered(
     r: np.ndarray,
     theta: np.ndarray,
@@ -229,15 +237,19 @@ def foot_target_hip_steered(
     x_offset: float,
     y_lateral: np.ndarray,
     direction: np.ndarray,
+    lift: np.ndarray | None = None,
 ) -> np.ndarray:
     """Foot targets (4, 3) [m] with each leg's stride along ``direction`` (4, 2) (``pattern.foot_target_steered``):
-    ``(x_off_signed - L_step s u_x cos(theta), y_lateral - L_step s u_y cos(theta), z)``, z as the paper's."""
+    ``(x_off_signed - L_step s u_x cos(theta), y_lateral - L_step s u_y cos(theta), z)``, z as the paper's with its
+    lift and depth times ``lift`` (4,) [-] (:func:`swing_lift`; None: 1)."""
     s = np.clip((r - _c(MU_MIN, r)) / (_c(MU_MAX, r) - _c(MU_MIN, r)), _c(0.0, r), _c(1.0, r))
     stride = _c(step_length, r) * s * _cos(theta)
     x = X_OFFSET_SIGN.astype(r.dtype) * _c(x_offset, r) - stride * direction[:, 0]
     y = np.asarray(y_lateral, dtype=r.dtype) - stride * direction[:, 1]
     sin_theta = _sin(theta)
-    z = np.where(sin_theta > 0.0, -_c(h, r) + _c(clearance, r) * sin_theta, -_c(h, r) + _c(penetration, r) * sin_theta)
+    factor = np.ones_like(r) if lift is None else np.asarray(lift, dtype=r.dtype)
+    lifted, depth = _c(clearance, r) * factor, _c(penetration, r) * factor
+    z = np.where(sin_theta > 0.0, -_c(h, r) + lifted * sin_theta, -_c(h, r) + depth * sin_theta)
     return np.stack([x, y, z], axis=-1)
 
 

@@ -69,10 +69,15 @@ class CpgController:
         """The lowest frequency command [Hz] (``CpgConfig.frequency_min_hz``)."""
         self.stand_on_zero_command = int(cpg.stand_on_zero_command)
         """1: a world whose velocity command is zero may command 0 Hz (``CpgConfig.stand_on_zero_command``)."""
+        self.swing_lift_full_rate = 2.0 * np.pi * float(cpg.swing_lift_full_hz)
+        """The phase rate at and above which a leg's swing lift is full [rad/s] (``CpgConfig.swing_lift_full_hz``;
+        0: off). Steering's pattern formation only."""
         self.phase_coupling = float(cpg.phase_coupling)
         """Weight of the phase coupling [rad/s] (``CpgConfig.phase_coupling``; 0: the paper's uncoupled launch)."""
         self.gait_offset = wp.vec4(*gait_phase_offsets(cpg.coupling_gait).astype(np.float32))
         """The legs' phases of ``cpg.coupling_gait`` [rad], the coupling's target."""
+        if cpg.swing_lift_full_hz > 0.0 and not steering:
+            raise ValueError("CpgController: cpg.swing_lift_full_hz scales steering's pattern formation: set steering")
         if cpg.stand_on_zero_command and velocity_command is None:
             raise ValueError("CpgController: cpg.stand_on_zero_command needs the velocity_command array")
         self.steering = steering
@@ -241,7 +246,7 @@ class CpgController:
             wp.launch(
                 foot_target_steered,
                 dim=dims,
-                inputs=[*params, self.r, self.theta, self.stride_direction],
+                inputs=[*params, self.r, self.theta, self.stride_direction, self.omega, self.swing_lift_full_rate],
                 outputs=[self.foot_pos_h],
                 device=device,
             )

@@ -48,6 +48,13 @@ class CpgConfig:
     every other command keeps the floor (``kernels/cpg.py``, ``action_to_cpg_command``). Under the floor alone
     the GPU omni policy steps in place and drifts at up to 0.09 m/s (docs/results.md, "The GPU run")."""
 
+    swing_lift_full_hz: float = 0.0
+    """With steering (``[env] steering``): the frequency [Hz] at and above which a leg's swing lift and stance depth
+    are full; below it both scale with the leg's frequency, ``min(1, f / swing_lift_full_hz)`` (``kernels/pattern.py``,
+    ``swing_lift``), so that a leg stopped under ``stand_on_zero_command`` stands on its foot at -h instead of
+    holding it in the air wherever its phase stopped. 0: off (the paper's lift at every frequency). At or below
+    ``frequency_min_hz`` it acts only where the floor is lifted (the zero command) and leaves walking unchanged."""
+
     phase_coupling: float = 0.0
     """Weight w [rad/s] of a coupling between the four oscillators' phases that pulls them towards
     ``coupling_gait``: ``theta_i' = omega_i + w sum_{j != i} sin(theta_j - theta_i - (psi_j - psi_i))``
@@ -82,6 +89,9 @@ class CpgConfig:
                 f"CpgConfig.frequency_min_hz must lie in [{F_MIN_HZ}, {F_MAX_HZ}) Hz (the frequency command's range),"
                 f" got {f_min!r}"
             )
+        lift = self.swing_lift_full_hz
+        if not finite(lift) or not 0.0 <= lift <= F_MAX_HZ:
+            raise ValueError(f"CpgConfig.swing_lift_full_hz must lie in [0, {F_MAX_HZ}] Hz (0: off), got {lift!r}")
         if not isinstance(self.stand_on_zero_command, bool):
             raise ValueError(
                 f"CpgConfig.stand_on_zero_command must be true or false, got {self.stand_on_zero_command!r}"
