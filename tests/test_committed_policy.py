@@ -53,6 +53,7 @@ FAST_COUPLED_POLICY = POLICIES / "fast_heading_coupled_h100.pt"
 SMOOTH_CEILING_POLICY = POLICIES / "smooth_coupled_spread_ceiling_h100.pt"
 COUPLED_BASELINE_POLICY = POLICIES / "all16_coupled_cpu.pt"
 OMNI_STAND_POLICY = POLICIES / "omni_stand_h100.pt"
+OMNI_ABS_POLICY = POLICIES / "omni_stand_abs_ft_h100.pt"
 SMOOTH_GAIT_POLICY = POLICIES / "smooth_coupled_spread_ceiling_gait_h100.pt"
 HELD_OUT = ("b1", "dog3", "hyq")
 """The paper's held-out robots (its Section V-B)."""
@@ -80,6 +81,7 @@ OBSERVATION_SIZE = {
     SMOOTH_CEILING_POLICY: 55,
     COUPLED_BASELINE_POLICY: 55,
     OMNI_STAND_POLICY: 64,
+    OMNI_ABS_POLICY: 64,
     SMOOTH_GAIT_POLICY: 55,
 }
 TRAINED_ON = {
@@ -337,6 +339,19 @@ def test_the_stand_omni_policy_holds_still_on_zero_and_turns_on_command():
     still, turning = _held_commands(OMNI_STAND_POLICY, (("hyq", (0.0, 0.0, 0.0)), ("anymal_c", (0.0, 0.0, 0.8))))
     assert still["speed"] < 0.035, still  # omni_h200.pt: 0.042
     assert turning["yaw_rate"] > 0.5 and turning["yaw_rate_error"] < 0.3 and turning["speed"] < 0.2, turning
+
+
+def test_the_error_cost_omni_policy_holds_spot_and_aliengo_still_where_omni_stand_drifts():
+    # docs/results.md (issue 15), "The error costs on the GPU": 13 of 16 robots meet the goal. Here (1 env, 4 s) it
+    # gives Spot 0.045 m/s and Aliengo 0.038 at the zero command and Dog2 an error of 0.098 m/s; omni_stand_h100.pt,
+    # its start, gives 0.090, 0.067 and 0.134 and fails all three.
+    state = torch.load(OMNI_ABS_POLICY, map_location="cpu", weights_only=False)
+    reward = state["infos"]["train_config"]["env"]["reward"]
+    assert reward["lin_vel_abs_error_weight"] == 10.0 and reward["yaw_rate_abs_error_weight"] == 5.0
+    cases = (("spot", (0.0, 0.0, 0.0)), ("aliengo", (0.0, 0.0, 0.0)), ("dog2", (0.8, -0.3, 0.0)))
+    spot, aliengo, dog2 = _held_commands(OMNI_ABS_POLICY, cases)
+    assert spot["speed"] < 0.06 and aliengo["speed"] < 0.05, (spot, aliengo)
+    assert dog2["tracking_error"] < 0.12 and dog2["yaw_rate_error"] < 0.2, dog2
 
 
 def test_the_16_robot_hardware_policy_carries_15_kg_on_a1_at_more_than_0_8_metres_per_second():
