@@ -179,16 +179,23 @@ def test_pattern_ik_and_fk_match(controllers):
             np.testing.assert_allclose(nc.leg_fk(_geometry(c, w), joint_q[w, q_index[w]]), feet[w], atol=TOL, rtol=0)
 
 
+def _random_steering_state(c: CpgController, rng: np.random.Generator) -> np.ndarray:
+    """Random steering actions (their control step begun) and oscillator states in ``c``; returns the actions."""
+    n = c.world_count
+    action = rng.uniform(-1.5, 1.5, (n, nc.STEERING_ACTION_DIM)).astype(np.float32)
+    c.action.assign(action)
+    c.begin_control_step()
+    c.r.assign(rng.uniform(0.0, 4.5, (n, 4)).astype(np.float32))
+    c.theta.assign(rng.uniform(0.0, 2 * np.pi, (n, 4)).astype(np.float32))
+    return action
+
+
 def test_steering_stride_direction_and_foot_targets_match(library_groups):
     rng = np.random.default_rng(3)
     for g in library_groups:
         c = CpgController(g, 0.001, steering=True)
         n = c.world_count
-        action = rng.uniform(-1.5, 1.5, (n, nc.STEERING_ACTION_DIM)).astype(np.float32)
-        c.action.assign(action)
-        c.begin_control_step()
-        c.r.assign(rng.uniform(0.0, 4.5, (n, 4)).astype(np.float32))
-        c.theta.assign(rng.uniform(0.0, 2 * np.pi, (n, 4)).astype(np.float32))
+        action = _random_steering_state(c, rng)
         c.compute_targets()
         r, theta, direction = c.r.numpy(), c.theta.numpy(), c.stride_direction.numpy()
         assert (np.linalg.norm(direction, axis=-1) > 0.99).any()  # some directions clamped onto the unit circle
@@ -214,13 +221,9 @@ def test_swing_lift_foot_targets_match_the_controller(library_groups):
     cpg = CpgConfig(frequency_min_hz=1.0, swing_lift_full_hz=2.0)
     full_rate = 2.0 * np.pi * 2.0
     for g in library_groups[:1]:
-        c = CpgController(g, 0.001, steering=True, cpg=cpg, velocity_command=None)
+        c = CpgController(g, 0.001, steering=True, cpg=cpg)
         n = c.world_count
-        action = rng.uniform(-1.5, 1.5, (n, nc.STEERING_ACTION_DIM)).astype(np.float32)
-        c.action.assign(action)
-        c.begin_control_step()
-        c.r.assign(rng.uniform(0.0, 4.5, (n, 4)).astype(np.float32))
-        c.theta.assign(rng.uniform(0.0, 2 * np.pi, (n, 4)).astype(np.float32))
+        _random_steering_state(c, rng)
         omega = rng.uniform(0.0, 2.0 * full_rate, (n, 4)).astype(np.float32)
         c.omega.assign(omega)
         c.compute_targets()
