@@ -19,7 +19,7 @@ from manyquad.evaluation.commands import (
     parse_command,
 )
 from manyquad.evaluation.policy_env import make_policy_env
-from manyquad.evaluation.tracking import GOAL, run_commands, tracking_rows
+from manyquad.evaluation.tracking import GOAL, run_commands, tracking_rows, trailing_mean
 
 ROBOTS = ["a1", "dog1"]
 
@@ -102,6 +102,17 @@ def test_recorded_velocities_are_the_base_s_displacement_and_the_errors_their_me
                 yaw.append(abs(c[2] - run.yaw_rate[i, e]))
         assert row["tracking_error"] == pytest.approx(sum(lin) / len(lin), rel=1e-12)
         assert row["yaw_rate_error"] == pytest.approx(sum(yaw) / len(yaw), rel=1e-12)
+        # The windowed errors: the differences averaged over the last 0.5 s (50 steps; here all steps so far).
+        lin_w, yaw_w = [], []
+        for i in range(steps):
+            for e in envs:
+                d = [run.command[j, e] - np.array([*run.lin_vel_h[j, e], run.yaw_rate[j, e]]) for j in range(i + 1)]
+                mean = np.mean(np.array(d, dtype=np.float64)[-50:], axis=0)
+                lin_w.append(math.hypot(mean[0], mean[1]))
+                yaw_w.append(abs(mean[2]))
+        assert row["tracking_error_windowed"] == pytest.approx(sum(lin_w) / len(lin_w), rel=1e-9)
+        assert row["yaw_rate_error_windowed"] == pytest.approx(sum(yaw_w) / len(yaw_w), rel=1e-9)
+        assert row["yaw_rate_error_windowed"] <= row["yaw_rate_error"] + 1e-12  # |mean| <= mean |.|
         assert row["falls"] == int(run.fell[:, envs].sum())
         assert row["forward_velocity"] == pytest.approx(np.mean(run.lin_vel_h[:, envs, 0]), rel=1e-12)
         # CPG statistics: from the oscillators' own state, over the steps, envs and 4 legs.
@@ -230,3 +241,13 @@ def test_play_s_command_option_leaves_the_subcommand_name_for_error_lines(given)
     args = build_parser().parse_args(["play", "--checkpoint", "policy.pt", *given])
     assert args.command == "play"  # cli.main's error line: "manyquad play: ..."
     assert args.velocity_command == ({"0.5,0,0.2": (0.5, 0.0, 0.2), "goal": "goal"}[given[1]] if given else None)
+
+
+def test_the_trailing_mean_averages_the_last_window_and_everything_before_it():
+    rng = np.random.default_rng(11)
+    x = rng.normal(size=(130, 3, 2))
+    for steps in (1, 7, 50, 200):
+        expected = np.stack([x[max(0, i - steps + 1) : i + 1].mean(axis=0) for i in range(x.shape[0])])
+        np.testing.assert_allclose(trailing_mean(x, steps), expected, rtol=1e-12, atol=1e-12)
+    sway = np.sin(np.arange(500) * 2.0 * np.pi / 25.0)  # a 4 Hz sway at 100 Hz around a perfect mean
+    assert np.abs(sway).mean() > 0.6 and np.abs(trailing_mean(sway, 50))[50:].max() < 1e-12

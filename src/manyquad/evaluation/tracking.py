@@ -8,6 +8,11 @@ and after a fall's reset included:
 
 - ``tracking_error`` [m/s]: mean ``|(v_x, v_y)_cmd - (v_x, v_y)|`` (the norm of the horizontal difference);
 - ``yaw_rate_error`` [rad/s]: mean ``|wz_cmd - wz|``;
+- ``tracking_error_windowed`` [m/s], ``yaw_rate_error_windowed`` [rad/s]: the same errors of the differences
+  averaged over the last ``ERROR_WINDOW_S`` (0.5 s) before each step (fewer steps at the start): what is left once
+  the gait's step-to-step sway is averaged out. The goal counts the per-step errors; these tell a policy that
+  follows the command on average but sways within each stride (the small robots' yaw) from one that does not
+  follow it;
 - ``speed`` [m/s]: mean ``|(v_x, v_y)|`` (under the zero command: how much the base drifts);
 - ``cpg_frequency_hz`` / ``cpg_amplitude``: mean and std over the steps and the 4 legs of ``omega / 2 pi`` [Hz]
   and r [-] (as ``evaluation.metrics``): how smoothly the policy drives its oscillators under commands.
@@ -47,6 +52,9 @@ class TrackingGoal:
 
 
 GOAL = TrackingGoal()
+ERROR_WINDOW_S = 0.5
+"""The window of ``tracking_error_windowed`` and ``yaw_rate_error_windowed`` [s] (module docstring): a stride or
+more of every robot's gait at its 1 Hz floor's half and above."""
 
 
 @dataclass
@@ -137,12 +145,24 @@ def step_errors(command: np.ndarray, lin_vel_h: np.ndarray, yaw_rate: np.ndarray
     return np.linalg.norm(command[..., :2] - lin_vel_h, axis=-1), np.abs(command[..., 2] - yaw_rate)
 
 
+def trailing_mean(x: np.ndarray, steps: int) -> np.ndarray:
+    """The mean of ``x`` over its last ``steps`` entries along axis 0 at each index (over all of them before the
+    ``steps``-th): ``x`` (steps_total, ...), the same shape back."""
+    total = np.cumsum(x, axis=0, dtype=np.float64)
+    total[steps:] = total[steps:] - total[:-steps]
+    count = np.minimum(np.arange(1, x.shape[0] + 1), steps).reshape((-1,) + (1,) * (x.ndim - 1))
+    return total / count
+
+
 def tracking_rows(run: CommandRun) -> list[dict[str, Any]]:
     """One row per robot (means over its envs and steps): ``forward_velocity``, ``lateral_velocity`` [m/s] and
     ``yaw_rate`` [rad/s] measured in the heading frame, ``command`` (the mean command), ``tracking_error`` [m/s],
-    ``yaw_rate_error`` [rad/s], ``speed`` [m/s], ``cpg_frequency_hz`` and ``cpg_amplitude`` (mean, std) (module
-    docstring), ``falls`` (count)."""
+    ``yaw_rate_error`` [rad/s], their ``_windowed`` forms, ``speed`` [m/s], ``cpg_frequency_hz`` and
+    ``cpg_amplitude`` (mean, std) (module docstring), ``falls`` (count)."""
     linear_error, yaw_error = step_errors(run.command, run.lin_vel_h, run.yaw_rate)
+    window = max(1, round(ERROR_WINDOW_S / run.control_dt))
+    linear_windowed = np.linalg.norm(trailing_mean(run.command[..., :2] - run.lin_vel_h, window), axis=-1)
+    yaw_windowed = np.abs(trailing_mean(run.command[..., 2] - run.yaw_rate, window))
     speed = np.linalg.norm(run.lin_vel_h, axis=-1)
     rows = []
     for index, name in enumerate(run.robots):
@@ -156,6 +176,8 @@ def tracking_rows(run: CommandRun) -> list[dict[str, Any]]:
                 "command": [float(x) for x in run.command[:, mask].mean(axis=(0, 1))],
                 "tracking_error": float(linear_error[:, mask].mean()),
                 "yaw_rate_error": float(yaw_error[:, mask].mean()),
+                "tracking_error_windowed": float(linear_windowed[:, mask].mean()),
+                "yaw_rate_error_windowed": float(yaw_windowed[:, mask].mean()),
                 "speed": float(speed[:, mask].mean()),
                 "falls": int(run.fell[:, mask].sum()),
                 "cpg_frequency_hz": mean_std(run.cpg_frequency[:, mask]),
