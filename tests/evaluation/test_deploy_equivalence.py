@@ -58,10 +58,12 @@ POLICIES = {
     "omni": ("omni_checkpoint", "omni_onnx_policy", 64, 16),
     "paper_obs_filtered": ("checkpoint", "onnx_policy", 53, 8),
     "paper_obs_coupled": ("checkpoint", "onnx_policy", 53, 8),
+    "omni_lift": ("omni_checkpoint", "omni_onnx_policy", 64, 16),
 }
 CPG_FILTERS = {
     "paper_obs_filtered": CpgConfig(frequency_tau_s=0.2, amplitude_tau_s=0.1),
     "paper_obs_coupled": CpgConfig(phase_coupling=3.0, coupling_gait="walk"),
+    "omni_lift": CpgConfig(frequency_min_hz=1.0, swing_lift_full_hz=3.0),  # full above 3 Hz: acts while walking
 }
 """The CPG filters of a run (default: none); different time constants, so that one applied for the other shows."""
 COMMANDS = ((0.5, 0.0, 0.0), (0.0, 0.3, 0.2), (-0.4, 0.1, -0.5))
@@ -87,6 +89,7 @@ def _sync(controller: DeploymentController, rt, world: int) -> None:
         (SECONDS, "omni"),
         (SECONDS, "paper_obs_filtered"),
         (SECONDS, "paper_obs_coupled"),
+        (SECONDS, "omni_lift"),
         pytest.param(5.0, "paper_obs", marks=pytest.mark.slow),
     ],
 )
@@ -98,7 +101,7 @@ def test_deployment_controller_matches_the_warp_controller(request, seconds, pol
     policy_env = make_policy_env(checkpoint, ROBOTS, use_graph=False, cpg=cpg)
     env = policy_env.env
     assert (env.obs_dim, env.num_actions) == (obs_dim, action_dim)
-    commanded = policy == "omni"
+    commanded = policy in ("omni", "omni_lift")
     if commanded:
         env.set_command(torch.tensor(COMMANDS))
     worst = {kind: dict.fromkeys(limits, 0.0) for kind, limits in TOLERANCE.items()}
