@@ -77,6 +77,12 @@ def lin_vel_error(motion: wp.array2d[float], command: wp.array2d[float], w: int)
 
 
 @wp.func
+def yaw_rate_error(motion: wp.array2d[float], command: wp.array2d[float], w: int) -> float:
+    """``yaw_rate - c_yaw`` [rad/s] of world ``w``: its step's mean yaw rate against its command."""
+    return motion[w, M_YAW_RATE] - command[w, 2]
+
+
+@wp.func
 def progress_along_command(velocity: wp.vec2, command: wp.vec2, dt: float) -> float:
     """``min(v . c / |c|, |c|) dt``: the step's progress along the command's direction, capped at the command's
     own progress; 0 for a zero command (it has no direction). The paper's forward term with the command in place
@@ -183,7 +189,7 @@ def yaw_rate_tracking_term(
 ):
     """``yaw_rate_tracking``: ``weight * exp(-(yaw_rate - c_yaw)^2 / sigma)`` (``sigma`` [rad^2/s^2])."""
     w = wp.tid()
-    e = motion_in[w, M_YAW_RATE] - command_in[w, 2]
+    e = yaw_rate_error(motion_in, command_in, w)
     reward_terms_out[w, column] = weight * tracking_kernel(e * e, sigma)
 
 
@@ -303,7 +309,7 @@ def yaw_rate_abs_error_term(
 ):
     """``yaw_rate_abs_error``: ``-weight * |yaw_rate - c_yaw| dt`` [rad], issue 15's yaw-rate error as a cost."""
     w = wp.tid()
-    reward_terms_out[w, column] = weight * -wp.abs(motion_in[w, M_YAW_RATE] - command_in[w, 2]) * dt
+    reward_terms_out[w, column] = weight * -wp.abs(yaw_rate_error(motion_in, command_in, w)) * dt
 
 
 # ----------------------------------------------------------------------------------------------

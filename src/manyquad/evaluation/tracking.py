@@ -53,8 +53,8 @@ class TrackingGoal:
 
 GOAL = TrackingGoal()
 ERROR_WINDOW_S = 0.5
-"""The window of ``tracking_error_windowed`` and ``yaw_rate_error_windowed`` [s] (module docstring): a stride or
-more of every robot's gait at its 1 Hz floor's half and above."""
+"""The window of ``tracking_error_windowed`` and ``yaw_rate_error_windowed`` [s] (module docstring): one stride at
+2 Hz, two at 4 Hz (the trained omni policies step at about 3-4 Hz), half a stride at omni's 1 Hz floor."""
 
 
 @dataclass
