@@ -19,7 +19,7 @@ from manyquad.evaluation.commands import (
     parse_command,
 )
 from manyquad.evaluation.policy_env import make_policy_env
-from manyquad.evaluation.tracking import GOAL, run_commands, tracking_rows, trailing_mean
+from manyquad.evaluation.tracking import GOAL, run_commands, step_change, tracking_rows, trailing_mean
 
 ROBOTS = ["a1", "dog1"]
 
@@ -122,6 +122,16 @@ def test_recorded_velocities_are_the_base_s_displacement_and_the_errors_their_me
         assert row["cpg_frequency_hz"]["std"] == pytest.approx(f_hz.std(), rel=1e-5, abs=1e-7)
         assert row["cpg_amplitude"]["mean"] == pytest.approx(r.mean(), rel=1e-6)
         assert row["cpg_amplitude"]["std"] == pytest.approx(r.std(), rel=1e-5, abs=1e-7)
+        # Step changes: plain loops over consecutive steps, none into or out of a reset.
+        for block, x in (("cpg_frequency_hz", f_hz), ("cpg_amplitude", r)):
+            changes = [
+                abs(x[i, k, leg] - x[i - 1, k, leg])
+                for i in range(1, steps)
+                for k, e in enumerate(envs)
+                if not (run.reset[i, e] or run.reset[i - 1, e])
+                for leg in range(4)
+            ]
+            assert row[block]["step_change"] == pytest.approx(sum(changes) / len(changes), rel=1e-5, abs=1e-7)
 
 
 def test_a_command_file_sets_each_segment_at_its_time(omni_checkpoint, tmp_path):
@@ -251,3 +261,22 @@ def test_the_trailing_mean_averages_the_last_window_and_everything_before_it():
         np.testing.assert_allclose(trailing_mean(x, steps), expected, rtol=1e-12, atol=1e-12)
     sway = np.sin(np.arange(500) * 2.0 * np.pi / 25.0)  # a 4 Hz sway at 100 Hz around a perfect mean
     assert np.abs(sway).mean() > 0.6 and np.abs(trailing_mean(sway, 50))[50:].max() < 1e-12
+
+
+def test_the_step_change_leaves_out_the_jumps_into_and_out_of_a_reset():
+    rng = np.random.default_rng(5)
+    x = rng.normal(size=(60, 3, 4))
+    reset = np.zeros((60, 3), dtype=bool)
+    reset[20, 1] = True
+    x[20, 1] = 1e6  # the new episode's initial state: no change of a command
+    expected = np.mean(
+        [
+            abs(x[i, e, g] - x[i - 1, e, g])
+            for i in range(1, 60)
+            for e in range(3)
+            if not (e == 1 and i in (20, 21))
+            for g in range(4)
+        ]
+    )
+    assert step_change(x, reset) == pytest.approx(expected, rel=1e-12)
+    assert np.isnan(step_change(x[:1], reset[:1]))

@@ -15,7 +15,10 @@ and after a fall's reset included:
   follow it;
 - ``speed`` [m/s]: mean ``|(v_x, v_y)|`` (under the zero command: how much the base drifts);
 - ``cpg_frequency_hz`` / ``cpg_amplitude``: mean and std over the steps and the 4 legs of ``omega / 2 pi`` [Hz]
-  and r [-] (as ``evaluation.metrics``): how smoothly the policy drives its oscillators under commands.
+  and r [-] (as ``evaluation.metrics``), and ``step_change``: the mean ``|x_t - x_{t-1}|`` from one control step
+  to the next (the changes across a reset left out). Under commands the std also counts the changes a new
+  command asks for; ``step_change`` is what a hardware user feels: an oscillator that jumps between 1 and 5 Hz
+  from step to step has a step change of several Hz, one behind a 0.2 s filter at most 0.24 Hz.
 """
 
 from __future__ import annotations
@@ -75,6 +78,9 @@ class CommandRun:
     """(steps, envs) measured yaw rate over each step [rad/s]."""
     fell: np.ndarray
     """(steps, envs) True where the env fell in that step (and was reset)."""
+    reset: np.ndarray
+    """(steps, envs) True where the env was reset after that step (a fall or a time-out): its CPG state after the
+    step is the new episode's initial state."""
     cpg_frequency: np.ndarray
     """(steps, envs, 4) each leg's oscillator frequency after the step [Hz]."""
     cpg_amplitude: np.ndarray
@@ -110,6 +116,7 @@ def run_commands(policy_env: PolicyEnv, steps: int, schedule: np.ndarray | None 
     lin_vel_h = np.empty((steps, n, 2))
     yaw_rate = np.empty((steps, n))
     fell = np.empty((steps, n), dtype=bool)
+    reset = np.empty((steps, n), dtype=bool)
     cpg_frequency = np.empty((steps, n, 4))
     cpg_amplitude = np.empty((steps, n, 4))
     if schedule is None:
@@ -124,6 +131,7 @@ def run_commands(policy_env: PolicyEnv, steps: int, schedule: np.ndarray | None 
             lin_vel_h[i] = m["lin_vel_h"].cpu().numpy()
             yaw_rate[i] = m["yaw_rate"].cpu().numpy()
             fell[i] = m["fell"].cpu().numpy()
+            reset[i] = m["reset"].cpu().numpy()
             cpg_frequency[i] = m["cpg_frequency"].cpu().numpy()
             cpg_amplitude[i] = m["cpg_amplitude"].cpu().numpy()
     return CommandRun(
@@ -134,9 +142,20 @@ def run_commands(policy_env: PolicyEnv, steps: int, schedule: np.ndarray | None 
         lin_vel_h=lin_vel_h,
         yaw_rate=yaw_rate,
         fell=fell,
+        reset=reset,
         cpg_frequency=cpg_frequency,
         cpg_amplitude=cpg_amplitude,
     )
+
+
+def step_change(x: np.ndarray, reset: np.ndarray) -> float:
+    """The mean ``|x_t - x_{t-1}|`` over the steps, envs and legs of ``x`` (steps, envs, legs), leaving out the
+    changes into and out of a reset step (``reset`` (steps, envs): ``x`` there is the new episode's initial state);
+    nan when no change is left."""
+    change = np.abs(np.diff(x, axis=0))
+    across_reset = reset[1:] | reset[:-1]
+    kept = np.broadcast_to(~across_reset[..., None], change.shape)
+    return float(change[kept].mean()) if kept.any() else float("nan")
 
 
 def step_errors(command: np.ndarray, lin_vel_h: np.ndarray, yaw_rate: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
@@ -180,8 +199,14 @@ def tracking_rows(run: CommandRun) -> list[dict[str, Any]]:
                 "yaw_rate_error_windowed": float(yaw_windowed[:, mask].mean()),
                 "speed": float(speed[:, mask].mean()),
                 "falls": int(run.fell[:, mask].sum()),
-                "cpg_frequency_hz": mean_std(run.cpg_frequency[:, mask]),
-                "cpg_amplitude": mean_std(run.cpg_amplitude[:, mask]),
+                "cpg_frequency_hz": {
+                    **mean_std(run.cpg_frequency[:, mask]),
+                    "step_change": step_change(run.cpg_frequency[:, mask], run.reset[:, mask]),
+                },
+                "cpg_amplitude": {
+                    **mean_std(run.cpg_amplitude[:, mask]),
+                    "step_change": step_change(run.cpg_amplitude[:, mask], run.reset[:, mask]),
+                },
             }
         )
     return rows
