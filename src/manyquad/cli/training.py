@@ -5,6 +5,7 @@ from __future__ import annotations
 import argparse
 import json
 import os
+import sys
 from pathlib import Path
 
 from manyquad.cli.args import check_writable_file, device, play_command, positive_float, positive_int
@@ -286,6 +287,7 @@ def _play_commands(args: argparse.Namespace, robots: list[str] | None, commanded
             env_factory=args.env_factory,
             envs_per_robot=args.envs,
             seed=args.seed,
+            progress=lambda line: print(line, file=sys.stderr, flush=True),
         )
     except ValueError as exc:  # an unknown robot
         raise SystemExit(f"play: {exc}") from None

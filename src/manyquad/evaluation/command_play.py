@@ -14,6 +14,7 @@ from typing import Any
 
 from manyquad.evaluation.commands import CommandSegment, command_per_step
 from manyquad.evaluation.policy_env import make_policy_env
+from manyquad.evaluation.progress import Progress
 from manyquad.evaluation.tracking import GOAL, CommandRun, goal_env_overrides, goal_rows, run_commands, tracking_rows
 from manyquad.training.policy_file import load_policy_checkpoint
 
@@ -86,9 +87,11 @@ def play_commands(
     env_factory: str | None = None,
     envs_per_robot: int = 8,
     seed: int | None = None,
+    progress: Progress | None = None,
 ) -> CommandPlay:
     """Run the checkpoint's policy under ``plan`` for ``seconds`` [s] (each run of the goal that long);
-    ValueError naming the checkpoint if its policy takes no commands."""
+    ValueError naming the checkpoint if its policy takes no commands. ``progress``: called with a line about every
+    2 simulated seconds of each run."""
     _, cfg = load_policy_checkpoint(checkpoint, device)
     if not cfg.env.commands.enabled:
         raise ValueError(
@@ -108,13 +111,15 @@ def play_commands(
     steps = max(1, round(seconds / policy_env.env_config.control_dt))
     dt = policy_env.env_config.control_dt
     schedule = None if plan.segments is None else command_per_step(plan.segments, steps, dt)
-    run = run_commands(policy_env, steps, schedule)
+    label = "goal, random commands" if plan.mode == "goal" else "play"
+    run = run_commands(policy_env, steps, schedule, progress=progress, label=label)
     rows = tracking_rows(run)
     used_seed = int(policy_env.env_config.seed)
     if plan.mode != "goal":
         return CommandPlay(rows=rows, run=run, seed=used_seed)
     del policy_env
     zero_env = build()
-    zero_run = run_commands(zero_env, steps, command_per_step([CommandSegment(seconds, ZERO)], steps, run.control_dt))
+    zero_schedule = command_per_step([CommandSegment(seconds, ZERO)], steps, run.control_dt)
+    zero_run = run_commands(zero_env, steps, zero_schedule, progress=progress, label="goal, zero command")
     zero_rows = tracking_rows(zero_run)
     return CommandPlay(rows=goal_rows(rows, zero_rows), run=run, seed=used_seed, zero_run=zero_run, zero_rows=zero_rows)

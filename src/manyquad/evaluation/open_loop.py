@@ -12,7 +12,6 @@ not found that yet earns nothing on the robot (the total reward is clipped at 0,
 
 from __future__ import annotations
 
-import time
 from collections.abc import Callable, Sequence
 from typing import Any
 
@@ -21,6 +20,7 @@ import torch
 
 from manyquad.envs.config import EnvConfig
 from manyquad.evaluation.numpy_control import map_unit_interval
+from manyquad.evaluation.progress import RolloutProgress
 from manyquad.kernels.action_layout import action_layout, block_offset
 from manyquad.kernels.cpg import F_MAX_HZ, LEG_COUNT, MU_MAX, MU_MIN
 from manyquad.training.env_factory import resolve_env_factory
@@ -88,12 +88,10 @@ def open_loop_grid(
     velocity = torch.zeros(env.num_envs, dtype=torch.float64, device=device)
     tilt = torch.zeros_like(velocity)
     falls = torch.zeros_like(velocity)
-    report_every = max(1, round(1.0 / cfg.control_dt))
-    start = time.perf_counter()
+    report = RolloutProgress(progress, "open-loop", steps, env.num_envs, cfg.control_dt, every_s=1.0)
     with torch.inference_mode():
         for step in range(steps):
-            if progress is not None and step > 0 and step % report_every == 0:
-                progress(_progress_line(step, steps, env.num_envs, time.perf_counter() - start, cfg.control_dt))
+            report.step(step)
             env.step(action)
             m = env.metrics()
             falls += m["fell"].double()
@@ -121,14 +119,6 @@ def open_loop_grid(
                 }
             )
     return rows
-
-
-def _progress_line(step: int, steps: int, envs: int, elapsed: float, control_dt: float) -> str:
-    rate = step / elapsed
-    return (
-        f"open-loop: {step * control_dt:.1f}/{steps * control_dt:.1f} s simulated, {envs} envs,"
-        f" {rate * envs:,.0f} env steps/s, ETA {(steps - step) / rate:.0f} s"
-    )
 
 
 def _cell_of_env(env_robot: torch.Tensor, envs_per_cell: int) -> torch.Tensor:

@@ -32,6 +32,7 @@ import torch
 
 from manyquad.evaluation.metrics import mean_std
 from manyquad.evaluation.policy_env import PolicyEnv
+from manyquad.evaluation.progress import Progress, RolloutProgress
 
 
 @dataclass(frozen=True)
@@ -105,9 +106,16 @@ def goal_env_overrides(policy_cfg: Any, goal: TrackingGoal = GOAL) -> dict[str, 
     return {"commands": commands}
 
 
-def run_commands(policy_env: PolicyEnv, steps: int, schedule: np.ndarray | None = None) -> CommandRun:
+def run_commands(
+    policy_env: PolicyEnv,
+    steps: int,
+    schedule: np.ndarray | None = None,
+    progress: Progress | None = None,
+    label: str = "play",
+) -> CommandRun:
     """``steps`` control steps of the policy's mean action. ``schedule`` (steps, 3): the command of each step, held
-    (``env.set_command``); None: the env draws its commands as in training (its config's ranges and timer)."""
+    (``env.set_command``); None: the env draws its commands as in training (its config's ranges and timer).
+    ``progress``: called with a line (``label``, simulated time, env steps/s, ETA) about every 2 simulated s."""
     env, actor = policy_env.env, policy_env.actor
     if schedule is not None and schedule.shape != (steps, 3):
         raise ValueError(f"schedule must have shape ({steps}, 3), got {schedule.shape}")
@@ -121,8 +129,10 @@ def run_commands(policy_env: PolicyEnv, steps: int, schedule: np.ndarray | None 
     cpg_amplitude = np.empty((steps, n, 4))
     if schedule is None:
         env.resume_command_sampling()
+    report = RolloutProgress(progress, label, steps, n, float(policy_env.env_config.control_dt), every_s=2.0)
     with torch.inference_mode():
         for i in range(steps):
+            report.step(i)
             if schedule is not None and (i == 0 or not np.array_equal(schedule[i], schedule[i - 1])):
                 env.set_command(torch.as_tensor(schedule[i], dtype=torch.float32))
             command[i] = env.commands.cpu().numpy()
