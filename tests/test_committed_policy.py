@@ -18,7 +18,8 @@ The headline ``paper_heading_h100.pt`` is the paper's experiment (1.4e8 samples,
 trained from scratch to the paper's 1.4e8 samples on one H100. ``omni_stand_h100.pt`` (issue 15) is ``omni``'s env with
 the legs free to stop under the zero command (``[env.cpg] stand_on_zero_command``), 6e8 samples on one H100.
 ``smooth_coupled_spread_ceiling_gait_h100.pt`` (issue 14) is the ceiling policy's config with every episode started in
-the trot's phases (``[env.reset] start_in_gait``), 1.4e8 samples on one H100.
+the trot's phases (``[env.reset] start_in_gait``), 1.4e8 samples on one H100. ``omni_smooth_h200.pt`` (issue 15) is
+``omni_stand_abs_ft_h100.pt`` fine-tuned with both CPG command filters (0.2 s), 2e8 samples more on one H200.
 """
 
 import math
@@ -55,6 +56,7 @@ COUPLED_BASELINE_POLICY = POLICIES / "all16_coupled_cpu.pt"
 OMNI_STAND_POLICY = POLICIES / "omni_stand_h100.pt"
 OMNI_ABS_POLICY = POLICIES / "omni_stand_abs_ft_h100.pt"
 SMOOTH_GAIT_POLICY = POLICIES / "smooth_coupled_spread_ceiling_gait_h100.pt"
+OMNI_SMOOTH_POLICY = POLICIES / "omni_smooth_h200.pt"
 HELD_OUT = ("b1", "dog3", "hyq")
 """The paper's held-out robots (its Section V-B)."""
 OBSERVATION_SIZE = {
@@ -83,6 +85,7 @@ OBSERVATION_SIZE = {
     OMNI_STAND_POLICY: 64,
     OMNI_ABS_POLICY: 64,
     SMOOTH_GAIT_POLICY: 55,
+    OMNI_SMOOTH_POLICY: 64,
 }
 TRAINED_ON = {
     HELDOUT_POLICY: 13,
@@ -352,6 +355,24 @@ def test_the_error_cost_omni_policy_holds_spot_and_aliengo_still_where_omni_stan
     spot, aliengo, dog2 = _held_commands(OMNI_ABS_POLICY, cases)
     assert spot["speed"] < 0.06 and aliengo["speed"] < 0.05, (spot, aliengo)
     assert dog2["tracking_error"] < 0.12 and dog2["yaw_rate_error"] < 0.2, dog2
+
+
+def test_the_filtered_omni_policy_follows_commands_with_cpg_commands_that_change_twenty_times_less_per_step():
+    # docs/results.md (issue 15), "Both filters on the commanded policy". Here (1 env, 4 s from a reset) the frequency
+    # changes by 0.025-0.035 Hz per control step (Spot forward, ANYmal C sideways, Dog2 turning) and the amplitude by
+    # 0.017-0.024; omni_stand_abs_ft_h100.pt, its start, gives 0.40-0.63 Hz and 0.07-0.21 on the same three.
+    state = torch.load(OMNI_SMOOTH_POLICY, map_location="cpu", weights_only=False)
+    cpg = state["infos"]["train_config"]["env"]["cpg"]
+    assert cpg["frequency_tau_s"] == 0.2 and cpg["amplitude_tau_s"] == 0.2
+    cases = (("spot", (0.8, 0.0, 0.0)), ("anymal_c", (0.0, 0.3, 0.0)), ("dog2", (0.0, 0.0, -0.8)))
+    forward, sideways, turning = _held_commands(OMNI_SMOOTH_POLICY, cases)
+    assert forward["forward_velocity"] > 0.6 and forward["tracking_error"] < 0.3, forward
+    assert sideways["lateral_velocity"] > 0.25 and sideways["tracking_error"] < 0.1, sideways
+    assert turning["yaw_rate"] < -0.6 and turning["yaw_rate_error"] < 0.15 and turning["speed"] < 0.1, turning
+    for row in (forward, sideways, turning):
+        assert row["cpg_frequency_hz"]["step_change"] < 0.06 and row["cpg_amplitude"]["step_change"] < 0.04, row
+    (jumpy,) = _held_commands(OMNI_ABS_POLICY, cases[:1])
+    assert jumpy["cpg_frequency_hz"]["step_change"] > 0.3 and jumpy["cpg_amplitude"]["step_change"] > 0.1, jumpy
 
 
 def test_the_16_robot_hardware_policy_carries_15_kg_on_a1_at_more_than_0_8_metres_per_second():
