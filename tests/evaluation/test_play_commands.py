@@ -36,8 +36,9 @@ def test_play_with_a_command_writes_the_issue_s_keys_and_a_figure(omni_checkpoin
         for key in ("forward_velocity", "lateral_velocity", "yaw_rate", "tracking_error", "yaw_rate_error"):
             assert math.isfinite(row[key]), (key, row)
         assert row["tracking_error"] > 0.0 and row["command"] == pytest.approx([0.0, 0.4, 0.0])
-    figure = tmp_path / "out.png"
+    figure, cpg_figure = tmp_path / "out.png", tmp_path / "out_cpg.png"
     assert data["figure"] == str(figure) and figure.read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
+    assert data["cpg_figure"] == str(cpg_figure) and cpg_figure.read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
 
 
 class _PoseRecorder:

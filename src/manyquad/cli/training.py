@@ -252,7 +252,7 @@ def _play_commands(args: argparse.Namespace, robots: list[str] | None, commanded
     from manyquad.evaluation.command_play import CommandPlan, play_commands
     from manyquad.evaluation.commands import CommandSegment, total_duration
     from manyquad.evaluation.tracking import GOAL, GOAL_COLUMNS, format_rows
-    from manyquad.evaluation.tracking_figure import plot_tracking
+    from manyquad.evaluation.tracking_figure import cpg_figure_path, plot_cpg, plot_tracking
 
     if args.phase_coupling is not None or args.coupling_gait is not None:
         raise SystemExit("play: --phase-coupling and --coupling-gait are for policies without velocity commands")
@@ -307,9 +307,12 @@ def _play_commands(args: argparse.Namespace, robots: list[str] | None, commanded
     else:
         print(format_rows(result.rows))
     figure = args.figure or (args.json.with_suffix(".png") if args.json else None)
+    cpg_figure = None
     if figure is not None:
-        plot_tracking(result.run, figure, title=f"{args.checkpoint.name}: {plan.title()}, seed {result.seed}")
-        print(f"figure {figure}")
+        title = f"{args.checkpoint.name}: {plan.title()}, seed {result.seed}"
+        plot_tracking(result.run, figure, title=title)
+        cpg_figure = plot_cpg(result.run, cpg_figure_path(figure), title=f"{title}: CPG commands")
+        print(f"figures {figure}, {cpg_figure}")
     if args.json:
         report = {
             "checkpoint": str(args.checkpoint),
@@ -319,6 +322,7 @@ def _play_commands(args: argparse.Namespace, robots: list[str] | None, commanded
             "seed": result.seed,
             "command": plan.as_json(),
             "figure": str(figure),
+            "cpg_figure": str(cpg_figure),
             "robots": result.rows,
         }
         if plan.mode == "goal":

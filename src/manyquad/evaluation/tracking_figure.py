@@ -1,4 +1,5 @@
-"""The figure of a commanded run: per robot, commanded and measured v_x, v_y and yaw rate over time (PNG)."""
+"""The figures of a commanded run (PNG): per robot, commanded and measured v_x, v_y and yaw rate over time
+(:func:`plot_tracking`), and each leg's CPG frequency and amplitude over time (:func:`plot_cpg`)."""
 
 from __future__ import annotations
 
@@ -9,6 +10,7 @@ from matplotlib.lines import Line2D
 
 from manyquad.evaluation.tracking import CommandRun
 from manyquad.plotting import pyplot
+from manyquad.robots.spec import LEG_NAMES
 
 QUANTITIES = (("v_x [m/s]", 0), ("v_y [m/s]", 1), ("yaw rate [rad/s]", 2))
 """Column title and command component of each panel."""
@@ -55,10 +57,53 @@ def plot_tracking(run: CommandRun, path: str | Path, title: str = "") -> Path:
     handles.append(Line2D([], [], color="tab:red", lw=1.0))
     labels.append("fall (reset)")
     fig.legend(handles, labels, loc="outside lower center", ncols=3, frameon=False)
+    return _save(fig, path, title)
+
+
+def cpg_figure_path(tracking_path: str | Path) -> Path:
+    """Where :func:`plot_cpg` goes beside the tracking figure: ``<stem>_cpg.png``."""
+    path = Path(tracking_path)
+    return path.with_name(f"{path.stem}_cpg.png")
+
+
+def plot_cpg(run: CommandRun, path: str | Path, title: str = "") -> Path:
+    """One row per robot (its first env), two panels: each leg's oscillator frequency ``omega / 2 pi`` [Hz] and
+    amplitude r over time, the policy's CPG commands as the oscillators run them (after any filter); a fall is a
+    red line. What a hardware user feels: a policy whose legs jump between frequencies from step to step shows as
+    a band, a filtered one as lines. Returns the path."""
+    plt = pyplot()
+    robots = run.robots
+    fig, axes = plt.subplots(
+        len(robots), 2, figsize=(11, 1.5 * len(robots) + 0.8), sharex=True, squeeze=False, layout="constrained"
+    )
+    t = run.time_s
+    for row, name in enumerate(robots):
+        env = int(np.flatnonzero(run.env_robot == row)[0])
+        for col, (label, values) in enumerate(
+            (("frequency [Hz]", run.cpg_frequency), ("amplitude r", run.cpg_amplitude))
+        ):
+            ax = axes[row, col]
+            for leg, leg_name in enumerate(LEG_NAMES):
+                ax.plot(t, values[:, env, leg], lw=0.8, label=leg_name)
+            for when in t[run.fell[:, env]]:
+                ax.axvline(when, color="tab:red", lw=1.0)
+            ax.grid(alpha=0.3)
+            if row == 0:
+                ax.set_title(label)
+            if col == 0:
+                ax.set_ylabel(name, rotation=0, ha="right", va="center", fontsize=10)
+    for ax in axes[-1]:
+        ax.set_xlabel("time [s]")
+    handles, labels = axes[0, 0].get_legend_handles_labels()
+    fig.legend(handles, labels, loc="outside lower center", ncols=len(LEG_NAMES), frameon=False)
+    return _save(fig, path, title)
+
+
+def _save(fig, path: str | Path, title: str) -> Path:
     if title:
         fig.suptitle(title, fontsize=11)
     path = Path(path)
     path.parent.mkdir(parents=True, exist_ok=True)
     fig.savefig(path, dpi=90)
-    plt.close(fig)
+    pyplot().close(fig)
     return path
