@@ -44,13 +44,7 @@ def plot_tracking(run: CommandRun, path: str | Path, title: str = "") -> Path:
             ax.plot(t, measured[:, k], color="tab:blue", lw=0.5, alpha=0.45)
             ax.plot(t, _moving_mean(measured[:, k], window), color="tab:blue", lw=1.5, label="measured")
             ax.step(t, run.command[:, env, k], where="pre", color="black", lw=1.2, label="command")
-            for when in t[run.fell[:, env]]:
-                ax.axvline(when, color="tab:red", lw=1.0)
-            ax.grid(alpha=0.3)
-            if row == 0:
-                ax.set_title(label)
-            if col == 0:
-                ax.set_ylabel(name, rotation=0, ha="right", va="center", fontsize=10)
+            _mark_panel(ax, t[run.fell[:, env]], title=label if row == 0 else "", robot=name if col == 0 else "")
     for ax in axes[-1]:
         ax.set_xlabel("time [s]")
     handles, labels = axes[0, 0].get_legend_handles_labels()
@@ -85,18 +79,23 @@ def plot_cpg(run: CommandRun, path: str | Path, title: str = "") -> Path:
             ax = axes[row, col]
             for leg, leg_name in enumerate(LEG_NAMES):
                 ax.plot(t, values[:, env, leg], lw=0.8, label=leg_name)
-            for when in t[run.fell[:, env]]:
-                ax.axvline(when, color="tab:red", lw=1.0)
-            ax.grid(alpha=0.3)
-            if row == 0:
-                ax.set_title(label)
-            if col == 0:
-                ax.set_ylabel(name, rotation=0, ha="right", va="center", fontsize=10)
+            _mark_panel(ax, t[run.fell[:, env]], title=label if row == 0 else "", robot=name if col == 0 else "")
     for ax in axes[-1]:
         ax.set_xlabel("time [s]")
     handles, labels = axes[0, 0].get_legend_handles_labels()
     fig.legend(handles, labels, loc="outside lower center", ncols=len(LEG_NAMES), frameon=False)
     return _save(fig, path, title)
+
+
+def _mark_panel(ax, falls_s: np.ndarray, title: str, robot: str) -> None:
+    """A panel's falls (red lines at their times [s]), grid, column title and robot name (empty: none)."""
+    for when in falls_s:
+        ax.axvline(when, color="tab:red", lw=1.0)
+    ax.grid(alpha=0.3)
+    if title:
+        ax.set_title(title)
+    if robot:
+        ax.set_ylabel(robot, rotation=0, ha="right", va="center", fontsize=10)
 
 
 def _save(fig, path: str | Path, title: str) -> Path:
