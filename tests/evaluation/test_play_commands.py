@@ -184,6 +184,13 @@ def test_goal_runs_random_then_zero_and_says_what_each_robot_misses(omni_checkpo
         expect = row["tracking_error"] < 0.15 and row["yaw_rate_error"] < 0.2 and row["falls"] == 0
         expect = expect and row["zero_speed"] < 0.05
         assert row["meets_goal"] == expect and row["meets_goal"] == (not row["misses"])
+        # The 0.5 s reading: the same bounds on the windowed errors and the zero command's windowed speed.
+        assert row["zero_drift"] == zero[row["robot"]]["tracking_error_windowed"]
+        windowed = row["tracking_error_windowed"] < 0.15 and row["yaw_rate_error_windowed"] < 0.2
+        windowed = windowed and row["falls"] == 0 and row["zero_drift"] < 0.05
+        assert row["meets_goal_windowed"] == windowed
+    assert data["goal"]["robots_meeting_it_windowed"] == sum(row["meets_goal_windowed"] for row in data["robots"])
+    assert "over 0.5 s means" in out
     result = play_commands(omni_checkpoint, CommandPlan("goal"), robots=["a1"], seconds=0.1, envs_per_robot=4, seed=3)
     c = result.run.command[0]
     assert (np.abs(c) > 0.0).all(), "the goal's random run draws no zero command"

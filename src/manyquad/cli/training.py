@@ -301,6 +301,11 @@ def _play_commands(args: argparse.Namespace, robots: list[str] | None, commanded
             f"goal (err_v < {GOAL.tracking_error} m/s, err_wz < {GOAL.yaw_rate_error} rad/s, no falls, zero-command"
             f" |v| < {GOAL.zero_speed} m/s): {met} of {len(result.rows)} robots meet it"
         )
+        met_windowed = sum(row["meets_goal_windowed"] for row in result.rows)
+        print(
+            f"over 0.5 s means (the 0.5s: columns, each stride's sway averaged out): {met_windowed} of"
+            f" {len(result.rows)}; the goal's verdict is the per-step one above"
+        )
         for row in result.rows:
             if row["misses"]:
                 print(f"  {row['robot']}: " + "; ".join(row["misses"]))
@@ -329,6 +334,7 @@ def _play_commands(args: argparse.Namespace, robots: list[str] | None, commanded
             report["goal"] = {
                 **{k: (list(v) if isinstance(v, tuple) else v) for k, v in vars(GOAL).items()},
                 "robots_meeting_it": sum(row["meets_goal"] for row in result.rows),
+                "robots_meeting_it_windowed": sum(row["meets_goal_windowed"] for row in result.rows),
             }
             report["zero_command"] = result.zero_rows
         args.json.parent.mkdir(parents=True, exist_ok=True)

@@ -225,7 +225,10 @@ def tracking_rows(run: CommandRun) -> list[dict[str, Any]]:
 def goal_rows(random_rows: list[dict[str, Any]], zero_rows: list[dict[str, Any]], goal: TrackingGoal = GOAL):
     """Per robot, the goal's numbers and whether it is met: ``tracking_error``, ``yaw_rate_error``, ``falls`` (of
     both runs), ``zero_speed`` (mean speed under the zero command) [m/s], ``meets_goal`` and ``misses`` (what
-    failed, in words)."""
+    failed, in words). The same over 0.5 s means: ``zero_drift`` [m/s] (the zero command's
+    ``tracking_error_windowed``: the base's speed averaged over 0.5 s windows, its sway within each stride left
+    out) and ``meets_goal_windowed`` (the windowed errors and ``zero_drift`` against the same bounds, no falls).
+    The goal's verdict is ``meets_goal``; the windowed one says how much of a miss is the gait's sway."""
     zero = {row["robot"]: row for row in zero_rows}
     rows = []
     for row in random_rows:
@@ -240,6 +243,13 @@ def goal_rows(random_rows: list[dict[str, Any]], zero_rows: list[dict[str, Any]]
             f"zero-command speed {z['speed']:.3f} >= {goal.zero_speed} m/s": z["speed"] < goal.zero_speed,
         }
         misses = [what for what, ok in checks.items() if not ok]
+        zero_drift = z["tracking_error_windowed"]
+        windowed = (
+            row["tracking_error_windowed"] < goal.tracking_error
+            and row["yaw_rate_error_windowed"] < goal.yaw_rate_error
+            and falls == 0
+            and zero_drift < goal.zero_speed
+        )
         rows.append(
             {
                 **row,
@@ -247,8 +257,10 @@ def goal_rows(random_rows: list[dict[str, Any]], zero_rows: list[dict[str, Any]]
                 "random_falls": row["falls"],
                 "zero_falls": z["falls"],
                 "zero_speed": z["speed"],
+                "zero_drift": zero_drift,
                 "meets_goal": not misses,
                 "misses": misses,
+                "meets_goal_windowed": windowed,
             }
         )
     return rows
@@ -268,6 +280,10 @@ GOAL_COLUMNS = (
     *(column for column in TABLE_COLUMNS if column[0] != "speed"),
     ("zero_speed", "zero|v|[m/s]", "{:13.3f}"),
     ("meets_goal", "goal", "{!s:>6}"),
+    ("tracking_error_windowed", "0.5s:err_v", "{:11.3f}"),
+    ("yaw_rate_error_windowed", "err_wz", "{:7.3f}"),
+    ("zero_drift", "zero|v|", "{:8.3f}"),
+    ("meets_goal_windowed", "goal", "{!s:>6}"),
 )
 """Table columns of a goal run."""
 
