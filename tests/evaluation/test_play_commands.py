@@ -288,3 +288,53 @@ def test_the_step_change_leaves_out_the_jumps_into_and_out_of_a_reset():
     )
     assert step_change(x, reset) == pytest.approx(expected, rel=1e-12)
     assert np.isnan(step_change(x[:1], reset[:1]))
+
+
+def _phases_at_construction(started: list[np.ndarray]):
+    """The project's env factory, recording each built env's oscillator phases right after its first reset."""
+    from manyquad.training.env_factory import resolve_env_factory
+
+    build = resolve_env_factory(None)
+
+    def factory(cfg):
+        env = build(cfg)
+        started.append(np.concatenate([rt.controller.theta.numpy() for rt in env._runtimes]).astype(np.float64))
+        return env
+
+    return factory
+
+
+def test_start_in_gait_starts_a_policy_trained_without_it_in_the_trot(omni_checkpoint, tmp_path):
+    from manyquad.evaluation.numpy_control import gait_phase_offsets
+    from manyquad.training.play import play
+
+    trot = gait_phase_offsets("trot")
+    plan = CommandPlan("fixed", [CommandSegment(0.05, (0.5, 0.0, 0.0))], source="0.5,0,0")
+    for start_in_gait in (False, True):
+        started: list[np.ndarray] = []
+        factory = _phases_at_construction(started)
+        play_commands(
+            omni_checkpoint,
+            plan,
+            robots=ROBOTS,
+            seconds=0.05,
+            envs_per_robot=2,
+            env_factory=factory,
+            start_in_gait=start_in_gait,
+        )
+        play(
+            omni_checkpoint,
+            robots=ROBOTS,
+            seconds=0.05,
+            envs_per_robot=2,
+            env_factory=factory,
+            start_in_gait=start_in_gait,
+        )
+        assert len(started) == 2
+        for theta in started:
+            in_trot = np.allclose(np.mod(theta - theta[:, :1] - trot + np.pi, 2 * np.pi) - np.pi, 0.0, atol=1e-5)
+            assert in_trot == start_in_gait, (start_in_gait, theta)
+    report = tmp_path / "out.json"
+    argv = ["play", "--checkpoint", omni_checkpoint, "--robots", "a1", "--command", "0.5,0,0", "--start-in-gait"]
+    out = run_cli([*argv, "--seconds", 0.05, "--envs", 1, "--json", report])
+    assert "every episode started in the gait" in out and json.loads(report.read_text())["start_in_gait"] is True

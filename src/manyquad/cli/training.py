@@ -91,6 +91,12 @@ def add_parser(subparsers: argparse._SubParsersAction) -> None:
     play.add_argument(
         "--coupling-gait", metavar="GAIT", help="the gait the coupling pulls towards (default: the policy's)"
     )
+    play.add_argument(
+        "--start-in-gait",
+        action="store_true",
+        help="start each episode's legs in the gait's phases ([env.reset] start_in_gait) even if the policy was"
+        " trained without",
+    )
     play.add_argument("--json", type=Path, help="also write the table as JSON to this file")
     play.add_argument(
         "--figure",
@@ -207,6 +213,10 @@ def _play(args: argparse.Namespace) -> int:
     return _play_plain(args, robots)
 
 
+def _start_note(args: argparse.Namespace) -> str:
+    return ", every episode started in the gait (--start-in-gait)" if args.start_in_gait else ""
+
+
 def _play_plain(args: argparse.Namespace, robots: list[str] | None) -> int:
     from manyquad.training.play import format_table, play
 
@@ -224,6 +234,7 @@ def _play_plain(args: argparse.Namespace, robots: list[str] | None) -> int:
             seed=args.seed,
             phase_coupling=args.phase_coupling,
             coupling_gait=args.coupling_gait,
+            start_in_gait=args.start_in_gait,
         )
     except ValueError as exc:  # an unknown robot, a bad coupling
         raise SystemExit(f"play: {exc}") from None
@@ -231,6 +242,7 @@ def _play_plain(args: argparse.Namespace, robots: list[str] | None) -> int:
     coupled = args.phase_coupling is not None
     gait = args.coupling_gait or "the trained gait"
     coupling = f", phases coupled: w = {args.phase_coupling} rad/s, {gait}" if coupled else ""
+    coupling += _start_note(args)
     print(f"policy {args.checkpoint}, {seconds:g} s per robot, deterministic (actor mean){envs}{coupling}")
     print(format_table(rows))
     if args.json:
@@ -241,6 +253,7 @@ def _play_plain(args: argparse.Namespace, robots: list[str] | None) -> int:
             "device": args.device,
             "phase_coupling": args.phase_coupling,
             "coupling_gait": args.coupling_gait,
+            "start_in_gait": args.start_in_gait,
             "robots": rows,
         }
         args.json.parent.mkdir(parents=True, exist_ok=True)
@@ -288,11 +301,15 @@ def _play_commands(args: argparse.Namespace, robots: list[str] | None, commanded
             envs_per_robot=args.envs,
             seed=args.seed,
             progress=lambda line: print(line, file=sys.stderr, flush=True),
+            start_in_gait=args.start_in_gait,
         )
     except ValueError as exc:  # an unknown robot
         raise SystemExit(f"play: {exc}") from None
     envs = f", means over {args.envs} envs per robot" if args.envs > 1 else ""
-    print(f"policy {args.checkpoint}, {seconds:g} s per robot, deterministic (actor mean){envs}, seed {result.seed}")
+    print(
+        f"policy {args.checkpoint}, {seconds:g} s per robot, deterministic (actor mean){envs}, seed {result.seed}"
+        + _start_note(args)
+    )
     print(plan.describe())
     if plan.mode == "goal":
         print(format_rows(result.rows, GOAL_COLUMNS))
@@ -325,6 +342,7 @@ def _play_commands(args: argparse.Namespace, robots: list[str] | None, commanded
             "envs_per_robot": args.envs,
             "device": args.device,
             "seed": result.seed,
+            "start_in_gait": args.start_in_gait,
             "command": plan.as_json(),
             "figure": str(figure),
             "cpg_figure": str(cpg_figure),

@@ -8,6 +8,7 @@ commands drawn from the goal's ranges (no zero draws) and a run of the zero comm
 
 from __future__ import annotations
 
+import dataclasses
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
@@ -88,10 +89,12 @@ def play_commands(
     envs_per_robot: int = 8,
     seed: int | None = None,
     progress: Progress | None = None,
+    start_in_gait: bool = False,
 ) -> CommandPlay:
     """Run the checkpoint's policy under ``plan`` for ``seconds`` [s] (each run of the goal that long);
     ValueError naming the checkpoint if its policy takes no commands. ``progress``: called with a line about every
-    2 simulated seconds of each run."""
+    2 simulated seconds of each run. ``start_in_gait``: start every episode's legs in the coupling gait's phases
+    (``[env.reset] start_in_gait``) also where the policy was trained without, as a hardware controller may."""
     _, cfg = load_policy_checkpoint(checkpoint, device)
     if not cfg.env.commands.enabled:
         raise ValueError(
@@ -101,6 +104,8 @@ def play_commands(
     overrides: dict[str, Any] = {} if seed is None else {"seed": seed}
     if plan.mode == "goal":
         overrides.update(goal_env_overrides(cfg.env))
+    if start_in_gait:
+        overrides["reset"] = dataclasses.replace(cfg.env.reset, start_in_gait=True)
 
     def build():
         return make_policy_env(

@@ -36,6 +36,7 @@ def play(
     seed: int | None = None,
     phase_coupling: float | None = None,
     coupling_gait: str | None = None,
+    start_in_gait: bool = False,
 ) -> list[dict[str, Any]]:
     """Run the policy for ``seconds`` of simulated time on ``envs_per_robot`` envs per robot (each from its own
     random initial condition); one row of statistics per robot, means over its envs.
@@ -50,6 +51,8 @@ def play(
     A commanded policy (``[env.commands]``) is played by :mod:`manyquad.evaluation.command_play` instead.
     ``phase_coupling`` [rad/s] and ``coupling_gait``: the CPG's phase coupling (``CpgConfig``) instead of the one the
     policy was trained with, e.g. to try it on a policy trained without (docs/results.md, "paper_heading").
+    ``start_in_gait``: start every episode's legs in the coupling gait's phases (``[env.reset] start_in_gait``) also
+    where the policy was trained without, as a hardware controller may.
     """
     if not isinstance(envs_per_robot, int) or envs_per_robot < 1:
         raise ValueError(f"envs per robot must be a positive integer, got {envs_per_robot!r}")
@@ -63,6 +66,8 @@ def play(
             phase_coupling=cpg.phase_coupling if phase_coupling is None else phase_coupling,
             coupling_gait=cpg.coupling_gait if coupling_gait is None else coupling_gait,
         )
+    if start_in_gait:
+        overrides["reset"] = dataclasses.replace(cfg.env.reset, start_in_gait=True)
     env_cfg = evaluation_env_config(cfg.env, names, envs_per_robot, device, **overrides)
     env = resolve_env_factory(env_factory)(env_cfg)
     obs = env.get_observations()
