@@ -1,5 +1,6 @@
 """``manyquad play`` runs a checkpoint of the ``quick`` run and reports per robot."""
 
+import dataclasses
 import json
 import math
 
@@ -78,6 +79,10 @@ def test_evaluation_runs_full_episodes_whatever_training_spread():
     cfg = evaluation_env_config(trained, ["a1", "go1"], 3, "cpu", seed=4)
     assert cfg.robots == {"a1": 3, "go1": 3} and cfg.seed == 4
     assert not cfg.reset.spread_time_outs and cfg.reset.yaw_range == 0.2
+    # A reset override (play --start-in-gait's) keeps the full episodes.
+    in_gait = dataclasses.replace(trained.reset, start_in_gait=True)
+    cfg = evaluation_env_config(trained, ["a1"], 1, "cpu", reset=in_gait)
+    assert cfg.reset.start_in_gait and not cfg.reset.spread_time_outs and cfg.reset.yaw_range == 0.2
 
 
 def test_play_couples_the_phases_when_asked(quick_run, env_factory, tmp_path):

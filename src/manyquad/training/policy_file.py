@@ -56,10 +56,11 @@ def evaluation_env_config(
     cfg: EnvConfig, robots: list[str], envs_per_robot: int, device: str, **overrides: Any
 ) -> EnvConfig:
     """A trained policy's env config for evaluation: ``envs_per_robot`` envs of each robot on ``device``, every
-    episode the full length (training may spread its time-outs: ``ResetConfig.spread_time_outs``)."""
-    reset = dataclasses.replace(cfg.reset, spread_time_outs=False)
+    episode the full length (training may spread its time-outs: ``ResetConfig.spread_time_outs``), also under a
+    ``reset`` override (e.g. one that starts the legs in the gait)."""
+    reset = dataclasses.replace(overrides.pop("reset", cfg.reset), spread_time_outs=False)
     return dataclasses.replace(
-        cfg, robots=dict.fromkeys(robots, envs_per_robot), device=device, **{"reset": reset, **overrides}
+        cfg, robots=dict.fromkeys(robots, envs_per_robot), device=device, reset=reset, **overrides
     )
 
 
