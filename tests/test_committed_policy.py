@@ -20,6 +20,8 @@ the legs free to stop under the zero command (``[env.cpg] stand_on_zero_command`
 ``smooth_coupled_spread_ceiling_gait_h100.pt`` (issue 14) is the ceiling policy's config with every episode started in
 the trot's phases (``[env.reset] start_in_gait``), 1.4e8 samples on one H100. ``omni_smooth_h200.pt`` (issue 15) is
 ``omni_stand_abs_ft_h100.pt`` fine-tuned with both CPG command filters (0.2 s), 2e8 samples more on one H200.
+``omni_smooth_yaw_h200.pt`` (issue 15) is that run continued with the yaw-rate cost at 15 and every episode started in
+the trot, 1.76e8 samples more on one H200.
 """
 
 import math
@@ -57,6 +59,7 @@ OMNI_STAND_POLICY = POLICIES / "omni_stand_h100.pt"
 OMNI_ABS_POLICY = POLICIES / "omni_stand_abs_ft_h100.pt"
 SMOOTH_GAIT_POLICY = POLICIES / "smooth_coupled_spread_ceiling_gait_h100.pt"
 OMNI_SMOOTH_POLICY = POLICIES / "omni_smooth_h200.pt"
+OMNI_SMOOTH_YAW_POLICY = POLICIES / "omni_smooth_yaw_h200.pt"
 HELD_OUT = ("b1", "dog3", "hyq")
 """The paper's held-out robots (its Section V-B)."""
 OBSERVATION_SIZE = {
@@ -86,6 +89,7 @@ OBSERVATION_SIZE = {
     OMNI_ABS_POLICY: 64,
     SMOOTH_GAIT_POLICY: 55,
     OMNI_SMOOTH_POLICY: 64,
+    OMNI_SMOOTH_YAW_POLICY: 64,
 }
 TRAINED_ON = {
     HELDOUT_POLICY: 13,
@@ -373,6 +377,27 @@ def test_the_filtered_omni_policy_follows_commands_with_cpg_commands_that_change
         assert row["cpg_frequency_hz"]["step_change"] < 0.06 and row["cpg_amplitude"]["step_change"] < 0.04, row
     (jumpy,) = _held_commands(OMNI_ABS_POLICY, cases[:1])
     assert jumpy["cpg_frequency_hz"]["step_change"] > 0.3 and jumpy["cpg_amplitude"]["step_change"] > 0.1, jumpy
+
+
+def test_the_smooth_yaw_omni_policy_keeps_little_dog_up_where_the_filtered_policy_falls():
+    # docs/results.md (issue 15), "The filtered policy continued". The goal's random commands, 2 envs, 3 s from a
+    # reset, seed 0: omni_smooth_h200.pt, its start, falls 3 times on LittleDog (in the first second, while its legs
+    # come into step); this policy, trained from the trot's phases, none, with a linear error of 0.15 m/s (0.33).
+    from manyquad.evaluation.command_play import CommandPlan, play_commands
+
+    state = torch.load(OMNI_SMOOTH_YAW_POLICY, map_location="cpu", weights_only=False)
+    env = state["infos"]["train_config"]["env"]
+    assert env["reset"]["start_in_gait"] and env["reward"]["yaw_rate_abs_error_weight"] == 15.0
+    assert env["cpg"]["frequency_tau_s"] == 0.2 and env["cpg"]["amplitude_tau_s"] == 0.2
+
+    def little_dog(policy: Path) -> dict:
+        plan = CommandPlan("goal")
+        (row,) = play_commands(policy, plan, robots=["little_dog"], seconds=3.0, envs_per_robot=2, seed=0).rows
+        return row
+
+    steady, start = little_dog(OMNI_SMOOTH_YAW_POLICY), little_dog(OMNI_SMOOTH_POLICY)
+    assert steady["falls"] == 0 and steady["tracking_error"] < 0.25, steady
+    assert start["falls"] > 0, start
 
 
 def test_the_16_robot_hardware_policy_carries_15_kg_on_a1_at_more_than_0_8_metres_per_second():
