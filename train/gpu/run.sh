@@ -15,6 +15,11 @@
 # Start each call with `source .gpu/install.sh` (../shared/gpu/README.md). A call may last 10 minutes:
 # training stops itself in time (CALL_SECONDS) and leaves a checkpoint in .gpu_run/run; the next
 # call on the same warm machine resumes from it (or carry .gpu_run/ to a fresh machine).
+# A fresh machine compiles every CUDA kernel it loads (on an H200: 165 s of env set-up and an 86 s first iteration,
+# against about 60 s in all on a warm one). Before the staging calls,
+#   .venv/bin/python -m manyquad.training.cuda_cache CONFIG... -o .gpu/cuda_cache.tar.xz   (CPU, ~1 min, ~1 MiB)
+# compiles the configs' kernels for sm_90 here; add ".gpu/cuda_cache.tar.xz" to the installing call's carry, and
+# run.sh unpacks it into Warp's kernel cache (train/gpu/unpack_cuda_cache.sh).
 set -uo pipefail
 : "${OUT:?set OUT to the output folder}"
 STAGES=${STAGES:-"test bench train eval"}
@@ -41,6 +46,7 @@ if [ -z "${SKIP_INSTALL:-}" ] && ! python3 -m pip install -q --no-deps --no-buil
     && cp -r assets_usd /tmp/mq/manyquad/assets && export PYTHONPATH=/tmp/mq:$PYTHONPATH
 fi
 manyquad() { python3 -m manyquad.cli "$@"; }
+bash train/gpu/unpack_cuda_cache.sh   # the CUDA binaries compiled on the CPU machine, if the call carried them
 nvidia-smi --query-gpu=name,memory.total,driver_version --format=csv,noheader | tee "$OUT/card.txt"
 
 for stage in $STAGES; do

@@ -1,0 +1,63 @@
+"""The CUDA binaries compiled ahead of time on a CPU machine are the files a GPU machine's Warp looks for."""
+
+import tarfile
+
+import numpy as np
+import pytest
+import warp as wp
+import warp._src.build as warp_build
+import warp._src.context as warp_context
+
+from manyquad.training import cuda_cache
+
+ARCH = cuda_cache.DEFAULT_ARCH
+
+
+@wp.kernel
+def _scale(x: wp.array(dtype=wp.float32), factor: float):
+    i = wp.tid()
+    x[i] = x[i] * factor
+
+
+def _module() -> wp.Module:
+    return _scale.module
+
+
+@pytest.fixture
+def nvrtc():
+    wp.init()
+    if ARCH not in (warp_context.runtime.nvrtc_supported_archs or ()):
+        pytest.skip(f"this Warp has no NVRTC for sm_{ARCH}")
+
+
+def test_a_loaded_module_is_listed():
+    x = wp.array(np.ones(4, dtype=np.float32), device="cpu")
+    wp.launch(_scale, dim=4, inputs=[x, 2.0], device="cpu")
+    assert _module() in cuda_cache.loaded_modules()
+    np.testing.assert_array_equal(x.numpy(), 2.0)
+
+
+def test_the_packed_binary_is_found_in_a_fresh_cache_instead_of_compiled(nvrtc, tmp_path):
+    module = _module()
+    files = cuda_cache.cuda_cache_files([module], ARCH)
+    identifier = module.get_module_identifier(module.options["block_dim"])  # as Module.load names it on a GPU
+    assert sorted(f.name for f in files) == [f"{identifier}.meta", f"{identifier}.sm{ARCH}.cubin"]
+    archive = tmp_path / "cuda_cache.tar.xz"
+    assert cuda_cache.pack(files, wp.config.kernel_cache_dir, archive) == archive.stat().st_size > 0
+    with tarfile.open(archive) as tar:
+        assert sorted(tar.getnames()) == sorted(f"{identifier}/{f.name}" for f in files)
+
+    own_cache = wp.config.kernel_cache_dir
+    fresh = tmp_path / "fresh_cache"
+    fresh.mkdir()
+    try:
+        warp_build.init_kernel_cache(str(fresh))
+        assert module._compile(None, output_arch=ARCH, use_ptx=False) is True  # an empty cache compiles
+        for path in fresh.rglob("*"):
+            if path.is_file():
+                path.unlink()
+        with tarfile.open(archive) as tar:
+            tar.extractall(wp.config.kernel_cache_dir, filter="data")
+        assert module._compile(None, output_arch=ARCH, use_ptx=False) is False  # the unpacked one is used
+    finally:
+        warp_build.init_kernel_cache(own_cache)
