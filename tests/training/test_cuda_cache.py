@@ -61,3 +61,15 @@ def test_the_packed_binary_is_found_in_a_fresh_cache_instead_of_compiled(nvrtc, 
         assert module._compile(None, output_arch=ARCH, use_ptx=False) is False  # the unpacked one is used
     finally:
         warp_build.init_kernel_cache(own_cache)
+
+
+def test_check_tells_the_modules_the_archive_held_from_those_it_did_not(nvrtc, tmp_path):
+    # On the CPU a module runs with block size 1, so its identifier there is not the CUDA one the archive holds.
+    module = _module()
+    x = wp.array(np.ones(2, dtype=np.float32), device="cpu")
+    wp.launch(_scale, dim=2, inputs=[x, 3.0], device="cpu")
+    archive = tmp_path / "cuda_cache.tar.xz"
+    cuda_cache.pack(cuda_cache.cuda_cache_files([module], ARCH), wp.config.kernel_cache_dir, archive)
+    held, missing = cuda_cache.archived([module], archive, "cpu")
+    assert held == [] and missing == [module.get_module_identifier(1)]
+    assert module.get_module_identifier(1) != module.get_module_identifier(module.options["block_dim"])

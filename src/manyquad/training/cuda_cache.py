@@ -12,6 +12,10 @@ depends on the env count (the broad phase's, sized by the worlds) or that CUDA l
 (mujoco_warp's tiled solver kernels) get other hashes there and are still compiled on the GPU; the rest load.
 
     python -m manyquad.training.cuda_cache omni_stand_abs_ft_yaw_lin omni_stand_abs_ft2 -o .gpu/cuda_cache.tar.xz
+    python -m manyquad.training.cuda_cache omni_stand_abs_ft2 --check .gpu/cuda_cache.tar.xz --device cuda:0
+
+``--check`` (on the GPU machine, after ``train/gpu/unpack_cuda_cache.sh``) builds and steps the configs' envs there
+and says which of the modules they loaded the archive held, and how long that took.
 """
 
 from __future__ import annotations
@@ -31,17 +35,17 @@ DEFAULT_ARCH = 90
 """sm_90: the H100 and the H200."""
 
 
-def load_modules_of(config_names: Iterable[str], steps: int = 3) -> None:
-    """Build each config's env on the CPU (one env per robot) and step it, so that Warp loads its modules."""
+def load_modules_of(config_names: Iterable[str], steps: int = 3, device: str = "cpu", envs_per_robot: int = 1) -> None:
+    """Build each config's env on ``device`` (``envs_per_robot`` each) and step it, so that Warp loads its modules."""
     from manyquad.training.config import load_config, resolve_config_path
     from manyquad.training.env_factory import resolve_env_factory
 
     for name in config_names:
         cfg = load_config(resolve_config_path(name))
-        env_cfg = dataclasses.replace(cfg.env, robots=dict.fromkeys(cfg.env.robots, 1), device="cpu")
+        env_cfg = dataclasses.replace(cfg.env, robots=dict.fromkeys(cfg.env.robots, envs_per_robot), device=device)
         env = resolve_env_factory(None)(env_cfg)
         env.get_observations()
-        actions = torch.zeros(env.num_envs, env.num_actions)
+        actions = torch.zeros(env.num_envs, env.num_actions, device=env.device)
         for _ in range(steps):
             env.step(actions)
 
@@ -67,6 +71,22 @@ def cuda_cache_files(modules: Iterable[wp.Module], arch: int = DEFAULT_ARCH) -> 
     return files
 
 
+def archived(modules: Iterable[wp.Module], archive: str | Path, device: str) -> tuple[list[str], list[str]]:
+    """The identifiers of the modules loaded on ``device`` whose binary ``archive`` holds, and of those it does not."""
+    with tarfile.open(archive) as tar:
+        held = {Path(name).parts[0] for name in tar.getnames()}
+    context = wp.get_device(device).context
+    loaded = sorted(
+        {
+            module.get_module_identifier(block_dim)
+            for module in modules
+            for ctx, block_dim in module.execs
+            if ctx == context
+        }
+    )
+    return [m for m in loaded if m in held], [m for m in loaded if m not in held]
+
+
 def pack(files: Iterable[Path], cache_dir: str | Path, output: str | Path) -> int:
     """``files`` (under ``cache_dir``) into the xz tarball ``output``, by their paths in the cache; its size [bytes]."""
     cache_dir = Path(cache_dir)
@@ -84,7 +104,19 @@ def main(argv: list[str] | None = None) -> None:
     parser.add_argument("configs", nargs="+", help="the configs the GPU run trains (names in train/configs or paths)")
     parser.add_argument("-o", "--output", default=".gpu/cuda_cache.tar.xz", help="the tarball to write")
     parser.add_argument("--arch", type=int, default=DEFAULT_ARCH, help="the GPU's compute capability, e.g. 90")
+    parser.add_argument("--check", metavar="ARCHIVE", help="say which modules ARCHIVE held, built on --device")
+    parser.add_argument("--device", default="cuda:0", help="--check's device")
+    parser.add_argument("--envs-per-robot", type=int, default=64, help="--check's env count per robot")
     args = parser.parse_args(argv)
+    if args.check:
+        started = time.perf_counter()
+        load_modules_of(args.configs, device=args.device, envs_per_robot=args.envs_per_robot)
+        seconds = time.perf_counter() - started
+        held, missing = archived(loaded_modules(), args.check, args.device)
+        total = len(held) + len(missing)
+        print(f"cuda_cache: {len(held)} of {total} modules loaded on {args.device} were in {args.check}")
+        print(f"cuda_cache: built and stepped in {seconds:.0f} s; compiled there: {', '.join(missing) or 'none'}")
+        return
 
     started = time.perf_counter()
     load_modules_of(args.configs)
