@@ -8,6 +8,7 @@ paper's, bit for bit. They are the omni config's smoothness terms too (issue 15)
 
     action_bound = -sum_i min(max(|a_raw_i| - 1, 0), EXCESS_CAP)^2,     action_rate = -sum_i (a_i - a_prev_i)^2,
     frequency_spread = -sum_legs (a_f,leg - mean_legs a_f)^2,
+    zero_command_frequency = -mean_legs (a_f,leg + 1) / 2 dt   where the velocity command is exactly (0, 0, 0), else 0,
 
 with ``a_raw`` the policy's output, ``a`` the applied (clipped) action and ``a_prev`` the previous step's (the
 action the policy observed; the rest action after a reset). Each kernel writes ``weight * value`` into its column
@@ -94,3 +95,28 @@ def frequency_spread_term(
         deviation = action_in[w, FREQUENCY_OFFSET + leg] - mean
         spread += deviation * deviation
     reward_terms_out[w, column] = -weight * spread
+
+
+@wp.kernel
+def zero_command_frequency_term(
+    weight: float,
+    column: int,
+    dt: float,
+    # Data in:
+    action_in: wp.array2d[float],
+    command_in: wp.array2d[float],
+    # Data out:
+    reward_terms_out: wp.array2d[float],
+):
+    """``zero_command_frequency``: ``-weight * mean_legs (a_f,leg + 1) / 2 * dt`` where the world's command is exactly
+    (0, 0, 0), 0 elsewhere (issue 15). With ``stand_on_zero_command`` a zero command maps the frequency action onto
+    [0, f_max], so ``(a_f + 1) / 2`` is the leg's frequency as a fraction of its range, and the term is 0 only when
+    every leg stops: the stand, which the velocity error alone does not ask for (the committed policies step in place
+    at 1.4-2.8 Hz and sway at 0.05 m/s)."""
+    w = wp.tid()
+    value = float(0.0)
+    if command_in[w, 0] == 0.0 and command_in[w, 1] == 0.0 and command_in[w, 2] == 0.0:
+        for leg in range(LEG_COUNT):
+            value += 0.5 * (wp.clamp(action_in[w, FREQUENCY_OFFSET + leg], -1.0, 1.0) + 1.0)
+        value /= float(LEG_COUNT)
+    reward_terms_out[w, column] = -weight * value * dt

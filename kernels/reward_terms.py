@@ -35,10 +35,11 @@ REWARD_TERMS = (
     "overspeed",
     "lin_vel_abs_error",
     "yaw_rate_abs_error",
+    "zero_command_frequency",
 )
 """The terms' names, in the order of the ``reward_terms`` columns (the paper's first). Each has a weight
-``RewardConfig.<name>_weight`` and a kernel (``manyquad.envs.rewards``); ``action_bound``, ``action_rate`` and
-``frequency_spread`` are in ``kernels/action_terms.py``."""
+``RewardConfig.<name>_weight`` and a kernel (``manyquad.envs.rewards``); ``action_bound``, ``action_rate``,
+``frequency_spread`` and ``zero_command_frequency`` are in ``kernels/action_terms.py``."""
 
 
 # ----------------------------------------------------------------------------------------------

@@ -1,6 +1,7 @@
 """Velocity commands, the tracking terms and steering in the env (issue 15): what the policy observes, how the
 commands are drawn and held, the heading-frame velocities and terms against numpy, and the action layout."""
 
+import dataclasses
 import itertools
 import math
 
@@ -9,7 +10,7 @@ import pytest
 import torch
 import warp as wp
 
-from manyquad.envs import CommandConfig, EnvConfig, ManyQuadrupedEnv, RewardConfig
+from manyquad.envs import CommandConfig, CpgConfig, EnvConfig, ManyQuadrupedEnv, RewardConfig
 from manyquad.envs.config import COMMAND_TERMS
 from manyquad.kernels import reward_terms as rt
 from manyquad.kernels.base_motion import MOTION_COLUMN
@@ -169,6 +170,29 @@ def test_heading_frame_velocities_and_the_new_terms_match_numpy(env):
     m = env.metrics()
     assert m["lin_vel_h"].shape == (3, 2) and m["yaw_rate"].shape == (3,) and m["command"].shape == (3, 3)
     assert torch.equal(m["forward_velocity"], env._motion_t[:, MOTION_COLUMN["forward_velocity"]])
+
+
+def test_the_zero_command_frequency_term_costs_the_legs_stepping_under_a_zero_command_only():
+    reward = RewardConfig(zero_command_frequency_weight=2.5, only_positive_total=False)
+    cpg = CpgConfig(frequency_min_hz=1.0, stand_on_zero_command=True)
+    cfg = dataclasses.replace(_omni(), reward=reward, cpg=cpg)
+    env = ManyQuadrupedEnv(cfg)
+    commands = torch.zeros(env.num_envs, 3)
+    commands[0] = torch.tensor([0.0, 0.0, 0.5])  # a turn in place: not the zero command
+    env.set_command(commands)
+    gen = torch.Generator().manual_seed(3)
+    env.step(_actions(env, gen))
+    actions = _actions(env, gen) * 1.5
+    _, _, dones, _ = env.step(actions)
+    frequency = np.clip(actions.numpy().astype(np.float64)[:, 4:8], -1.0, 1.0)
+    expected = -2.5 * np.mean((frequency + 1.0) / 2.0, axis=1) * cfg.control_dt
+    expected[0] = 0.0
+    got = env._reward_terms_t.numpy()[:, rt.REWARD_TERMS.index("zero_command_frequency")]
+    live = ~dones.bool().numpy()
+    np.testing.assert_allclose(got[live], expected[live], rtol=1e-6, atol=1e-9)
+    assert got[0] == 0.0 and (got[1:] < 0.0).all()
+    with pytest.raises(ValueError, match=r"zero_command_frequency_weight.*stand_on_zero_command"):
+        dataclasses.replace(cfg, cpg=CpgConfig(frequency_min_hz=1.0))
 
 
 @pytest.mark.parametrize("term", COMMAND_TERMS)

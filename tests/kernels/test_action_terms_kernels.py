@@ -71,3 +71,24 @@ def test_frequency_spread_term_matches_numpy(device, rng):
     spread = np.sum((frequency - frequency.mean(axis=1, keepdims=True)) ** 2, axis=1)
     np.testing.assert_allclose(got, -weight * spread, rtol=2e-5, atol=1e-7, err_msg=rng.msg)
     assert abs(got[3]) < 1e-7, rng.msg
+
+
+def test_zero_command_frequency_term_matches_numpy(device, rng):
+    g = rng.gen
+    actions = int(g.choice([8, 16]))
+    applied = g.uniform(-1.5, 1.5, (W, actions))  # beyond [-1, 1] too: the term reads the clipped frequency
+    command = g.uniform(-1.0, 1.0, (W, 3))
+    zero = g.random(W) < 0.5
+    command[zero] = 0.0
+    command[~zero & (g.random(W) < 0.3), :2] = 0.0  # a turn in place is not the zero command
+    applied[0, 4:8], command[0] = -1.0, 0.0  # every leg stopped under the zero command: no cost
+    weight, column, dt = float(g.uniform(0.0, 5.0)), int(g.integers(0, COLUMNS)), float(g.choice([0.01, 0.02]))
+    inputs = [dt, _f32(applied, device), _f32(command, device)]
+    got = _launch(
+        action_terms.zero_command_frequency_term, weight, column, inputs, g.uniform(-1, 1, (W, COLUMNS)), device
+    )
+    frequency = np.clip(applied.astype(np.float32).astype(np.float64)[:, 4:8], -1.0, 1.0)
+    is_zero = np.all(command.astype(np.float32) == 0.0, axis=1)
+    expected = np.where(is_zero, -weight * np.mean((frequency + 1.0) / 2.0, axis=1) * dt, 0.0)
+    np.testing.assert_allclose(got, expected, rtol=2e-6, atol=1e-9, err_msg=rng.msg)
+    assert got[0] == 0.0 and (got[~is_zero] == 0.0).all() and (got[is_zero][1:] < 0.0).any(), rng.msg

@@ -82,6 +82,12 @@ class RewardConfig:
     the committed commanded policies drift at 0.02-0.09 m/s under the zero command (needs ``EnvConfig.commands``)."""
     yaw_rate_abs_error_weight: float = 0.0
     """Weight of the penalty ``|yaw_rate - c_yaw| dt`` per control step [1/rad] (needs ``EnvConfig.commands``)."""
+    zero_command_frequency_weight: float = 0.0
+    """Weight of the penalty ``mean_legs (a_f,leg + 1) / 2 dt`` under an exactly zero command [1/s]: the legs'
+    frequency as a fraction of their range (which ``cpg.stand_on_zero_command`` starts at 0 Hz there), so that only a
+    stand costs nothing. At 2.5, legs stepping in place at 2 of 5 Hz cost 0.01 a step, as 0.1 m/s of drift does under
+    ``lin_vel_abs_error`` at 10 (needs ``EnvConfig.commands``, and ``cpg.stand_on_zero_command`` above a frequency
+    floor)."""
 
     lin_vel_sigma: float = 0.25
     """Width of the linear tracking term [m^2/s^2]: it pays 1/e at a squared error of this (legged_gym's 0.25)."""
@@ -117,6 +123,7 @@ COMMAND_TERMS = (
     "yaw_rate_progress",
     "lin_vel_abs_error",
     "yaw_rate_abs_error",
+    "zero_command_frequency",
 )
 """Reward terms that read the velocity command: on only with ``EnvConfig.commands``."""
 
@@ -310,6 +317,12 @@ class EnvConfig:
                 raise ValueError(
                     "EnvConfig.cpg.stand_on_zero_command acts under a zero velocity command: set commands.enabled"
                 )
+        floor = self.cpg.frequency_min_hz > 0.0 and not self.cpg.stand_on_zero_command
+        if self.reward.zero_command_frequency_weight > 0.0 and floor:
+            raise ValueError(
+                "EnvConfig.reward.zero_command_frequency_weight asks the legs to stop under a zero command, which "
+                f"cpg.frequency_min_hz = {self.cpg.frequency_min_hz} forbids: set cpg.stand_on_zero_command"
+            )
         if self.episode_length_s < self.control_dt:
             raise ValueError(
                 f"EnvConfig.episode_length_s must be at least one control step, got {self.episode_length_s}"

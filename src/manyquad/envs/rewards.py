@@ -68,6 +68,9 @@ TERMS: dict[str, RewardTerm] = {
     "overspeed": RewardTerm(rt.overspeed_term, lambda x: [x.cfg.v_max * x.cfg.control_dt, x.motion]),
     "lin_vel_abs_error": RewardTerm(rt.lin_vel_abs_error_term, lambda x: [x.cfg.control_dt, x.motion, x.command]),
     "yaw_rate_abs_error": RewardTerm(rt.yaw_rate_abs_error_term, lambda x: [x.cfg.control_dt, x.motion, x.command]),
+    "zero_command_frequency": RewardTerm(
+        at.zero_command_frequency_term, lambda x: [x.cfg.control_dt, x.action, x.command]
+    ),
 }
 """Every reward term by name (keys: exactly ``REWARD_TERMS``)."""
 
