@@ -189,6 +189,8 @@ def test_goal_runs_random_then_zero_and_says_what_each_robot_misses(omni_checkpo
         windowed = row["tracking_error_windowed"] < 0.15 and row["yaw_rate_error_windowed"] < 0.2
         windowed = windowed and row["falls"] == 0 and row["zero_drift"] < 0.05
         assert row["meets_goal_windowed"] == windowed
+        assert row["zero_cpg_frequency_hz"] == zero[row["robot"]]["cpg_frequency_hz"]  # does the robot stand?
+        assert row["zero_cpg_frequency_hz"] != row["cpg_frequency_hz"]
     assert data["goal"]["robots_meeting_it_windowed"] == sum(row["meets_goal_windowed"] for row in data["robots"])
     assert "over 0.5 s means" in out
     result = play_commands(omni_checkpoint, CommandPlan("goal"), robots=["a1"], seconds=0.1, envs_per_robot=4, seed=3)

@@ -228,6 +228,7 @@ def goal_rows(random_rows: list[dict[str, Any]], zero_rows: list[dict[str, Any]]
     failed, in words). The same over 0.5 s means: ``zero_drift`` [m/s] (the zero command's
     ``tracking_error_windowed``: the base's speed averaged over 0.5 s windows, its sway within each stride left
     out) and ``meets_goal_windowed`` (the windowed errors and ``zero_drift`` against the same bounds, no falls).
+    ``zero_cpg_frequency_hz``: the zero command run's ``cpg_frequency_hz`` (0 for legs that stand).
     The goal's verdict is ``meets_goal``; the windowed one says how much of a miss is the gait's sway."""
     zero = {row["robot"]: row for row in zero_rows}
     rows = []
@@ -258,6 +259,7 @@ def goal_rows(random_rows: list[dict[str, Any]], zero_rows: list[dict[str, Any]]
                 "zero_falls": z["falls"],
                 "zero_speed": z["speed"],
                 "zero_drift": zero_drift,
+                "zero_cpg_frequency_hz": z["cpg_frequency_hz"],
                 "meets_goal": not misses,
                 "misses": misses,
                 "meets_goal_windowed": windowed,
