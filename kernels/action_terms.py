@@ -18,6 +18,7 @@ of ``reward_terms_out``, like the terms of ``reward_terms.py``; launch with ``di
 import warp as wp
 
 from .action_layout import FREQUENCY_OFFSET, LEGS
+from .commands import is_zero_command
 
 wp.set_module_options({"enable_backward": False})
 
@@ -115,7 +116,7 @@ def zero_command_frequency_term(
     at 1.4-2.8 Hz and sway at 0.05 m/s)."""
     w = wp.tid()
     value = float(0.0)
-    if command_in[w, 0] == 0.0 and command_in[w, 1] == 0.0 and command_in[w, 2] == 0.0:
+    if is_zero_command(command_in, w):
         for leg in range(LEG_COUNT):
             value += 0.5 * (wp.clamp(action_in[w, FREQUENCY_OFFSET + leg], -1.0, 1.0) + 1.0)
         value /= float(LEG_COUNT)

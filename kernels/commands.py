@@ -19,6 +19,12 @@ COMMAND_STREAM = wp.constant(7368787)
 
 
 @wp.func
+def is_zero_command(command: wp.array2d[float], w: int) -> bool:
+    """World ``w``'s command is exactly (0, 0, 0): the zero command (stand, or step in place)."""
+    return command[w, 0] == 0.0 and command[w, 1] == 0.0 and command[w, 2] == 0.0
+
+
+@wp.func
 def draw_command(rng: wp.uint32, zero_fraction: float, lin_x: wp.vec2, lin_y: wp.vec2, yaw_rate: wp.vec2) -> wp.vec3:
     """The zero command with probability ``zero_fraction``, else uniform in [lo, hi] per component (ranges as
     (lo, hi) vectors). Draws four numbers from ``rng`` in either case (the stream does not depend on the outcome)."""

@@ -23,6 +23,7 @@ import math
 import warp as wp
 
 from .action_layout import AMPLITUDE_OFFSET, FREQUENCY_OFFSET, PAPER_ACTION_LAYOUT, action_dim
+from .commands import is_zero_command
 
 wp.set_module_options({"enable_backward": False})
 
@@ -120,8 +121,7 @@ def action_to_cpg_command(
     f_lo = f_min_hz
     f_hi = f_max_hz_in[worldid]
     if stand_on_zero_command != 0:
-        v = velocity_command_in
-        if v[worldid, 0] == 0.0 and v[worldid, 1] == 0.0 and v[worldid, 2] == 0.0:
+        if is_zero_command(velocity_command_in, worldid):
             f_lo = F_MIN_HZ
     for legid in range(LEG_COUNT):
         mu_out[worldid, legid] = map_unit_interval(action_in[worldid, AMPLITUDE_OFFSET + legid], MU_MIN, MU_MAX)
