@@ -22,7 +22,6 @@ from __future__ import annotations
 
 import argparse
 import dataclasses
-import io
 import tarfile
 import time
 from collections.abc import Iterable
@@ -89,14 +88,12 @@ def archived(modules: Iterable[wp.Module], archive: str | Path, device: str) -> 
 
 def pack(files: Iterable[Path], cache_dir: str | Path, output: str | Path) -> int:
     """``files`` (under ``cache_dir``) into the xz tarball ``output``, by their paths in the cache; its size [bytes]."""
-    cache_dir = Path(cache_dir)
-    buffer = io.BytesIO()
-    with tarfile.open(fileobj=buffer, mode="w:xz") as tar:
+    cache_dir, output = Path(cache_dir), Path(output)
+    output.parent.mkdir(parents=True, exist_ok=True)
+    with tarfile.open(output, mode="w:xz") as tar:
         for path in files:
             tar.add(path, arcname=str(Path(path).relative_to(cache_dir)))
-    Path(output).parent.mkdir(parents=True, exist_ok=True)
-    Path(output).write_bytes(buffer.getvalue())
-    return len(buffer.getvalue())
+    return output.stat().st_size
 
 
 def main(argv: list[str] | None = None) -> None:
