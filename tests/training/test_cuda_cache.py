@@ -5,7 +5,6 @@ import tarfile
 import numpy as np
 import pytest
 import warp as wp
-import warp._src.build as warp_build
 import warp._src.context as warp_context
 
 from manyquad.training import cuda_cache
@@ -37,7 +36,7 @@ def test_a_loaded_module_is_listed():
     np.testing.assert_array_equal(x.numpy(), 2.0)
 
 
-def test_the_packed_binary_is_found_in_a_fresh_cache_instead_of_compiled(nvrtc, tmp_path):
+def test_the_packed_binary_is_found_in_a_fresh_cache_instead_of_compiled(nvrtc, tmp_path, monkeypatch):
     module = _module()
     files = cuda_cache.cuda_cache_files([module], ARCH)
     identifier = module.get_module_identifier(module.options["block_dim"])  # as Module.load names it on a GPU
@@ -47,20 +46,16 @@ def test_the_packed_binary_is_found_in_a_fresh_cache_instead_of_compiled(nvrtc, 
     with tarfile.open(archive) as tar:
         assert sorted(tar.getnames()) == sorted(f"{identifier}/{f.name}" for f in files)
 
-    own_cache = wp.config.kernel_cache_dir
     fresh = tmp_path / "fresh_cache"
     fresh.mkdir()
-    try:
-        warp_build.init_kernel_cache(str(fresh))
-        assert module._compile(None, output_arch=ARCH, use_ptx=False) is True  # an empty cache compiles
-        for path in fresh.rglob("*"):
-            if path.is_file():
-                path.unlink()
-        with tarfile.open(archive) as tar:
-            tar.extractall(wp.config.kernel_cache_dir, filter="data")
-        assert module._compile(None, output_arch=ARCH, use_ptx=False) is False  # the unpacked one is used
-    finally:
-        warp_build.init_kernel_cache(own_cache)
+    monkeypatch.setattr(wp.config, "kernel_cache_dir", str(fresh))  # where Module.load looks; restored after
+    assert module._compile(None, output_arch=ARCH, use_ptx=False) is True  # an empty cache compiles
+    for path in fresh.rglob("*"):
+        if path.is_file():
+            path.unlink()
+    with tarfile.open(archive) as tar:
+        tar.extractall(fresh, filter="data")
+    assert module._compile(None, output_arch=ARCH, use_ptx=False) is False  # the unpacked one is used
 
 
 def test_check_tells_the_modules_the_archive_held_from_those_it_did_not(nvrtc, tmp_path):
