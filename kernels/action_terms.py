@@ -19,6 +19,7 @@ import warp as wp
 
 from .action_layout import FREQUENCY_OFFSET, LEGS
 from .commands import is_zero_command
+from .cpg import map_unit_interval
 
 wp.set_module_options({"enable_backward": False})
 
@@ -118,6 +119,6 @@ def zero_command_frequency_term(
     value = float(0.0)
     if is_zero_command(command_in, w):
         for leg in range(LEG_COUNT):
-            value += 0.5 * (wp.clamp(action_in[w, FREQUENCY_OFFSET + leg], -1.0, 1.0) + 1.0)
+            value += map_unit_interval(action_in[w, FREQUENCY_OFFSET + leg], 0.0, 1.0)
         value /= float(LEG_COUNT)
     reward_terms_out[w, column] = -weight * value * dt
