@@ -21,7 +21,8 @@ the legs free to stop under the zero command (``[env.cpg] stand_on_zero_command`
 the trot's phases (``[env.reset] start_in_gait``), 1.4e8 samples on one H100. ``omni_smooth_h200.pt`` (issue 15) is
 ``omni_stand_abs_ft_h100.pt`` fine-tuned with both CPG command filters (0.2 s), 2e8 samples more on one H200.
 ``omni_smooth_yaw_h200.pt`` (issue 15) is that run continued with the yaw-rate cost at 15 and every episode started in
-the trot, 1.76e8 samples more on one H200.
+the trot, 1.76e8 samples more on one H200. ``omni_yaw_ent_h200.pt`` (issue 15), the best tracker, is the yaw-cost run
+continued without the entropy bonus, 2e8 samples more on one H200.
 """
 
 import math
@@ -60,6 +61,7 @@ OMNI_ABS_POLICY = POLICIES / "omni_stand_abs_ft_h100.pt"
 SMOOTH_GAIT_POLICY = POLICIES / "smooth_coupled_spread_ceiling_gait_h100.pt"
 OMNI_SMOOTH_POLICY = POLICIES / "omni_smooth_h200.pt"
 OMNI_SMOOTH_YAW_POLICY = POLICIES / "omni_smooth_yaw_h200.pt"
+OMNI_ENT_POLICY = POLICIES / "omni_yaw_ent_h200.pt"
 HELD_OUT = ("b1", "dog3", "hyq")
 """The paper's held-out robots (its Section V-B)."""
 OBSERVATION_SIZE = {
@@ -90,6 +92,7 @@ OBSERVATION_SIZE = {
     SMOOTH_GAIT_POLICY: 55,
     OMNI_SMOOTH_POLICY: 64,
     OMNI_SMOOTH_YAW_POLICY: 64,
+    OMNI_ENT_POLICY: 64,
 }
 TRAINED_ON = {
     HELDOUT_POLICY: 13,
@@ -398,6 +401,25 @@ def test_the_smooth_yaw_omni_policy_keeps_little_dog_up_where_the_filtered_polic
     steady, start = little_dog(OMNI_SMOOTH_YAW_POLICY), little_dog(OMNI_SMOOTH_POLICY)
     assert steady["falls"] == 0 and steady["tracking_error"] < 0.25, steady
     assert start["falls"] > 0, start
+
+
+def test_the_entropy_free_omni_policy_holds_go1_still_and_turns_the_two_small_robots_where_the_error_cost_one_misses():
+    # docs/results.md (issue 15), "Without the entropy bonus on the GPU": 16 of 16 robots meet the goal. Here (1 env,
+    # 4 s) Go1 moves at 0.033 m/s under the zero command and the yaw-rate error of Spot-Micro and LittleDog turning
+    # at 0.8 rad/s is 0.103 and 0.095; omni_stand_abs_ft_h100.pt (13 of 16) gives 0.055, 0.147 and 0.142.
+    state = torch.load(OMNI_ENT_POLICY, map_location="cpu", weights_only=False)
+    config = state["infos"]["train_config"]
+    assert config["ppo"]["entropy_coef"] == 0.0 and config["env"]["reward"]["yaw_rate_abs_error_weight"] == 15.0
+    cases = (("go1", (0.0, 0.0, 0.0)), ("spot_micro", (0.0, 0.0, 0.8)), ("little_dog", (0.0, 0.0, -0.8)))
+    still, spot_micro, little_dog = _held_commands(OMNI_ENT_POLICY, cases)
+    assert still["speed"] < 0.045, still
+    assert spot_micro["yaw_rate_error"] < 0.125 and little_dog["yaw_rate_error"] < 0.12, (spot_micro, little_dog)
+    old_still, old_spot_micro, old_little_dog = _held_commands(OMNI_ABS_POLICY, cases)
+    assert old_still["speed"] > 0.045, old_still
+    assert old_spot_micro["yaw_rate_error"] > 0.125 and old_little_dog["yaw_rate_error"] > 0.12, (
+        old_spot_micro,
+        old_little_dog,
+    )
 
 
 def test_the_16_robot_hardware_policy_carries_15_kg_on_a1_at_more_than_0_8_metres_per_second():
