@@ -19,7 +19,17 @@ from manyquad.evaluation.commands import (
     parse_command,
 )
 from manyquad.evaluation.policy_env import make_policy_env
-from manyquad.evaluation.tracking import GOAL, run_commands, step_change, tracking_rows, trailing_mean
+from manyquad.evaluation.tracking import (
+    FALL_LOOKBACK_S,
+    GOAL,
+    CommandRun,
+    describe_fall,
+    fall_events,
+    run_commands,
+    step_change,
+    tracking_rows,
+    trailing_mean,
+)
 
 ROBOTS = ["a1", "dog1"]
 
@@ -191,6 +201,8 @@ def test_goal_runs_random_then_zero_and_says_what_each_robot_misses(omni_checkpo
         assert row["meets_goal_windowed"] == windowed
         assert row["zero_cpg_frequency_hz"] == zero[row["robot"]]["cpg_frequency_hz"]  # does the robot stand?
         assert row["zero_cpg_frequency_hz"] != row["cpg_frequency_hz"]
+        assert len(row["fall_events"]) == row["falls"]
+        assert [e["run"] for e in row["fall_events"]].count("zero") == row["zero_falls"]
     assert data["goal"]["robots_meeting_it_windowed"] == sum(row["meets_goal_windowed"] for row in data["robots"])
     assert "over 0.5 s means" in out
     result = play_commands(omni_checkpoint, CommandPlan("goal"), robots=["a1"], seconds=0.1, envs_per_robot=4, seed=3)
@@ -290,6 +302,55 @@ def test_the_step_change_leaves_out_the_jumps_into_and_out_of_a_reset():
     )
     assert step_change(x, reset) == pytest.approx(expected, rel=1e-12)
     assert np.isnan(step_change(x[:1], reset[:1]))
+
+
+def _expected_fall(run: CommandRun, step: int, env: int) -> tuple[float, list[float]]:
+    """How long the command had been held at a fall and the velocity over the lookback, by walking back step by
+    step from the fall to the command's change or the episode's start."""
+    first = step
+    while first > 0 and not run.reset[first - 1, env] and (run.command[first - 1, env] == run.command[step, env]).all():
+        first -= 1
+    episode_start = first
+    while episode_start > 0 and not run.reset[episode_start - 1, env]:
+        episode_start -= 1
+    lookback = [j for j in range(step + 1) if j >= episode_start and step - j < FALL_LOOKBACK_S / run.control_dt]
+    velocity = [*run.lin_vel_h[lookback, env].mean(axis=0), run.yaw_rate[lookback, env].mean()]
+    return (step + 1 - first) * run.control_dt, velocity
+
+
+def test_fall_events_say_how_long_the_command_was_held_and_how_the_base_moved_before():
+    rng = np.random.default_rng(17)
+    steps, envs, dt = 200, 3, 0.02
+    command = np.repeat(rng.uniform(-1.0, 1.0, size=(1, envs, 3)), steps, axis=0)
+    command[60:, 0] = (1.5, 0.4, 0.0)  # env 0's command changes at step 60
+    fell = np.zeros((steps, envs), dtype=bool)
+    fell[90, 0] = fell[150, 0] = fell[45, 1] = True  # env 0: 31 steps after its change, then 60 into an episode
+    reset = fell.copy()
+    reset[40, 1] = True  # env 1 times out at step 40 and falls 5 steps into its next episode
+    run = CommandRun(
+        robots=["a1", "dog1"],
+        env_robot=np.array([0, 0, 1]),
+        control_dt=dt,
+        command=command,
+        lin_vel_h=rng.normal(size=(steps, envs, 2)),
+        yaw_rate=rng.normal(size=(steps, envs)),
+        fell=fell,
+        reset=reset,
+        cpg_frequency=np.zeros((steps, envs, 4)),
+        cpg_amplitude=np.zeros((steps, envs, 4)),
+    )
+    events = fall_events(run, np.array([0, 1]))
+    assert [(e["env"], e["time_s"]) for e in events] == [(1, 46 * dt), (0, 91 * dt), (0, 151 * dt)]
+    for event, (step, env) in zip(events, [(45, 1), (90, 0), (150, 0)], strict=True):
+        held, velocity = _expected_fall(run, step, env)
+        assert event["command"] == pytest.approx(command[step, env].tolist(), abs=0.0)
+        assert event["command_held_s"] == pytest.approx(held, rel=1e-12)
+        assert event["velocity_before"] == pytest.approx(velocity, rel=1e-12)
+    assert [round(e["command_held_s"] / dt) for e in events] == [5, 31, 60]
+    assert "fell at 1.82 s, 0.62 s into the command (1.5, 0.4, 0)" in describe_fall(events[1])
+    assert fall_events(run, np.array([2])) == []
+    rows = tracking_rows(run)
+    assert [len(row["fall_events"]) for row in rows] == [row["falls"] for row in rows] == [3, 0]
 
 
 def _phases_at_construction(started: list[np.ndarray]):

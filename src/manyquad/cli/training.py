@@ -264,7 +264,7 @@ def _play_plain(args: argparse.Namespace, robots: list[str] | None) -> int:
 def _play_commands(args: argparse.Namespace, robots: list[str] | None, commanded: bool, segments: list | None) -> int:
     from manyquad.evaluation.command_play import CommandPlan, play_commands
     from manyquad.evaluation.commands import CommandSegment, total_duration
-    from manyquad.evaluation.tracking import GOAL, GOAL_COLUMNS, format_rows
+    from manyquad.evaluation.tracking import GOAL, GOAL_COLUMNS, describe_fall, format_rows
     from manyquad.evaluation.tracking_figure import cpg_figure_path, plot_cpg, plot_tracking
 
     if args.phase_coupling is not None or args.coupling_gait is not None:
@@ -328,6 +328,10 @@ def _play_commands(args: argparse.Namespace, robots: list[str] | None, commanded
                 print(f"  {row['robot']}: " + "; ".join(row["misses"]))
     else:
         print(format_rows(result.rows))
+    for row in result.rows:
+        for event in row["fall_events"]:
+            where = {"random": " under random commands", "zero": " under the zero command"}.get(event.get("run"), "")
+            print(f"  {row['robot']}{where}: {describe_fall(event)}")
     figure = args.figure or (args.json.with_suffix(".png") if args.json else None)
     cpg_figure = None
     if figure is not None:

@@ -18,7 +18,9 @@ and after a fall's reset included:
   and r [-] (as ``evaluation.metrics``), and ``step_change``: the mean ``|x_t - x_{t-1}|`` from one control step
   to the next (the changes across a reset left out). Under commands the std also counts the changes a new
   command asks for; ``step_change`` is what a hardware user feels: an oscillator that jumps between 1 and 5 Hz
-  from step to step has a step change of several Hz, one behind a 0.2 s filter at most 0.24 Hz.
+  from step to step has a step change of several Hz, one behind a 0.2 s filter at most 0.24 Hz;
+- ``fall_events``: each fall with what it followed (``fall_events``): a fall at a start, one just after a command
+  change and one in steady walking ask for different mends.
 """
 
 from __future__ import annotations
@@ -183,11 +185,56 @@ def trailing_mean(x: np.ndarray, steps: int) -> np.ndarray:
     return total / count
 
 
+FALL_LOOKBACK_S = 0.5
+"""How far back ``fall_events`` averages the measured velocity before a fall [s]."""
+
+
+def fall_events(run: CommandRun, envs: np.ndarray) -> list[dict[str, Any]]:
+    """Each fall of the envs ``envs`` (indices into the run's envs), in time order: ``env`` (its place in ``envs``),
+    ``time_s`` (the end of the step it fell in) [s], ``command`` (v_x, v_y [m/s], yaw rate [rad/s]) it was
+    following, ``command_held_s`` (how long that command had been held in this episode: since it was set or since
+    the episode's reset, whichever is later) [s], and ``velocity_before`` (the measured v_x, v_y and yaw rate
+    averaged over the last ``FALL_LOOKBACK_S`` of the episode up to the fall)."""
+    window = max(1, round(FALL_LOOKBACK_S / run.control_dt))
+    events = []
+    for step, column in zip(*np.nonzero(run.fell[:, envs]), strict=True):
+        env = envs[column]
+        earlier_resets = np.flatnonzero(run.reset[:step, env])
+        episode_start = earlier_resets[-1] + 1 if earlier_resets.size else 0
+        command = run.command[episode_start : step + 1, env]
+        changes = np.flatnonzero(np.any(command[1:] != command[:-1], axis=-1))
+        held_from = episode_start + (changes[-1] + 1 if changes.size else 0)
+        lookback = slice(max(episode_start, step + 1 - window), step + 1)
+        events.append(
+            {
+                "env": int(column),
+                "time_s": float((step + 1) * run.control_dt),
+                "command": [float(x) for x in run.command[step, env]],
+                "command_held_s": float((step + 1 - held_from) * run.control_dt),
+                "velocity_before": [
+                    *(float(x) for x in run.lin_vel_h[lookback, env].mean(axis=0)),
+                    float(run.yaw_rate[lookback, env].mean()),
+                ],
+            }
+        )
+    return events
+
+
+def describe_fall(event: dict[str, Any]) -> str:
+    """One fall event in words, for a play's text output."""
+    command = ", ".join(f"{x:g}" for x in np.round(event["command"], 2))
+    v_x, v_y, yaw_rate = event["velocity_before"]
+    return (
+        f"env {event['env']} fell at {event['time_s']:.2f} s, {event['command_held_s']:.2f} s into the command"
+        f" ({command}); over the {FALL_LOOKBACK_S:g} s before: v ({v_x:.2f}, {v_y:.2f}) m/s, wz {yaw_rate:.2f} rad/s"
+    )
+
+
 def tracking_rows(run: CommandRun) -> list[dict[str, Any]]:
     """One row per robot (means over its envs and steps): ``forward_velocity``, ``lateral_velocity`` [m/s] and
     ``yaw_rate`` [rad/s] measured in the heading frame, ``command`` (the mean command), ``tracking_error`` [m/s],
     ``yaw_rate_error`` [rad/s], their ``_windowed`` forms, ``speed`` [m/s], ``cpg_frequency_hz`` and
-    ``cpg_amplitude`` (mean, std) (module docstring), ``falls`` (count)."""
+    ``cpg_amplitude`` (mean, std) (module docstring), ``falls`` (count) and ``fall_events`` (``fall_events``)."""
     linear_error, yaw_error = step_errors(run.command, run.lin_vel_h, run.yaw_rate)
     window = max(1, round(ERROR_WINDOW_S / run.control_dt))
     linear_windowed = np.linalg.norm(trailing_mean(run.command[..., :2] - run.lin_vel_h, window), axis=-1)
@@ -209,6 +256,7 @@ def tracking_rows(run: CommandRun) -> list[dict[str, Any]]:
                 "yaw_rate_error_windowed": float(yaw_windowed[:, mask].mean()),
                 "speed": float(speed[:, mask].mean()),
                 "falls": int(run.fell[:, mask].sum()),
+                "fall_events": fall_events(run, np.flatnonzero(mask)),
                 "cpg_frequency_hz": {
                     **mean_std(run.cpg_frequency[:, mask]),
                     "step_change": step_change(run.cpg_frequency[:, mask], run.reset[:, mask]),
@@ -229,6 +277,7 @@ def goal_rows(random_rows: list[dict[str, Any]], zero_rows: list[dict[str, Any]]
     ``tracking_error_windowed``: the base's speed averaged over 0.5 s windows, its sway within each stride left
     out) and ``meets_goal_windowed`` (the windowed errors and ``zero_drift`` against the same bounds, no falls).
     ``zero_cpg_frequency_hz``: the zero command run's ``cpg_frequency_hz`` (0 for legs that stand).
+    ``fall_events``: both runs' (``fall_events``), each marked ``run`` ``random`` or ``zero``.
     The goal's verdict is ``meets_goal``; the windowed one says how much of a miss is the gait's sway."""
     zero = {row["robot"]: row for row in zero_rows}
     rows = []
@@ -257,6 +306,8 @@ def goal_rows(random_rows: list[dict[str, Any]], zero_rows: list[dict[str, Any]]
                 "falls": falls,
                 "random_falls": row["falls"],
                 "zero_falls": z["falls"],
+                "fall_events": [{**event, "run": "random"} for event in row["fall_events"]]
+                + [{**event, "run": "zero"} for event in z["fall_events"]],
                 "zero_speed": z["speed"],
                 "zero_drift": zero_drift,
                 "zero_cpg_frequency_hz": z["cpg_frequency_hz"],
