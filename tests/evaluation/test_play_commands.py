@@ -25,6 +25,7 @@ from manyquad.evaluation.tracking import (
     CommandRun,
     describe_fall,
     fall_events,
+    goal_env_overrides,
     run_commands,
     step_change,
     tracking_rows,
@@ -302,6 +303,16 @@ def test_the_step_change_leaves_out_the_jumps_into_and_out_of_a_reset():
     )
     assert step_change(x, reset) == pytest.approx(expected, rel=1e-12)
     assert np.isnan(step_change(x[:1], reset[:1]))
+
+
+def test_the_goal_draws_its_own_ranges_every_5_s_whatever_the_policy_was_trained_with():
+    from manyquad.envs.config import CommandConfig, EnvConfig
+
+    trained = EnvConfig(commands=CommandConfig(enabled=True, resampling_time_s=2.5, lin_vel_x=[0.0, 0.5]))
+    goal = goal_env_overrides(trained)["commands"]
+    assert goal.resampling_time_s == GOAL.resampling_time_s == 5.0 and goal.enabled
+    assert goal.lin_vel_x == [-1.0, 1.5] and goal.lin_vel_y == [-0.5, 0.5] and goal.yaw_rate == [-1.0, 1.0]
+    assert goal.zero_fraction == 0.0
 
 
 def _expected_fall(run: CommandRun, step: int, env: int) -> tuple[float, list[float]]:

@@ -49,6 +49,9 @@ class TrackingGoal:
     """Range of the drawn yaw-rate commands [rad/s]."""
     seconds: float = 20.0
     """Length of the random-command run [s]."""
+    resampling_time_s: float = 5.0
+    """Time between the random run's command draws [s]: every policy is judged on as many command changes, whatever
+    its own training drew (the omni configs' 5 s)."""
     tracking_error: float = 0.15
     """Largest mean linear tracking error [m/s]."""
     yaw_rate_error: float = 0.2
@@ -96,14 +99,15 @@ class CommandRun:
 
 
 def goal_env_overrides(policy_cfg: Any, goal: TrackingGoal = GOAL) -> dict[str, Any]:
-    """EnvConfig overrides that make the env draw the goal's commands: its ranges, no zero draws (the zero command
-    is a run of its own), the checkpoint's resampling time."""
+    """EnvConfig overrides that make the env draw the goal's commands: its ranges and resampling time, no zero draws
+    (the zero command is a run of its own)."""
     commands = dataclasses.replace(
         policy_cfg.commands,
         lin_vel_x=list(goal.lin_vel_x),
         lin_vel_y=list(goal.lin_vel_y),
         yaw_rate=list(goal.yaw_rate),
         zero_fraction=0.0,
+        resampling_time_s=goal.resampling_time_s,
     )
     return {"commands": commands}
 
