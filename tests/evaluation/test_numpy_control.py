@@ -53,7 +53,8 @@ def test_the_frequency_filter_matches_the_kernel():
     random inputs; the gains equal."""
     seed = int(np.random.SeedSequence().entropy % (2**32))
     rng, worlds = np.random.default_rng(seed), 16
-    for dt, tau in ((0.01, 0.2), (0.01, rng.uniform(1e-3, 2.0)), (0.002, 0.0)):
+    # 0.0358 s: numpy's expm1 gave a gain 1 ulp off the kernel module's (CI, session 35); the port now calls math's.
+    for dt, tau in ((0.01, 0.2), (0.01, 0.035797167089845545), (0.01, rng.uniform(1e-3, 2.0)), (0.002, 0.0)):
         gain = nc.low_pass_gain(dt, tau)
         assert gain == cpg.low_pass_gain(dt, tau)
         omega = rng.uniform(0.0, 31.5, size=(worlds, 4)).astype(np.float32)

@@ -13,6 +13,7 @@ The constants repeat the kernels' (numpy cannot import Warp modules); ``tests/ev
 
 from __future__ import annotations
 
+import math
 from typing import Any, cast
 
 import numpy as np
@@ -106,10 +107,11 @@ def action_to_cpg_command(
 
 def low_pass_gain(dt: float, tau: float) -> float:
     """``1 - exp(-dt / tau)`` in float64, 1 for ``tau = 0`` (``cpg.low_pass_gain``): the gain per step ``dt`` [s] of
-    the frequency filter with time constant ``tau`` [s]."""
+    the frequency filter with time constant ``tau`` [s]. ``math.expm1``, as the kernel module's: numpy's differs from
+    it in the last bit for some ``dt / tau``."""
     if not (np.isfinite(tau) and tau >= 0.0) or not dt > 0.0:
         raise ValueError(f"low_pass_gain: needs dt > 0 and a finite tau >= 0, got dt={dt}, tau={tau}")
-    return 1.0 if tau == 0.0 else float(-np.expm1(-dt / tau))
+    return 1.0 if tau == 0.0 else -math.expm1(-dt / float(tau))
 
 
 def first_order_low_pass(x: np.ndarray, u: np.ndarray, gain: float) -> np.ndarray:
