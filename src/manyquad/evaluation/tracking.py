@@ -19,8 +19,8 @@ and after a fall's reset included:
   to the next (the changes across a reset left out). Under commands the std also counts the changes a new
   command asks for; ``step_change`` is what a hardware user feels: an oscillator that jumps between 1 and 5 Hz
   from step to step has a step change of several Hz, one behind a 0.2 s filter at most 0.24 Hz;
-- ``fall_events``: each fall with what it followed (``fall_events``): a fall at a start, one just after a command
-  change and one in steady walking ask for different mends.
+- ``fall_events``: each fall and what came before it (the function ``fall_events``), since a fall at a start, one
+  just after a command change and one in steady walking ask for different mends.
 """
 
 from __future__ import annotations
