@@ -134,3 +134,22 @@ def test_nan_guard_inside_the_graph_resets_only_that_world():
     assert torch.isfinite(obs["policy"]).all() and torch.isfinite(rew).all()
     others = [i for i in range(env.num_envs) if i != 1 and not dones[i]]
     torch.testing.assert_close(env.episode_length_buf[others], lengths[others] + 1)
+
+
+def test_reward_switched_between_captured_steps_equals_an_env_built_with_it():
+    """A training phase's ``set_reward`` drops the captured graphs; the re-captured step pays the new reward."""
+    from manyquad.envs.config import RewardConfig
+
+    new = RewardConfig(forward_weight=4.0, energy_weight=0.0, roll_pitch_weight=0.5, lin_vel_z_weight=0.1)
+    switched = ManyQuadrupedEnv(EnvConfig(robots=dict(MIX), device=CUDA))
+    built = ManyQuadrupedEnv(EnvConfig(robots=dict(MIX), device=CUDA, reward=new))
+    gen = torch.Generator().manual_seed(3)
+    for step in range(8):
+        if step == 4:
+            switched.set_reward(new)
+        actions = _actions(gen, switched)
+        _, reward_switched, _, _ = switched.step(actions)
+        _, reward_built, _, _ = built.step(actions)
+        if step >= 4:
+            assert torch.equal(reward_switched, reward_built)
+    assert switched.captured

@@ -13,6 +13,7 @@ group, interleaving the robots inside a group.
 
 from __future__ import annotations
 
+import dataclasses
 import zlib
 from dataclasses import dataclass
 
@@ -23,7 +24,7 @@ import warp as wp
 from rsl_rl.env import VecEnv
 from tensordict import TensorDict
 
-from manyquad.envs.config import EnvConfig
+from manyquad.envs.config import EnvConfig, RewardConfig
 from manyquad.envs.rewards import TermInputs, reward_launches
 from manyquad.envs.torch_handoff import TorchHandoff
 from manyquad.kernels import env_step as k
@@ -101,6 +102,8 @@ class _GroupRuntime:
     """(worlds,) the yaw turned since reset, written by :meth:`ManyQuadrupedEnv.metrics`."""
     command_steps_left: wp.array
     """(worlds,) control steps until the next command draw."""
+    reward_inputs: TermInputs
+    """The arrays the group's reward terms read."""
     reward_launches: list
     """(kernel, inputs) of the group's active reward terms (``manyquad.envs.rewards.reward_launches``)."""
 
@@ -250,6 +253,7 @@ class ManyQuadrupedEnv(VecEnv):
             foot_contact=wp.zeros((worlds, 4), dtype=float, device=dev),
             yaw_since_reset=wp.zeros(worlds, dtype=float, device=dev),
             command_steps_left=wp.zeros(worlds, dtype=int, device=dev),
+            reward_inputs=terms,
             reward_launches=reward_launches(terms, self._reward_terms[rows]),
         )
 
@@ -457,6 +461,17 @@ class ManyQuadrupedEnv(VecEnv):
             self._graphs[branch] = capture.graph
         else:
             wp.capture_launch(graph)
+
+    def set_reward(self, reward: RewardConfig) -> None:
+        """Change the reward's weights between steps (a training phase): each group's launches are rebuilt and the
+        next step captures them anew. A term switched off leaves its column at 0."""
+        self.cfg = dataclasses.replace(self.cfg, reward=reward)  # EnvConfig's checks, e.g. command terms
+        with self._handoff():
+            self._reward_terms.zero_()
+        for rt in self._runtimes:
+            rt.reward_inputs = dataclasses.replace(rt.reward_inputs, cfg=self.cfg)
+            rt.reward_launches = reward_launches(rt.reward_inputs, self._reward_terms[rt.rows])
+        self._graphs = [None] * len(self._runtimes)
 
     @property
     def captured(self) -> bool:

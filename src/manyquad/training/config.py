@@ -8,7 +8,9 @@ A config file has four sections (``train/configs/*.toml``):
   map onto EnvConfig's own sub-configs;
 - ``[ppo]``: rsl-rl's PPO arguments, under rsl-rl's own names (:class:`PPOSection`);
 - ``[policy]``: the actor and critic MLPs and the action noise (:class:`PolicySection`);
-- ``[runner]``: rollout length, length of the run, checkpoints (:class:`RunnerSection`).
+- ``[runner]``: rollout length, length of the run, checkpoints (:class:`RunnerSection`);
+- ``[[phases]]`` (optional): from a fraction of the run on, another entropy coefficient and other reward weights
+  (:class:`manyquad.training.phases.PhaseSection`).
 
 A file may start from another (``extends = "cpu_heading"``, :func:`load_config`) and give only what it changes.
 The same loader reads the resolved config that a run writes as JSON (``config_from_dict``), so a resumed run is
@@ -27,8 +29,9 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
-from manyquad.envs.config import EnvConfig
+from manyquad.envs.config import EnvConfig, RewardConfig
 from manyquad.errors import ManyquadError
+from manyquad.training.phases import PhaseSection, phase_values
 
 DEVICE_PATTERN = re.compile(r"cpu|cuda(:\d+)?")
 """Devices a config may name (Warp and torch both accept these spellings)."""
@@ -215,6 +218,8 @@ class TrainConfig:
     """The networks."""
     runner: RunnerSection
     """Rollouts, length of the run, checkpoints."""
+    phases: list[PhaseSection] = field(default_factory=list)
+    """A curriculum inside the run: from a fraction of its iterations on, other PPO and reward values."""
 
     def __post_init__(self):
         if self.samples_per_update < self.ppo.num_mini_batches:
@@ -223,6 +228,7 @@ class TrainConfig:
                 "num_mini_batches",
                 f"{self.ppo.num_mini_batches} minibatches of {self.samples_per_update} samples per update",
             )
+        _check_phases(self)
 
     @property
     def samples_per_update(self) -> int:
@@ -251,6 +257,32 @@ class TrainConfig:
         if not DEVICE_PATTERN.fullmatch(device):
             raise ConfigError(f"device: must be 'cpu' or 'cuda[:N]', got {device!r}")
         return dataclasses.replace(self, env=dataclasses.replace(self.env, device=device))
+
+
+WEIGHT_KEYS = tuple(f.name for f in dataclasses.fields(RewardConfig) if f.name.endswith("_weight"))
+"""The ``[env.reward]`` keys a phase may change."""
+
+
+def _check_phases(cfg: TrainConfig) -> None:
+    """Each phase starts inside the run, after the one before, and changes only known weights to valid values."""
+    previous = 0.0
+    for i, phase in enumerate(cfg.phases):
+        where = f"[[phases]] {i + 1}"
+        if not previous < phase.start < 1:
+            raise ConfigError(f"{where}: start: must be in ({previous:g}, 1), after the phase before: {phase.start!r}")
+        previous = phase.start
+        if phase.entropy_coef is not None and not (math.isfinite(phase.entropy_coef) and phase.entropy_coef >= 0):
+            raise ConfigError(f"{where}: entropy_coef: must be finite and >= 0, got {phase.entropy_coef!r}")
+        for key, value in phase.reward.items():
+            if key not in WEIGHT_KEYS:
+                raise ConfigError(f"{where}: reward.{key}: not a reward weight (known: {', '.join(WEIGHT_KEYS)})")
+            if isinstance(value, bool) or not isinstance(value, (int, float)):
+                raise ConfigError(f"{where}: reward.{key}: must be a number, got {value!r}")
+    try:
+        for values in phase_values(tuple(cfg.phases), cfg.ppo.entropy_coef, cfg.env.reward):
+            dataclasses.replace(cfg.env, reward=values.reward)  # the env's own checks (e.g. command terms)
+    except ValueError as exc:
+        raise ConfigError(f"[[phases]]: {exc}") from None
 
 
 SECTIONS = {"env": EnvConfig, "ppo": PPOSection, "policy": PolicySection, "runner": RunnerSection}
@@ -310,6 +342,7 @@ def config_from_dict(data: dict[str, Any], *, name: str | None = None, source: s
     data = dict(data)
     name = name or data.pop("name", None) or "config"
     data.pop("name", None)
+    phases = _phases(data.pop("phases", []), source)
     for key, value in data.items():
         if key not in SECTIONS:
             what = "unknown section" if isinstance(value, dict) else "unknown top-level key"
@@ -323,10 +356,19 @@ def config_from_dict(data: dict[str, Any], *, name: str | None = None, source: s
     if "runner" not in sections:
         raise ConfigError(f"{source}: [runner]: missing section (it must give max_iterations or total_samples)")
     try:
-        return TrainConfig(name=name, **sections)
+        return TrainConfig(name=name, **sections, phases=phases)
+    except ConfigError as exc:
+        raise ConfigError(f"{source}: {exc}") from None
     except FieldError as exc:
         section = next(key for key, cls in SECTIONS.items() if cls.__name__ == exc.owner)
         raise ConfigError(f"{source}: [{section}].{exc.key}: {exc.message}") from None
+
+
+def _phases(tables: Any, source: str) -> list[PhaseSection]:
+    """``[[phases]]``: a list of tables, each a :class:`PhaseSection`."""
+    if not isinstance(tables, list):
+        raise ConfigError(f"{source}: phases: must be an array of tables ([[phases]]), got {tables!r}")
+    return [_build(PhaseSection, table, f"phases.{i + 1}", source) for i, table in enumerate(tables)]
 
 
 def _env_table(table: Any, source: str) -> dict[str, Any]:

@@ -29,6 +29,7 @@ from rsl_rl.runners import OnPolicyRunner
 import manyquad
 from manyquad.training import distributed
 from manyquad.training.checkpoint import save_checkpoint
+from manyquad.training.phases import PhaseValues, phase_at
 from manyquad.training.progress import ProgressLogger
 
 
@@ -60,8 +61,11 @@ class ManyQuadRunner(OnPolicyRunner):
         robot_names: list[str],
         verbose: bool = False,
         check_sync: bool = False,
+        phases: list[PhaseValues] | None = None,
+        phase_starts: list[int] | None = None,
     ):
-        """``infos`` goes into every checkpoint (what ``play`` needs to rebuild the env and the policy)."""
+        """``infos`` goes into every checkpoint (what ``play`` needs to rebuild the env and the policy).
+        ``phases`` (the config's values first) switch at ``phase_starts`` (completed iterations)."""
         super().__init__(env, train_cfg, log_dir=str(run_dir), device=device)
         self.run_dir = Path(run_dir)
         self.save_interval = save_interval
@@ -87,6 +91,10 @@ class ManyQuadRunner(OnPolicyRunner):
         self._end_iteration = 0
         self._saved_iteration = -1
         self._stopped_at = 0
+        self.phases = phases or []
+        self.phase_starts = phase_starts or []
+        self.phase = 0
+        """The phase in force (0: the config's own values)."""
 
     @property
     def iterations_done(self) -> int:
@@ -101,6 +109,7 @@ class ManyQuadRunner(OnPolicyRunner):
         if num_learning_iterations < 1:
             raise ValueError(f"learn: need at least one iteration, got {num_learning_iterations}")
         self._end_iteration = self.current_learning_iteration + num_learning_iterations
+        self.enter_phase_of(self.current_learning_iteration)
         self.logger.deadline = deadline  # the progress line's ETA and the time limit below
         try:
             super().learn(num_learning_iterations, init_at_random_ep_len=init_at_random_ep_len)
@@ -123,9 +132,29 @@ class ManyQuadRunner(OnPolicyRunner):
         self.cfg["multi_gpu"] = {"global_rank": ctx.rank, "local_rank": ctx.local_rank, "world_size": ctx.world_size}
         distributed.init_process_group(ctx, self.device)
 
+    def enter_phase_of(self, iteration: int) -> None:
+        """Switch to the phase in force once ``iteration`` iterations are done (nothing if already in it)."""
+        if not self.phases:
+            return
+        phase = phase_at(iteration, self.phase_starts)
+        if phase == self.phase:
+            return
+        values = self.phases[phase]
+        self.alg.entropy_coef = values.entropy_coef
+        self.env.set_reward(values.reward)
+        self.phase = phase
+        active = ", ".join(f"{t} {values.reward.weight(t):g}" for t in values.reward.active_terms)
+        print(
+            f"phase {phase} from iteration {iteration + 1}: entropy_coef {values.entropy_coef:g}; reward {active}",
+            flush=True,
+        )
+
     def _after_iteration(self, it: int) -> None:
-        """Every rank, after iteration ``it`` (0-based): check the ranks agree; stop in time, checkpointed."""
+        """Every rank, after iteration ``it`` (0-based): check the ranks agree; switch phase; stop in time,
+        checkpointed."""
         done = it + 1
+        if done < self._end_iteration:
+            self.enter_phase_of(done)
         if self.is_distributed and self.check_sync:
             if not distributed.parameters_in_sync([self.alg.actor, self.alg.critic], self.device):
                 raise RuntimeError(f"iteration {done}: the ranks' policy parameters differ")

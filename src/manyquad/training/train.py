@@ -23,6 +23,7 @@ from manyquad.training.checkpoint import (
 from manyquad.training.config import TrainConfig, config_from_dict
 from manyquad.training.critic_warmup import warm_up_critic_first
 from manyquad.training.env_factory import resolve_env_factory
+from manyquad.training.phases import phase_start_iterations, phase_values
 from manyquad.training.policy_file import check_policy_fits, load_policy_checkpoint, read_checkpoint
 from manyquad.training.rsl_rl_cfg import rsl_rl_train_cfg
 from manyquad.training.runner import ManyQuadRunner
@@ -132,6 +133,8 @@ def train(
         robot_names=list(env.robot_names),
         verbose=verbose,
         check_sync=check_sync,
+        phases=phase_values(tuple(cfg.phases), cfg.ppo.entropy_coef, cfg.env.reward),
+        phase_starts=phase_start_iterations(tuple(cfg.phases), full_cfg.max_iterations),
     )
     if start_state is not None:
         check_policy_fits(start_state["infos"], int(obs["policy"].shape[-1]), int(env.num_actions), str(init_from))
