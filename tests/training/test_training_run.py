@@ -118,7 +118,7 @@ def test_a_new_run_refuses_a_folder_with_checkpoints(quick_run, env_factory, cap
     assert code == 2 and "--resume" in capsys.readouterr().err
 
 
-def test_auto_without_cuda_says_it_runs_the_smoke_config(monkeypatch, tmp_path):
+def test_auto_without_cuda_says_it_runs_a_smoke_run_of_the_cpu_task(monkeypatch, tmp_path):
     from manyquad.cli import training as commands
     from manyquad.training import train
 
@@ -127,9 +127,22 @@ def test_auto_without_cuda_says_it_runs_the_smoke_config(monkeypatch, tmp_path):
     monkeypatch.setattr(train, "train", lambda cfg, run_dir, **kw: calls.append((cfg, run_dir, kw)))
     monkeypatch.chdir(tmp_path)
     out = run_cli(["train", "--auto"])
-    assert commands.NO_CUDA_MESSAGE in out
-    ((cfg, run_dir, _),) = calls
-    assert cfg.name == "quick" and cfg.env.device == "cpu" and run_dir.parent.name == "runs"
+    assert commands.NO_CUDA_MESSAGE.format(minutes=5) in out
+    ((cfg, run_dir, kw),) = calls
+    assert cfg.name == "cpu" and cfg.env.device == "cpu" and run_dir.parent.name == "runs"
+    assert kw["time_limit_s"] == commands.SMOKE_SECONDS == 300.0
+
+
+def test_auto_with_cuda_trains_the_headline_task(monkeypatch, tmp_path):
+    from manyquad.training import train
+
+    monkeypatch.setattr(torch.cuda, "is_available", lambda: True)
+    calls = []
+    monkeypatch.setattr(train, "train", lambda cfg, run_dir, **kw: calls.append((cfg, kw)))
+    monkeypatch.chdir(tmp_path)
+    run_cli(["train", "--auto"])
+    ((cfg, kw),) = calls
+    assert cfg.name == "forward" and cfg.env.device == "cuda:0" and kw["time_limit_s"] is None
 
 
 def test_a_cuda_config_without_cuda_is_a_clear_error(monkeypatch):

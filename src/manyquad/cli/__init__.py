@@ -10,6 +10,7 @@ import sys
 from manyquad.cli import bench as env_commands
 from manyquad.cli import evaluation as evaluation_commands
 from manyquad.cli import robots as robot_commands
+from manyquad.cli import tasks as task_commands
 from manyquad.cli import training as training_commands
 from manyquad.errors import ManyquadError
 
@@ -18,6 +19,7 @@ def build_parser() -> argparse.ArgumentParser:
     parser = argparse.ArgumentParser(prog="manyquad", description=__doc__)
     parser.add_argument("--debug", action="store_true", help="show the traceback of an error")
     sub = parser.add_subparsers(dest="command", required=True)
+    task_commands.add_parser(sub)
     robot_commands.add_parser(sub)
     training_commands.add_parser(sub)
     env_commands.add_parser(sub)

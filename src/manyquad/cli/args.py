@@ -15,6 +15,13 @@ from pathlib import Path
 DEVICE_PATTERN = re.compile(r"cpu|cuda(:\d+)?")
 
 
+def checkpoint(text: str) -> Path:
+    """A ``--checkpoint``: a task's name stands for its shipped policy (``policies/<task>.pt``), else a path."""
+    from manyquad.policy.tasks import resolve_checkpoint
+
+    return resolve_checkpoint(text)
+
+
 def positive_float(text: str) -> float:
     value = _number(text)
     if not value > 0.0:

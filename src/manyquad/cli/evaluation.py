@@ -9,6 +9,7 @@ from pathlib import Path
 from manyquad.cli.args import (
     check_writable_dir,
     check_writable_file,
+    checkpoint,
     device,
     load_list,
     non_negative_float,
@@ -130,7 +131,9 @@ def add_parser(subparsers: argparse._SubParsersAction) -> None:
         help="export the policy as ONNX (normalizer + actor mean) or as a small .pt for policies/ (-o), and/or the"
         " robots as standalone MuJoCo MJCF files (--mjcf)",
     )
-    export.add_argument("--checkpoint", type=Path, help="a model_<n>.pt of a run (needed by -o)")
+    export.add_argument(
+        "--checkpoint", type=checkpoint, help="a task (its shipped policy) or a model_<n>.pt of a run (needed by -o)"
+    )
     export.add_argument("-o", "--out", type=Path, help="output .onnx, or .pt (actor + infos only)")
     export.add_argument(
         "--mjcf",
@@ -148,7 +151,9 @@ def add_parser(subparsers: argparse._SubParsersAction) -> None:
         " tracking under --command)",
     )
     s2s.add_argument(
-        "--checkpoint", type=Path, help="the policy's model_<n>.pt: runs our env too (and gives the ONNX if no --onnx)"
+        "--checkpoint",
+        type=checkpoint,
+        help="the policy's model_<n>.pt: runs our env too (and gives the ONNX if no --onnx)",
     )
     s2s.add_argument(
         "--onnx", type=Path, help="the exported policy (default: exported from --checkpoint; else give that one's)"
@@ -177,7 +182,9 @@ def _envs(parser: argparse.ArgumentParser) -> None:
 
 
 def _checkpoint(parser: argparse.ArgumentParser) -> None:
-    parser.add_argument("--checkpoint", type=Path, required=True, help="a model_<n>.pt of a run")
+    parser.add_argument(
+        "--checkpoint", type=checkpoint, required=True, help="a task (its shipped policy) or a model_<n>.pt of a run"
+    )
 
 
 def _check(args: argparse.Namespace) -> None:

@@ -8,10 +8,15 @@ import os
 import sys
 from pathlib import Path
 
-from manyquad.cli.args import check_writable_file, device, play_command, positive_float, positive_int
+from manyquad.cli.args import check_writable_file, checkpoint, device, play_command, positive_float, positive_int
 from manyquad.training.config import config_names, resolve_config_path
 
-NO_CUDA_MESSAGE = "no CUDA device: running the CPU smoke config `quick` (not a real training run)"
+SMOKE_SECONDS = 300.0
+"""How long ``train --auto`` trains on a machine without CUDA (a smoke run, unless ``--time-limit`` says otherwise)."""
+NO_CUDA_MESSAGE = (
+    "no CUDA device: a smoke run of the `cpu` task for {minutes:g} minutes on the CPU (not its whole run: that is"
+    " `manyquad train --config cpu`, about 2 hours on 2 cores; the headline `forward` needs a GPU)"
+)
 
 
 def add_parser(subparsers: argparse._SubParsersAction) -> None:
@@ -20,7 +25,11 @@ def add_parser(subparsers: argparse._SubParsersAction) -> None:
     source = train.add_mutually_exclusive_group(required=True)
     names = ", ".join(config_names()) or "none found"
     source.add_argument("--config", help=f"config file, or a name in train/configs ({names})")
-    source.add_argument("--auto", action="store_true", help="`paper` on cuda:0 with CUDA, else `quick` on cpu")
+    source.add_argument(
+        "--auto",
+        action="store_true",
+        help="the headline task `forward` on cuda:0 with CUDA, else a 5-minute smoke run of the `cpu` task on the CPU",
+    )
     source.add_argument("--resume", type=Path, metavar="RUN_DIR", help="continue a run from its last checkpoint")
     train.add_argument("--device", type=device, help="override the config's device (cpu, cuda, cuda:N)")
     train.add_argument(
@@ -56,7 +65,9 @@ def add_parser(subparsers: argparse._SubParsersAction) -> None:
     train.set_defaults(func=_train)
 
     play = subparsers.add_parser("play", help="run a trained policy deterministically and report per robot")
-    play.add_argument("--checkpoint", type=Path, required=True, help="a model_<n>.pt of a run")
+    play.add_argument(
+        "--checkpoint", type=checkpoint, required=True, help="a task (its shipped policy) or a model_<n>.pt of a run"
+    )
     play.add_argument("--robots", default=None, help="`all`, or names separated by commas (default: trained robots)")
     play.add_argument(
         "--seconds",
@@ -129,7 +140,7 @@ def _train(args: argparse.Namespace) -> int:
         raise SystemExit("train: --init-from starts a new run; a resumed run continues from its own checkpoint")
     if args.critic_warmup and not args.init_from:
         raise SystemExit("train: --critic-warmup is for a run started with --init-from")
-    device = args.device
+    device, time_limit = args.device, args.time_limit
     try:
         if args.resume:
             cfg = load_run_config(args.resume)
@@ -138,11 +149,14 @@ def _train(args: argparse.Namespace) -> int:
 
             if args.device:
                 raise SystemExit("train: --auto picks the device itself; use --config with --device")
+            from manyquad.policy.tasks import HEADLINE
+
             if torch.cuda.is_available():
-                cfg, device = load_config(resolve_config_path("paper")), "cuda:0"
+                cfg, device = load_config(resolve_config_path(HEADLINE)), "cuda:0"
             else:
-                print(NO_CUDA_MESSAGE, flush=True)
-                cfg, device = load_config(resolve_config_path("quick")), "cpu"
+                time_limit = args.time_limit or SMOKE_SECONDS
+                print(NO_CUDA_MESSAGE.format(minutes=time_limit / 60), flush=True)
+                cfg, device = load_config(resolve_config_path("cpu")), "cpu"
         else:
             cfg = load_config(resolve_config_path(args.config))
         if device:
@@ -169,7 +183,7 @@ def _train(args: argparse.Namespace) -> int:
             max_iterations=args.max_iterations,
             env_factory=args.env_factory,
             verbose=args.verbose,
-            time_limit_s=args.time_limit,
+            time_limit_s=time_limit,
             check_sync=args.check_sync,
             init_from=args.init_from,
             critic_warmup_iterations=args.critic_warmup or 0,

@@ -1,0 +1,1 @@
+"""Policies as a user meets them: the named tasks, each with one config and one shipped policy file."""
