@@ -3,12 +3,14 @@
 import json
 import re
 import shutil
+from types import SimpleNamespace
 
 import pytest
 import torch
 from training_helpers import factory_args, run_cli, write_tiny_config
 
 from manyquad.training.checkpoint import LATEST_POINTER, list_checkpoints
+from manyquad.training.interrupt import StopRequest
 from manyquad.training.runner import ManyQuadRunner
 from manyquad.training.train import RESOLVED_CONFIG, load_run_config
 
@@ -118,13 +120,18 @@ def test_a_new_run_refuses_a_folder_with_checkpoints(quick_run, env_factory, cap
     assert code == 2 and "--resume" in capsys.readouterr().err
 
 
+def _no_runner() -> SimpleNamespace:
+    """What the CLI reads of the runner a stubbed ``train`` returns: no stop was requested."""
+    return SimpleNamespace(stop_request=StopRequest())
+
+
 def test_auto_without_cuda_says_it_runs_a_smoke_run_of_the_cpu_task(monkeypatch, tmp_path):
     from manyquad.cli import training as commands
     from manyquad.training import train
 
     monkeypatch.setattr(torch.cuda, "is_available", lambda: False)
     calls = []
-    monkeypatch.setattr(train, "train", lambda cfg, run_dir, **kw: calls.append((cfg, run_dir, kw)))
+    monkeypatch.setattr(train, "train", lambda cfg, run_dir, **kw: calls.append((cfg, run_dir, kw)) or _no_runner())
     monkeypatch.chdir(tmp_path)
     out = run_cli(["train", "--auto"])
     assert commands.NO_CUDA_MESSAGE.format(minutes=5) in out
@@ -138,7 +145,7 @@ def test_auto_with_cuda_trains_the_headline_task(monkeypatch, tmp_path):
 
     monkeypatch.setattr(torch.cuda, "is_available", lambda: True)
     calls = []
-    monkeypatch.setattr(train, "train", lambda cfg, run_dir, **kw: calls.append((cfg, kw)))
+    monkeypatch.setattr(train, "train", lambda cfg, run_dir, **kw: calls.append((cfg, kw)) or _no_runner())
     monkeypatch.chdir(tmp_path)
     run_cli(["train", "--auto"])
     ((cfg, kw),) = calls
@@ -155,7 +162,7 @@ def test_seed_overrides_the_configs_seed(monkeypatch, tmp_path):
     from manyquad.training import train
 
     calls = []
-    monkeypatch.setattr(train, "train", lambda cfg, run_dir, **kw: calls.append(cfg))
+    monkeypatch.setattr(train, "train", lambda cfg, run_dir, **kw: calls.append(cfg) or _no_runner())
     run_cli(["train", "--config", "quick", "--seed", "7", "--run-dir", tmp_path / "run"])
     assert calls[0].env.seed == 7 and calls[0].name == "quick"
     with pytest.raises(SystemExit, match="--seed is for new runs"):

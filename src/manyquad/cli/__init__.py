@@ -41,6 +41,11 @@ def main(argv: list[str] | None = None) -> int:
             raise
         print(f"manyquad {args.command}: {_message(exc)}", file=sys.stderr)
         return 2
+    except KeyboardInterrupt:  # a second Ctrl-C in training, or one before it started: nothing half-written stays
+        if args.debug:
+            raise
+        print(f"manyquad {args.command}: interrupted", file=sys.stderr)
+        return 130
 
 
 def _message(exc: BaseException) -> str:

@@ -52,9 +52,9 @@ def add_parser(subparsers: argparse._SubParsersAction) -> None:
     )
     train.add_argument(
         "--init-from",
-        type=Path,
+        type=checkpoint,
         metavar="CHECKPOINT",
-        help="a new run starts from this policy's weights (a run's model_<n>.pt, or policies/*.pt: the critic fresh)",
+        help="a new run starts from this policy's weights (a run's model_<n>.pt, or a task's policy: the critic fresh)",
     )
     train.add_argument(
         "--critic-warmup",
@@ -176,7 +176,7 @@ def _train(args: argparse.Namespace) -> int:
         raise SystemExit("train: under torchrun give --run-dir (every rank must name the same folder)")
     run_dir = args.resume or args.run_dir or default_run_dir(cfg)
     try:
-        train(
+        runner = train(
             cfg,
             run_dir,
             resume=args.resume is not None,
@@ -190,7 +190,9 @@ def _train(args: argparse.Namespace) -> int:
         )
     except ValueError as exc:  # e.g. a robot mix that cannot be split over the ranks; an --init-from of other sizes
         raise SystemExit(f"train: {exc}") from None
-    return 0
+    if runner.stop_request.requested:
+        print(f"resume with: manyquad train --resume {run_dir}", flush=True)
+    return runner.stop_request.exit_status
 
 
 def _play(args: argparse.Namespace) -> int:

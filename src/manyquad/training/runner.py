@@ -29,6 +29,7 @@ from rsl_rl.runners import OnPolicyRunner
 import manyquad
 from manyquad.training import distributed
 from manyquad.training.checkpoint import save_checkpoint
+from manyquad.training.interrupt import StopRequest
 from manyquad.training.phases import PhaseValues, phase_at
 from manyquad.training.progress import ProgressLogger
 
@@ -41,7 +42,7 @@ def set_learning_rate(alg: Any, learning_rate: float) -> None:
 
 
 class _TimeUp(Exception):
-    """Ends rsl-rl's learn loop at an iteration boundary once the run's time is up."""
+    """Ends rsl-rl's learn loop at an iteration boundary once the run's time is up, or a signal asked it to stop."""
 
 
 class ManyQuadRunner(OnPolicyRunner):
@@ -95,6 +96,8 @@ class ManyQuadRunner(OnPolicyRunner):
         self.phase_starts = phase_starts or []
         self.phase = 0
         """The phase in force (0: the config's own values)."""
+        self.stop_request = StopRequest()
+        """Set by a signal (``training.interrupt``): the run stops after the current iteration, checkpointed."""
 
     @property
     def iterations_done(self) -> int:
@@ -117,7 +120,8 @@ class ManyQuadRunner(OnPolicyRunner):
             if self.logger.writer is not None:
                 self.logger.stop_logging_writer()
             self.current_learning_iteration = self._stopped_at
-            print(f"time limit reached: stopped after iteration {self._stopped_at} (checkpointed)", flush=True)
+            why = f"{self.stop_request.name} received" if self.stop_request.requested else "time limit reached"
+            print(f"{why}: stopped after iteration {self._stopped_at} (checkpointed)", flush=True)
             return
         self.current_learning_iteration = self._end_iteration  # rsl-rl leaves the last iteration's 0-based index
 
@@ -162,6 +166,7 @@ class ManyQuadRunner(OnPolicyRunner):
                 print(f"parameters in sync on {self.gpu_world_size} ranks after iteration {done}", flush=True)
         deadline = self.logger.deadline
         time_up = deadline is not None and time.monotonic() >= deadline and done < self._end_iteration
+        time_up = time_up or (self.stop_request.requested and done < self._end_iteration)
         if self.is_distributed:
             time_up = distributed.broadcast_flag(time_up, self.device)
         if time_up:

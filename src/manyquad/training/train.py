@@ -23,6 +23,7 @@ from manyquad.training.checkpoint import (
 from manyquad.training.config import TrainConfig, config_from_dict
 from manyquad.training.critic_warmup import warm_up_critic_first
 from manyquad.training.env_factory import resolve_env_factory
+from manyquad.training.interrupt import stop_requests
 from manyquad.training.phases import phase_start_iterations, phase_values
 from manyquad.training.policy_file import check_policy_fits, load_policy_checkpoint, read_checkpoint
 from manyquad.training.rsl_rl_cfg import rsl_rl_train_cfg
@@ -169,7 +170,8 @@ def train(
         distributed.finish(ctx)
         return runner
     deadline = started + time_limit_s if time_limit_s is not None else None
-    runner.learn(end - start, init_at_random_ep_len=cfg.runner.random_initial_episode_length, deadline=deadline)
+    with stop_requests() as runner.stop_request:  # Ctrl-C, SIGTERM: stop after the iteration, checkpointed
+        runner.learn(end - start, init_at_random_ep_len=cfg.runner.random_initial_episode_length, deadline=deadline)
     if ctx.is_main:
         print(f"done: {runner.iterations_done} iterations, last checkpoint {latest_checkpoint(run_dir)}")
     distributed.finish(ctx)
