@@ -80,6 +80,7 @@ MALFORMED = [
     ("a1", "wheels", 4, "wheels", "unknown field"),
     ("a1", "base.mass", -4.7, "[base].mass", "must be positive"),
     ("a1", "leg.thigh", [0.0, 0.05, 0.0], "[leg].thigh", "link length"),
+    ("a1", "leg.thigh", [0.0, 0.0], "[leg].thigh", "must have 3 entries"),  # lengths before the bounds index it
     ("a1", "joints.max_torque", [20.0, 55.0, 55.0, 55.0], "[joints].max_torque", "must have 3 entries"),
     ("dog1", "nominal.q_front", [0.0, 0.6, -1.6], "[nominal].q_front", "must have 4 entries"),
     ("a1", "paper.h", 0.36, "[paper].h", "not reachable"),

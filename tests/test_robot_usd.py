@@ -140,6 +140,21 @@ def test_wrong_joint_axis_is_named(tmp_path):
         load_robot_usd(path)
 
 
+@pytest.mark.parametrize(
+    "prim, attribute, value, shown",
+    [
+        ("/Robot/base", "physics:mass", -4.7, "-4.7"),
+        ("/Robot/FL_thigh", "physics:mass", float("nan"), "nan"),
+        ("/Robot/HR_calf", "physics:diagonalInertia", Gf.Vec3f(1e-4, 0.0, 1e-4), "0.0001, 0, 0.0001"),
+    ],
+)
+def test_a_mass_or_inertia_that_is_not_positive_is_named(tmp_path, prim, attribute, value, shown):
+    """Newton's importer would replace such a value by its own estimate and say nothing a user sees."""
+    path = _edited_copy(tmp_path, "a1", lambda s: s.GetPrimAtPath(prim).GetAttribute(attribute).Set(value))
+    with pytest.raises(RobotUsdError, match=rf"a1.usda: {prim}.{attribute}: must be positive and finite, got {shown}$"):
+        load_robot_usd(path)
+
+
 def test_limits_are_authored_in_degrees():
     stage = Usd.Stage.Open(str(ASSET_DIR / "a1.usda"))
     upper = stage.GetPrimAtPath("/Robot/joints/FL_knee").GetAttribute("physics:upperLimit").Get()

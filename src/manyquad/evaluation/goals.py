@@ -11,7 +11,7 @@ The goals:
 - ``smooth``: the smooth-CPG goal of :mod:`manyquad.evaluation.smooth_goal` (8 envs x 20 s, the first 2 s left
   out), met by every robot;
 - ``heldout``: each robot the paper holds out of training at 80 % or more of its paper velocity, no fall (8 x 20 s);
-- ``payload``: A1 carrying 15 kg (125 % of its mass) at 1 m/s or more, no fall (8 x 20 s).
+- ``payload``: A1 carrying 15 kg (120 % of its mass) at 1 m/s or more, no fall (8 x 20 s).
 """
 
 from __future__ import annotations

@@ -536,8 +536,8 @@ def validate(spec: RobotSpec) -> None:
     n = spec.joints_per_leg
 
     values = dataclasses.asdict(spec)
+    _validate_shapes(spec, values, n)  # lengths first: the bounds index into the vectors
     _validate_bounds(spec, values)
-    _validate_shapes(spec, values, n)
 
     j = spec.joints
     for where, direction, expected in (

@@ -8,6 +8,7 @@ kinematics cannot disagree. Errors name the file and the prim or attribute at fa
 from __future__ import annotations
 
 import dataclasses
+import math
 from collections.abc import Sequence
 from dataclasses import dataclass
 from pathlib import Path
@@ -295,6 +296,28 @@ def read_robot_params(path: str | Path) -> RobotParams:
     )
 
 
+MASS_ATTRIBUTES = ("physics:mass", "physics:diagonalInertia")
+"""Authored mass properties that must be positive and finite (Newton would replace bad ones silently)."""
+
+
+def check_mass_properties(path: str | Path) -> None:
+    """Every authored body mass [kg] and principal inertia [kg m^2] under the robot is positive and finite: a
+    RobotUsdError naming the prim and attribute otherwise (before anything is built from the file)."""
+    path = Path(path)
+    stage, robot = _robot_prim(path)
+    for prim in Usd.PrimRange(robot):
+        for name in MASS_ATTRIBUTES:
+            attr = prim.GetAttribute(name)
+            if not attr or not attr.HasAuthoredValue():
+                continue
+            value = attr.Get()
+            values = [float(value)] if name == "physics:mass" else [float(v) for v in value]
+            if not all(math.isfinite(v) and v > 0.0 for v in values):
+                shown = ", ".join(f"{v:.6g}" for v in values)
+                raise RobotUsdError(path, f"{prim.GetPath()}.{name}", f"must be positive and finite, got {shown}")
+    del stage  # the prims above live only as long as their stage
+
+
 def load_robot_usd(path: str | Path, fixed_base_height: float | None = None) -> RobotAsset:
     """Import a robot USD file through ``ModelBuilder.add_usd`` and check its layout.
 
@@ -303,6 +326,7 @@ def load_robot_usd(path: str | Path, fixed_base_height: float | None = None) -> 
     """
     path = Path(path)
     params = read_robot_params(path)
+    check_mass_properties(path)
     builder = newton.ModelBuilder()
     fixed = fixed_base_height is not None
     try:
