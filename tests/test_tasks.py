@@ -1,14 +1,13 @@
 """The tasks: each has its config and its shipped policy, the README's table is ``manyquad tasks --markdown``, a
 task's name stands for its policy wherever a command takes ``--checkpoint``, and the goals judge rows as stated."""
 
-import re
 from pathlib import Path
 
 import pytest
 
 from manyquad.cli import main
 from manyquad.evaluation import goals
-from manyquad.policy.task_table import task_rows, task_table_markdown
+from manyquad.evaluation.goal_docs import DocsBlockError, goal_block, read_block, replace_block, tasks_block
 from manyquad.policy.tasks import HEADLINE, TASKS, TaskError, get_task, resolve_checkpoint
 from manyquad.training.config import load_config
 
@@ -31,12 +30,34 @@ def test_policies_holds_only_the_tasks_policies():
 
 
 def test_the_readme_table_is_what_manyquad_tasks_prints():
-    readme = (ROOT / "README.md").read_text()
-    table = re.search(r"<!-- tasks:begin -->\n(.*?)\n<!-- tasks:end -->", readme, re.S)
-    assert table is not None, "README.md has no tasks table between its markers"
-    assert table.group(1).strip() == task_table_markdown(task_rows()).strip(), (
-        "README's tasks table is stale: paste `manyquad tasks --markdown` between its markers"
+    body = read_block((ROOT / "README.md").read_text(), "tasks")
+    assert body is not None, "README.md has no tasks block"
+    assert body.strip() == tasks_block().strip(), "README's tasks table is stale: run `manyquad tasks --write-docs`"
+
+
+@pytest.mark.parametrize("name", TASKS)
+def test_the_results_goal_tables_are_the_recorded_measurements(name):
+    body = read_block((ROOT / "docs" / "results.md").read_text(), f"goal:{name}")
+    assert body is not None, f"docs/results.md has no goal:{name} block"
+    assert TASKS[name].goal_record() is not None, f"no recorded goal: run `manyquad goal {name} --record`"
+    assert body.strip() == goal_block(name).strip(), "stale goal table: run `manyquad tasks --write-docs`"
+
+
+def test_write_docs_fills_the_blocks_and_names_a_missing_one(tmp_path, monkeypatch):
+    (tmp_path / "docs").mkdir()
+    (tmp_path / "README.md").write_text("# x\n<!-- tasks:begin -->\nold\n<!-- tasks:end -->\nafter\n")
+    blocks = "".join(f"<!-- goal:{name}:begin -->\n<!-- goal:{name}:end -->\n" for name in TASKS)
+    (tmp_path / "docs" / "results.md").write_text(blocks)
+    monkeypatch.chdir(tmp_path)
+    assert main(["tasks", "--write-docs"]) == 0
+    readme = (tmp_path / "README.md").read_text()
+    assert read_block(readme, "tasks").strip() == tasks_block().strip() and readme.endswith("after\n")
+    assert (
+        read_block((tmp_path / "docs" / "results.md").read_text(), "goal:velocity").strip()
+        == goal_block("velocity").strip()
     )
+    with pytest.raises(DocsBlockError, match=r"README.md: no <!-- tasks:begin -->"):
+        replace_block("no block here", "tasks", "x", "README.md")
 
 
 def test_a_task_name_stands_for_its_shipped_policy(tmp_path, monkeypatch):

@@ -4,7 +4,9 @@ from __future__ import annotations
 
 import argparse
 import json
+from functools import partial
 from pathlib import Path
+from typing import IO
 
 from manyquad.cli.args import check_writable_file, checkpoint, device
 
@@ -12,6 +14,11 @@ from manyquad.cli.args import check_writable_file, checkpoint, device
 def add_parser(subparsers: argparse._SubParsersAction) -> None:
     tasks = subparsers.add_parser("tasks", help="the tasks: robots, sizes, shipped policy, goal, how to retrain")
     tasks.add_argument("--markdown", action="store_true", help="print the table as Markdown (the README's)")
+    tasks.add_argument(
+        "--write-docs",
+        action="store_true",
+        help="rewrite the generated tables of README.md and docs/results.md from the tasks and their recorded goals",
+    )
     tasks.set_defaults(func=_tasks)
 
     goal = subparsers.add_parser("goal", help="measure a task's goal on its shipped policy (or --checkpoint)")
@@ -29,6 +36,8 @@ def add_parser(subparsers: argparse._SubParsersAction) -> None:
 def _tasks(args: argparse.Namespace) -> int:
     from manyquad.policy.task_table import task_rows, task_table_markdown, task_table_text
 
+    if args.write_docs:
+        return _write_docs()
     rows = task_rows()
     print(task_table_markdown(rows) if args.markdown else task_table_text(rows))
     return 0
@@ -57,3 +66,22 @@ def _goal(args: argparse.Namespace) -> int:
             path.write_text(json.dumps(record, indent=2) + "\n")
             print(f"wrote {path}")
     return 0
+
+
+def _write_docs() -> int:
+    from manyquad.evaluation.goal_docs import updated_readme, updated_results
+    from manyquad.policy.tasks import shipped_file
+    from manyquad.training.checkpoint import atomic_write
+
+    for relative, update in ((Path("README.md"), updated_readme), (Path("docs/results.md"), updated_results)):
+        path = shipped_file(relative)
+        old = path.read_text()
+        new = update(old)
+        if new != old:
+            atomic_write(path, partial(_write, new.encode()))
+        print(f"{path}: {'updated' if new != old else 'up to date'}")
+    return 0
+
+
+def _write(data: bytes, file: IO[bytes]) -> None:
+    file.write(data)

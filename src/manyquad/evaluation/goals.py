@@ -77,6 +77,7 @@ class GoalResult:
         return {
             "goal": self.goal,
             "description": self.description,
+            "columns": [list(column) for column in self.columns],
             "meets": self.meets,
             "robots_meeting_it": self.met,
             "robots": len(self.rows),
@@ -84,6 +85,12 @@ class GoalResult:
             "rows": self.rows,
             "notes": self.notes,
         }
+
+
+def result_from_json(data: dict[str, Any]) -> GoalResult:
+    """A recorded result (``GoalResult.as_json``, e.g. ``policies/<task>.goal.json``) read back."""
+    columns = [(key, header, fmt) for key, header, fmt in data["columns"]]
+    return GoalResult(data["goal"], data["description"], columns, data["rows"], list(data.get("notes", [])))
 
 
 def _verdict(row: dict[str, Any]) -> str:

@@ -40,11 +40,11 @@ class Task:
 
     @property
     def config_path(self) -> Path:
-        return _find(Path("train") / "configs" / f"{self.name}.toml")
+        return shipped_file(Path("train") / "configs" / f"{self.name}.toml")
 
     @property
     def policy_path(self) -> Path:
-        return _find(Path("policies") / f"{self.name}.pt")
+        return shipped_file(Path("policies") / f"{self.name}.pt")
 
     @property
     def goal_record_path(self) -> Path:
@@ -72,8 +72,9 @@ class Task:
             return None
 
 
-def _find(relative: Path) -> Path:
-    """``./relative`` if it exists, else the source tree's (where an editable install keeps the shipped files)."""
+def shipped_file(relative: Path) -> Path:
+    """``./relative`` if it exists, else the source tree's (where an editable install keeps the shipped files and
+    the docs)."""
     return relative if relative.exists() else SOURCE_ROOT / relative
 
 
