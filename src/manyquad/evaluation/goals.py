@@ -53,7 +53,7 @@ class GoalResult:
     def markdown(self) -> str:
         """The table in Markdown, then the verdict."""
         headers = ["robot", *(header for _, header, _ in self.columns), "meets"]
-        lines = ["| " + " | ".join(headers) + " |", "|" + "---|" * len(headers)]
+        lines = ["| " + " | ".join(headers) + " |", "|---|" + "---:|" * len(self.columns) + "---|"]
         for row in self.rows:
             cells = [row["robot"], *(fmt.format(row[key]) for key, _, fmt in self.columns), _verdict(row)]
             lines.append("| " + " | ".join(cells) + " |")
@@ -77,7 +77,6 @@ class GoalResult:
         return {
             "goal": self.goal,
             "description": self.description,
-            "columns": [list(column) for column in self.columns],
             "meets": self.meets,
             "robots_meeting_it": self.met,
             "robots": len(self.rows),
@@ -88,13 +87,61 @@ class GoalResult:
 
 
 def result_from_json(data: dict[str, Any]) -> GoalResult:
-    """A recorded result (``GoalResult.as_json``, e.g. ``policies/<task>.goal.json``) read back."""
-    columns = [(key, header, fmt) for key, header, fmt in data["columns"]]
+    """A recorded result (``GoalResult.as_json``, e.g. ``policies/<task>.goal.json``) read back, in its goal's
+    columns."""
+    columns = GOAL_COLUMNS[data["goal"]]
     return GoalResult(data["goal"], data["description"], columns, data["rows"], list(data.get("notes", [])))
 
 
 def _verdict(row: dict[str, Any]) -> str:
     return "yes" if row["meets"] else "no: " + ", ".join(row["misses"])
+
+
+FORWARD_COLUMNS: list[Column] = [
+    ("forward_velocity", "v_x [m/s]", "{:.2f}"),
+    ("paper_velocity", "paper [m/s]", "{:.2f}"),
+    ("of_paper", "of paper", "{:.0%}"),
+    ("heading_change_deg", "turned [deg]", "{:.1f}"),
+    ("falls", "falls", "{:d}"),
+]
+
+TRACKING_COLUMNS: list[Column] = [
+    ("tracking_error", "err_v [m/s]", "{:.3f}"),
+    ("yaw_rate_error", "err_wz [rad/s]", "{:.3f}"),
+    ("zero_speed", "zero |v| [m/s]", "{:.3f}"),
+    ("falls", "falls", "{:d}"),
+]
+
+SMOOTH_COLUMNS: list[Column] = [
+    ("forward_velocity", "v_x [m/s]", "{:.2f}"),
+    ("paper_velocity", "paper [m/s]", "{:.2f}"),
+    ("frequency_std", "f std [Hz]", "{:.2f}"),
+    ("amplitude_std", "r std", "{:.2f}"),
+    ("falls", "falls", "{:d}"),
+]
+
+HELDOUT_COLUMNS: list[Column] = [
+    ("forward_velocity", "v_x [m/s]", "{:.2f}"),
+    ("paper_velocity", "paper [m/s]", "{:.2f}"),
+    ("of_paper", "of paper", "{:.0%}"),
+    ("falls", "falls", "{:d}"),
+]
+
+PAYLOAD_COLUMNS: list[Column] = [
+    ("load_fraction", "load / mass", "{:.0%}"),
+    ("forward_velocity", "v_x [m/s]", "{:.2f}"),
+    ("falls", "falls", "{:d}"),
+]
+
+
+GOAL_COLUMNS = {
+    "forward": FORWARD_COLUMNS,
+    "tracking": TRACKING_COLUMNS,
+    "smooth": SMOOTH_COLUMNS,
+    "heldout": HELDOUT_COLUMNS,
+    "payload": PAYLOAD_COLUMNS,
+}
+"""Each goal's table columns."""
 
 
 def paper_velocity(robot: str) -> float:
@@ -122,13 +169,7 @@ def forward_goal(checkpoint: str | Path, device: str = "cpu") -> GoalResult:
     return GoalResult(
         "forward",
         f"every robot at or above the paper's velocity, no fall ({FORWARD_ENVS} envs x {FORWARD_SECONDS:g} s)",
-        [
-            ("forward_velocity", "v_x [m/s]", "{:.2f}"),
-            ("paper_velocity", "paper [m/s]", "{:.2f}"),
-            ("of_paper", "of paper", "{:.0%}"),
-            ("heading_change_deg", "turned [deg]", "{:.1f}"),
-            ("falls", "falls", "{:d}"),
-        ],
+        FORWARD_COLUMNS,
         rows,
     )
 
@@ -156,12 +197,7 @@ def tracking_goal(checkpoint: str | Path, device: str = "cpu") -> GoalResult:
         f"tracking error < {GOAL.tracking_error} m/s and {GOAL.yaw_rate_error} rad/s under random commands, no fall,"
         f" |v| < {GOAL.zero_speed} m/s at a zero command ({TRACKING_ENVS} envs x {GOAL.seconds:g} s each, seed"
         f" {TRACKING_SEED})",
-        [
-            ("tracking_error", "err_v [m/s]", "{:.3f}"),
-            ("yaw_rate_error", "err_wz [rad/s]", "{:.3f}"),
-            ("zero_speed", "zero |v| [m/s]", "{:.3f}"),
-            ("falls", "falls", "{:d}"),
-        ],
+        TRACKING_COLUMNS,
         rows,
         notes,
     )
@@ -194,13 +230,7 @@ def smooth_goal(checkpoint: str | Path, device: str = "cpu") -> GoalResult:
         f"CPG frequency std < {g.frequency_std_hz} Hz and amplitude std < {g.amplitude_std}, at the paper's velocity,"
         f" at most {g.max_falls} fall ({SMOOTH_ENVS} envs x {SMOOTH_SECONDS:g} s, the first {SMOOTH_WARMUP_S:g} s"
         " left out)",
-        [
-            ("forward_velocity", "v_x [m/s]", "{:.2f}"),
-            ("paper_velocity", "paper [m/s]", "{:.2f}"),
-            ("frequency_std", "f std [Hz]", "{:.2f}"),
-            ("amplitude_std", "r std", "{:.2f}"),
-            ("falls", "falls", "{:d}"),
-        ],
+        SMOOTH_COLUMNS,
         rows,
     )
 
@@ -224,12 +254,7 @@ def heldout_goal(checkpoint: str | Path, device: str = "cpu") -> GoalResult:
         "heldout",
         f"each held-out robot at {HELDOUT_FRACTION:.0%} or more of its paper velocity, no fall ({FORWARD_ENVS} envs"
         f" x {FORWARD_SECONDS:g} s)",
-        [
-            ("forward_velocity", "v_x [m/s]", "{:.2f}"),
-            ("paper_velocity", "paper [m/s]", "{:.2f}"),
-            ("of_paper", "of paper", "{:.0%}"),
-            ("falls", "falls", "{:d}"),
-        ],
+        HELDOUT_COLUMNS,
         rows,
     )
 
@@ -261,11 +286,7 @@ def payload_goal(checkpoint: str | Path, device: str = "cpu") -> GoalResult:
         "payload",
         f"{PAYLOAD_ROBOT} with and without {PAYLOAD_KG:g} kg at {PAYLOAD_VELOCITY:g} m/s or more, no fall"
         f" ({FORWARD_ENVS} envs x {FORWARD_SECONDS:g} s)",
-        [
-            ("load_fraction", "load / mass", "{:.0%}"),
-            ("forward_velocity", "v_x [m/s]", "{:.2f}"),
-            ("falls", "falls", "{:d}"),
-        ],
+        PAYLOAD_COLUMNS,
         rows,
     )
 
