@@ -20,12 +20,14 @@ COLUMNS = (
 """(row key, header) of the table."""
 
 
-def _samples(task: Task, derived: dict[str, Any]) -> float:
-    """Samples the shipped policy trained on: its iterations (recorded in the file) x the batch."""
+def _samples(task: Task, derived: dict[str, Any]) -> str:
+    """Samples the shipped policy trained on: its iterations (recorded in the file) x the batch; for a policy
+    fine-tuned from another, those of its own run."""
     from manyquad.training.policy_file import read_checkpoint
 
-    iterations = read_checkpoint(task.policy_path)["infos"].get("iterations", derived["max_iterations"])
-    return float(iterations * derived["samples_per_update"])
+    infos = read_checkpoint(task.policy_path)["infos"]
+    samples = float(infos.get("iterations", derived["max_iterations"]) * derived["samples_per_update"])
+    return _format_samples(samples) + (" in its last run" if infos.get("init_from") else "")
 
 
 def _format_samples(samples: float) -> str:
@@ -46,7 +48,7 @@ def task_row(task: Task) -> dict[str, Any]:
         "robots": str(len(robots)),
         "sizes": f"{derived['obs_dims']['policy']} / {derived['num_actions']}",
         "policy": f"policies/{task.name}.pt",
-        "trained_on": f"{task.card}, {_format_samples(_samples(task, derived))} samples, {task.wall_clock}",
+        "trained_on": f"{task.card}, {_samples(task, derived)} samples, {task.wall_clock}",
         "goal": f"{task.goal}: {met}",
         "retrain": task.retrain_command,
         "note": task.note,

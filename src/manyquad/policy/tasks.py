@@ -107,8 +107,11 @@ TASKS: dict[str, Task] = {
             purpose="joystick: v_x, v_y and yaw-rate commands for all 16 robots, standing at a zero command",
             goal="tracking",
             card="NVIDIA H100 + H200",
-            wall_clock="34 min",
-            note="shipped from a chain of four fine-tunes (1.2e9 samples); the config retrains it in one run",
+            wall_clock="about 40 min over four runs",
+            note=(
+                "shipped from a chain of four runs, 1.2e9 samples in all; the config's one run (5e8 samples, 15.4 min of training"
+                " on an H200) meets the goal on 15 of 16"
+            ),
         ),
         Task(
             name="smooth",
