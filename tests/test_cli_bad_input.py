@@ -19,8 +19,7 @@ import torch
 from manyquad.cli import main
 
 ROOT = Path(__file__).resolve().parents[1]
-POLICY = ROOT / "policies" / "all16_cpu.pt"
-HEADING_POLICY = ROOT / "policies" / "all16_cpu_heading.pt"
+POLICY = ROOT / "policies" / "cpu.pt"
 A1_USD = ROOT / "assets_usd" / "a1.usda"
 A1_SPEC = ROOT / "assets_usd" / "specs" / "a1.toml"
 
@@ -62,8 +61,8 @@ def _spec_with(tmp: Path, old: str, new: str) -> Path:
 
 
 def _other_observation_size(tmp: Path) -> Path:
-    """The heading policy (55 observations) with its config saying the env has no heading (53)."""
-    state = torch.load(HEADING_POLICY, weights_only=False)
+    """The cpu policy (55 observations: the heading) with its config saying the env has no heading (53)."""
+    state = torch.load(POLICY, weights_only=False)
     state["infos"]["train_config"]["env"]["observe_heading"] = False
     path = tmp / "mismatch.pt"
     torch.save(state, path)
@@ -73,7 +72,7 @@ def _other_observation_size(tmp: Path) -> Path:
 def _run_without_checkpoint(tmp: Path) -> Path:
     run = tmp / "run"
     run.mkdir()
-    shutil.copy(ROOT / "policies" / "all16_cpu.config.json", run / "config.json")
+    shutil.copy(ROOT / "policies" / "cpu.config.json", run / "config.json")
     return run
 
 
@@ -190,19 +189,22 @@ CASES: dict[str, tuple[Callable[[Path], list], str]] = {
     ),
     "eval --out a file": (lambda t: ["eval", "--checkpoint", POLICY, "--out", _file(t, "f", b"x")], "--out"),
     "train --run-dir holding checkpoints": (
-        lambda t: ["train", "--config", "quick", "--run-dir", _run_with_checkpoint(t)],
+        lambda t: ["train", "--config", "experiments/quick", "--run-dir", _run_with_checkpoint(t)],
         "--resume",
     ),
     "export -o of another kind": (lambda t: ["export", "--checkpoint", POLICY, "-o", t / "x.txt"], "-o"),
     "train --config missing": (lambda t: ["train", "--config", "no_such_config"], "no_such_config"),
-    "train --time-limit -1": (lambda t: ["train", "--config", "quick", "--time-limit", "-1"], "argument --time-limit"),
+    "train --time-limit -1": (
+        lambda t: ["train", "--config", "experiments/quick", "--time-limit", "-1"],
+        "argument --time-limit",
+    ),
     "play --robots unknown": (lambda t: ["play", "--checkpoint", POLICY, "--robots", "robodog"], "robodog"),
     "play --command two numbers": (lambda t: ["play", "--checkpoint", POLICY, "--command", "1,2"], "three numbers"),
     "play --command NaN": (lambda t: ["play", "--checkpoint", POLICY, "--command", "0,nan,0"], "vy in '0,nan,0'"),
     "play --command word": (lambda t: ["play", "--checkpoint", POLICY, "--command", "fast"], "argument --command"),
     "play --command, policy without commands": (
         lambda t: ["play", "--checkpoint", POLICY, "--command", "0.5,0,0"],
-        "all16_cpu.pt was trained without velocity commands",
+        "cpu.pt was trained without velocity commands",
     ),
     "play --command-file, negative duration": (
         lambda t: [
@@ -245,7 +247,7 @@ CASES: dict[str, tuple[Callable[[Path], list], str]] = {
         "--coupling-gait needs --phase-coupling W",
     ),
     "play --phase-coupling, commanded policy": (
-        lambda t: ["play", "--checkpoint", ROOT / "policies" / "omni_cpu.pt", "--phase-coupling", "2"],
+        lambda t: ["play", "--checkpoint", ROOT / "policies" / "velocity.pt", "--phase-coupling", "2"],
         "--phase-coupling and --coupling-gait are for policies without velocity commands",
     ),
     "play --figure, policy without commands": (

@@ -49,8 +49,8 @@ def test_the_env_gives_only_the_named_robot_stiffer_joints():
 def _laikago_trot(gain_scale: dict[str, float]) -> tuple[float, int]:
     """Laikago's mean v_x [m/s] over 1-3 s under the constant command mu = 2.25, f = 5 Hz, trot-coupled, and its
     falls."""
-    cfg = load_config(resolve_config_path("smooth_amplitude_coupled_cpu")).env
-    cfg = dataclasses.replace(cfg, robots={"laikago": 2}, pd_gain_scale=gain_scale, use_graph=False)
+    cfg = load_config(resolve_config_path("smooth")).env
+    cfg = dataclasses.replace(cfg, robots={"laikago": 2}, pd_gain_scale=gain_scale, use_graph=False, device="cpu")
     env = ManyQuadrupedEnv(cfg)
     env.get_observations()
     action = _grid_actions([(0.0, 1.0)], torch.zeros(env.num_envs, dtype=torch.long), env.num_actions, False, "cpu")
@@ -67,16 +67,16 @@ def _laikago_trot(gain_scale: dict[str, float]) -> tuple[float, int]:
 
 def test_doubled_gains_turn_laikagos_constant_trot_forward():
     """docs/results.md, "No policy": under Table I's gains every constant command walks Laikago backward; with Kp
-    doubled (smooth_coupled_gains_cpu.toml) this one walks it forward at about 1.2 m/s."""
+    doubled (the smooth task's gains) this one walks it forward."""
     assert _laikago_trot({})[0] < 0.0
     velocity, falls = _laikago_trot({"laikago": 2.0})
     assert velocity > 0.5 and falls == 0
 
 
-def test_the_gains_config_scales_laikago_only():
-    cfg = load_config(resolve_config_path("smooth_coupled_gains_cpu")).env
-    assert cfg.pd_gain_scale == {"laikago": 2.0}
-    assert cfg.cpg.phase_coupling > 0.0  # on top of the coupled smooth config
+def test_the_smooth_config_scales_laikago_and_aliengo_only():
+    cfg = load_config(resolve_config_path("smooth")).env
+    assert cfg.pd_gain_scale == {"laikago": 2.0, "aliengo": 2.0}
+    assert cfg.cpg.phase_coupling > 0.0  # on top of the coupled smooth CPG
 
 
 @pytest.mark.parametrize(

@@ -1,5 +1,5 @@
 """Fixtures of the evaluation tests: a checkpoint of a tiny one-iteration run (a 12- and a 16-joint robot) and its
-ONNX export, and the same for the omni task (commands and steering). The policies do not walk; the tests check the
+ONNX export, and the same for the velocity task (commands and steering). The policies do not walk; the tests check the
 machinery, not the gait."""
 
 from __future__ import annotations
@@ -70,18 +70,19 @@ CONFIG_DIR = Path(__file__).resolve().parents[2] / "train" / "configs"
 
 
 def _tiny_omni_config() -> str:
-    """omni_cpu.toml (commands, steering, its rewards), shrunk: a1 and dog1, 1 env each, 16 steps, one iteration."""
-    text = (CONFIG_DIR / "omni_cpu.toml").read_text()
+    """velocity.toml (commands, steering, its rewards and phases), shrunk: a1 and dog1, 1 env each, 16 steps, one
+    iteration."""
+    text = (CONFIG_DIR / "velocity.toml").read_text()
     text = re.sub(r"robots = \[.*?\]\n", 'robots = ["a1", "dog1"]\n', text, flags=re.S)
-    text = text.replace("envs_per_robot = 16", "envs_per_robot = 1")
-    text = text.replace("[512, 256, 128]", "[64, 64]").replace("num_mini_batches = 4", "num_mini_batches = 2")
-    text = text.replace("num_steps_per_env = 48", "num_steps_per_env = 16").replace("save_interval = 10", "")
+    text = text.replace("envs_per_robot = 1024", "envs_per_robot = 1").replace('device = "cuda:0"', 'device = "cpu"')
+    text = text.replace("[512, 256, 128]", "[64, 64]")
+    text = text.replace("num_steps_per_env = 12", "num_steps_per_env = 16").replace("save_interval = 100", "")
     return re.sub(r"total_samples = .*\n", "max_iterations = 1\nsave_interval = 1\n", text)
 
 
 @pytest.fixture(scope="session")
 def omni_checkpoint(tmp_path_factory) -> Path:
-    """``model_1.pt`` of a one-iteration omni run: 64 observations (the command last), 16 actions."""
+    """``model_1.pt`` of a one-iteration velocity run: 64 observations (the command last), 16 actions."""
     return _tiny_run(tmp_path_factory, _tiny_omni_config())
 
 

@@ -28,7 +28,7 @@ def env_factory(request) -> str | None:
 
 @pytest.fixture(scope="session")
 def quick_run(env_factory, tmp_path_factory) -> tuple[Path, str]:
-    """``manyquad train --config quick --max-iterations 2`` once per env: its run folder and its stdout."""
+    """``manyquad train --config experiments/quick --max-iterations 2`` once per env: its run folder and its stdout."""
     run = tmp_path_factory.mktemp("quick") / "run"
-    argv = ["train", "--config", CONFIG_DIR / "quick.toml", "--run-dir", run, "--max-iterations", 2]
+    argv = ["train", "--config", CONFIG_DIR / "experiments" / "quick.toml", "--run-dir", run, "--max-iterations", 2]
     return run, run_cli(argv + factory_args(env_factory))

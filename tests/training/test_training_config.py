@@ -54,21 +54,21 @@ def test_paper_config():
 def test_heldout_config_leaves_out_hyq_dog3_b1():
     cfg = load_config(CONFIG_DIR / "heldout.toml")
     assert set(cfg.env.robots) == ALL_ROBOTS - {"hyq", "dog3", "b1"}
-    assert cfg.env.num_envs == 4096 and cfg.env.v_max == 1.5
-    _assert_paper_ppo(cfg)
+    assert set(cfg.env.robots.values()) == {1260} and cfg.env.v_max == 1.5 and cfg.env.observe_heading
+    assert cfg.samples_per_update == 16380 * 12 and cfg.max_iterations == math.ceil(1.4e8 / (16380 * 12)) == 713
 
 
-def test_hardware_config():
+def test_hardware_config_is_all_16_robots_at_one_metre_per_second():
     cfg = load_config(CONFIG_DIR / "hardware.toml")
-    assert cfg.env.robots == {"a1": 2048, "go1": 2048} and cfg.env.v_max == 1.0
-    _assert_paper_ppo(cfg)
+    assert set(cfg.env.robots) == ALL_ROBOTS and set(cfg.env.robots.values()) == {1024} and cfg.env.v_max == 1.0
+    assert cfg.max_iterations == 713
 
 
 def test_quick_config_is_a_small_cpu_smoke_run():
-    cfg = load_config(CONFIG_DIR / "quick.toml")
+    cfg = load_config(CONFIG_DIR / "experiments" / "quick.toml")
     assert set(cfg.env.robots) == ALL_ROBOTS and set(cfg.env.robots.values()) == {1}
     assert cfg.env.device == "cpu" and cfg.runner.num_steps_per_env == 24 and cfg.max_iterations <= 50
-    assert "smoke" in (CONFIG_DIR / "quick.toml").read_text().lower()
+    assert "smoke" in (CONFIG_DIR / "experiments" / "quick.toml").read_text().lower()
 
 
 def test_smooth_config_is_the_paper_reward_plus_the_action_terms():
@@ -78,17 +78,17 @@ def test_smooth_config_is_the_paper_reward_plus_the_action_terms():
     assert paper.env.reward.action_bound_weight == paper.env.reward.action_rate_weight == 0.0
     for key in ("forward_weight", "orientation_weight", "energy_weight", "only_positive_total"):
         assert getattr(cfg.env.reward, key) == getattr(paper.env.reward, key), key
-    assert cfg.samples_per_update == 98304 and cfg.max_iterations == 1425
+    _assert_paper_ppo(cfg)
 
 
-@pytest.mark.parametrize("path", sorted(CONFIG_DIR.glob("*.toml")), ids=lambda p: p.stem)
+@pytest.mark.parametrize("path", sorted(CONFIG_DIR.rglob("*.toml")), ids=lambda p: str(p.relative_to(CONFIG_DIR)))
 def test_every_shipped_config_loads_and_round_trips(path):
     cfg = load_config(path)
     assert cfg.name == path.stem
     assert config_from_dict(json.loads(json.dumps(cfg.to_dict()))) == cfg
 
 
-@pytest.mark.parametrize("name", ["paper", "heldout", "hardware", "quick"])
+@pytest.mark.parametrize("name", ["paper", "heldout", "hardware", "experiments/quick"])
 def test_resolved_config_round_trips_through_json(name):
     cfg = load_config(CONFIG_DIR / f"{name}.toml")
     assert config_from_dict(json.loads(json.dumps(cfg.to_dict()))) == cfg
@@ -199,13 +199,16 @@ def test_a_bad_extends_is_an_error_naming_the_file(tmp_path):
 
 
 def test_the_shipped_configs_that_extend_another_differ_from_it_only_where_they_say():
-    smooth, base = load_config(CONFIG_DIR / "smooth_amplitude_cpu.toml"), load_config(CONFIG_DIR / "smooth_cpu.toml")
-    assert (smooth.env.cpg.amplitude_tau_s, base.env.cpg.amplitude_tau_s) == (0.2, 0.0)
-    assert smooth.env.cpg.frequency_tau_s == base.env.cpg.frequency_tau_s == 0.2
-    smooth_dict, base_dict = smooth.to_dict(), base.to_dict()
-    for d in (smooth_dict, base_dict):
-        d.pop("name"), d["env"].pop("cpg"), d["runner"].pop("experiment_name")
-    assert smooth_dict == base_dict
+    fast, base = (
+        load_config(CONFIG_DIR / "experiments" / "fast_heading.toml"),
+        load_config(CONFIG_DIR / "forward_fast.toml"),
+    )
+    assert (fast.env.cpg.phase_coupling, base.env.cpg.phase_coupling) == (0.0, 4.0)
+    assert fast.env.observe_heading and base.env.observe_heading
+    fast_dict, base_dict = fast.to_dict(), base.to_dict()
+    for d in (fast_dict, base_dict):
+        d.pop("name"), d["env"]["cpg"].pop("phase_coupling"), d["runner"].pop("experiment_name")
+    assert fast_dict == base_dict
 
 
 def _parameters(callable_) -> set[str]:

@@ -42,7 +42,7 @@ def test_a_new_run_starts_from_a_run_checkpoint_s_actor_and_critic(quick_run, en
     saved = torch.load(source, weights_only=False)
     seen = _spy_on_start(monkeypatch)
     run = tmp_path / "tuned"
-    argv = ["train", "--config", "quick", "--run-dir", run, "--init-from", source, "--max-iterations", 1]
+    argv = ["train", "--config", "experiments/quick", "--run-dir", run, "--init-from", source, "--max-iterations", 1]
     out = run_cli(argv + factory_args(env_factory))
     (start,) = seen
     assert start["iterations"] == 0 and f"started from {source}: its actor and critic" in out
@@ -60,8 +60,18 @@ def test_a_committed_policy_gives_the_actor_and_a_fresh_critic(env_factory, tmp_
     if env_factory is not None:
         pytest.skip("the committed policy fits the real env's observation only")
     seen = _spy_on_start(monkeypatch)
-    policy = POLICIES / "all16_cpu.pt"
-    argv = ["train", "--config", "quick", "--run-dir", tmp_path / "run", "--init-from", policy, "--max-iterations", 1]
+    policy = POLICIES / "cpu.pt"
+    argv = [
+        "train",
+        "--config",
+        "experiments/quick",
+        "--run-dir",
+        tmp_path / "run",
+        "--init-from",
+        policy,
+        "--max-iterations",
+        1,
+    ]
     out = run_cli(argv)
     assert "no critic in the file: the critic starts fresh" in out
     saved = torch.load(policy, weights_only=False)
@@ -71,18 +81,18 @@ def test_a_committed_policy_gives_the_actor_and_a_fresh_critic(env_factory, tmp_
 def test_init_from_a_policy_of_other_sizes_or_with_resume_is_refused(quick_run, env_factory, tmp_path):
     if env_factory is not None:
         pytest.skip("sizes are the real env's")
-    omni = POLICIES / "omni_cpu.pt"
+    omni = POLICIES / "velocity.pt"
     with pytest.raises(
-        SystemExit, match=rf"{omni}: trained on 64 observations and 16 actions, this env gives 53 and 8"
+        SystemExit, match=rf"{omni}: trained on 64 observations and 16 actions, this env gives 55 and 8"
     ):
-        main(["train", "--config", "quick", "--run-dir", str(tmp_path / "a"), "--init-from", str(omni)])
+        main(["train", "--config", "experiments/quick", "--run-dir", str(tmp_path / "a"), "--init-from", str(omni)])
     run = tmp_path / "b"
     shutil.copytree(quick_run[0], run)
     with pytest.raises(SystemExit, match="--init-from starts a new run"):
         main(["train", "--resume", str(run), "--init-from", str(quick_run[0] / "model_2.pt")])
     missing = tmp_path / "none.pt"
     with pytest.raises(SystemExit, match=rf"{missing}: no such checkpoint file"):
-        main(["train", "--config", "quick", "--run-dir", str(tmp_path / "c"), "--init-from", str(missing)])
+        main(["train", "--config", "experiments/quick", "--run-dir", str(tmp_path / "c"), "--init-from", str(missing)])
     assert not (tmp_path / "c" / RESOLVED_CONFIG).exists()  # refused before the run folder was written
 
 
@@ -117,12 +127,12 @@ def test_critic_warmup_trains_the_critic_only_then_both(env_factory, tmp_path, m
 
     monkeypatch.setattr(train_module, "warm_up_critic_first", spy)
     seen = _spy_on_start(monkeypatch)
-    policy = POLICIES / "all16_cpu.pt"
+    policy = POLICIES / "cpu.pt"
     run = tmp_path / "run"
     argv = [
         "train",
         "--config",
-        "quick",
+        "experiments/quick",
         "--run-dir",
         run,
         "--init-from",
@@ -140,7 +150,9 @@ def test_critic_warmup_trains_the_critic_only_then_both(env_factory, tmp_path, m
     first, second, third = after_update
     for frozen in (first, second):
         assert all(torch.equal(v, loaded["actor"][k]) for k, v in frozen["actor"].items())
-        assert frozen["learning_rate_before"] == 1.0e-3  # quick.toml's, not moved by the zero KL of a frozen actor
+        assert (
+            frozen["learning_rate_before"] == 1.0e-3
+        )  # experiments/quick.toml's, not moved by the zero KL of a frozen actor
         assert frozen["actor_trainable"]  # given back after each update
     assert not all(torch.equal(v, loaded["critic"][k]) for k, v in first["critic"].items())
     assert not all(torch.equal(v, first["critic"][k]) for k, v in second["critic"].items())
@@ -152,4 +164,4 @@ def test_critic_warmup_trains_the_critic_only_then_both(env_factory, tmp_path, m
 
 def test_critic_warmup_without_init_from_is_refused(tmp_path):
     with pytest.raises(SystemExit, match="--critic-warmup is for a run started with --init-from"):
-        main(["train", "--config", "quick", "--run-dir", str(tmp_path / "a"), "--critic-warmup", "3"])
+        main(["train", "--config", "experiments/quick", "--run-dir", str(tmp_path / "a"), "--critic-warmup", "3"])

@@ -1,5 +1,5 @@
-"""The omni env (issue 15: commands, tracking terms, steering) trains end to end through rsl-rl on the CPU, and its
-checkpoint rebuilds an actor of the right size: ``omni_cpu.toml`` with two robots, one env each, a few iterations."""
+"""The velocity task's env (commands, tracking terms, steering) trains end to end through rsl-rl on the CPU, and its
+checkpoint rebuilds an actor of the right size: ``velocity.toml`` with two robots, one env each, a few iterations."""
 
 import re
 import shutil
@@ -15,12 +15,12 @@ from manyquad.training.policy_file import build_actor, evaluation_env_config, lo
 
 
 def _tiny_omni(folder) -> str:
-    """omni_cpu.toml, shrunk: a 12-joint and a 16-joint robot, 1 env each, 16 steps per env, a small MLP."""
-    text = (CONFIG_DIR / "omni_cpu.toml").read_text()
+    """velocity.toml, shrunk: a 12-joint and a 16-joint robot, 1 env each, 16 steps per env, a small MLP."""
+    text = (CONFIG_DIR / "velocity.toml").read_text()
     text = re.sub(r"robots = \[.*?\]\n", 'robots = ["a1", "dog1"]\n', text, flags=re.S)
-    text = text.replace("envs_per_robot = 16", "envs_per_robot = 1")
-    text = text.replace("[512, 256, 128]", "[64, 64]").replace("num_mini_batches = 4", "num_mini_batches = 2")
-    text = text.replace("num_steps_per_env = 48", "num_steps_per_env = 16")
+    text = text.replace("envs_per_robot = 1024", "envs_per_robot = 1").replace('device = "cuda:0"', 'device = "cpu"')
+    text = text.replace("[512, 256, 128]", "[64, 64]")
+    text = text.replace("num_steps_per_env = 12", "num_steps_per_env = 16")
     text = re.sub(r"total_samples = .*\n", "max_iterations = 3\n", text)
     path = folder / "omni_tiny.toml"
     path.write_text(text)
@@ -63,11 +63,11 @@ def test_omni_trains_three_iterations_and_its_checkpoint_plays(tmp_path):
     assert obs["policy"].shape == (2, 64) and torch.isfinite(obs["policy"]).all()
 
 
-def test_omni_configs_are_the_issue_s_task_in_fast_s_layout():
+def test_the_velocity_config_is_the_commanded_task_in_the_fast_layout():
     from manyquad.training.config import load_config
 
-    gpu, cpu = load_config(CONFIG_DIR / "omni.toml"), load_config(CONFIG_DIR / "omni_cpu.toml")
-    assert gpu.env.num_envs == 16 * 1024 and gpu.runner.num_steps_per_env == 12 and gpu.max_iterations == 3052
+    gpu = load_config(CONFIG_DIR / "velocity.toml")
+    assert gpu.env.num_envs == 16 * 1024 and gpu.runner.num_steps_per_env == 12 and gpu.max_iterations == 2544
     env = gpu.env
     assert env.steering and env.commands.enabled
     assert (env.commands.lin_vel_x, env.commands.lin_vel_y, env.commands.yaw_rate) == (
@@ -79,13 +79,4 @@ def test_omni_configs_are_the_issue_s_task_in_fast_s_layout():
     assert {"lin_vel_tracking", "yaw_rate_tracking", "lin_vel_progress", "yaw_rate_progress", "roll_pitch"} <= set(
         env.reward.active_terms
     )
-    # The CPU config differs in its batch layout and device only.
-    assert (cpu.env.reward, cpu.env.commands, cpu.env.reset, cpu.env.steering, cpu.env.cpg) == (
-        env.reward,
-        env.commands,
-        env.reset,
-        env.steering,
-        env.cpg,
-    )
     assert env.cpg.frequency_min_hz == 1.0  # no standing by stopping the oscillators (docs/results.md)
-    assert set(cpu.env.robots) == set(env.robots) and cpu.env.device == "cpu"

@@ -114,7 +114,7 @@ def test_resume_without_max_iterations_runs_to_the_config_total(env_factory, tmp
 def test_a_new_run_refuses_a_folder_with_checkpoints(quick_run, env_factory, capsys):
     from manyquad.cli import main
 
-    code = main(["train", "--config", "quick", "--run-dir", str(quick_run[0]), *factory_args(env_factory)])
+    code = main(["train", "--config", "experiments/quick", "--run-dir", str(quick_run[0]), *factory_args(env_factory)])
     assert code == 2 and "--resume" in capsys.readouterr().err
 
 
@@ -143,7 +143,7 @@ def test_seed_overrides_the_configs_seed(monkeypatch, tmp_path):
 
     calls = []
     monkeypatch.setattr(train, "train", lambda cfg, run_dir, **kw: calls.append(cfg))
-    run_cli(["train", "--config", "quick", "--seed", "7", "--run-dir", tmp_path / "run"])
+    run_cli(["train", "--config", "experiments/quick", "--seed", "7", "--run-dir", tmp_path / "run"])
     assert calls[0].env.seed == 7 and calls[0].name == "quick"
     with pytest.raises(SystemExit, match="--seed is for new runs"):
         run_cli(["train", "--resume", tmp_path / "run", "--seed", "3"])

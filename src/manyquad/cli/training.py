@@ -11,7 +11,7 @@ from pathlib import Path
 from manyquad.cli.args import check_writable_file, device, play_command, positive_float, positive_int
 from manyquad.training.config import config_names, resolve_config_path
 
-NO_CUDA_MESSAGE = "no CUDA device: running the CPU smoke config `quick` (not a real training run)"
+NO_CUDA_MESSAGE = "no CUDA device: running the CPU smoke config `experiments/quick` (not a real training run)"
 
 
 def add_parser(subparsers: argparse._SubParsersAction) -> None:
@@ -19,8 +19,12 @@ def add_parser(subparsers: argparse._SubParsersAction) -> None:
     train = subparsers.add_parser("train", help="train a policy (PPO, rsl-rl) from a TOML config")
     source = train.add_mutually_exclusive_group(required=True)
     names = ", ".join(config_names()) or "none found"
-    source.add_argument("--config", help=f"config file, or a name in train/configs ({names})")
-    source.add_argument("--auto", action="store_true", help="`paper` on cuda:0 with CUDA, else `quick` on cpu")
+    source.add_argument(
+        "--config", help=f"a task ({names}), experiments/NAME (train/configs/experiments), or a config file"
+    )
+    source.add_argument(
+        "--auto", action="store_true", help="`paper` on cuda:0 with CUDA, else the smoke run `experiments/quick` on cpu"
+    )
     source.add_argument("--resume", type=Path, metavar="RUN_DIR", help="continue a run from its last checkpoint")
     train.add_argument("--device", type=device, help="override the config's device (cpu, cuda, cuda:N)")
     train.add_argument(
@@ -142,7 +146,7 @@ def _train(args: argparse.Namespace) -> int:
                 cfg, device = load_config(resolve_config_path("paper")), "cuda:0"
             else:
                 print(NO_CUDA_MESSAGE, flush=True)
-                cfg, device = load_config(resolve_config_path("quick")), "cpu"
+                cfg, device = load_config(resolve_config_path("experiments/quick")), "cpu"
         else:
             cfg = load_config(resolve_config_path(args.config))
         if device:
@@ -273,7 +277,7 @@ def _play_commands(args: argparse.Namespace, robots: list[str] | None, commanded
         flag = "--command" if args.velocity_command is not None else "--command-file"
         raise SystemExit(
             f"play: {flag}: {args.checkpoint} was trained without velocity commands ([env.commands] enabled ="
-            " false): it cannot follow one (train a commanded policy, e.g. --config omni)"
+            " false): it cannot follow one (train a commanded policy, e.g. --config velocity)"
         )
     seconds = args.seconds
     if segments is not None:

@@ -99,7 +99,7 @@ def play_commands(
     if not cfg.env.commands.enabled:
         raise ValueError(
             f"{checkpoint}: this policy was trained without velocity commands (config {cfg.name!r}: [env.commands]"
-            " enabled = false), so it cannot follow --command / --command-file; train one with --config omni"
+            " enabled = false), so it cannot follow --command / --command-file; train one with --config velocity"
         )
     overrides: dict[str, Any] = {} if seed is None else {"seed": seed}
     if plan.mode == "goal":

@@ -12,7 +12,7 @@ A config file has four sections (``train/configs/*.toml``):
 - ``[[phases]]`` (optional): from a fraction of the run on, another entropy coefficient and other reward weights
   (:class:`manyquad.training.phases.PhaseSection`).
 
-A file may start from another (``extends = "cpu_heading"``, :func:`load_config`) and give only what it changes.
+A file may start from another (``extends = "paper"``, :func:`load_config`) and give only what it changes.
 The same loader reads the resolved config that a run writes as JSON (``config_from_dict``), so a resumed run is
 validated exactly like a new one.
 """
@@ -317,6 +317,8 @@ def _read_layered(path: Path, chain: tuple[Path, ...]) -> dict[str, Any]:
     if not isinstance(base, str) or not base:
         raise ConfigError(f"{path.name}: extends: must be a config name or a path, got {base!r}")
     base_path = path.parent / base if Path(base).suffix else path.parent / f"{base}.toml"
+    if not base_path.exists() and path.parent.name == EXPERIMENTS and not Path(base).suffix:
+        base_path = path.parent.parent / f"{base}.toml"  # an experiment extends a task beside its folder
     if not base_path.exists():
         base_path = resolve_config_path(base)
     chain = (*chain, path.resolve())
@@ -453,20 +455,35 @@ def _typed(hint: Any, value: Any, where: str, key: str, source: str) -> Any:
 
 REPO_CONFIG_DIR = Path(__file__).resolve().parents[3] / "train" / "configs"
 """``train/configs`` of the source tree (an editable install); ``./train/configs`` is looked at first."""
+EXPERIMENTS = "experiments"
+"""The folder of ``train/configs`` that holds the ablations (``--config experiments/NAME``)."""
+
+
+def _config_folders() -> tuple[Path, ...]:
+    return (Path("train") / "configs", REPO_CONFIG_DIR)
 
 
 def config_names() -> list[str]:
-    """The configs ``--config NAME`` finds: the ``*.toml`` of ``./train/configs`` and of the source tree's."""
-    folders = (Path("train") / "configs", REPO_CONFIG_DIR)
-    return sorted({path.stem for folder in folders if folder.is_dir() for path in folder.glob("*.toml")})
+    """The tasks ``--config NAME`` finds: the ``*.toml`` of ``./train/configs`` and of the source tree's."""
+    return sorted({path.stem for folder in _config_folders() if folder.is_dir() for path in folder.glob("*.toml")})
+
+
+def experiment_names() -> list[str]:
+    """The ablations ``--config experiments/NAME`` finds, as ``experiments/NAME``."""
+    folders = [folder / EXPERIMENTS for folder in _config_folders()]
+    return sorted(
+        {f"{EXPERIMENTS}/{path.stem}" for folder in folders if folder.is_dir() for path in folder.glob("*.toml")}
+    )
 
 
 def resolve_config_path(name_or_path: str) -> Path:
-    """A config file path as given, or ``<name>.toml`` in ``./train/configs`` or the source tree's."""
+    """A config file path as given, or ``<name>.toml`` in ``./train/configs`` or the source tree's (a name with a
+    slash, e.g. ``experiments/quick``, is looked up under them too)."""
     path = Path(name_or_path)
     if path.exists() or path.suffix:
         return path
-    for folder in (Path("train") / "configs", REPO_CONFIG_DIR):
+    for folder in _config_folders():
         if (folder / f"{name_or_path}.toml").exists():
             return folder / f"{name_or_path}.toml"
-    raise ConfigError(f"no config {name_or_path!r} (a file, or a name in train/configs: {', '.join(config_names())})")
+    names = ", ".join(config_names() + experiment_names())
+    raise ConfigError(f"no config {name_or_path!r} (a file, or a name in train/configs: {names})")
