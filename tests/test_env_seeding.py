@@ -1,6 +1,6 @@
 """A robot's initial conditions come from the robot and the seed alone, not from which robots share the batch.
 
-Evaluation figures were one draw that changed with the set of robots played together (Go1 with ``all16_cpu.pt``:
+Evaluation figures were one draw that changed with the set of robots played together (Go1 with a CPU policy:
 0.04, 1.11 or 1.44 m/s in sets of 16, 4 or 18 robots): the reset's random numbers were keyed by the env's row.
 """
 

@@ -45,7 +45,7 @@ def test_play_takes_a_robot_file(tmp_path, capsys):
 
     path = tmp_path / "a1.usda"  # keyed by its stem: the library A1's initial conditions, wherever the file lies
     shutil.copy(ASSET_DIR / "a1.usda", path)
-    policy = Path(__file__).resolve().parents[1] / "policies" / "paper_h200.pt"
+    policy = Path(__file__).resolve().parents[1] / "policies" / "paper.pt"
     out = tmp_path / "play.json"
     argv = ["play", "--checkpoint", str(policy), "--robots", f"{path},a1", "--seconds", "1", "--envs", "1"]
     assert main([*argv, "--json", str(out)]) == 0

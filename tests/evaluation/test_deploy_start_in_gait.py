@@ -21,7 +21,7 @@ from manyquad.evaluation.export import export_onnx
 from manyquad.evaluation.numpy_control import gait_phase_offsets
 from manyquad.robots.usd_reader import load_robot_usd, robot_usd_path
 
-GAIT_POLICY = Path(__file__).resolve().parents[2] / "policies" / "smooth_coupled_spread_ceiling_gait_h100.pt"
+GAIT_POLICY = Path(__file__).resolve().parents[2] / "policies" / "smooth.pt"
 
 
 def test_the_start_metadata_round_trips_and_names_a_bad_value():

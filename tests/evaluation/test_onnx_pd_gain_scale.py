@@ -2,10 +2,10 @@
 loop, given only that file, drives the robot with the gains the policy was trained with.
 
 - the metadata round trip on random factors; a bad recorded factor is refused naming the key and the file;
-- ``manyquad export`` of the committed gains policy records ``laikago = 2.0``, which the deployment controller
+- ``manyquad export`` of the smooth policy records ``laikago = 2.0`` (and Aliengo's), which the deployment controller
   reports and ``onnx_pd_gain_scale`` reads;
-- physical: that file alone walks Laikago in native MuJoCo (measured 1.54 m/s over 4 s); with the factor stripped
-  from the file (Table I's gains) it barely moves (0.19 m/s): the factor reaches the joint PD.
+- physical: that file alone walks Laikago in native MuJoCo (measured 1.10 m/s over 3 s); with the factor stripped
+  from the file (Table I's gains) it goes backward (-0.39 m/s): the factor reaches the joint PD.
 """
 
 from __future__ import annotations
@@ -29,7 +29,7 @@ from manyquad.evaluation.sim2sim import onnx_pd_gain_scale, sim2sim
 from manyquad.robots.usd_reader import load_robot_usd, robot_usd_path
 
 ROOT = Path(__file__).resolve().parents[2]
-GAINS_POLICY = ROOT / "policies" / "smooth_coupled_gains_cpu.pt"
+GAINS_POLICY = ROOT / "policies" / "smooth.pt"
 SECONDS = 3.0
 
 
@@ -69,9 +69,12 @@ def test_a_bad_recorded_factor_is_refused_naming_the_key_and_file(text):
 def test_export_records_the_gain_scale_and_the_controller_reports_it(gains_onnx, tmp_path):
     metadata = {p.key: p.value for p in onnx.load(str(gains_onnx)).metadata_props}
     assert metadata[PD_GAIN_SCALE_METADATA + "laikago"] == "2.0"
-    assert onnx_pd_gain_scale(gains_onnx) == {"laikago": 2.0}
+    assert onnx_pd_gain_scale(gains_onnx) == {"laikago": 2.0, "aliengo": 2.0}
     asset = load_robot_usd(robot_usd_path("laikago"))
-    assert DeploymentController(asset.params, asset.geometry, gains_onnx).pd_gain_scale == {"laikago": 2.0}
+    assert DeploymentController(asset.params, asset.geometry, gains_onnx).pd_gain_scale == {
+        "laikago": 2.0,
+        "aliengo": 2.0,
+    }
     stripped = _without_gain_scale(gains_onnx, tmp_path / "stripped.onnx")
     assert onnx_pd_gain_scale(stripped) == {}
 

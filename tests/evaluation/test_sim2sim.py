@@ -29,7 +29,7 @@ from manyquad.robots.usd_reader import load_robot_usd, robot_usd_path
 from manyquad.sim import mjcf_export
 
 ROOT = Path(__file__).resolve().parents[2]
-POLICY = ROOT / "policies" / "paper_h200.pt"
+POLICY = ROOT / "policies" / "paper.pt"
 ROBOTS = ("a1", "dog1")
 """A 12-joint and a 16-joint robot."""
 VELOCITY_TOLERANCE = 0.10
@@ -51,7 +51,7 @@ def mjcf_dir(tmp_path_factory) -> Path:
 
 @pytest.fixture(scope="module")
 def paper_onnx(tmp_path_factory) -> Path:
-    path = tmp_path_factory.mktemp("onnx") / "paper_h200.onnx"
+    path = tmp_path_factory.mktemp("onnx") / "paper.onnx"
     run_cli(["export", "--checkpoint", POLICY, "-o", path])
     return path
 

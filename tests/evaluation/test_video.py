@@ -16,7 +16,7 @@ import pytest
 from manyquad.errors import ManyquadError
 from manyquad.evaluation import video
 
-POLICY = Path(__file__).resolve().parents[2] / "policies" / "paper_h200.pt"
+POLICY = Path(__file__).resolve().parents[2] / "policies" / "paper.pt"
 WIDTH, HEIGHT, FPS = 160, 120, 30
 
 MIN_PIXEL_STD = 15.0

@@ -84,7 +84,7 @@ def add_parser(subparsers: argparse._SubParsersAction) -> None:
         "--baseline",
         type=Path,
         default=None,
-        help="a policy trained on every robot (e.g. policies/fast_h200.pt): its figures on the same robots, and"
+        help="a policy trained on every robot (e.g. policies/forward_fast.pt): its figures on the same robots, and"
         " the velocity ratio",
     )
     zero = which.add_parser("zero-shot", help="robots the policy was not trained on (USD files or names), as heldout")
@@ -164,7 +164,7 @@ def add_parser(subparsers: argparse._SubParsersAction) -> None:
         type=velocity_command,
         metavar="VX,VY,WZ",
         help="velocity command both sides hold, v_x [m/s], v_y [m/s], yaw rate [rad/s] in the heading frame: required"
-        " by a commanded policy (e.g. policies/omni_cpu.pt), which is then also scored on tracking",
+        " by a commanded policy (e.g. policies/velocity.pt), which is then also scored on tracking",
     )
     s2s.add_argument("--json", type=Path, help="also write the rows as JSON to this file")
     s2s.set_defaults(func=_sim2sim)

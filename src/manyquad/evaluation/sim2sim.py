@@ -21,7 +21,7 @@ measured over each control step as the env measures them (``native_mujoco.headin
 How far the two can agree: the physics agree step by step (``tests/evaluation/test_sim2sim.py``: 1e-4 over a 0.3 s
 sweep into the joint limits) and the first observations to 1e-5, but a walking robot is chaotic: such differences
 grow to different actions within about 0.3 s, and the heading drifts its own way on each side. The world-x
-velocity pays for that drift (cos of the heading): with the committed policy (``policies/paper_h200.pt``), 20 s from
+velocity pays for that drift (cos of the heading): with the committed policy (``policies/paper.pt``), 20 s from
 the one start, it differed by more than 10 % on ANYmal-B (-24 %), B1 (+24 %) and LittleDog (-17 %) where the
 heading velocity agreed within 2.2 % on all 16 robots; our env alone, from the 8 starts of its default reset noise,
 spreads ANYmal-B's world-x velocity over 1.25-1.62 m/s (native MuJoCo from 4 such starts: 1.49-1.63 m/s).

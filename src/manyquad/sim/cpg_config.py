@@ -39,8 +39,8 @@ class CpgConfig:
     frequency_min_hz: float = F_MIN_HZ
     """Lowest frequency command [Hz]: the action's frequency entry in [-1, 1] maps onto [frequency_min_hz, 5 Hz]
     (``kernels/cpg.py``, ``action_to_cpg_command``). The paper's 0 lets a policy stop its oscillators and stand;
-    the commanded CPU runs learned exactly that, under every command (docs/results.md, "Five CPU runs of
-    omni_cpu"). Above 0 every leg keeps stepping, and a zero command means stepping in place."""
+    the commanded CPU runs learned exactly that, under every command (docs/results.md). Above 0 every leg keeps
+    stepping, and a zero command means stepping in place."""
 
     stand_on_zero_command: bool = False
     """With a floor (``frequency_min_hz`` > 0) and velocity commands: where an env's command is exactly (0, 0, 0),
@@ -61,7 +61,7 @@ class CpgConfig:
     (``kernels/cpg.py``, ``coupled_oscillator_step``); a small phase error decays at rate ``4 w``. 0: off, the
     paper's uncoupled oscillators ("we do not consider explicit phase coupling"). Without it the policy can bring
     legs into step only by stopping some and running others (the bang-bang frequencies of issue 14), and LittleDog
-    tips over while its random initial phases are still far from the trot (docs/results.md, ``paper_heading``)."""
+    tips over while its random initial phases are still far from the trot (docs/results.md)."""
 
     coupling_gait: str = "trot"
     """The gait ``phase_coupling`` pulls towards: a key of ``numpy_control.GAIT_PHASE_OFFSETS`` (trot, pace, bound,

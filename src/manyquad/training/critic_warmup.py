@@ -2,19 +2,19 @@
 --critic-warmup N``).
 
 A committed policy holds its actor only (``manyquad export``), so a run started from it begins with a random
-critic. Its value estimates make the first advantages noise, and PPO follows that noise: continuing
-``policies/smooth_amplitude_cpu.pt`` this way dropped the training reward from 0.07 to 0.04 a step within 50
-iterations and it did not come back. With a warm-up, the first ``N`` updates train the critic only: the actor's
-parameters (its action noise included) take no gradient, and the learning rate stays at the configured one
+critic. Its value estimates make the first advantages noise, and PPO follows that noise: continuing a smooth CPU
+policy (``smooth_amplitude_cpu``, docs/experiments.md) this way dropped the training reward from 0.07 to 0.04 a step
+within 50 iterations and it did not come back. With a warm-up, the first ``N`` updates train the critic only: the
+actor's parameters (its action noise included) take no gradient, and the learning rate stays at the configured one
 (the adaptive schedule would otherwise read the zero KL of a frozen actor as room to raise it up to 1e-2).
 Then the actor learns from the learning rate its own run ended at (the file's ``infos``), not the config's
 initial one: Adam's first steps move every weight by about the learning rate whatever the gradient, and at the
 initial 1e-3 that undid the same policy (training reward 0.069 to 0.052 a step within 40 updates, the adaptive
 schedule down to 1e-5 in the first one).
 
-It keeps the policy from collapsing, not from drifting: continuing ``smooth_amplitude_cpu.pt`` (2 CPU ranks, 40
+It keeps the policy from collapsing, not from drifting: continuing that policy (2 CPU ranks, 40
 warm-up updates) still lost ground over the next 140 updates (training reward 0.069 to 0.056 a step; robots that
-meet issue 14's goal 9 to 3). A run is best continued from its own checkpoint (``--resume``), which keeps the
+meet the smooth goal 9 to 3). A run is best continued from its own checkpoint (``--resume``), which keeps the
 critic and Adam's moments; this is for a policy whose run is gone.
 """
 

@@ -11,8 +11,8 @@ Which modules: those the configs' envs load when built and stepped on the CPU, o
 depends on the env count (the broad phase's, sized by the worlds) or that CUDA launches with another block size
 (mujoco_warp's tiled solver kernels) get other hashes there and are still compiled on the GPU; the rest load.
 
-    python -m manyquad.training.cuda_cache omni_stand_abs_ft_yaw_lin omni_stand_abs_ft2 -o .gpu/cuda_cache.tar.xz
-    python -m manyquad.training.cuda_cache omni_stand_abs_ft2 --check .gpu/cuda_cache.tar.xz --device cuda:0
+    python -m manyquad.training.cuda_cache velocity forward_fast -o .gpu/cuda_cache.tar.xz
+    python -m manyquad.training.cuda_cache velocity --check .gpu/cuda_cache.tar.xz --device cuda:0
 
 ``--check`` (on the GPU machine, after ``train/gpu/unpack_cuda_cache.sh``) builds and steps the configs' envs there
 and says which of the modules they loaded the archive held, and how long that took.

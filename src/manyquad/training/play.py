@@ -50,7 +50,7 @@ def play(
     [rad/s] in the heading frame. ``seed``: the env's seed instead of the checkpoint's (other initial conditions).
     A commanded policy (``[env.commands]``) is played by :mod:`manyquad.evaluation.command_play` instead.
     ``phase_coupling`` [rad/s] and ``coupling_gait``: the CPG's phase coupling (``CpgConfig``) instead of the one the
-    policy was trained with, e.g. to try it on a policy trained without (docs/results.md, "paper_heading").
+    policy was trained with, e.g. to try it on a policy trained without.
     ``start_in_gait``: start every episode's legs in the coupling gait's phases (``[env.reset] start_in_gait``) also
     where the policy was trained without, as a hardware controller may.
     """
