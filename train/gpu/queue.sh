@@ -1,7 +1,7 @@
 #!/usr/bin/env bash
 # Train several configs one after the other within one device call, each resumed where the last call left it:
 #
-#   QUEUE="heldout_fast hardware_fast smooth_fast" CALL_SECONDS=570 bash train/gpu/queue.sh
+#   QUEUE="forward_fast heldout hardware" CALL_SECONDS=570 bash train/gpu/queue.sh
 #
 # A run that has reached its config's iterations is skipped without building its env, so the next call (on the
 # same warm machine, which keeps .gpu_run/) goes on with the first unfinished one. Each run goes through
@@ -31,7 +31,7 @@ PY
 }
 
 for config in $QUEUE; do
-  if run_finished "$config"; then echo "== $config: finished, next"; continue; fi
+  if run_finished "${config//\//_}"; then echo "== $config: finished, next"; continue; fi
   left=$(( CALL_SECONDS - ($(date +%s) - started) ))
   [ "$left" -gt $(( MIN_TRAIN_SECONDS + ${EVAL_SECONDS:-15} )) ] || { echo "== $left s left: $config waits for the next call"; break; }
   STAGES=train CONFIG=$config CALL_SECONDS=$left EVAL_SECONDS=${EVAL_SECONDS:-15} bash train/gpu/run.sh

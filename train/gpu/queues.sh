@@ -1,7 +1,7 @@
 #!/usr/bin/env bash
 # Several queue.sh queues side by side on one GPU within one device call, each with its own log:
 #
-#   QUEUES="hardware16_fast omni|paper_heading smooth_amplitude" TESTS=1 CALL_SECONDS=570 bash train/gpu/queues.sh
+#   QUEUES="forward_fast velocity|forward smooth" TESTS=1 CALL_SECONDS=570 bash train/gpu/queues.sh
 #
 # Queues are separated by '|'; queue i logs to $OUT/log_i.txt. TESTS=1 also runs run.sh's test stage beside them
 # ($OUT/test_log.txt). Side by side pays only for runs that leave the card idle (4096 envs: 213k samples/s

@@ -2,7 +2,7 @@
 # The whole GPU job, on the GPU machine (one H100/H200, no package index): install, benchmark, train
 # (resuming from the run carried in .gpu_run/), evaluate. Everything it writes goes under $OUT.
 #
-#   STAGES="test bench train eval" CONFIG=fast CALL_SECONDS=570 bash train/gpu/run.sh
+#   STAGES="test bench train eval" CONFIG=forward_fast CALL_SECONDS=570 bash train/gpu/run.sh
 #
 # Stages: test (the kernel tests and the env's CUDA tests on cuda:0), bench (manyquad bench at
 # BENCH_ENVS, its training figure with BENCH_CONFIG's PPO if set, and the floor benchmarks of
@@ -32,9 +32,8 @@ CONFIG=${CONFIG:-paper}
 SEED=${SEED:-}                      # set: train with --seed SEED in .gpu_run/CONFIG_sSEED (to compare seeds)
 MAX_ITERATIONS=${MAX_ITERATIONS:-}  # set: a new run goes this far (past the config's budget: train on)
 KEEP_ITERATIONS=${KEEP_ITERATIONS:-}  # checkpoints that come back beside the latest, e.g. "1425" (the budget's)
-init_var=INIT_FROM_$CONFIG            # INIT_FROM, or INIT_FROM_<config> (for queue.sh): a new run starts from
-INIT_FROM=${INIT_FROM:-${!init_var:-}}  # that checkpoint's weights (manyquad train --init-from), e.g. a carried run's
-RUN=$CONFIG${SEED:+_s$SEED}
+INIT_FROM=${INIT_FROM:-}            # set: a new run starts from that checkpoint's weights (manyquad train --init-from)
+RUN=${CONFIG//\//_}${SEED:+_s$SEED}   # experiments/NAME runs in .gpu_run/experiments_NAME
 export PYTHONUNBUFFERED=1 NCCL_NVLS_ENABLE=0
 log=${LOG:-$OUT/log.txt}           # LOG: another file, for a second run.sh beside this one
 exec > >(tee -a "$log") 2>&1

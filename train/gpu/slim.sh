@@ -7,7 +7,7 @@
 # Seen on an H100 (2026-12-22): with it on, the call's checkout held none of those files (3 MiB travelled), and
 # the three staging calls of stage.sh's 56 MiB parts went through, the third installing and training.
 #   bash train/gpu/slim.sh on            # before the device calls
-#   bash train/gpu/slim.sh on RUN        # the same, but train/gpu/resume/RUN/ stays (omni_stand's 4.6 MiB fit
+#   bash train/gpu/slim.sh on RUN        # the same, but train/gpu/resume/RUN/ stays (a run's 4.6 MiB fit
 #                                        # beside the 49 MiB third part, so the installing call resumed it, 2026-12-23)
 #   bash train/gpu/slim.sh on PATH       # the same, but the committed file PATH stays: before the third staging
 #                                        # call, a start checkpoint of train/gpu/init/ (4.8 MiB) for INIT_FROM
