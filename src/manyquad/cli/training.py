@@ -24,7 +24,9 @@ def add_parser(subparsers: argparse._SubParsersAction) -> None:
     train = subparsers.add_parser("train", help="train a policy (PPO, rsl-rl) from a TOML config")
     source = train.add_mutually_exclusive_group(required=True)
     names = ", ".join(config_names()) or "none found"
-    source.add_argument("--config", help=f"config file, or a name in train/configs ({names})")
+    source.add_argument(
+        "--config", help=f"a task ({names}), experiments/NAME (train/configs/experiments), or a config file"
+    )
     source.add_argument(
         "--auto",
         action="store_true",
@@ -289,7 +291,7 @@ def _play_commands(args: argparse.Namespace, robots: list[str] | None, commanded
         flag = "--command" if args.velocity_command is not None else "--command-file"
         raise SystemExit(
             f"play: {flag}: {args.checkpoint} was trained without velocity commands ([env.commands] enabled ="
-            " false): it cannot follow one (train a commanded policy, e.g. --config omni)"
+            " false): it cannot follow one (train a commanded policy, e.g. --config velocity)"
         )
     seconds = args.seconds
     if segments is not None:

@@ -37,6 +37,8 @@ class GoalResult:
     rows: list[dict[str, Any]]
     notes: list[str] = field(default_factory=list)
     """Lines printed under the table (e.g. the falls' times)."""
+    unit: str = "robots"
+    """What a row is, for the verdict (``loads`` for the payload goal)."""
 
     @property
     def met(self) -> int:
@@ -48,7 +50,7 @@ class GoalResult:
 
     @property
     def summary(self) -> str:
-        return f"{'yes' if self.meets else 'no'}: {self.met} of {len(self.rows)} robots"
+        return f"{'yes' if self.meets else 'no'}: {self.met} of {len(self.rows)} {self.unit}"
 
     def markdown(self) -> str:
         """The table in Markdown, then the verdict."""
@@ -83,6 +85,7 @@ class GoalResult:
             "summary": self.summary,
             "rows": self.rows,
             "notes": self.notes,
+            "unit": self.unit,
         }
 
 
@@ -90,7 +93,8 @@ def result_from_json(data: dict[str, Any]) -> GoalResult:
     """A recorded result (``GoalResult.as_json``, e.g. ``policies/<task>.goal.json``) read back, in its goal's
     columns."""
     columns = GOAL_COLUMNS[data["goal"]]
-    return GoalResult(data["goal"], data["description"], columns, data["rows"], list(data.get("notes", [])))
+    notes, unit = list(data.get("notes", [])), data.get("unit", "robots")
+    return GoalResult(data["goal"], data["description"], columns, data["rows"], notes, unit)
 
 
 def _verdict(row: dict[str, Any]) -> str:
@@ -288,6 +292,7 @@ def payload_goal(checkpoint: str | Path, device: str = "cpu") -> GoalResult:
         f" ({FORWARD_ENVS} envs x {FORWARD_SECONDS:g} s)",
         PAYLOAD_COLUMNS,
         rows,
+        unit="loads",
     )
 
 

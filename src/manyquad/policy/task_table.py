@@ -27,7 +27,7 @@ def _samples(task: Task, derived: dict[str, Any]) -> str:
 
     infos = read_checkpoint(task.policy_path)["infos"]
     samples = float(infos.get("iterations", derived["max_iterations"]) * derived["samples_per_update"])
-    return _format_samples(samples) + (" in its last run" if infos.get("init_from") else "")
+    return _format_samples(samples) + (" samples in its last run" if infos.get("init_from") else " samples")
 
 
 def _format_samples(samples: float) -> str:
@@ -48,7 +48,7 @@ def task_row(task: Task) -> dict[str, Any]:
         "robots": str(len(robots)),
         "sizes": f"{derived['obs_dims']['policy']} / {derived['num_actions']}",
         "policy": f"policies/{task.name}.pt",
-        "trained_on": f"{task.card}, {_samples(task, derived)} samples, {task.wall_clock}",
+        "trained_on": f"{task.card}, {_samples(task, derived)}, {task.wall_clock}",
         "goal": f"{task.goal}: {met}",
         "retrain": task.retrain_command,
         "note": task.note,

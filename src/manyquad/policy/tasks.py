@@ -109,8 +109,8 @@ TASKS: dict[str, Task] = {
             card="NVIDIA H100 + H200",
             wall_clock="about 40 min over four runs",
             note=(
-                "shipped from a chain of four runs, 1.2e9 samples in all; the config's one run (5e8 samples, 15.4 min of training"
-                " on an H200) meets the goal on 15 of 16"
+                "shipped from a chain of four runs, 1.2e9 samples in all; the config's one run (5e8 samples,"
+                " 15.4 min of training on an H200) meets the goal on 15 of 16"
             ),
         ),
         Task(
