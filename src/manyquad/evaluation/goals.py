@@ -112,7 +112,7 @@ FORWARD_COLUMNS: list[Column] = [
 TRACKING_COLUMNS: list[Column] = [
     ("tracking_error", "err_v [m/s]", "{:.3f}"),
     ("yaw_rate_error", "err_wz [rad/s]", "{:.3f}"),
-    ("zero_speed", "zero |v| [m/s]", "{:.3f}"),
+    ("zero_speed", "zero-command speed [m/s]", "{:.3f}"),
     ("falls", "falls", "{:d}"),
 ]
 
