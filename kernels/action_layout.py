@@ -2,8 +2,9 @@
 
 Each block has one entry per leg (FL, FR, HL, HR) and a *rest value*: the raw action that reads as the robot at
 rest, which a reset writes as the previous action (``reset_done_worlds``). The paper's layout is the first two
-blocks (8 entries); with steering on (``EnvConfig.steering``, issue 15) the stride-direction blocks follow, so the
-paper's entries keep their offsets in both layouts and its kernels read them through the same constants.
+blocks (8 entries); with steering on (``EnvConfig.steering``, not in the paper) the stride-direction blocks follow,
+so the paper's entries keep their offsets in both layouts and its kernels read them through the same constants.
+No warp import: the numpy controller reads this table too.
 
 ==========  =====  ====  ==============================================================================
 block       first  rest  meaning (raw entry clipped to [-1, 1])
@@ -18,21 +19,22 @@ At rest the oscillators sit at r = MU_MIN, f = 0 (both -1); the stride direction
 rests at its neutral 0 (no stride at r = MU_MIN anyway, whatever the direction).
 """
 
-import warp as wp
-
-LEGS = 4
-"""Entries per block: one per leg, ordered FL, FR, HL, HR."""
+from .constants import LEG_COUNT
 
 ActionLayout = tuple[tuple[str, int, float], ...]
 """(name, size, rest value) of each action block, in order."""
 
 PAPER_ACTION_LAYOUT: ActionLayout = (
-    ("amplitude", LEGS, -1.0),
-    ("frequency", LEGS, -1.0),
+    ("amplitude", LEG_COUNT, -1.0),
+    ("frequency", LEG_COUNT, -1.0),
 )
 """The paper's 8 actions: 4 amplitudes, then 4 frequencies."""
 
-STEERING_ACTION_LAYOUT: ActionLayout = (*PAPER_ACTION_LAYOUT, ("stride_x", LEGS, 0.0), ("stride_y", LEGS, 0.0))
+STEERING_ACTION_LAYOUT: ActionLayout = (
+    *PAPER_ACTION_LAYOUT,
+    ("stride_x", LEG_COUNT, 0.0),
+    ("stride_y", LEG_COUNT, 0.0),
+)
 """The paper's 8 actions, then each leg's stride direction (x components, then y components): 16 actions."""
 
 
@@ -61,9 +63,9 @@ def rest_action(layout: ActionLayout) -> list[float]:
     return [rest for _, size, rest in layout for _ in range(size)]
 
 
-# Offsets for the kernels (Warp constants; blocks keep their offsets in every layout that has them).
-AMPLITUDE_OFFSET = wp.constant(block_offset(STEERING_ACTION_LAYOUT, "amplitude"))
-FREQUENCY_OFFSET = wp.constant(block_offset(STEERING_ACTION_LAYOUT, "frequency"))
-STRIDE_X_OFFSET = wp.constant(block_offset(STEERING_ACTION_LAYOUT, "stride_x"))
-STRIDE_Y_OFFSET = wp.constant(block_offset(STEERING_ACTION_LAYOUT, "stride_y"))
+# Offsets for the kernels (compile-time constants there; blocks keep their offsets in every layout that has them).
+AMPLITUDE_OFFSET = block_offset(STEERING_ACTION_LAYOUT, "amplitude")
+FREQUENCY_OFFSET = block_offset(STEERING_ACTION_LAYOUT, "frequency")
+STRIDE_X_OFFSET = block_offset(STEERING_ACTION_LAYOUT, "stride_x")
+STRIDE_Y_OFFSET = block_offset(STEERING_ACTION_LAYOUT, "stride_y")
 assert STEERING_ACTION_LAYOUT[: len(PAPER_ACTION_LAYOUT)] == PAPER_ACTION_LAYOUT  # the paper's offsets hold in both

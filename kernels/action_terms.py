@@ -17,13 +17,13 @@ of ``reward_terms_out``, like the terms of ``reward_terms.py``; launch with ``di
 
 import warp as wp
 
-from .action_layout import FREQUENCY_OFFSET, LEGS
+from .action_layout import FREQUENCY_OFFSET
 from .commands import is_zero_command
+from .constants import LEG_COUNT
 from .cpg import map_unit_interval
 
 wp.set_module_options({"enable_backward": False})
 
-LEG_COUNT = wp.constant(LEGS)
 EXCESS_CAP = wp.constant(100.0)
 """Cap on |a_raw| - 1 per action: keeps the bound term finite for any float the policy can output."""
 

@@ -13,38 +13,19 @@ back to 0 under a zero velocity command; ``f_max`` = ``F_MAX_HZ`` = 5 Hz in the 
 world-major, legs ordered FL, FR, HL, HR.
 
 Optionally (issue 14, not in the paper) the frequency and the amplitude command each pass a first-order low-pass
-filter once per control step before the oscillators see them (:func:`low_pass_gain`, :func:`low_pass_command`;
+filter once per control step before the oscillators see them (``constants.low_pass_gain``, :func:`low_pass_command`;
 ``EnvConfig.cpg``), and the phases may be coupled towards a gait (:func:`coupled_oscillator_step`; the paper
 deliberately has no coupling, so it is off by default).
 """
-
-import math
 
 import warp as wp
 
 from .action_layout import AMPLITUDE_OFFSET, FREQUENCY_OFFSET, PAPER_ACTION_LAYOUT, action_dim
 from .commands import is_zero_command
+from .constants import CONVERGENCE_A, F_MIN_HZ, LEG_COUNT, MU_MAX, MU_MIN, TWO_PI
 
 wp.set_module_options({"enable_backward": False})
 
-# The constants below are plain Python floats (``wp.constant`` returns its argument) that Warp kernels
-# may also read: import them from here, never repeat the numbers.
-MU_MIN = wp.constant(0.5)
-"""Lower bound of the amplitude command mu [-] (r converges to mu)."""
-MU_MAX = wp.constant(4.0)
-"""Upper bound of the amplitude command mu [-]."""
-F_MIN_HZ = wp.constant(0.0)
-"""Lower bound of the oscillator frequency command [Hz] (the paper's; a config may raise it, ``f_min_hz``)."""
-F_MAX_HZ = wp.constant(5.0)
-"""Upper bound of the oscillator frequency command [Hz] (the paper's, for every robot; ``EnvConfig.frequency_max_hz``
-may set another per robot)."""
-CONVERGENCE_A = wp.constant(150.0)
-"""Convergence factor a of the amplitude equation [1/s]."""
-TWO_PI = wp.constant(6.283185307179586)
-"""2 pi as a float32 kernel constant (6.2831855, one ulp above the real 2 pi)."""
-
-LEG_COUNT = wp.constant(4)
-"""Legs per robot, ordered FL, FR, HL, HR."""
 ACTION_DIM = action_dim(PAPER_ACTION_LAYOUT)
 """The paper's action size per world: 4 amplitudes then 4 frequencies (``action_layout.PAPER_ACTION_LAYOUT``)."""
 
@@ -129,19 +110,10 @@ def action_to_cpg_command(
         omega_out[worldid, legid] = TWO_PI * f_hz
 
 
-def low_pass_gain(dt: float, tau: float) -> float:
-    """Gain ``1 - exp(-dt / tau)`` of the first-order low-pass filter ``tau x' = u - x`` over a step ``dt`` [s] in
-    which the input ``u`` is held (the exact discretization); ``tau`` [s] = 0 gives 1 (no filter). Computed in float64
-    on the host (``-expm1``: accurate for ``dt << tau``); the kernels take it as a float32 argument."""
-    if not (math.isfinite(tau) and tau >= 0.0) or not dt > 0.0:
-        raise ValueError(f"low_pass_gain: needs dt > 0 and a finite tau >= 0, got dt={dt}, tau={tau}")
-    return 1.0 if tau == 0.0 else -math.expm1(-dt / tau)
-
-
 @wp.func
 def first_order_low_pass(x: float, u: float, gain: float) -> float:
     """One step of the filter ``tau x' = u - x`` with ``u`` held over the step: ``x + gain (u - x)``,
-    ``gain = 1 - exp(-dt / tau)`` (:func:`low_pass_gain`)."""
+    ``gain = 1 - exp(-dt / tau)`` (``constants.low_pass_gain``)."""
     return x + gain * (u - x)
 
 

@@ -22,7 +22,9 @@ from .base_state import (  # noqa: F401 (re-exported)
     wrap_to_pi,
     yaw_since_reset,
 )
-from .observation import (  # noqa: F401 (re-exported)
+from .constants import LEG_COUNT
+from .observation import write_observation  # noqa: F401 (re-exported)
+from .observation_layout import (  # noqa: F401 (re-exported)
     COMMAND_OBS_DIM,
     HEADING_OBS_DIM,
     OBS_DIM,
@@ -30,7 +32,6 @@ from .observation import (  # noqa: F401 (re-exported)
     OBS_SCALE_DR,
     OBS_SCALE_OMEGA,
     OBS_VERSION,
-    write_observation,
 )
 from .reward_terms import REWARD_TERMS  # noqa: F401 (re-exported)
 from .termination import (  # noqa: F401 (re-exported)
@@ -43,8 +44,6 @@ from .termination import (  # noqa: F401 (re-exported)
 )
 
 wp.set_module_options({"enable_backward": False})
-
-LEGS = wp.constant(4)
 
 
 @wp.kernel
@@ -118,7 +117,7 @@ def reset_done_worlds(
     for j in range(q_index.shape[1]):
         joint_q_out[w, q_index[w, j]] = nominal_q[w, j] + joint_noise * (2.0 * wp.randf(rng) - 1.0)
     common_phase = float(0.0)
-    for leg in range(LEGS):
+    for leg in range(LEG_COUNT):
         cpg_r_out[w, leg] = mu_min
         cpg_dr_out[w, leg] = 0.0
         phase = float(0.0)
@@ -137,7 +136,7 @@ def reset_done_worlds(
         cpg_theta_out[w, leg] = phase
     # The oscillators start at rest (r = mu_min, f = 0), and the previous action reads as that command
     # (``action_rest``: ``action_layout.rest_action``, -1 for the oscillators' entries).
-    for leg in range(LEGS):
+    for leg in range(LEG_COUNT):
         cpg_mu_out[w, leg] = mu_min
         cpg_omega_out[w, leg] = 0.0
     for k in range(action_out.shape[1]):

@@ -15,20 +15,9 @@ uses ``q_ankle = 0``.
 
 import warp as wp
 
-wp.set_module_options({"enable_backward": False})
+from .constants import FOLD_MARGIN, LATERAL_MARGIN, PI, REACH_MARGIN, TINY
 
-PI = wp.constant(3.141592653589793)
-REACH_MARGIN = wp.constant(1.0e-6)
-"""Margin [m] kept inside the outer reach boundary Lt + Lc (keeps acos off its end point); also the sagittal
-distance below which a target's direction is taken as undefined (straight down)."""
-FOLD_MARGIN = wp.constant(0.01)
-"""Margin kept outside the inner reach boundary |Lt - Lc|, as a fraction of Lt + Lc. Near the fully folded knee
-(phi = pi) the distance is ill-conditioned in float32 (|s| error ~ Lt Lc 1e-7 / |s|); no robot's knee limits
-come near it (|knee| <= 2.8 rad)."""
-LATERAL_MARGIN = wp.constant(1.0e-6)
-"""Margin [m] kept outside the lateral cylinder of radius |d| about the HAA axis."""
-TINY = wp.constant(1.0e-12)
-"""Guard for divisions and degenerate directions [m] or [m^2]."""
+wp.set_module_options({"enable_backward": False})
 
 
 @wp.func

@@ -1,4 +1,4 @@
-"""The policy's observation: one layout table per env, and the kernel that writes it.
+"""The policy's observation: the kernel that writes it, from the layout table of ``observation_layout.py``.
 
 :func:`observation_layout` gives an env's blocks in order; :func:`obs_offsets` turns them into the
 :class:`ObsOffsets` struct the kernel reads (each block's first column, -1 when the env has no such block), so no
@@ -10,59 +10,22 @@ the velocity command (``EnvConfig.commands``). With steering, ``previous_action`
 import warp as wp
 
 from .base_state import base_quat, ground_height, yaw_since_reset
+from .observation_layout import (  # noqa: F401 (the layout table's names, re-exported with its kernel)
+    COMMAND_OBS_DIM,
+    HEADING_OBS_DIM,
+    OBS_DIM,
+    OBS_LAYOUT,
+    OBS_SCALE_DR,
+    OBS_SCALE_OMEGA,
+    OBS_VERSION,
+    OPTIONAL_BLOCKS,
+    ObsLayout,
+    layout_dim,
+    layout_slice,
+    observation_layout,
+)
 
 wp.set_module_options({"enable_backward": False})
-
-OBS_VERSION = 2
-"""Bump when the observation's layout or scaling changes: checkpoints record it, and loading checks it. The optional
-blocks change the layout only through the config, which checkpoints record too."""
-
-ObsLayout = tuple[tuple[str, int], ...]
-"""(name, size) of each observation block, in order."""
-
-OBS_LAYOUT: ObsLayout = (
-    ("projected_gravity_b", 3),
-    ("root_lin_vel_b", 3),
-    ("root_ang_vel_b", 3),
-    ("foot_contact", 4),
-    ("foot_pos_b", 12),
-    ("previous_action", 8),
-    ("cpg_r", 4),
-    ("cpg_dr", 4),
-    ("cpg_cos_theta", 4),
-    ("cpg_sin_theta", 4),
-    ("cpg_omega", 4),
-)
-"""The paper's observation (``previous_action`` of the paper's 8 actions): gravity and velocities in the base
-frame [-, m/s, rad/s], foot contacts (0/1), foot positions in the base frame [m], the previous raw action, the CPG
-amplitudes r, their rates r' times :data:`OBS_SCALE_DR` [s], the phases as (cos, sin), the phase rates omega times
-:data:`OBS_SCALE_OMEGA` [s/rad]."""
-OBS_DIM = sum(size for _, size in OBS_LAYOUT)
-"""The paper's observation size (53), the same for every robot."""
-
-HEADING_OBS_DIM = 2
-"""The ``heading`` block (``EnvConfig.observe_heading``; our addition, not the paper's): the yaw turned since the
-episode's reset, as (cos, sin). Without it the policy cannot see that it turns, while the paper's reward pays
-progress along the world x axis."""
-COMMAND_OBS_DIM = 3
-"""The ``command`` block (``EnvConfig.commands``; issue 15): the velocity command (v_x [m/s], v_y [m/s], yaw rate
-[rad/s]) in the base's heading frame, unscaled (the policy normalizes its observations)."""
-
-OBS_SCALE_DR = 0.01
-"""r' reaches about 100 /s after a full amplitude command step (a = 150): scaled to order 1."""
-OBS_SCALE_OMEGA = 1.0 / (2.0 * 3.141592653589793 * 5.0)
-"""omega spans [0, 2 pi 5 Hz]: scaled to [0, 1]."""
-
-
-def observation_layout(action_size: int = 8, heading: bool = False, command: bool = False) -> ObsLayout:
-    """An env's observation blocks: the paper's, with ``previous_action`` of ``action_size`` entries, then the
-    heading and the command blocks if observed."""
-    layout = tuple((name, action_size if name == "previous_action" else size) for name, size in OBS_LAYOUT)
-    if heading:
-        layout += (("heading", HEADING_OBS_DIM),)
-    if command:
-        layout += (("command", COMMAND_OBS_DIM),)
-    return layout
 
 
 @wp.struct
@@ -85,10 +48,6 @@ class ObsOffsets:
     action_size: int
 
 
-OPTIONAL_BLOCKS = ("heading", "command")
-"""Blocks an env may leave out (their offset is then -1); every other block of :class:`ObsOffsets` is required."""
-
-
 def obs_offsets(layout: ObsLayout) -> ObsOffsets:
     """The kernel's :class:`ObsOffsets` for ``layout`` (ValueError on an unknown, missing or repeated block)."""
     names = [name for name, _ in layout]
@@ -106,21 +65,6 @@ def obs_offsets(layout: ObsLayout) -> ObsOffsets:
         column += size
     offsets.action_size = dict(layout)["previous_action"]
     return offsets
-
-
-def layout_dim(layout: ObsLayout) -> int:
-    """Entries in an observation of ``layout``."""
-    return sum(size for _, size in layout)
-
-
-def layout_slice(layout: ObsLayout, name: str) -> slice:
-    """The columns of block ``name`` in an observation of ``layout``."""
-    column = 0
-    for block, size in layout:
-        if block == name:
-            return slice(column, column + size)
-        column += size
-    raise KeyError(f"no observation block {name!r} in {[block for block, _ in layout]}")
 
 
 @wp.kernel

@@ -36,7 +36,7 @@ in one direction without touching the amplitude oscillator.
 import warp as wp
 
 from .action_layout import STRIDE_X_OFFSET, STRIDE_Y_OFFSET
-from .cpg import MU_MAX, MU_MIN
+from .constants import MU_MAX, MU_MIN
 
 wp.set_module_options({"enable_backward": False})
 

@@ -4,8 +4,8 @@ import newton
 import numpy as np
 import pytest
 
+from manyquad.control.controller import CpgController
 from manyquad.robots.usd_reader import library_robot_names
-from manyquad.sim.controller import CpgController
 from manyquad.sim.groups import SimConfig, build_groups
 from manyquad.sim.tracking import measured_feet_base, track_cpg
 

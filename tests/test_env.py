@@ -7,11 +7,11 @@ import pytest
 import torch
 import warp as wp
 
+from manyquad.control.config import CpgConfig
+from manyquad.control.numpy_control import gait_phase_offsets
 from manyquad.envs import EnvConfig, ManyQuadrupedEnv, ResetConfig, RewardConfig
-from manyquad.evaluation.numpy_control import gait_phase_offsets
 from manyquad.kernels import env_step as k
 from manyquad.kernels.reward_terms import REWARD_TERMS
-from manyquad.sim.cpg_config import CpgConfig
 
 MIX = {"a1": 2, "little_dog": 1, "hyq": 1, "dog1": 1}
 

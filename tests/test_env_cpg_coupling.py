@@ -8,8 +8,8 @@ import numpy as np
 import pytest
 import torch
 
+from manyquad.control import numpy_control as nc
 from manyquad.envs import CpgConfig, EnvConfig, ManyQuadrupedEnv
-from manyquad.evaluation import numpy_control as nc
 from manyquad.training.config import ConfigError, config_from_dict
 
 ROBOTS = {"a1": 2, "dog1": 1}

@@ -3,7 +3,7 @@
 import numpy as np
 import pytest
 
-from manyquad.robots.spec import LEG_COUNT
+from manyquad.control.constants import LEG_COUNT
 from manyquad.robots.usd_reader import RobotUsdError
 from manyquad.sim.groups import build_groups
 from manyquad.sim.standing import HEIGHT_TOLERANCE, TILT_LIMIT_DEG, hold_standing_pose

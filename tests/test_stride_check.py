@@ -5,7 +5,7 @@ import dataclasses
 import numpy as np
 
 from manyquad.assets import SPEC_DIR
-from manyquad.evaluation import numpy_control as nc
+from manyquad.control import numpy_control as nc
 from manyquad.robots.spec import load_spec
 from manyquad.robots.stride_check import MISS_TOLERANCE, describe, stride_reach
 

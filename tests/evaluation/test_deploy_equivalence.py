@@ -23,8 +23,8 @@ import pytest
 import torch
 from evaluation_helpers import linear_policy
 
+from manyquad.control import numpy_control as nc
 from manyquad.envs import CpgConfig
-from manyquad.evaluation import numpy_control as nc
 from manyquad.evaluation.deploy import DeploymentController, SensorReadings
 from manyquad.evaluation.policy_env import make_policy_env, run_policy
 

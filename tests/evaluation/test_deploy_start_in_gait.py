@@ -10,6 +10,7 @@ import onnx
 import pytest
 from evaluation_helpers import linear_policy
 
+from manyquad.control.numpy_control import gait_phase_offsets
 from manyquad.envs import CpgConfig
 from manyquad.evaluation.deploy import (
     START_IN_GAIT_METADATA,
@@ -18,7 +19,6 @@ from manyquad.evaluation.deploy import (
     start_in_gait_metadata,
 )
 from manyquad.evaluation.export import export_onnx
-from manyquad.evaluation.numpy_control import gait_phase_offsets
 from manyquad.robots.usd_reader import load_robot_usd, robot_usd_path
 
 GAIT_POLICY = Path(__file__).resolve().parents[2] / "policies" / "smooth_coupled_spread_ceiling_gait_h100.pt"

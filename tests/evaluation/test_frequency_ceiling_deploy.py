@@ -9,8 +9,8 @@ import onnx
 import pytest
 from evaluation_helpers import linear_policy
 
+from manyquad.control import numpy_control as nc
 from manyquad.envs import CpgConfig
-from manyquad.evaluation import numpy_control as nc
 from manyquad.evaluation.deploy import (
     FREQUENCY_MAX_METADATA,
     DeploymentController,

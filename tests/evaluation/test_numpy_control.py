@@ -1,4 +1,4 @@
-"""The numpy port of the control layer (``manyquad.evaluation.numpy_control``) against the Warp kernels.
+"""The numpy twin of the control layer (``manyquad.control.numpy_control``) against the Warp kernels.
 
 Fresh random inputs for every robot of the library (both topology groups, all leg branches), float32 numpy
 against the float32 kernels; IK targets include points outside the workspace and inside the lateral cylinder, so
@@ -14,11 +14,12 @@ import numpy as np
 import pytest
 import warp as wp
 
+from manyquad.control import controller
+from manyquad.control import numpy_control as nc
+from manyquad.control.config import CpgConfig
+from manyquad.control.controller import CpgController
 from manyquad.evaluation import deploy
-from manyquad.evaluation import numpy_control as nc
-from manyquad.kernels import action_layout, cpg, env_step, leg_kinematics, observation
-from manyquad.sim.controller import CpgController
-from manyquad.sim.cpg_config import CpgConfig
+from manyquad.kernels import action_layout, constants, cpg, env_step, leg_kinematics, observation
 
 TOL = 2e-6
 """float32 numpy vs float32 Warp: the same operations; transcendental functions round differently in rare cases."""
@@ -26,10 +27,15 @@ IK_TOL = 1e-5
 """[rad]: acos near the reach boundary amplifies one ulp of its argument."""
 
 
-def test_constants_match_the_kernels():
-    assert (nc.MU_MIN, nc.MU_MAX, nc.F_MIN_HZ, nc.F_MAX_HZ) == (cpg.MU_MIN, cpg.MU_MAX, cpg.F_MIN_HZ, cpg.F_MAX_HZ)
-    assert nc.CONVERGENCE_A == cpg.CONVERGENCE_A and np.float32(nc.TWO_PI) == np.float32(cpg.TWO_PI)
-    assert (nc.LEG_COUNT, nc.ACTION_DIM) == (cpg.LEG_COUNT, cpg.ACTION_DIM)
+def test_the_twin_and_the_kernels_share_one_set_of_constants():
+    """The constants are written once (``kernels/constants.py``); the twin, the controller and the deployment read
+    them from there, and the kernels' own layout tables agree with the twin's sizes."""
+    for name in ("MU_MIN", "MU_MAX", "F_MIN_HZ", "F_MAX_HZ", "CONVERGENCE_A", "TWO_PI", "LEG_COUNT", "PI", "TINY"):
+        assert getattr(nc, name) is getattr(constants, name), name
+    for name in ("REACH_MARGIN", "FOLD_MARGIN", "LATERAL_MARGIN"):
+        assert getattr(nc, name) is getattr(constants, name) is getattr(leg_kinematics, name), name
+    assert nc.low_pass_gain is constants.low_pass_gain is controller.low_pass_gain
+    assert cpg.MU_MIN is constants.MU_MIN and cpg.ACTION_DIM == nc.ACTION_DIM
     assert (deploy.OBS_DIM, deploy.HEADING_OBS_DIM, deploy.OBS_SCALE_DR, deploy.OBS_SCALE_OMEGA) == (
         env_step.OBS_DIM, env_step.HEADING_OBS_DIM, env_step.OBS_SCALE_DR, env_step.OBS_SCALE_OMEGA,
     )  # fmt: skip
@@ -42,21 +48,16 @@ def test_constants_match_the_kernels():
     for steering in (False, True):
         rest = [value for _, size, value in action_layout.action_layout(steering) for _ in range(size)]
         assert nc.ACTION_REST[len(rest)].tolist() == rest
-    k = leg_kinematics
-    assert (nc.REACH_MARGIN, nc.FOLD_MARGIN, nc.LATERAL_MARGIN, nc.TINY) == (
-        k.REACH_MARGIN, k.FOLD_MARGIN, k.LATERAL_MARGIN, k.TINY,
-    )  # fmt: skip
 
 
 def test_the_frequency_filter_matches_the_kernel():
     """``first_order_low_pass`` in float32 against ``cpg.low_pass_command`` on the CPU, bit for bit, on fresh
-    random inputs; the gains equal."""
+    random inputs."""
     seed = int(np.random.SeedSequence().entropy % (2**32))
     rng, worlds = np.random.default_rng(seed), 16
-    # 0.0358 s: numpy's expm1 gave a gain 1 ulp off the kernel module's (CI, session 35); the port now calls math's.
+    # 0.0358 s: numpy's expm1 once gave a gain 1 ulp off math's; the gain is now computed once, with math's.
     for dt, tau in ((0.01, 0.2), (0.01, 0.035797167089845545), (0.01, rng.uniform(1e-3, 2.0)), (0.002, 0.0)):
         gain = nc.low_pass_gain(dt, tau)
-        assert gain == cpg.low_pass_gain(dt, tau)
         omega = rng.uniform(0.0, 31.5, size=(worlds, 4)).astype(np.float32)
         command = rng.uniform(0.0, 31.5, size=(worlds, 4)).astype(np.float32)
         out = wp.zeros((worlds, 4), dtype=float, device="cpu")
@@ -205,15 +206,15 @@ def test_steering_stride_direction_and_foot_targets_match(library_groups):
             np.testing.assert_allclose(u, direction[w], atol=TOL, rtol=0)
             p = g.assets[g.world_robot_np[w]].params.paper
             pattern = (r[w], theta[w], p.h, p.step_length, p.clearance, p.penetration, p.x_offset)
-            target = nc.foot_target_hip_steered(*pattern, c.y_lateral.numpy()[w], u)
+            target = nc.foot_target_hip(*pattern, c.y_lateral.numpy()[w], u)
             np.testing.assert_allclose(target, c.foot_pos_h.numpy()[w], atol=TOL, rtol=0)
             q = nc.leg_ik(_geometry(c, w), target, c.joint_lower.numpy()[w], c.joint_upper.numpy()[w])
             np.testing.assert_allclose(q, c.q_des.numpy()[w], atol=IK_TOL, rtol=0)
-    # u = (1, 0) is the paper's pattern.
+    # u = (1, 0) is the paper's pattern (no direction given), bit for bit.
     r, theta = np.array([0.5, 1.5, 3.0, 4.0]), np.array([0.1, 1.7, 3.3, 5.0])
     args = (r, theta, 0.3, 0.08, 0.07, 0.01, 0.02, np.array([0.1, -0.1, 0.1, -0.1]))
     forward = np.tile([1.0, 0.0], (4, 1))
-    np.testing.assert_array_equal(nc.foot_target_hip_steered(*args, forward), nc.foot_target_hip(*args))
+    np.testing.assert_array_equal(nc.foot_target_hip(*args, forward), nc.foot_target_hip(*args))
 
 
 def test_swing_lift_foot_targets_match_the_controller(library_groups):
@@ -233,7 +234,7 @@ def test_swing_lift_foot_targets_match_the_controller(library_groups):
             p = g.assets[g.world_robot_np[w]].params.paper
             pattern = (r[w], theta[w], p.h, p.step_length, p.clearance, p.penetration, p.x_offset)
             lift = nc.swing_lift(omega[w], full_rate)
-            target = nc.foot_target_hip_steered(*pattern, c.y_lateral.numpy()[w], direction[w], lift)
+            target = nc.foot_target_hip(*pattern, c.y_lateral.numpy()[w], direction[w], lift)
             np.testing.assert_allclose(target, c.foot_pos_h.numpy()[w], atol=TOL, rtol=0)
     np.testing.assert_array_equal(nc.swing_lift(np.array([-1.0, 0.0, 6.0, 30.0]), 12.0), [0.0, 0.0, 0.5, 1.0])
     np.testing.assert_array_equal(nc.swing_lift(np.array([0.0, 3.0]), 0.0), [1.0, 1.0])  # off

@@ -379,7 +379,7 @@ def _phases_at_construction(started: list[np.ndarray]):
 
 
 def test_start_in_gait_starts_a_policy_trained_without_it_in_the_trot(omni_checkpoint, tmp_path):
-    from manyquad.evaluation.numpy_control import gait_phase_offsets
+    from manyquad.control.numpy_control import gait_phase_offsets
     from manyquad.training.play import play
 
     trot = gait_phase_offsets("trot")

@@ -4,7 +4,7 @@ import numpy as np
 import pytest
 import warp as wp
 
-from manyquad.evaluation import numpy_control as nc
+from manyquad.control import numpy_control as nc
 from manyquad.kernels import cpg
 
 DT = 1.0e-3

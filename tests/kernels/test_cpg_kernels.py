@@ -4,7 +4,7 @@ import numpy as np
 import pytest
 import warp as wp
 
-from manyquad.kernels import cpg
+from manyquad.kernels import constants, cpg
 
 DT = 1.0e-3
 W = 64
@@ -16,7 +16,7 @@ def _arr(x: np.ndarray, device: str) -> wp.array:
 
 def _exact_flow(r0: np.ndarray, dr0: np.ndarray, mu: np.ndarray, t: float) -> tuple[np.ndarray, np.ndarray]:
     """Closed-form solution of r'' = a (a/4 (mu - r) - r') in float64."""
-    k = 0.5 * cpg.CONVERGENCE_A
+    k = 0.5 * constants.CONVERGENCE_A
     e0 = r0 - mu
     c = dr0 + k * e0
     decay = np.exp(-k * t)
@@ -25,7 +25,7 @@ def _exact_flow(r0: np.ndarray, dr0: np.ndarray, mu: np.ndarray, t: float) -> tu
 
 def _rk4(r: np.ndarray, dr: np.ndarray, mu: np.ndarray, t: float, substeps: int) -> tuple[np.ndarray, np.ndarray]:
     """Fine-step classical RK4 of the same ODE in float64, mu held constant over ``t``."""
-    a = cpg.CONVERGENCE_A
+    a = constants.CONVERGENCE_A
     h = t / substeps
 
     def f(x: np.ndarray, v: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
@@ -58,8 +58,9 @@ class _Oscillators:
         )
 
 
-def test_constants_are_the_design_values():
-    assert (cpg.MU_MIN, cpg.MU_MAX, cpg.F_MIN_HZ, cpg.F_MAX_HZ, cpg.CONVERGENCE_A) == (0.5, 4.0, 0.0, 5.0, 150.0)
+def test_constants_are_the_paper_s_values():
+    c = constants
+    assert (c.MU_MIN, c.MU_MAX, c.F_MIN_HZ, c.F_MAX_HZ, c.CONVERGENCE_A) == (0.5, 4.0, 0.0, 5.0, 150.0)
     assert cpg.ACTION_DIM == 8
 
 

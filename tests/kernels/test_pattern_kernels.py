@@ -4,7 +4,7 @@ import numpy as np
 import warp as wp
 
 from manyquad.kernels import pattern
-from manyquad.kernels.cpg import MU_MAX, MU_MIN
+from manyquad.kernels.constants import MU_MAX, MU_MIN
 
 W = 256
 

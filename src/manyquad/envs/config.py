@@ -7,7 +7,7 @@ from dataclasses import dataclass, field, fields
 from pathlib import Path
 
 from manyquad.assets import robot_names as library_robot_names
-from manyquad.sim.cpg_config import CpgConfig, check_frequency_ceilings  # (the CPG filters, floor and ceilings)
+from manyquad.control.config import CpgConfig, check_frequency_ceilings  # (the CPG filters, floor and ceilings)
 from manyquad.sim.terrain_config import TERRAIN_KINDS, TerrainConfig  # noqa: F401 (the env config's terrain)
 
 

@@ -24,6 +24,8 @@ import warp as wp
 from rsl_rl.env import VecEnv
 from tensordict import TensorDict
 
+from manyquad.control.constants import MU_MIN
+from manyquad.control.controller import CpgController
 from manyquad.envs.config import EnvConfig, RewardConfig
 from manyquad.envs.rewards import TermInputs, reward_launches
 from manyquad.envs.torch_handoff import TorchHandoff
@@ -31,12 +33,10 @@ from manyquad.kernels import env_step as k
 from manyquad.kernels.action_layout import action_dim, action_layout, rest_action
 from manyquad.kernels.base_motion import MOTION_COLUMN, MOTION_DIM, measure_base_motion, snapshot_before_step
 from manyquad.kernels.commands import COMMAND_DIM, resample_commands
-from manyquad.kernels.cpg import MU_MIN
 from manyquad.kernels.observation import layout_dim, layout_slice, obs_offsets, observation_layout, write_observation
 from manyquad.kernels.reward_terms import REWARD_TERMS, sum_reward_terms
 from manyquad.kernels.termination import evaluate_termination
 from manyquad.robots.usd_reader import robot_stem
-from manyquad.sim.controller import CpgController
 from manyquad.sim.groups import RobotGroup, SimConfig, build_groups
 from manyquad.sim.stepping import GroupStepper
 from manyquad.sim.streams import GroupStreams

@@ -1,10 +1,10 @@
 """A deployment controller in numpy: sensor readings in, joint targets out at 1 kHz, the ONNX policy at 100 Hz.
 
-The same pipeline as the simulated env (``ManyQuadrupedEnv``, ``sim/controller.py``): every ``decimation``-th call
+The same pipeline as the simulated env (``ManyQuadrupedEnv``, ``control/controller.py``): every ``decimation``-th call
 assembles the observation (``kernels/observation.py``, ``OBS_LAYOUT``) from the sensors and the oscillators' state,
 runs the policy (actor mean, observation normalizer inside the ONNX graph) and maps its output to the oscillators'
 commands; every call then advances the oscillators by one physics step, forms the foot targets and solves the IK
-(:mod:`manyquad.evaluation.numpy_control`). No warp, no torch, no newton: numpy and onnxruntime only.
+(:mod:`manyquad.control.numpy_control`). No warp, no torch, no newton: numpy and onnxruntime only.
 
 The policy's sizes say its layout (``kernels/observation.py``, ``kernels/action_layout.py``): 8 actions (the
 paper's) or 16 (steering: each leg's stride direction too, ``kernels/pattern.py``); the observation is the paper's
@@ -25,22 +25,16 @@ from typing import TYPE_CHECKING
 
 import numpy as np
 
-from manyquad.evaluation import numpy_control as nc
-from manyquad.sim.cpg_config import METADATA_PREFIX, CpgConfig, check_frequency_ceilings
+from manyquad.control import numpy_control as nc
+from manyquad.control.config import METADATA_PREFIX, CpgConfig, check_frequency_ceilings
+from manyquad.kernels.observation_layout import COMMAND_OBS_DIM, HEADING_OBS_DIM, OBS_DIM, OBS_SCALE_DR, OBS_SCALE_OMEGA
 
 if TYPE_CHECKING:
     import onnxruntime
 
-    from manyquad.robots.spec import LegGeometry
+    from manyquad.robots.geometry import LegGeometry
     from manyquad.robots.usd_reader import RobotParams
 
-OBS_DIM = 53
-"""Observation size (``kernels.observation.OBS_DIM``; the layout is ``OBS_LAYOUT`` there)."""
-HEADING_OBS_DIM = 2
-"""Entries appended for a policy trained with ``observe_heading`` (``kernels.observation.HEADING_OBS_DIM``)."""
-COMMAND_OBS_DIM = 3
-"""Entries appended (after the heading) for a policy trained with commands (``kernels.observation.COMMAND_OBS_DIM``):
-(v_x [m/s], v_y [m/s], yaw rate [rad/s]) in the heading frame."""
 OPTIONAL_BLOCKS = {
     0: (False, False),
     HEADING_OBS_DIM: (True, False),
@@ -48,10 +42,6 @@ OPTIONAL_BLOCKS = {
     HEADING_OBS_DIM + COMMAND_OBS_DIM: (True, True),
 }
 """Entries beyond the paper's block -> (observes the heading, observes the command)."""
-OBS_SCALE_DR = 0.01
-"""The observation holds r' times this [s] (``kernels.observation.OBS_SCALE_DR``)."""
-OBS_SCALE_OMEGA = 1.0 / (2.0 * 3.141592653589793 * 5.0)
-"""The observation holds omega times this [s/rad] (``kernels.observation.OBS_SCALE_OMEGA``)."""
 FREQUENCY_TAU_METADATA = METADATA_PREFIX + "frequency_tau_s"
 """ONNX metadata key under which ``manyquad export`` records a policy's ``[env.cpg] frequency_tau_s`` [s] (only
 where it is > 0: a file without it was trained without the frequency filter; ``CpgConfig.to_metadata``)."""
@@ -218,7 +208,7 @@ class DeploymentController:
         self.geometry = nc.leg_arrays(geometry, self.dtype)
         self.joint_lower = f(geometry.joint_lower).reshape(-1)
         self.joint_upper = f(geometry.joint_upper).reshape(-1)
-        self.y_lateral = f(geometry.foot_lateral)  # as sim/controller.py
+        self.y_lateral = f(geometry.foot_lateral)  # as control/controller.py
         self.session = onnxruntime.InferenceSession(str(onnx_path), providers=["CPUExecutionProvider"])
         self.input_name = self.session.get_inputs()[0].name
         recorded = self.session.get_modelmeta().custom_metadata_map
@@ -387,11 +377,11 @@ class DeploymentController:
         """Foot targets and joint targets of the current oscillator state (with steering: along each leg's stride
         direction of the last policy step)."""
         pattern = (self.r, self.theta, self.h, self.step_length, self.clearance, self.penetration, self.x_offset)
+        direction, lift = None, None  # the paper's pattern: every stride along +x, the full lift
         if self.steering:
+            direction = self.stride_direction
             lift = nc.swing_lift(self.omega, 2.0 * math.pi * self.cpg.swing_lift_full_hz)
-            self.foot_pos_h = nc.foot_target_hip_steered(*pattern, self.y_lateral, self.stride_direction, lift)
-        else:
-            self.foot_pos_h = nc.foot_target_hip(*pattern, self.y_lateral)
+        self.foot_pos_h = nc.foot_target_hip(*pattern, self.y_lateral, direction, lift)
         self.q_des = nc.leg_ik(self.geometry, self.foot_pos_h, self.joint_lower, self.joint_upper)
 
     @property

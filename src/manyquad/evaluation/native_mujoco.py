@@ -39,10 +39,10 @@ from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
+from manyquad.control.config import CpgConfig
+from manyquad.control.numpy_control import F_MAX_HZ
 from manyquad.errors import ManyquadError
 from manyquad.evaluation.deploy import DeploymentController, SensorReadings
-from manyquad.evaluation.numpy_control import F_MAX_HZ
-from manyquad.sim.cpg_config import CpgConfig
 
 if TYPE_CHECKING:
     import mujoco

@@ -18,11 +18,11 @@ from typing import Any
 import numpy as np
 import torch
 
+from manyquad.control.constants import F_MAX_HZ, LEG_COUNT, MU_MAX, MU_MIN
+from manyquad.control.numpy_control import map_unit_interval
 from manyquad.envs.config import EnvConfig
-from manyquad.evaluation.numpy_control import map_unit_interval
 from manyquad.evaluation.progress import RolloutProgress
 from manyquad.kernels.action_layout import action_layout, block_offset
-from manyquad.kernels.cpg import F_MAX_HZ, LEG_COUNT, MU_MAX, MU_MIN
 from manyquad.training.env_factory import resolve_env_factory
 from manyquad.training.policy_file import evaluation_env_config
 

@@ -8,9 +8,9 @@ from pathlib import Path
 import numpy as np
 from matplotlib.lines import Line2D
 
+from manyquad.control.constants import LEG_NAMES
 from manyquad.evaluation.tracking import CommandRun
 from manyquad.plotting import pyplot
-from manyquad.robots.spec import LEG_NAMES
 
 QUANTITIES = (("v_x [m/s]", 0), ("v_y [m/s]", 1), ("yaw rate [rad/s]", 2))
 """Column title and command component of each panel."""

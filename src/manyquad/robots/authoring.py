@@ -29,14 +29,13 @@ import newton_usd_schemas  # noqa: F401  (registers Newton's schemas: their attr
 import numpy as np
 from pxr import Gf, Sdf, Usd, UsdGeom, UsdPhysics
 
+from manyquad.control.constants import LEG_COUNT, LEG_NAMES
 from manyquad.robots import inertia
 from manyquad.robots.spec import (
     FRONT_LEGS,
     JOINT_NAMES,
     KNEE_DIRECTIONS,
     LEFT_LEGS,
-    LEG_COUNT,
-    LEG_NAMES,
     SPEC_FIELDS,
     RobotSpec,
     SpecField,

@@ -36,7 +36,7 @@ See ``docs/robots_import.md`` for the rules, in short:
   or its first); the side of 0 holding at least twice the range of the other; else refused. Ankles the same,
   then the opposite of the knee (the pantograph rule). Morphology follows from dof and knee directions.
 - **The rest.** ``[paper]`` from :mod:`manyquad.robots.paper_rule` (``--paper`` overrides), the nominal pose by
-  the numpy IK (``evaluation.numpy_control.leg_ik``) of each foot under its hip at height h, torque limits from
+  the numpy IK (``control.numpy_control.leg_ik``) of each foot under its hip at height h, torque limits from
   the joints' ``actuatorfrcrange`` (URDF ``effort``) or a motor's force/control range, velocity limits from the
   URDF (MuJoCo drops them), armature from the joints; missing ones from the rule, marked estimated. The base box
   is the largest collision shape on the base, else the box with the base's inertia.
@@ -66,6 +66,7 @@ from typing import Any
 import mujoco
 import numpy as np
 
+from manyquad.control.constants import LEG_COUNT, LEG_NAMES
 from manyquad.errors import ManyquadError
 from manyquad.robots import paper_rule
 from manyquad.robots.spec import (
@@ -73,8 +74,6 @@ from manyquad.robots.spec import (
     JOINT_NAMES,
     KNEE_DIRECTIONS,
     LEFT_LEGS,
-    LEG_COUNT,
-    LEG_NAMES,
     SPEC_FIELDS,
     TABLES,
     BaseParams,
@@ -835,7 +834,7 @@ def _joint_table(
 
 def _paper_and_nominal(raw: dict[str, Any], mass: float, overrides: dict[str, float]) -> tuple[dict, dict]:
     """``[paper]`` by the rule (with overrides) and the nominal pose by IK of each foot under its hip at h."""
-    from manyquad.evaluation.numpy_control import leg_arrays, leg_ik
+    from manyquad.control.numpy_control import leg_arrays, leg_ik
 
     tup: dict[str, Any] = {
         k: tuple(v) if isinstance(v, list | tuple | np.ndarray) else v for k, v in raw["leg"].items()

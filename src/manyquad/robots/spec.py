@@ -3,7 +3,7 @@
 A spec holds the numbers of ``../shared/robots/reference_params.toml`` for one robot, grouped in
 tables (``[paper]``, ``[base]``, ``[leg]``, ``[joints]``, ``[nominal]``, ``[provenance]``). Leg
 vectors are given for the front-left leg at zero joint angles (leg straight down) in the base
-frame; the other legs follow by mirroring (``robots/NOTES.md``). SI units throughout.
+frame; the other legs follow by mirroring (:meth:`RobotSpec.leg_geometry`). SI units throughout.
 
 The dataclasses below are the robot's one schema: each field declares its name, type, default, meaning and unit,
 and (``field(metadata=schema(...))``) its range and its attribute in a robot USD file. The loader here, USD
@@ -26,10 +26,11 @@ from typing import Any, Literal, TypedDict
 import numpy as np
 
 from manyquad.assets import SPEC_DIR
+from manyquad.control.constants import LEG_COUNT
 from manyquad.errors import ManyquadError
+from manyquad.robots.geometry import LegGeometry
+from manyquad.robots.stride_check import MAX_MISSED_FRACTION, describe, stride_reach
 
-LEG_NAMES = ("FL", "FR", "HL", "HR")
-LEG_COUNT = 4
 FRONT_LEGS = (0, 1)
 LEFT_LEGS = (0, 2)
 
@@ -40,7 +41,7 @@ KNEE_DIRECTIONS = {"backward": -1.0, "forward": 1.0}
 """Knee (and ankle) apex direction -> sign of the joint angle on that branch ("elbow-up" = backward)."""
 
 
-# Each morphology fixes the DoF per leg and the knee directions (front, hind): DESIGN.md.
+# Each morphology fixes the DoF per leg and the knee directions (front, hind).
 class Morphology(TypedDict):
     dof: int
     knee: tuple[str, str]
@@ -221,31 +222,6 @@ class Provenance:
     """Free text: decisions and caveats of this spec."""
     leg_scale_applied: float = field(default=1.0, metadata=POSITIVE)
     """Leg vectors already scaled by this factor from the source (LittleDog: 1.25)."""
-
-
-@dataclass(frozen=True)
-class LegGeometry:
-    """Per-leg kinematics, mirrored for each leg: arrays have the leg (FL, FR, HL, HR) first."""
-
-    hip_pos: np.ndarray
-    abd_offset: np.ndarray
-    thigh: np.ndarray
-    calf: np.ndarray
-    foot: np.ndarray
-    """(4, 3) [m]; zeros for 2-segment legs."""
-    segments: np.ndarray
-    """(4,) int: 2 or 3."""
-    knee_sign: np.ndarray
-    """(4,) float: -1 knee backward (elbow-up), +1 knee forward."""
-    joint_lower: np.ndarray
-    joint_upper: np.ndarray
-    """(4, joints_per_leg) [rad], mirrored for the right legs."""
-
-    @property
-    def foot_lateral(self) -> np.ndarray:
-        """(4,) signed y distance from the HFE joint to the foot centre with the leg vertical [m]: the
-        pattern formation's y target (pitch rotations leave y unchanged)."""
-        return self.thigh[:, 1] + self.calf[:, 1] + self.foot[:, 1]
 
 
 @dataclass(frozen=True, kw_only=True)
@@ -580,8 +556,6 @@ def validate(spec: RobotSpec) -> None:
             f"h = {spec.paper.h:.4f} m is not reachable with margin: the leg reaches {reach:.4f} m within its "
             f"knee limits, and h must stay below {REACH_MARGIN:.0%} of that ({REACH_MARGIN * reach:.4f} m)",
         )
-
-    from manyquad.robots.stride_check import MAX_MISSED_FRACTION, describe, stride_reach  # (it imports this module)
 
     reach_of_stride = stride_reach(spec.leg_geometry(), spec.paper)
     if reach_of_stride.missed_fraction > MAX_MISSED_FRACTION:

@@ -4,7 +4,8 @@ Pattern formation (``kernels/pattern.py``) sends each foot to ``x = +-x_off - L_
 ``z = -h + L_clrnc sin(theta)`` (swing) or ``-h + L_pntr sin(theta)`` (stance), with the stride fraction
 ``s`` in [0, 1] and the phase ``theta`` in [0, 2 pi). The IK (``kernels/leg_kinematics.py``) clamps a target
 outside the workspace or the joint limits to what the leg can do, so such a target is silently missed. This
-module samples the whole stride, solves the IK in float64 (the numpy twin of the kernels) and measures how far
+module samples the whole stride, forms the targets and solves the IK in float64 with the control layer's numpy twin
+(``control.numpy_control``: ``foot_target_hip``, ``leg_ik``, ``leg_fk``, the kernels' maths) and measures how far
 the reached foot lies from each target.
 """
 
@@ -15,8 +16,9 @@ from typing import Protocol
 
 import numpy as np
 
-from manyquad.evaluation import numpy_control as nc
-from manyquad.robots.spec import LEG_COUNT, LEG_NAMES, LegGeometry
+from manyquad.control import numpy_control as nc
+from manyquad.control.constants import LEG_COUNT, LEG_NAMES
+from manyquad.robots.geometry import LegGeometry
 
 MISS_TOLERANCE = 1e-3
 """A target counts as missed when the IK's foot lies farther than this from it [m]."""

@@ -19,6 +19,7 @@ import warp as wp
 from pxr import Sdf, Tf, Usd
 
 from manyquad.assets import ASSET_DIR, robot_names
+from manyquad.control.constants import LEG_COUNT, LEG_NAMES
 from manyquad.errors import ManyquadError
 from manyquad.robots.authoring import (
     NAMESPACE,
@@ -30,13 +31,11 @@ from manyquad.robots.authoring import (
     link_names,
     usd_type,
 )
+from manyquad.robots.geometry import LegGeometry
 from manyquad.robots.spec import (
     JOINT_NAMES,
     KNEE_DIRECTIONS,
-    LEG_COUNT,
-    LEG_NAMES,
     TABLES,
-    LegGeometry,
     PaperParams,
     SpecField,
     bound_error,

@@ -12,7 +12,7 @@ from dataclasses import dataclass
 
 import warp as wp
 
-from manyquad.sim.controller import CpgController
+from manyquad.control.controller import CpgController
 from manyquad.sim.groups import RobotGroup
 
 

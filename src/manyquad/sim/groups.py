@@ -23,7 +23,7 @@ import newton
 import numpy as np
 import warp as wp
 
-from manyquad.robots.spec import LEG_COUNT
+from manyquad.control.constants import LEG_COUNT
 from manyquad.robots.usd_reader import RobotAsset, load_robot_usd, read_robot_params, robot_usd_path
 
 CONTROL_MODES = ("torque", "drive")

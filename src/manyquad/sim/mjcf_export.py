@@ -36,8 +36,8 @@ from pathlib import Path
 
 import numpy as np
 
+from manyquad.control.constants import LEG_NAMES
 from manyquad.robots.authoring import ROOT_PATH, joint_label, link_names
-from manyquad.robots.spec import LEG_NAMES
 
 GEOM_INDEX_SUFFIX = re.compile(r"_\d+$")
 """Newton appends its shape index to each geom's name."""

@@ -8,8 +8,8 @@ import newton
 import numpy as np
 import warp as wp
 
+from manyquad.control.controller import CpgController
 from manyquad.kernels.joint_pd import joint_pd
-from manyquad.sim.controller import CpgController
 from manyquad.sim.groups import RobotGroup
 from manyquad.sim.stepping import GroupStepper
 

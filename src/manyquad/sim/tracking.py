@@ -7,8 +7,8 @@ from dataclasses import dataclass
 import newton
 import numpy as np
 
-from manyquad.kernels.cpg import F_MAX_HZ, F_MIN_HZ
-from manyquad.sim.controller import CpgController
+from manyquad.control.constants import F_MAX_HZ, F_MIN_HZ
+from manyquad.control.controller import CpgController
 from manyquad.sim.groups import RobotGroup
 from manyquad.sim.stepping import GroupStepper
 

@@ -1,37 +1,56 @@
-"""The CPG-RL control layer of one topology group, on Newton's state arrays.
+"""The CPG-RL control layer's driver for a batch of worlds (a topology group), on Newton's state arrays.
 
 Per control step (100 Hz): raw actions -> (mu, omega), omega optionally low-passed (``EnvConfig.cpg``). Per
 physics substep (1 kHz): oscillators -> foot targets in each leg's hip frame -> analytic IK -> joint PD torques into
 ``control.joint_f``. All buffers are allocated here once; :meth:`begin_control_step` and
 :meth:`substep` only launch kernels (no allocation, no host sync), so a whole control step is
-captured in one graph by :class:`manyquad.sim.stepping.GroupStepper`.
+captured in one graph (``manyquad.sim.stepping.GroupStepper`` steps it).
 """
 
 from __future__ import annotations
 
-from collections.abc import Mapping
+from collections.abc import Callable, Mapping
+from typing import Any, Protocol
 
 import newton
 import numpy as np
 import warp as wp
 
-from manyquad.evaluation.numpy_control import gait_phase_offsets
+from manyquad.control.config import CpgConfig
+from manyquad.control.constants import F_MAX_HZ, LEG_COUNT, MU_MIN, gait_phase_offsets, low_pass_gain
 from manyquad.kernels.action_layout import action_dim, action_layout
-from manyquad.kernels.cpg import (
-    F_MAX_HZ,
-    MU_MIN,
-    action_to_cpg_command,
-    coupled_oscillator_step,
-    low_pass_command,
-    low_pass_gain,
-    oscillator_step,
-)
+from manyquad.kernels.cpg import action_to_cpg_command, coupled_oscillator_step, low_pass_command, oscillator_step
 from manyquad.kernels.joint_pd import joint_pd
 from manyquad.kernels.leg_kinematics import foot_position_base, leg_ik
 from manyquad.kernels.pattern import action_to_stride_direction, foot_target, foot_target_steered
-from manyquad.robots.spec import LEG_COUNT
-from manyquad.sim.cpg_config import CpgConfig
-from manyquad.sim.groups import RobotGroup
+
+
+class ControlledGroup(Protocol):
+    """What the controller reads of a batch of worlds: a topology group (``manyquad.sim.groups.RobotGroup``)."""
+
+    device: Any
+    """The Warp device of its arrays."""
+    robots: list[str]
+    """The robots' names; ``world_robot_np[w]`` indexes them."""
+    world_robot_np: np.ndarray
+    """(worlds,) the robot of each world."""
+    q_index: wp.array
+    """(worlds, joints) each leg joint's index into a world's ``joint_q`` row."""
+    qd_index: wp.array
+    """(worlds, joints) each leg joint's index into a world's ``joint_qd`` row."""
+
+    @property
+    def world_count(self) -> int: ...
+    @property
+    def joint_count(self) -> int: ...
+    @property
+    def coord_stride(self) -> int: ...
+    @property
+    def dof_stride(self) -> int: ...
+
+    def world_param(self, read: Callable[[Any], Any]) -> np.ndarray:
+        """``read(asset)`` of each world's robot asset (``params``, ``geometry``), stacked world-major."""
+        ...
 
 
 class CpgController:
@@ -39,7 +58,7 @@ class CpgController:
 
     def __init__(
         self,
-        group: RobotGroup,
+        group: ControlledGroup,
         dt: float,
         action: wp.array | None = None,
         velocity_feedforward: bool = True,
@@ -64,7 +83,22 @@ class CpgController:
         (``EnvConfig.frequency_max_hz``); a robot not named keeps the paper's ``F_MAX_HZ``.
         """
         cpg = cpg if cpg is not None else CpgConfig()
-        frequency_tau_s, amplitude_tau_s = cpg.frequency_tau_s, cpg.amplitude_tau_s
+        if cpg.swing_lift_full_hz > 0.0 and not steering:
+            raise ValueError("CpgController: cpg.swing_lift_full_hz scales steering's pattern formation: set steering")
+        if cpg.stand_on_zero_command and velocity_command is None:
+            raise ValueError("CpgController: cpg.stand_on_zero_command needs the velocity_command array")
+        self.group = group
+        self.steering = steering
+        self.action_dim = action_dim(action_layout(steering))
+        self.dt = float(dt)
+        self.feedforward = 1.0 if velocity_feedforward else 0.0
+        self.world_count, self.joint_count = group.world_count, group.joint_count
+        self._set_options(cpg, control_dt)
+        self._make_model(frequency_max_hz or {})
+        self._make_data(action, velocity_command)
+
+    def _set_options(self, cpg: CpgConfig, control_dt: float) -> None:
+        """The CPG options of ``cpg`` as the kernels take them."""
         self.frequency_min_hz = float(cpg.frequency_min_hz)
         """The lowest frequency command [Hz] (``CpgConfig.frequency_min_hz``)."""
         self.stand_on_zero_command = int(cpg.stand_on_zero_command)
@@ -76,18 +110,15 @@ class CpgController:
         """Weight of the phase coupling [rad/s] (``CpgConfig.phase_coupling``; 0: the paper's uncoupled launch)."""
         self.gait_offset = wp.vec4(*gait_phase_offsets(cpg.coupling_gait).astype(np.float32))
         """The legs' phases of ``cpg.coupling_gait`` [rad], the coupling's target."""
-        if cpg.swing_lift_full_hz > 0.0 and not steering:
-            raise ValueError("CpgController: cpg.swing_lift_full_hz scales steering's pattern formation: set steering")
-        if cpg.stand_on_zero_command and velocity_command is None:
-            raise ValueError("CpgController: cpg.stand_on_zero_command needs the velocity_command array")
-        self.steering = steering
-        self.action_dim = action_dim(action_layout(steering))
-        self.group = group
-        self.dt = float(dt)
-        self.feedforward = 1.0 if velocity_feedforward else 0.0
-        worlds, joints = group.world_count, group.joint_count
-        device = group.device
-        self.world_count, self.joint_count = worlds, joints
+        self.amplitude_tau_s, self.frequency_tau_s = cpg.amplitude_tau_s, cpg.frequency_tau_s
+        self.amplitude_gain = low_pass_gain(control_dt, cpg.amplitude_tau_s)
+        """The amplitude filter's gain per control step (1: no filter)."""
+        self.frequency_gain = low_pass_gain(control_dt, cpg.frequency_tau_s)
+        """The frequency filter's gain per control step, ``1 - exp(-control_dt / tau)`` (1: no filter)."""
+
+    def _make_model(self, ceilings: Mapping[str, float]) -> None:
+        """Model: the robots' parameters per world (pattern formation, IK geometry and limits, PD gains)."""
+        group, device = self.group, self.group.device
 
         def scalar(read) -> wp.array:
             return wp.array(group.world_param(read).astype(np.float32), dtype=float, device=device)
@@ -96,8 +127,6 @@ class CpgController:
             values = group.world_param(lambda a: getattr(a.geometry, key)).astype(np.float32)
             return wp.array(values, dtype=wp.vec3, device=device)
 
-        # Model: robot parameters per world.
-        ceilings = frequency_max_hz or {}
         self.f_max_hz: wp.array = wp.array(
             np.array([ceilings.get(group.robots[r], F_MAX_HZ) for r in group.world_robot_np], dtype=np.float32),
             dtype=float,
@@ -123,7 +152,9 @@ class CpgController:
         self.calf = vec3("calf")
         self.foot = vec3("foot")
 
-        # Data: the policy's raw actions (written by the env), CPG commands and states, targets.
+    def _make_data(self, action: wp.array | None, velocity_command: wp.array | None) -> None:
+        """Data: the policy's raw actions (written by the env), CPG commands and states, targets."""
+        worlds, joints, legs, device = self.world_count, self.joint_count, LEG_COUNT, self.group.device
         actions = self.action_dim
         self.action = action if action is not None else wp.zeros((worlds, actions), dtype=float, device=device)
         if self.action.shape != (worlds, actions):
@@ -134,28 +165,24 @@ class CpgController:
             velocity_command if velocity_command is not None else wp.zeros((worlds, 3), dtype=float, device=device)
         )
         """The velocity command per world (read by ``action_to_cpg_command`` only with the stand)."""
-        self.mu = wp.full((worlds, LEG_COUNT), MU_MIN, dtype=float, device=device)
+        self.mu = wp.full((worlds, legs), MU_MIN, dtype=float, device=device)
         """The amplitude the oscillators converge to: the command, or with its filter the filter's state (a reset sets
         MU_MIN)."""
-        self.amplitude_gain = low_pass_gain(control_dt, amplitude_tau_s)
-        """The amplitude filter's gain per control step (1: no filter)."""
-        self.mu_cmd = wp.zeros((worlds, LEG_COUNT), dtype=float, device=device) if amplitude_tau_s > 0.0 else None
+        self.mu_cmd = wp.zeros((worlds, legs), dtype=float, device=device) if self.amplitude_tau_s > 0.0 else None
         """With the amplitude filter: the unfiltered amplitude command of this control step."""
-        self.omega = wp.zeros((worlds, LEG_COUNT), dtype=float, device=device)
+        self.omega = wp.zeros((worlds, legs), dtype=float, device=device)
         """The phase rate the oscillators run at [rad/s]: the command, or with the filter its state (a reset sets 0)."""
-        self.frequency_gain = low_pass_gain(control_dt, frequency_tau_s)
-        """The filter's gain per control step, ``1 - exp(-control_dt / tau)`` (1: no filter)."""
-        self.omega_cmd = wp.zeros((worlds, LEG_COUNT), dtype=float, device=device) if frequency_tau_s > 0.0 else None
+        self.omega_cmd = wp.zeros((worlds, legs), dtype=float, device=device) if self.frequency_tau_s > 0.0 else None
         """With the filter: the unfiltered phase rate command of this control step [rad/s]."""
-        self.r = wp.full((worlds, LEG_COUNT), MU_MIN, dtype=float, device=device)
-        self.dr = wp.zeros((worlds, LEG_COUNT), dtype=float, device=device)
-        self.theta = wp.zeros((worlds, LEG_COUNT), dtype=float, device=device)
-        self.stride_direction = wp.zeros((worlds, LEG_COUNT), dtype=wp.vec2, device=device)
+        self.r = wp.full((worlds, legs), MU_MIN, dtype=float, device=device)
+        self.dr = wp.zeros((worlds, legs), dtype=float, device=device)
+        self.theta = wp.zeros((worlds, legs), dtype=float, device=device)
+        self.stride_direction = wp.zeros((worlds, legs), dtype=wp.vec2, device=device)
         """Each leg's stride direction (unit disk, base axes) with steering; unused without."""
-        self.foot_pos_h = wp.zeros((worlds, LEG_COUNT), dtype=wp.vec3, device=device)
+        self.foot_pos_h = wp.zeros((worlds, legs), dtype=wp.vec3, device=device)
         self.q_des = wp.zeros((worlds, joints), dtype=float, device=device)
         self.q_des_prev = wp.zeros((worlds, joints), dtype=float, device=device)
-        self.foot_pos_b = wp.zeros((worlds, LEG_COUNT), dtype=wp.vec3, device=device)
+        self.foot_pos_b = wp.zeros((worlds, legs), dtype=wp.vec3, device=device)
 
     def begin_control_step(self) -> None:
         """Map the raw actions (``self.action``) to oscillator commands, once per control step; with the filters,

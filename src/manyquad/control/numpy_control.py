@@ -1,5 +1,6 @@
-"""The CPG-RL control layer in numpy, for deployment: a line-by-line port of ``kernels/cpg.py``, ``pattern.py``
-and ``leg_kinematics.py`` (read their docstrings for the equations; each function here names its kernel).
+"""The CPG-RL control layer in numpy, for deployment and the robot checks: a line-by-line twin of the kernels
+``kernels/cpg.py``, ``pattern.py`` and ``leg_kinematics.py`` (read their docstrings for the equations; each function
+here names its kernel function).
 
 No warp, no torch: a robot's computer needs only numpy. Arrays hold one robot; the leading axis of a per-leg
 array is the leg (FL, FR, HL, HR). Every function computes in the dtype of its inputs: float32 reproduces the
@@ -8,51 +9,40 @@ Transcendental functions are evaluated in float64 and rounded to the input dtype
 kernels (which call the C library's float32 functions): numpy's own float32 ``exp``, ``sin``, ``acos``, ``atan2``
 differ by 1-3 ulp on 12-39 % of inputs; the float64 value rounded to float32 differs by 1 ulp on 0.1-12 %. (On
 CUDA, Warp's functions round differently again; the float32 match is tested on the CPU device.)
-The constants repeat the kernels' (numpy cannot import Warp modules); ``tests/evaluation`` checks that they agree.
+The constants are the kernels' own (``manyquad.control.constants``).
 """
 
 from __future__ import annotations
 
-import math
 from typing import Any, cast
 
 import numpy as np
 
-LEG_COUNT = 4
-"""Legs per robot, ordered FL, FR, HL, HR."""
-ACTION_DIM = 2 * LEG_COUNT
-"""Policy outputs: 4 amplitudes, then 4 frequencies."""
-STEERING_ACTION_DIM = 4 * LEG_COUNT
-"""Policy outputs with steering (``kernels.action_layout.STEERING_ACTION_LAYOUT``): the paper's 8, then each leg's
-stride direction, 4 x components, then 4 y components."""
-ACTION_REST = {
-    ACTION_DIM: np.full(ACTION_DIM, -1.0),
-    STEERING_ACTION_DIM: np.r_[np.full(ACTION_DIM, -1.0), np.zeros(8)],
-}
-"""The raw action at rest for each action size (the layouts' rest values: mu = MU_MIN, f = 0, stride direction 0)."""
-MU_MIN = 0.5
-"""Lower bound of the amplitude command mu [-] (``kernels.cpg.MU_MIN``)."""
-MU_MAX = 4.0
-"""Upper bound of the amplitude command mu [-] (``kernels.cpg.MU_MAX``)."""
-F_MIN_HZ = 0.0
-"""Lower bound of the frequency command [Hz] (``kernels.cpg.F_MIN_HZ``)."""
-F_MAX_HZ = 5.0
-"""Upper bound of the frequency command [Hz] (``kernels.cpg.F_MAX_HZ``)."""
-CONVERGENCE_A = 150.0
-"""Convergence factor a of the amplitude equation [1/s] (``kernels.cpg.CONVERGENCE_A``)."""
-TWO_PI = 6.283185307179586
-"""2 pi; in float32 it rounds to 6.2831855 like ``kernels.cpg.TWO_PI``."""
-PI = 3.141592653589793
-REACH_MARGIN = 1.0e-6
-"""[m], ``kernels.leg_kinematics.REACH_MARGIN``."""
-FOLD_MARGIN = 0.01
-"""Fraction of Lt + Lc, ``kernels.leg_kinematics.FOLD_MARGIN``."""
-LATERAL_MARGIN = 1.0e-6
-"""[m], ``kernels.leg_kinematics.LATERAL_MARGIN``."""
-TINY = 1.0e-12
-"""[m] or [m^2], ``kernels.leg_kinematics.TINY``."""
+from manyquad.control.constants import (  # noqa: F401 (the layer's constants, importable with its maths)
+    ACTION_DIM,
+    ACTION_REST,
+    CONVERGENCE_A,
+    F_MAX_HZ,
+    F_MIN_HZ,
+    FOLD_MARGIN,
+    GAIT_PHASE_OFFSETS,
+    LATERAL_MARGIN,
+    LEG_COUNT,
+    MU_MAX,
+    MU_MIN,
+    PI,
+    REACH_MARGIN,
+    STEERING_ACTION_DIM,
+    TINY,
+    TWO_PI,
+    gait_phase_offsets,
+    low_pass_gain,
+)
+
 X_OFFSET_SIGN = np.array([1.0, 1.0, -1.0, -1.0])
 """+x_off on the front legs, -x_off on the hind legs (``pattern.leg_x_offset_sign``)."""
+PAPER_STRIDE_DIRECTION = np.array([[1.0, 0.0]] * LEG_COUNT)
+"""Every leg's stride along +x: the paper's pattern formation (``pattern.foot_target_hip``)."""
 
 
 def _c(value: float, like: np.ndarray) -> np.floating:
@@ -105,15 +95,6 @@ def action_to_cpg_command(
     return mu, _c(TWO_PI, action) * f_hz
 
 
-def low_pass_gain(dt: float, tau: float) -> float:
-    """``1 - exp(-dt / tau)`` in float64, 1 for ``tau = 0`` (``cpg.low_pass_gain``): the gain per step ``dt`` [s] of
-    the frequency filter with time constant ``tau`` [s]. ``math.expm1``, as the kernel module's: numpy's differs from
-    it in the last bit for some ``dt / tau``."""
-    if not (np.isfinite(tau) and tau >= 0.0) or not dt > 0.0:
-        raise ValueError(f"low_pass_gain: needs dt > 0 and a finite tau >= 0, got dt={dt}, tau={tau}")
-    return 1.0 if tau == 0.0 else -math.expm1(-dt / float(tau))
-
-
 def first_order_low_pass(x: np.ndarray, u: np.ndarray, gain: float) -> np.ndarray:
     """One step of ``tau x' = u - x`` with ``u`` held: ``x + gain (u - x)`` (``cpg.low_pass_command``)."""
     return x + _c(gain, x) * (u - x)
@@ -140,24 +121,6 @@ def oscillator_step(
     e = (e0 + c * t) * decay
     de = (dr - k * c * t) * decay
     return mu + e, de, wrap_two_pi(theta + omega * t)
-
-
-GAIT_PHASE_OFFSETS: dict[str, tuple[float, float, float, float]] = {
-    "trot": (0.0, 0.5, 0.5, 0.0),
-    "pace": (0.0, 0.5, 0.0, 0.5),
-    "bound": (0.0, 0.0, 0.5, 0.5),
-    "pronk": (0.0, 0.0, 0.0, 0.0),
-    "walk": (0.0, 0.5, 0.75, 0.25),
-}
-"""Each gait's phase of the legs FL, FR, HL, HR [cycles] (only differences matter): the target of the optional
-phase coupling (``CpgConfig.phase_coupling``). ``walk`` is the lateral-sequence walk FL, HR, FR, HL."""
-
-
-def gait_phase_offsets(gait: str) -> np.ndarray:
-    """The legs' phases of ``gait`` (a key of :data:`GAIT_PHASE_OFFSETS`) [rad], (4,) float64."""
-    if gait not in GAIT_PHASE_OFFSETS:
-        raise ValueError(f"unknown gait {gait!r} (known: {', '.join(GAIT_PHASE_OFFSETS)})")
-    return TWO_PI * np.asarray(GAIT_PHASE_OFFSETS[gait], dtype=np.float64)
 
 
 def phase_coupling_rate(theta: np.ndarray, gait_offsets: np.ndarray, weight: float) -> np.ndarray:
@@ -192,6 +155,11 @@ def coupled_oscillator_step(
 # Pattern formation (kernels/pattern.py)
 
 
+def stride_fraction(r: np.ndarray) -> np.ndarray:
+    """``s = clip((r - MU_MIN) / (MU_MAX - MU_MIN), 0, 1)`` [-] (``pattern.stride_fraction``)."""
+    return np.clip((r - _c(MU_MIN, r)) / (_c(MU_MAX, r) - _c(MU_MIN, r)), _c(0.0, r), _c(1.0, r))
+
+
 def foot_target_hip(
     r: np.ndarray,
     theta: np.ndarray,
@@ -201,13 +169,22 @@ def foot_target_hip(
     penetration: float,
     x_offset: float,
     y_lateral: np.ndarray,
+    direction: np.ndarray | None = None,
+    lift: np.ndarray | None = None,
 ) -> np.ndarray:
-    """Foot targets (4, 3) [m] in each leg's HFE frame (``pattern.foot_target``); lengths in [m]."""
-    s = np.clip((r - _c(MU_MIN, r)) / (_c(MU_MAX, r) - _c(MU_MIN, r)), _c(0.0, r), _c(1.0, r))
-    x = X_OFFSET_SIGN.astype(r.dtype) * _c(x_offset, r) - _c(step_length, r) * s * _cos(theta)
+    """Foot targets (4, 3) [m] in each leg's HFE frame, lengths in [m] (``pattern.foot_target_hip_steered``, the one
+    formula): ``(x_off_signed - L_step s u_x cos(theta), y_lateral - L_step s u_y cos(theta), z)`` with each leg's
+    stride along ``direction`` (4, 2) (None: every stride along +x, the paper's pattern), and z the paper's with its
+    lift and depth times ``lift`` (4,) [-] (:func:`swing_lift`; None: 1)."""
+    u = PAPER_STRIDE_DIRECTION.astype(r.dtype) if direction is None else np.asarray(direction, dtype=r.dtype)
+    stride = _c(step_length, r) * stride_fraction(r) * _cos(theta)
+    x = X_OFFSET_SIGN.astype(r.dtype) * _c(x_offset, r) - stride * u[:, 0]
+    y = np.asarray(y_lateral, dtype=r.dtype) - stride * u[:, 1]
     sin_theta = _sin(theta)
-    z = np.where(sin_theta > 0.0, -_c(h, r) + _c(clearance, r) * sin_theta, -_c(h, r) + _c(penetration, r) * sin_theta)
-    return np.stack([x, np.asarray(y_lateral, dtype=r.dtype), z], axis=-1)
+    factor = np.ones_like(r) if lift is None else np.asarray(lift, dtype=r.dtype)
+    lifted, depth = _c(clearance, r) * factor, _c(penetration, r) * factor
+    z = np.where(sin_theta > 0.0, -_c(h, r) + lifted * sin_theta, -_c(h, r) + depth * sin_theta)
+    return np.stack([x, y, z], axis=-1)
 
 
 def stride_direction(action: np.ndarray) -> np.ndarray:
@@ -227,32 +204,6 @@ def swing_lift(omega: np.ndarray, full_rate: float) -> np.ndarray:
     if full_rate <= 0.0:
         return np.ones_like(omega)
     return np.clip(omega / _c(full_rate, omega), _c(0.0, omega), _c(1.0, omega))
-
-
-def foot_target_hip_steered(
-    r: np.ndarray,
-    theta: np.ndarray,
-    h: float,
-    step_length: float,
-    clearance: float,
-    penetration: float,
-    x_offset: float,
-    y_lateral: np.ndarray,
-    direction: np.ndarray,
-    lift: np.ndarray | None = None,
-) -> np.ndarray:
-    """Foot targets (4, 3) [m] with each leg's stride along ``direction`` (4, 2) (``pattern.foot_target_steered``):
-    ``(x_off_signed - L_step s u_x cos(theta), y_lateral - L_step s u_y cos(theta), z)``, z as the paper's with its
-    lift and depth times ``lift`` (4,) [-] (:func:`swing_lift`; None: 1)."""
-    s = np.clip((r - _c(MU_MIN, r)) / (_c(MU_MAX, r) - _c(MU_MIN, r)), _c(0.0, r), _c(1.0, r))
-    stride = _c(step_length, r) * s * _cos(theta)
-    x = X_OFFSET_SIGN.astype(r.dtype) * _c(x_offset, r) - stride * direction[:, 0]
-    y = np.asarray(y_lateral, dtype=r.dtype) - stride * direction[:, 1]
-    sin_theta = _sin(theta)
-    factor = np.ones_like(r) if lift is None else np.asarray(lift, dtype=r.dtype)
-    lifted, depth = _c(clearance, r) * factor, _c(penetration, r) * factor
-    z = np.where(sin_theta > 0.0, -_c(h, r) + lifted * sin_theta, -_c(h, r) + depth * sin_theta)
-    return np.stack([x, y, z], axis=-1)
 
 
 # ----------------------------------------------------------------------------------------------

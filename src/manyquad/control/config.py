@@ -1,6 +1,6 @@
-"""How the policy's CPG commands reach the oscillators beyond the paper's mapping (issues 12, 14 and 15): low-pass
-filters, a frequency floor and a phase coupling towards a gait. No physics imports: the env config, the numpy
-deployment controller and the ONNX export all read it.
+"""How the policy's CPG commands reach the oscillators beyond the paper's mapping: low-pass filters, a frequency
+floor, a phase coupling towards a gait and a swing lift that follows the frequency (none of them in the paper; all
+off by default). No physics imports: the env config, the numpy deployment controller and the ONNX export all read it.
 """
 
 from __future__ import annotations
@@ -10,7 +10,7 @@ from collections.abc import Mapping
 from dataclasses import dataclass, fields
 from typing import Any
 
-from manyquad.evaluation.numpy_control import F_MAX_HZ, F_MIN_HZ, GAIT_PHASE_OFFSETS
+from manyquad.control.constants import F_MAX_HZ, F_MIN_HZ, GAIT_PHASE_OFFSETS
 
 METADATA_PREFIX = "manyquad.cpg."
 """ONNX metadata keys under which ``manyquad export`` records the fields that differ from the paper's CPG
@@ -60,11 +60,12 @@ class CpgConfig:
     ``coupling_gait``: ``theta_i' = omega_i + w sum_{j != i} sin(theta_j - theta_i - (psi_j - psi_i))``
     (``kernels/cpg.py``, ``coupled_oscillator_step``); a small phase error decays at rate ``4 w``. 0: off, the
     paper's uncoupled oscillators ("we do not consider explicit phase coupling"). Without it the policy can bring
-    legs into step only by stopping some and running others (the bang-bang frequencies of issue 14), and LittleDog
-    tips over while its random initial phases are still far from the trot (docs/results.md, ``paper_heading``)."""
+    legs into step only by stopping some and running others (the bang-bang frequencies of the first trained
+    policies), and LittleDog tips over while its random initial phases are still far from the trot
+    (docs/results.md, ``paper_heading``)."""
 
     coupling_gait: str = "trot"
-    """The gait ``phase_coupling`` pulls towards: a key of ``numpy_control.GAIT_PHASE_OFFSETS`` (trot, pace, bound,
+    """The gait ``phase_coupling`` pulls towards: a key of ``control.constants.GAIT_PHASE_OFFSETS`` (trot, pace, bound,
     pronk, walk). Read only where ``phase_coupling`` > 0."""
 
     def __post_init__(self):
