@@ -10,7 +10,7 @@ import torch
 
 from manyquad.control import numpy_control as nc
 from manyquad.envs import CpgConfig, EnvConfig, ManyQuadrupedEnv
-from manyquad.training.config import ConfigError, config_from_dict
+from manyquad.policy.config import ConfigError, config_from_dict
 
 ROBOTS = {"a1": 2, "dog1": 1}
 """Both topology groups (12 and 16 joints)."""

@@ -9,7 +9,7 @@ import pytest
 import torch
 
 from manyquad.envs import CommandConfig, CpgConfig, EnvConfig, ManyQuadrupedEnv, ResetConfig
-from manyquad.training.config import ConfigError, config_from_dict
+from manyquad.policy.config import ConfigError, config_from_dict
 
 ROBOTS = {"a1": 2, "dog1": 1}
 """Both topology groups (12 and 16 joints)."""

@@ -9,7 +9,7 @@ import pytest
 import torch
 
 from manyquad.envs import CpgConfig, EnvConfig, ManyQuadrupedEnv
-from manyquad.training.config import ConfigError, config_from_dict
+from manyquad.policy.config import ConfigError, config_from_dict
 
 F_MAX_HZ = 5.0
 

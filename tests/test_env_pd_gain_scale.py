@@ -11,9 +11,9 @@ import torch
 
 from manyquad.envs import EnvConfig, ManyQuadrupedEnv
 from manyquad.evaluation.open_loop import _grid_actions
+from manyquad.policy.config import load_config, resolve_config_path
 from manyquad.robots.usd_reader import read_robot_params, robot_usd_path
 from manyquad.sim.groups import load_assets, scale_pd_gains
-from manyquad.training.config import load_config, resolve_config_path
 
 
 def test_scaling_multiplies_kp_and_keeps_the_damping_ratio():

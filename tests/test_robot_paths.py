@@ -74,7 +74,7 @@ def test_a_config_can_name_robots_from_its_robot_folders(tmp_path):
 
 
 def test_robot_folders_in_a_training_config(tmp_path):
-    from manyquad.training.config import config_from_dict
+    from manyquad.policy.config import config_from_dict
 
     folder = tmp_path / "robots"
     folder.mkdir()

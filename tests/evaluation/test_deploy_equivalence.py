@@ -25,8 +25,8 @@ from evaluation_helpers import linear_policy
 
 from manyquad.control import numpy_control as nc
 from manyquad.envs import CpgConfig
-from manyquad.evaluation.deploy import DeploymentController, SensorReadings
 from manyquad.evaluation.policy_env import make_policy_env, run_policy
+from manyquad.policy.deploy import DeploymentController, SensorReadings
 
 ROBOTS = ("a1", "anymal_c", "dog1")
 SECONDS = 1.0

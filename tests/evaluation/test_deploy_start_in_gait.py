@@ -12,13 +12,13 @@ from evaluation_helpers import linear_policy
 
 from manyquad.control.numpy_control import gait_phase_offsets
 from manyquad.envs import CpgConfig
-from manyquad.evaluation.deploy import (
+from manyquad.policy.deploy import (
     START_IN_GAIT_METADATA,
     DeploymentController,
     start_in_gait_from_metadata,
     start_in_gait_metadata,
 )
-from manyquad.evaluation.export import export_onnx
+from manyquad.policy.export import export_onnx
 from manyquad.robots.usd_reader import load_robot_usd, robot_usd_path
 
 GAIT_POLICY = Path(__file__).resolve().parents[2] / "policies" / "smooth_coupled_spread_ceiling_gait_h100.pt"

@@ -8,7 +8,7 @@ import pytest
 import torch
 from tensordict import TensorDict
 
-from manyquad.evaluation.export import load_actor
+from manyquad.policy.export import load_actor
 
 ATOL, RTOL = 1e-5, 1e-6
 """float32 on both sides: outputs reach |50| on these inputs, where onnxruntime's and torch's summation orders
@@ -56,13 +56,13 @@ def test_the_cpg_filters_travel_with_the_onnx_policy(checkpoint, onnx_policy, tm
     ``phase_coupling`` / ``coupling_gait`` records them in the ONNX metadata, and the deployment controller filters,
     maps and couples with them; a file without them (the paper CPG's) means none; a config overrides."""
     from manyquad.envs import CpgConfig
-    from manyquad.evaluation.deploy import (
+    from manyquad.policy.deploy import (
         AMPLITUDE_TAU_METADATA,
         FREQUENCY_MIN_METADATA,
         FREQUENCY_TAU_METADATA,
         DeploymentController,
     )
-    from manyquad.evaluation.export import export_onnx
+    from manyquad.policy.export import export_onnx
     from manyquad.robots.usd_reader import load_robot_usd, robot_usd_path
 
     state = torch.load(checkpoint, map_location="cpu", weights_only=False)

@@ -5,7 +5,7 @@ import json
 import torch
 from evaluation_helpers import run_cli
 
-from manyquad.evaluation.export import POLICY_KEYS
+from manyquad.policy.export import POLICY_KEYS
 
 
 def test_policy_file_is_small_and_plays(checkpoint, tmp_path):

@@ -11,7 +11,7 @@ from evaluation_helpers import linear_policy
 
 from manyquad.control import numpy_control as nc
 from manyquad.envs import CpgConfig
-from manyquad.evaluation.deploy import (
+from manyquad.policy.deploy import (
     FREQUENCY_MAX_METADATA,
     DeploymentController,
     SensorReadings,

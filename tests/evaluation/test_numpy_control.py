@@ -18,8 +18,8 @@ from manyquad.control import controller
 from manyquad.control import numpy_control as nc
 from manyquad.control.config import CpgConfig
 from manyquad.control.controller import CpgController
-from manyquad.evaluation import deploy
 from manyquad.kernels import action_layout, constants, cpg, env_step, leg_kinematics, observation
+from manyquad.policy import deploy
 
 TOL = 2e-6
 """float32 numpy vs float32 Warp: the same operations; transcendental functions round differently in rare cases."""
@@ -76,12 +76,12 @@ def test_the_frequency_filter_matches_the_kernel():
 
 def test_deployment_imports_neither_warp_nor_torch_nor_newton():
     code = (
-        "import sys\nimport manyquad.evaluation.deploy\n"
+        "import sys\nimport manyquad.policy.deploy\n"
         "bad = sorted(m for m in sys.modules if m.split('.')[0] in ('warp', 'torch', 'newton', 'mujoco_warp'))\n"
         "print(','.join(bad))\n"
     )
     out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True)
-    assert out.stdout.strip() == "", f"manyquad.evaluation.deploy imported: {out.stdout.strip()}"
+    assert out.stdout.strip() == "", f"manyquad.policy.deploy imported: {out.stdout.strip()}"
 
 
 @pytest.fixture(scope="module")

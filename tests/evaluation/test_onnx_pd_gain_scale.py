@@ -19,13 +19,13 @@ import pytest
 from evaluation_helpers import run_cli
 
 from manyquad.errors import ManyquadError
-from manyquad.evaluation.deploy import (
+from manyquad.evaluation.sim2sim import onnx_pd_gain_scale, sim2sim
+from manyquad.policy.deploy import (
     PD_GAIN_SCALE_METADATA,
     DeploymentController,
     pd_gain_scale_from_metadata,
     pd_gain_scale_metadata,
 )
-from manyquad.evaluation.sim2sim import onnx_pd_gain_scale, sim2sim
 from manyquad.robots.usd_reader import load_robot_usd, robot_usd_path
 
 ROOT = Path(__file__).resolve().parents[2]

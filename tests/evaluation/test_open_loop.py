@@ -20,7 +20,7 @@ from manyquad.evaluation.open_loop import (
     open_loop_grid,
     summary_rows,
 )
-from manyquad.training.config import load_config, resolve_config_path
+from manyquad.policy.config import load_config, resolve_config_path
 
 
 def _env_config(name: str = "cpu"):

@@ -366,7 +366,7 @@ def test_fall_events_say_how_long_the_command_was_held_and_how_the_base_moved_be
 
 def _phases_at_construction(started: list[np.ndarray]):
     """The project's env factory, recording each built env's oscillator phases right after its first reset."""
-    from manyquad.training.env_factory import resolve_env_factory
+    from manyquad.policy.env_factory import resolve_env_factory
 
     build = resolve_env_factory(None)
 

@@ -21,9 +21,9 @@ from evaluation_helpers import linear_policy, run_cli
 
 from manyquad.cli import main
 from manyquad.errors import ManyquadError
-from manyquad.evaluation.deploy import OBS_DIM, OPTIONAL_BLOCKS
 from manyquad.evaluation.native_mujoco import LoopSettings, NativeLoop, load_mjcf_robot
 from manyquad.evaluation.sim2sim import TRACKING_KEYS, check_onnx_policy, env_summaries, native_series, native_summary
+from manyquad.policy.deploy import OBS_DIM, OPTIONAL_BLOCKS
 
 COMMAND = (0.4, -0.1, 0.3)
 """v_x [m/s], v_y [m/s], yaw rate [rad/s]."""
@@ -45,9 +45,9 @@ def test_check_onnx_policy_takes_every_observation_the_controller_assembles(tmp_
 
 
 def test_the_native_loop_holds_the_command_and_measures_its_tracking(omni_checkpoint, omni_onnx_policy, tmp_path):
+    from manyquad.policy.policy_file import load_policy_checkpoint
     from manyquad.robots.usd_reader import load_robot_usd, robot_usd_path
     from manyquad.sim.mjcf_export import export_mjcf
-    from manyquad.training.policy_file import load_policy_checkpoint
 
     settings = LoopSettings.from_env_config(load_policy_checkpoint(omni_checkpoint, "cpu")[1].env)
     asset = load_robot_usd(robot_usd_path("a1"))
@@ -80,7 +80,7 @@ def test_the_native_loop_holds_the_command_and_measures_its_tracking(omni_checkp
 def test_our_env_side_runs_full_length_episodes(omni_checkpoint, monkeypatch):
     """The native loop never times out early; nor may our env (the omni config spreads its time-outs)."""
     from manyquad.evaluation import evaluate
-    from manyquad.training.policy_file import load_policy_checkpoint
+    from manyquad.policy.policy_file import load_policy_checkpoint
 
     class Built(Exception):
         pass
@@ -117,7 +117,7 @@ def test_without_a_checkpoint_the_native_loop_takes_the_cpg_the_onnx_file_record
     omni_checkpoint, omni_onnx_policy, monkeypatch
 ):
     from manyquad.evaluation import sim2sim as module
-    from manyquad.training.policy_file import load_policy_checkpoint
+    from manyquad.policy.policy_file import load_policy_checkpoint
 
     trained = load_policy_checkpoint(omni_checkpoint, "cpu")[1].env.cpg
     assert trained.frequency_min_hz > 0.0  # not the paper's CPG (EnvConfig's default): not vacuous

@@ -13,7 +13,7 @@ from rsl_rl.modules.distribution import GaussianDistribution
 from tensordict import TensorDict
 from training_helpers import CONFIG_DIR
 
-from manyquad.training.config import ConfigError, config_from_dict, load_config
+from manyquad.policy.config import ConfigError, config_from_dict, load_config
 from manyquad.training.rsl_rl_cfg import rsl_rl_train_cfg
 
 ALL_ROBOTS = {

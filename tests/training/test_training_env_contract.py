@@ -3,7 +3,7 @@
 import torch
 
 from manyquad.envs.config import EnvConfig
-from manyquad.training.env_factory import resolve_env_factory
+from manyquad.policy.env_factory import resolve_env_factory
 
 
 def test_observations_are_not_overwritten_by_the_next_step(env_factory):

@@ -9,9 +9,9 @@ import torch
 from training_helpers import CONFIG_DIR, run_cli
 
 from manyquad.envs import ManyQuadrupedEnv
+from manyquad.policy.policy_file import build_actor, evaluation_env_config, load_policy_checkpoint
 from manyquad.training.checkpoint import list_checkpoints
 from manyquad.training.curves import plotted_statistics, read_curves, robot_spread
-from manyquad.training.policy_file import build_actor, evaluation_env_config, load_policy_checkpoint
 
 
 def _tiny_omni(folder) -> str:
@@ -64,7 +64,7 @@ def test_omni_trains_three_iterations_and_its_checkpoint_plays(tmp_path):
 
 
 def test_omni_configs_are_the_issue_s_task_in_fast_s_layout():
-    from manyquad.training.config import load_config
+    from manyquad.policy.config import load_config
 
     gpu, cpu = load_config(CONFIG_DIR / "omni.toml"), load_config(CONFIG_DIR / "omni_cpu.toml")
     assert gpu.env.num_envs == 16 * 1024 and gpu.runner.num_steps_per_env == 12 and gpu.max_iterations == 3052

@@ -10,8 +10,8 @@ from training_helpers import CONFIG_DIR, run_cli
 
 from manyquad.envs import ManyQuadrupedEnv
 from manyquad.envs.config import EnvConfig, RewardConfig
-from manyquad.training.config import ConfigError, load_config
-from manyquad.training.phases import PhaseSection, phase_at, phase_start_iterations, phase_values
+from manyquad.policy.config import ConfigError, load_config
+from manyquad.policy.phases import PhaseSection, phase_at, phase_start_iterations, phase_values
 
 
 def _tiny_velocity(folder, extra: str = "") -> str:

@@ -9,7 +9,7 @@ import torch
 from tensordict import TensorDict
 from training_helpers import factory_args, run_cli
 
-from manyquad.training.policy_file import build_actor, load_policy_checkpoint
+from manyquad.policy.policy_file import build_actor, load_policy_checkpoint
 
 COLUMNS = ["robot", "v_x[m/s]", "tilt[deg]", "turned[deg]", "falls", "f[Hz]", "r", "sd(v_x)"]
 
@@ -73,7 +73,7 @@ def test_play_policy_is_the_deterministic_actor_with_its_normalizer(quick_run):
 
 def test_evaluation_runs_full_episodes_whatever_training_spread():
     from manyquad.envs import EnvConfig, ResetConfig
-    from manyquad.training.policy_file import evaluation_env_config
+    from manyquad.policy.policy_file import evaluation_env_config
 
     trained = EnvConfig(robots={"a1": 64}, reset=ResetConfig(spread_time_outs=True, yaw_range=0.2))
     cfg = evaluation_env_config(trained, ["a1", "go1"], 3, "cpu", seed=4)

@@ -311,7 +311,7 @@ def _open_loop(args: argparse.Namespace) -> int:
 
     from manyquad.evaluation.open_loop import open_loop_grid, summary_rows
     from manyquad.evaluation.report import text_table
-    from manyquad.training.config import load_config, resolve_config_path
+    from manyquad.policy.config import load_config, resolve_config_path
 
     for out, what in ((args.json, "--json"), (args.figure, "--figure")):
         if out is not None:
@@ -443,7 +443,7 @@ def _export(args: argparse.Namespace) -> int:
 
 
 def _export_policy(checkpoint: Path, out: Path) -> None:
-    from manyquad.evaluation.export import export_onnx, export_policy
+    from manyquad.policy.export import export_onnx, export_policy
 
     if out.suffix == ".pt":
         path = export_policy(checkpoint, out)

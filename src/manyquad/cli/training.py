@@ -9,7 +9,7 @@ import sys
 from pathlib import Path
 
 from manyquad.cli.args import check_writable_file, device, play_command, positive_float, positive_int
-from manyquad.training.config import config_names, resolve_config_path
+from manyquad.policy.config import config_names, resolve_config_path
 
 NO_CUDA_MESSAGE = "no CUDA device: running the CPU smoke config `quick` (not a real training run)"
 
@@ -118,7 +118,7 @@ def add_parser(subparsers: argparse._SubParsersAction) -> None:
 
 
 def _train(args: argparse.Namespace) -> int:
-    from manyquad.training.config import ConfigError, load_config
+    from manyquad.policy.config import ConfigError, load_config
     from manyquad.training.train import default_run_dir, load_run_config, train
 
     if args.resume and args.seed is not None:

@@ -17,7 +17,7 @@ from manyquad.evaluation.commands import CommandSegment, command_per_step
 from manyquad.evaluation.policy_env import make_policy_env
 from manyquad.evaluation.progress import Progress
 from manyquad.evaluation.tracking import GOAL, CommandRun, goal_env_overrides, goal_rows, run_commands, tracking_rows
-from manyquad.training.policy_file import load_policy_checkpoint
+from manyquad.policy.policy_file import load_policy_checkpoint
 
 ZERO = (0.0, 0.0, 0.0)
 

@@ -13,7 +13,7 @@ from typing import Any
 from manyquad.evaluation.evaluate import record_rollout
 from manyquad.evaluation.metrics import robot_masses, robot_summary
 from manyquad.evaluation.policy_env import make_policy_env
-from manyquad.training.policy_file import load_policy_checkpoint
+from manyquad.policy.policy_file import load_policy_checkpoint
 
 HELD_OUT = ("hyq", "dog3", "b1")
 """The robots the paper holds out of training (the ``heldout`` config)."""

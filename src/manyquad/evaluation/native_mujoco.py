@@ -3,7 +3,7 @@
 
 The robot is the MJCF file of :mod:`manyquad.sim.mjcf_export` (the env's Newton model written by MuJoCo; no
 actuators), stepped by ``mujoco.mj_step1``/``mj_step2`` at the physics rate; the
-:class:`~manyquad.evaluation.deploy.DeploymentController` with onnxruntime runs the policy at the control rate and
+:class:`~manyquad.policy.deploy.DeploymentController` with onnxruntime runs the policy at the control rate and
 CPG, pattern formation and IK at every physics step. Nothing from Warp or Newton runs in the loop.
 
 The loop reproduces the env's (``envs/env.py``, ``kernels/env_step.py``, ``kernels/joint_pd.py``):
@@ -42,7 +42,7 @@ import numpy as np
 from manyquad.control.config import CpgConfig
 from manyquad.control.numpy_control import F_MAX_HZ
 from manyquad.errors import ManyquadError
-from manyquad.evaluation.deploy import DeploymentController, SensorReadings
+from manyquad.policy.deploy import DeploymentController, SensorReadings
 
 if TYPE_CHECKING:
     import mujoco

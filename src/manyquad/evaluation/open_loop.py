@@ -23,8 +23,8 @@ from manyquad.control.numpy_control import map_unit_interval
 from manyquad.envs.config import EnvConfig
 from manyquad.evaluation.progress import RolloutProgress
 from manyquad.kernels.action_layout import action_layout, block_offset
-from manyquad.training.env_factory import resolve_env_factory
-from manyquad.training.policy_file import evaluation_env_config
+from manyquad.policy.env_factory import resolve_env_factory
+from manyquad.policy.policy_file import evaluation_env_config
 
 
 def command_levels(count: int) -> np.ndarray:

@@ -1,7 +1,7 @@
 """A checkpoint's policy and an env of chosen robots, built the way ``manyquad play`` builds them.
 
-The checkpoint reading, the actor and the env factory are :mod:`manyquad.training.play`'s and
-:mod:`manyquad.training.env_factory`'s; this module only picks the robots (one env each) and any
+The checkpoint reading and the actor are :mod:`manyquad.policy.policy_file`'s, the env factory
+:mod:`manyquad.policy.env_factory`'s; this module only picks the robots (one env each) and any
 override of the env config, and runs the deterministic loop.
 """
 
@@ -15,9 +15,9 @@ from typing import Any
 import torch
 
 from manyquad.envs.config import EnvConfig
-from manyquad.training.config import TrainConfig
-from manyquad.training.env_factory import resolve_env_factory
-from manyquad.training.policy_file import build_actor, evaluation_env_config, load_policy_checkpoint
+from manyquad.policy.config import TrainConfig
+from manyquad.policy.env_factory import resolve_env_factory
+from manyquad.policy.policy_file import build_actor, evaluation_env_config, load_policy_checkpoint
 
 
 @dataclass

@@ -40,7 +40,6 @@ from typing import TYPE_CHECKING, Any
 import numpy as np
 
 from manyquad.errors import ManyquadError
-from manyquad.evaluation.deploy import PolicyLayout, pd_gain_scale_from_metadata, policy_layout
 from manyquad.evaluation.native_mujoco import (
     Command,
     LoopSettings,
@@ -48,6 +47,7 @@ from manyquad.evaluation.native_mujoco import (
     NativeLoop,
     load_mjcf_robot,
 )
+from manyquad.policy.deploy import PolicyLayout, pd_gain_scale_from_metadata, policy_layout
 
 if TYPE_CHECKING:
     from manyquad.robots.usd_reader import RobotAsset
@@ -166,8 +166,8 @@ def env_summaries(
 
     from manyquad.evaluation.evaluate import evaluate
     from manyquad.evaluation.policy_env import make_policy_env
+    from manyquad.policy.policy_file import load_policy_checkpoint
     from manyquad.sim.terrain_config import TerrainConfig
-    from manyquad.training.policy_file import load_policy_checkpoint
 
     _, cfg = load_policy_checkpoint(checkpoint, device)
     reset = dataclasses.replace(
@@ -269,13 +269,13 @@ def sim2sim(
         raise ManyquadError("sim2sim needs --onnx or --checkpoint")
     say = progress or (lambda _: None)
     if checkpoint is not None:
-        from manyquad.training.policy_file import load_policy_checkpoint
+        from manyquad.policy.policy_file import load_policy_checkpoint
 
         settings = LoopSettings.from_env_config(load_policy_checkpoint(checkpoint, "cpu")[1].env)
     policy_name = onnx if onnx is not None else checkpoint
     with tempfile.TemporaryDirectory(prefix="manyquad_sim2sim_") as tmp:
         if onnx is None:
-            from manyquad.evaluation.export import export_onnx
+            from manyquad.policy.export import export_onnx
 
             assert checkpoint is not None
             onnx = export_onnx(checkpoint, Path(tmp) / "policy.onnx")[0]

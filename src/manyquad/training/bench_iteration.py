@@ -19,7 +19,7 @@ import warp as wp
 from rsl_rl.runners import OnPolicyRunner
 
 from manyquad.envs.env import ManyQuadrupedEnv
-from manyquad.training.config import RunnerSection, TrainConfig, load_config, resolve_config_path
+from manyquad.policy.config import RunnerSection, TrainConfig, load_config, resolve_config_path
 from manyquad.training.rsl_rl_cfg import rsl_rl_train_cfg
 
 

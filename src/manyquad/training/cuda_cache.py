@@ -36,8 +36,8 @@ DEFAULT_ARCH = 90
 
 def load_modules_of(config_names: Iterable[str], steps: int = 3, device: str = "cpu", envs_per_robot: int = 1) -> None:
     """Build each config's env on ``device`` (``envs_per_robot`` each) and step it, so that Warp loads its modules."""
-    from manyquad.training.config import load_config, resolve_config_path
-    from manyquad.training.env_factory import resolve_env_factory
+    from manyquad.policy.config import load_config, resolve_config_path
+    from manyquad.policy.env_factory import resolve_env_factory
 
     for name in config_names:
         cfg = load_config(resolve_config_path(name))

@@ -8,8 +8,8 @@ from typing import Any
 
 import torch
 
-from manyquad.training.env_factory import resolve_env_factory
-from manyquad.training.policy_file import build_actor, evaluation_env_config, load_policy_checkpoint
+from manyquad.policy.env_factory import resolve_env_factory
+from manyquad.policy.policy_file import build_actor, evaluation_env_config, load_policy_checkpoint
 
 COLUMNS = (
     ("forward_velocity", "v_x[m/s]", "{:9.3f}"),

@@ -5,7 +5,7 @@ from __future__ import annotations
 import dataclasses
 from typing import Any
 
-from manyquad.training.config import TrainConfig
+from manyquad.policy.config import TrainConfig
 
 OBS_GROUPS = {"actor": ["policy"], "critic": ["critic"]}
 """The env's observation groups (``get_observations()`` keys) that feed rsl-rl's actor and critic."""

@@ -27,9 +27,9 @@ from rsl_rl.env import VecEnv
 from rsl_rl.runners import OnPolicyRunner
 
 import manyquad
+from manyquad.policy.phases import PhaseValues, phase_at
 from manyquad.training import distributed
 from manyquad.training.checkpoint import save_checkpoint
-from manyquad.training.phases import PhaseValues, phase_at
 from manyquad.training.progress import ProgressLogger
 
 

@@ -13,6 +13,10 @@ import torch
 
 from manyquad.errors import CheckpointError
 from manyquad.kernels.env_step import OBS_VERSION
+from manyquad.policy.config import TrainConfig, config_from_dict
+from manyquad.policy.env_factory import resolve_env_factory
+from manyquad.policy.phases import phase_start_iterations, phase_values
+from manyquad.policy.policy_file import check_policy_fits, load_policy_checkpoint, read_checkpoint
 from manyquad.training import distributed
 from manyquad.training.checkpoint import (
     atomic_write,
@@ -20,11 +24,7 @@ from manyquad.training.checkpoint import (
     list_checkpoints,
     remove_partial_files,
 )
-from manyquad.training.config import TrainConfig, config_from_dict
 from manyquad.training.critic_warmup import warm_up_critic_first
-from manyquad.training.env_factory import resolve_env_factory
-from manyquad.training.phases import phase_start_iterations, phase_values
-from manyquad.training.policy_file import check_policy_fits, load_policy_checkpoint, read_checkpoint
 from manyquad.training.rsl_rl_cfg import rsl_rl_train_cfg
 from manyquad.training.runner import ManyQuadRunner
 

@@ -1,6 +1,6 @@
 """Policy files: read a checkpoint (or an exported policy) with a clear error, rebuild its actor and its env config.
 
-Used by ``play`` and ``train --resume`` (training) and by evaluation, export and deployment alike.
+Used by ``train --resume`` and ``--init-from`` (training), by ``play`` and the other evaluations, and by the export.
 """
 
 from __future__ import annotations
@@ -17,7 +17,7 @@ from rsl_rl.utils import resolve_class
 from manyquad.envs.config import EnvConfig
 from manyquad.errors import CheckpointError
 from manyquad.kernels.env_step import OBS_VERSION
-from manyquad.training.config import TrainConfig, config_from_dict
+from manyquad.policy.config import TrainConfig, config_from_dict
 
 
 def read_checkpoint(path: str | Path, device: str = "cpu") -> dict[str, Any]:

@@ -10,7 +10,7 @@ A config file has four sections (``train/configs/*.toml``):
 - ``[policy]``: the actor and critic MLPs and the action noise (:class:`PolicySection`);
 - ``[runner]``: rollout length, length of the run, checkpoints (:class:`RunnerSection`);
 - ``[[phases]]`` (optional): from a fraction of the run on, another entropy coefficient and other reward weights
-  (:class:`manyquad.training.phases.PhaseSection`).
+  (:class:`manyquad.policy.phases.PhaseSection`).
 
 A file may start from another (``extends = "cpu_heading"``, :func:`load_config`) and give only what it changes.
 The same loader reads the resolved config that a run writes as JSON (``config_from_dict``), so a resumed run is
@@ -31,7 +31,7 @@ from typing import Any
 
 from manyquad.envs.config import EnvConfig, RewardConfig
 from manyquad.errors import ManyquadError
-from manyquad.training.phases import PhaseSection, phase_values
+from manyquad.policy.phases import PhaseSection, phase_values
 
 DEVICE_PATTERN = re.compile(r"cpu|cuda(:\d+)?")
 """Devices a config may name (Warp and torch both accept these spellings)."""

@@ -7,7 +7,7 @@ env clips to [-1, 1] (``kernels/cpg.py``). N and A follow the policy's layouts (
 ``kernels/action_layout.py``): the paper's N = 53, A = 8; ``observe_heading`` adds 2 observations; a commanded policy
 (``[env.commands]``) takes the velocity command (v_x [m/s], v_y [m/s], yaw rate [rad/s], heading frame) as its last 3
 observations; steering gives A = 16 (the stride directions after the paper's 8) and previous_action 16 entries
-(the omni policy: N = 64, A = 16). ``manyquad.evaluation.deploy`` assembles any of these. A policy trained with the
+(the omni policy: N = 64, A = 16). ``manyquad.policy.deploy`` assembles any of these. A policy trained with the
 CPG filters, a frequency floor or the phase coupling (``[env.cpg] frequency_tau_s``, ``amplitude_tau_s``,
 ``frequency_min_hz`` > 0, ``stand_on_zero_command``, ``phase_coupling``, ``coupling_gait``) records them in the
 file's metadata (``CpgConfig.to_metadata``: ``deploy.FREQUENCY_TAU_METADATA`` and the like), which the
@@ -28,13 +28,13 @@ import torch
 from rsl_rl.models import MLPModel
 from tensordict import TensorDict
 
-from manyquad.evaluation.deploy import (
+from manyquad.policy.deploy import (
     FREQUENCY_MAX_METADATA,
     pd_gain_scale_metadata,
     per_robot_metadata,
     start_in_gait_metadata,
 )
-from manyquad.training.policy_file import build_actor, load_policy_checkpoint
+from manyquad.policy.policy_file import build_actor, load_policy_checkpoint
 
 OPSET = 18
 """ONNX opset (rsl-rl's runner exports with 18 too)."""
