@@ -32,8 +32,8 @@ import pytest
 import torch
 
 from manyquad.evaluation.evaluate import evaluate_checkpoint
+from manyquad.evaluation.play import play
 from manyquad.kernels.env_step import OBS_VERSION
-from manyquad.training.play import play
 
 POLICIES = Path(__file__).resolve().parents[1] / "policies"
 POLICY = POLICIES / "all16_cpu.pt"
@@ -290,8 +290,8 @@ def test_the_gait_start_smooth_policy_walks_little_dog_and_aliengo_smooth_and_st
 def _held_commands(policy, cases) -> list[dict]:
     """An omni policy (steering, commands, the 1 Hz floor) playing each (robot, command) of ``cases`` for 4 s from
     one env: its rows, after checking that none fell."""
-    from manyquad.evaluation.command_play import CommandPlan, play_commands
     from manyquad.evaluation.commands import CommandSegment
+    from manyquad.evaluation.play import CommandPlan, play_commands
 
     state = torch.load(policy, map_location="cpu", weights_only=False)
     env = state["infos"]["train_config"]["env"]
@@ -386,7 +386,7 @@ def test_the_smooth_yaw_omni_policy_keeps_little_dog_up_where_the_filtered_polic
     # docs/results.md (issue 15), "The filtered policy continued". The goal's random commands, 2 envs, 3 s from a
     # reset, seed 0: omni_smooth_h200.pt, its start, falls 3 times on LittleDog (in the first second, while its legs
     # come into step); this policy, trained from the trot's phases, none, with a linear error of 0.15 m/s (0.33).
-    from manyquad.evaluation.command_play import CommandPlan, play_commands
+    from manyquad.evaluation.play import CommandPlan, play_commands
 
     state = torch.load(OMNI_SMOOTH_YAW_POLICY, map_location="cpu", weights_only=False)
     env = state["infos"]["train_config"]["env"]

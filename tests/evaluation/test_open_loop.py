@@ -11,6 +11,7 @@ import torch
 from evaluation_helpers import run_cli
 
 from manyquad.envs import ManyQuadrupedEnv
+from manyquad.errors import ManyquadError
 from manyquad.evaluation.experiment_figures import open_loop_figure
 from manyquad.evaluation.open_loop import (
     _cell_of_env,
@@ -105,8 +106,8 @@ def test_the_command_writes_table_json_and_figure(tmp_path):
 def test_the_command_names_a_bad_config(tmp_path, capsys):
     from manyquad.cli import main
 
-    with pytest.raises(SystemExit, match="no config 'nosuch'"):
-        main(["experiment", "open-loop", "--config", "nosuch"])
+    with pytest.raises(ManyquadError, match="no config 'nosuch'"):
+        main(["--debug", "experiment", "open-loop", "--config", "nosuch"])
 
 
 def test_the_figure_refuses_no_rows(tmp_path):

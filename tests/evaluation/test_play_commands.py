@@ -10,7 +10,6 @@ import numpy as np
 import pytest
 from evaluation_helpers import run_cli
 
-from manyquad.evaluation.command_play import CommandPlan, play_commands
 from manyquad.evaluation.commands import (
     CommandError,
     CommandSegment,
@@ -18,6 +17,7 @@ from manyquad.evaluation.commands import (
     load_command_file,
     parse_command,
 )
+from manyquad.evaluation.play import CommandPlan, play_commands
 from manyquad.evaluation.policy_env import make_policy_env
 from manyquad.evaluation.tracking import (
     FALL_LOOKBACK_S,
@@ -380,7 +380,7 @@ def _phases_at_construction(started: list[np.ndarray]):
 
 def test_start_in_gait_starts_a_policy_trained_without_it_in_the_trot(omni_checkpoint, tmp_path):
     from manyquad.control.numpy_control import gait_phase_offsets
-    from manyquad.training.play import play
+    from manyquad.evaluation.play import play
 
     trot = gait_phase_offsets("trot")
     plan = CommandPlan("fixed", [CommandSegment(0.05, (0.5, 0.0, 0.0))], source="0.5,0,0")

@@ -8,6 +8,7 @@ import pytest
 from training_helpers import run_cli
 
 from manyquad.cli import main
+from manyquad.errors import ManyquadError
 from manyquad.training.curves import read_curves, robot_spread, smooth
 
 
@@ -33,8 +34,8 @@ def test_smooth_is_a_trailing_mean_that_skips_nans():
 
 
 def test_curves_of_a_folder_that_is_not_a_run_is_a_clear_error(tmp_path):
-    with pytest.raises(SystemExit, match=r"no config\.json"):
-        main(["curves", str(tmp_path), "-o", str(tmp_path / "c.png")])
+    with pytest.raises(ManyquadError, match=r"no config\.json"):
+        main(["--debug", "curves", str(tmp_path), "-o", str(tmp_path / "c.png")])
 
 
 def test_curves_of_two_runs_compare_their_mean_and_slowest_robot(quick_run, tmp_path):

@@ -11,6 +11,7 @@ import torch
 from training_helpers import factory_args, run_cli
 
 from manyquad.cli import main
+from manyquad.errors import ManyquadError
 from manyquad.training import train as train_module
 from manyquad.training.checkpoint import list_checkpoints
 from manyquad.training.train import RESOLVED_CONFIG
@@ -73,16 +74,16 @@ def test_init_from_a_policy_of_other_sizes_or_with_resume_is_refused(quick_run, 
         pytest.skip("sizes are the real env's")
     omni = POLICIES / "omni_cpu.pt"
     with pytest.raises(
-        SystemExit, match=rf"{omni}: trained on 64 observations and 16 actions, this env gives 53 and 8"
+        ManyquadError, match=rf"{omni}: trained on 64 observations and 16 actions, this env gives 53 and 8"
     ):
-        main(["train", "--config", "quick", "--run-dir", str(tmp_path / "a"), "--init-from", str(omni)])
+        main(["--debug", "train", "--config", "quick", "--run-dir", str(tmp_path / "a"), "--init-from", str(omni)])
     run = tmp_path / "b"
     shutil.copytree(quick_run[0], run)
-    with pytest.raises(SystemExit, match="--init-from starts a new run"):
-        main(["train", "--resume", str(run), "--init-from", str(quick_run[0] / "model_2.pt")])
+    with pytest.raises(ManyquadError, match="--init-from starts a new run"):
+        main(["--debug", "train", "--resume", str(run), "--init-from", str(quick_run[0] / "model_2.pt")])
     missing = tmp_path / "none.pt"
-    with pytest.raises(SystemExit, match=rf"{missing}: no such checkpoint file"):
-        main(["train", "--config", "quick", "--run-dir", str(tmp_path / "c"), "--init-from", str(missing)])
+    with pytest.raises(ManyquadError, match=rf"{missing}: no such checkpoint file"):
+        main(["--debug", "train", "--config", "quick", "--run-dir", str(tmp_path / "c"), "--init-from", str(missing)])
     assert not (tmp_path / "c" / RESOLVED_CONFIG).exists()  # refused before the run folder was written
 
 
@@ -151,5 +152,5 @@ def test_critic_warmup_trains_the_critic_only_then_both(env_factory, tmp_path, m
 
 
 def test_critic_warmup_without_init_from_is_refused(tmp_path):
-    with pytest.raises(SystemExit, match="--critic-warmup is for a run started with --init-from"):
-        main(["train", "--config", "quick", "--run-dir", str(tmp_path / "a"), "--critic-warmup", "3"])
+    with pytest.raises(ManyquadError, match="--critic-warmup is for a run started with --init-from"):
+        main(["--debug", "train", "--config", "quick", "--run-dir", str(tmp_path / "a"), "--critic-warmup", "3"])

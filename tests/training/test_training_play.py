@@ -88,7 +88,7 @@ def test_evaluation_runs_full_episodes_whatever_training_spread():
 def test_play_couples_the_phases_when_asked(quick_run, env_factory, tmp_path):
     """``--phase-coupling`` on a policy trained without it: the envs run the coupled oscillators (another gait,
     another velocity) and the header and JSON say so; one robot, a short run."""
-    from manyquad.training.play import play
+    from manyquad.evaluation.play import play
 
     if env_factory is not None:
         pytest.skip("the fake env has no oscillators to couple")

@@ -8,6 +8,7 @@ import pytest
 import torch
 from training_helpers import factory_args, run_cli, write_tiny_config
 
+from manyquad.errors import ManyquadError
 from manyquad.training.checkpoint import LATEST_POINTER, list_checkpoints
 from manyquad.training.runner import ManyQuadRunner
 from manyquad.training.train import RESOLVED_CONFIG, load_run_config
@@ -134,8 +135,8 @@ def test_auto_without_cuda_says_it_runs_the_smoke_config(monkeypatch, tmp_path):
 
 def test_a_cuda_config_without_cuda_is_a_clear_error(monkeypatch):
     monkeypatch.setattr(torch.cuda, "is_available", lambda: False)
-    with pytest.raises(SystemExit, match=r"paper runs on cuda:0, but torch sees no CUDA device \(--device cpu\)"):
-        run_cli(["train", "--config", "paper"])
+    with pytest.raises(ManyquadError, match=r"paper runs on cuda:0, but torch sees no CUDA device \(--device cpu\)"):
+        run_cli(["--debug", "train", "--config", "paper"])
 
 
 def test_seed_overrides_the_configs_seed(monkeypatch, tmp_path):
@@ -145,5 +146,5 @@ def test_seed_overrides_the_configs_seed(monkeypatch, tmp_path):
     monkeypatch.setattr(train, "train", lambda cfg, run_dir, **kw: calls.append(cfg))
     run_cli(["train", "--config", "quick", "--seed", "7", "--run-dir", tmp_path / "run"])
     assert calls[0].env.seed == 7 and calls[0].name == "quick"
-    with pytest.raises(SystemExit, match="--seed is for new runs"):
-        run_cli(["train", "--resume", tmp_path / "run", "--seed", "3"])
+    with pytest.raises(ManyquadError, match="--seed is for new runs"):
+        run_cli(["--debug", "train", "--resume", tmp_path / "run", "--seed", "3"])

@@ -17,7 +17,7 @@ from manyquad.cli.args import (
     roughness_list,
     velocity_command,
 )
-from manyquad.errors import ManyquadError
+from manyquad.errors import ManyquadError, UsageError, as_user_error
 
 HELDOUT_COLUMNS = (("trained", "trained", "{}"),)
 HELDOUT_BASELINE_COLUMNS = (
@@ -183,12 +183,12 @@ def _checkpoint(parser: argparse.ArgumentParser) -> None:
 def _check(args: argparse.Namespace) -> None:
     """Checks that need no simulation, before any: the checkpoint exists, the outputs can be written."""
     if not args.checkpoint.is_file():
-        raise SystemExit(f"{args.command}: no checkpoint {args.checkpoint}")
+        raise UsageError(f"no checkpoint {args.checkpoint}")
     out = getattr(args, "out", None)
     if args.command == "eval":
         check_writable_dir(args.out, "--out")
         if args.warmup >= args.seconds:
-            raise SystemExit(f"eval: --warmup ({args.warmup:g} s) must be shorter than --seconds ({args.seconds:g} s)")
+            raise UsageError(f"--warmup ({args.warmup:g} s) must be shorter than --seconds ({args.seconds:g} s)")
     elif out is not None:
         check_writable_file(out, "-o")
     if getattr(args, "json", None) is not None:
@@ -209,13 +209,11 @@ def _eval(args: argparse.Namespace) -> int:
     from manyquad.evaluation.report import EVAL_COLUMNS, text_table
     from manyquad.evaluation.smooth_goal import smooth_goal_summary
 
-    try:
+    with as_user_error(ValueError):
         result, paths = evaluate_checkpoint(
             args.checkpoint, _robots(args), seconds=args.seconds, warmup_s=args.warmup, out_dir=args.out,
             device=args.device, envs_per_robot=args.envs,
         )  # fmt: skip
-    except ValueError as exc:
-        raise SystemExit(f"eval: {exc}") from None
     print(f"policy {args.checkpoint}, {args.seconds:g} s per robot, {args.envs} envs each, deterministic (actor mean)")
     print(text_table(result.rows, EVAL_COLUMNS))
     print(smooth_goal_summary(result.rows))
@@ -254,10 +252,8 @@ def _record(args: argparse.Namespace) -> int:
     if args.out is not None:
         from manyquad.evaluation.usd_recording import record_checkpoint
 
-        try:
+        with as_user_error(ValueError):
             info = record_checkpoint(args.checkpoint, args.robot, args.out, args.seconds, args.fps or 50, args.device)
-        except ValueError as exc:
-            raise SystemExit(f"record: {exc}") from None
         print(f"wrote {info.path}: {args.robot}, {info.seconds:g} s, {info.frames} frames at {info.fps} fps")
     if args.mp4 is not None or args.still is not None:
         _record_video(args, robots)
@@ -269,7 +265,7 @@ def _record_video(args: argparse.Namespace, robots: str) -> None:
 
     check_rendering()
     size = {"width": args.width, "height": args.height, "device": args.device}
-    try:
+    with as_user_error(ValueError):  # an unknown robot
         if args.mp4 is not None:
             video = record_mp4(args.checkpoint, robots, args.mp4, seconds=args.seconds, fps=args.fps or 30, **size)
             print(
@@ -279,8 +275,6 @@ def _record_video(args: argparse.Namespace, robots: str) -> None:
         if args.still is not None:
             path = write_still(args.checkpoint, robots, args.still, at_seconds=args.still_at, **size)
             print(f"wrote {path}: {robots} at {args.still_at:g} s")
-    except ValueError as exc:  # an unknown robot
-        raise SystemExit(f"record: {exc}") from None
 
 
 def _print_rows(
@@ -316,15 +310,13 @@ def _open_loop(args: argparse.Namespace) -> int:
     for out, what in ((args.json, "--json"), (args.figure, "--figure")):
         if out is not None:
             check_writable_file(out, what)
-    try:
+    with as_user_error(ValueError):
         cfg = load_config(resolve_config_path(args.config))
         robots = _robots(args) or list(cfg.env.robots)
         rows = open_loop_grid(
             cfg.env, robots, levels=args.levels, envs_per_cell=args.envs, seconds=args.seconds,
             warmup_s=args.warmup, device=args.device, progress=lambda line: print(line, file=sys.stderr, flush=True),
         )  # fmt: skip
-    except ValueError as exc:
-        raise SystemExit(f"experiment open-loop: {exc}") from None
     print(
         f"constant CPG commands, no policy: config {args.config}, {args.levels}x{args.levels} cells x {args.envs}"
         f" envs, {args.seconds:g} s from rest (v_x after {args.warmup:g} s); a cell walks forward at >= 0.1 m/s"
@@ -361,13 +353,11 @@ def _payload(args: argparse.Namespace) -> int:
     _check(args)
     from manyquad.evaluation.experiments import payload
 
-    try:
+    with as_user_error(ValueError):
         rows = payload(
             args.checkpoint, robot=args.robot, loads=args.loads, seconds=args.seconds, device=args.device,
             envs_per_load=args.envs,
         )  # fmt: skip
-    except ValueError as exc:
-        raise SystemExit(f"experiment payload: {exc}") from None
     title = f"payload on {args.robot}'s base: policy {args.checkpoint}, {args.seconds:g} s per load (CoT: mass + load)"
     return _print_rows(args, title, rows, PAYLOAD_COLUMNS, ("load_kg", "load on the base [kg]"))
 
@@ -392,12 +382,10 @@ def _zero_shot(args: argparse.Namespace) -> int:
     _check(args)
     from manyquad.evaluation.experiments import zero_shot
 
-    try:
+    with as_user_error(ValueError):
         rows = zero_shot(
             args.checkpoint, _robots(args) or [], seconds=args.seconds, device=args.device, envs_per_robot=args.envs
         )
-    except ValueError as exc:
-        raise SystemExit(f"experiment zero-shot: {exc}") from None
     title = f"zero-shot robots: policy {args.checkpoint}, {args.seconds:g} s per robot"
     return _print_rows(args, title, rows, HELDOUT_COLUMNS)
 
@@ -425,7 +413,7 @@ def _export(args: argparse.Namespace) -> int:
             raise ManyquadError("-o needs --checkpoint")
         _check(args)
         if args.out.suffix not in (".onnx", ".pt"):
-            raise SystemExit(f"export: -o must end in .onnx or .pt, got {args.out}")
+            raise UsageError(f"-o must end in .onnx or .pt, got {args.out}")
     robots = []
     if args.mjcf is not None:
         check_writable_dir(args.mjcf, "--mjcf")

@@ -9,6 +9,7 @@ from pathlib import Path
 
 from manyquad.assets import ASSET_DIR, SPEC_DIR
 from manyquad.cli.args import device, positive_float
+from manyquad.errors import UsageError
 
 
 def add_parser(subparsers: argparse._SubParsersAction) -> None:
@@ -55,7 +56,7 @@ def _author(args: argparse.Namespace) -> int:
     from manyquad.robots.spec import load_all_specs, load_spec
 
     if args.all == (args.spec is not None):
-        raise SystemExit("robots author: give either SPEC.toml (with -o) or --all")
+        raise UsageError("author: give either SPEC.toml (with -o) or --all")
     if args.all:
         for name, spec in load_all_specs(SPEC_DIR).items():
             print(f"wrote {write_usda(spec, ASSET_DIR / f'{name}.usda')}")
@@ -72,7 +73,7 @@ def robot_rows(usd_dir: Path) -> list[dict]:
 
     paths = sorted(Path(usd_dir).glob("*.usda"))
     if not paths:
-        raise SystemExit(f"robots list: no .usda files in {usd_dir}")
+        raise UsageError(f"list: no .usda files in {usd_dir}")
     rows = []
     for path in paths:
         p = read_robot_params(path)

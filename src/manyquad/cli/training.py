@@ -9,7 +9,8 @@ import sys
 from pathlib import Path
 
 from manyquad.cli.args import check_writable_file, device, play_command, positive_float, positive_int
-from manyquad.policy.config import config_names, resolve_config_path
+from manyquad.errors import UsageError, as_user_error
+from manyquad.policy.config import TrainConfig, config_names, resolve_config_path
 
 NO_CUDA_MESSAGE = "no CUDA device: running the CPU smoke config `quick` (not a real training run)"
 
@@ -76,7 +77,7 @@ def add_parser(subparsers: argparse._SubParsersAction) -> None:
         type=play_command,
         metavar="VX,VY,WZ|zero|random|goal",
         help="velocity command of a commanded policy: v_x [m/s], v_y [m/s], yaw rate [rad/s] in the heading frame;"
-        " `zero`; `random` (the env draws as in training, seeded); `goal` (issue 15's goal: random, then zero)",
+        " `zero`; `random` (the env draws as in training, seeded); `goal` (the tracking goal: random, then zero)",
     )
     commands.add_argument(
         "--command-file", type=Path, metavar="TOML", help="a timed sequence of commands ([[segment]] duration, vx...)"
@@ -118,50 +119,21 @@ def add_parser(subparsers: argparse._SubParsersAction) -> None:
 
 
 def _train(args: argparse.Namespace) -> int:
-    from manyquad.policy.config import ConfigError, load_config
-    from manyquad.training.train import default_run_dir, load_run_config, train
+    from manyquad.training.train import default_run_dir, train
 
-    if args.resume and args.seed is not None:
-        raise SystemExit("train: --seed is for new runs; a resumed run keeps its config's seed")
-    if args.resume and args.run_dir:
-        raise SystemExit("train: --resume RUN_DIR is the run folder; --run-dir is for new runs")
-    if args.resume and args.init_from:
-        raise SystemExit("train: --init-from starts a new run; a resumed run continues from its own checkpoint")
-    if args.critic_warmup and not args.init_from:
-        raise SystemExit("train: --critic-warmup is for a run started with --init-from")
-    device = args.device
-    try:
-        if args.resume:
-            cfg = load_run_config(args.resume)
-        elif args.auto:
-            import torch
-
-            if args.device:
-                raise SystemExit("train: --auto picks the device itself; use --config with --device")
-            if torch.cuda.is_available():
-                cfg, device = load_config(resolve_config_path("paper")), "cuda:0"
-            else:
-                print(NO_CUDA_MESSAGE, flush=True)
-                cfg, device = load_config(resolve_config_path("quick")), "cpu"
-        else:
-            cfg = load_config(resolve_config_path(args.config))
-        if device:
-            cfg = cfg.with_device(device)
-        if args.seed is not None:
-            cfg = cfg.with_seed(args.seed)
-    except (ConfigError, FileNotFoundError) as exc:
-        raise SystemExit(f"train: {exc}") from None
+    _check_train_flags(args)
+    cfg = _train_config(args)
     if cfg.env.device.startswith("cuda"):
         import torch
 
         if not torch.cuda.is_available():
-            raise SystemExit(
-                f"train: {cfg.name} runs on {cfg.env.device}, but torch sees no CUDA device (--device cpu)"
-            )
+            raise UsageError(f"{cfg.name} runs on {cfg.env.device}, but torch sees no CUDA device (--device cpu)")
     if int(os.getenv("WORLD_SIZE", "1")) > 1 and not (args.resume or args.run_dir):
-        raise SystemExit("train: under torchrun give --run-dir (every rank must name the same folder)")
+        raise UsageError("under torchrun give --run-dir (every rank must name the same folder)")
     run_dir = args.resume or args.run_dir or default_run_dir(cfg)
-    try:
+    with as_user_error(
+        ValueError
+    ):  # e.g. a robot mix that cannot be split over the ranks; an --init-from of other sizes
         train(
             cfg,
             run_dir,
@@ -174,13 +146,52 @@ def _train(args: argparse.Namespace) -> int:
             init_from=args.init_from,
             critic_warmup_iterations=args.critic_warmup or 0,
         )
-    except ValueError as exc:  # e.g. a robot mix that cannot be split over the ranks; an --init-from of other sizes
-        raise SystemExit(f"train: {exc}") from None
     return 0
 
 
+def _check_train_flags(args: argparse.Namespace) -> None:
+    """The flags that do not go together, before anything is read."""
+    if args.resume and args.seed is not None:
+        raise UsageError("--seed is for new runs; a resumed run keeps its config's seed")
+    if args.resume and args.run_dir:
+        raise UsageError("--resume RUN_DIR is the run folder; --run-dir is for new runs")
+    if args.resume and args.init_from:
+        raise UsageError("--init-from starts a new run; a resumed run continues from its own checkpoint")
+    if args.critic_warmup and not args.init_from:
+        raise UsageError("--critic-warmup is for a run started with --init-from")
+    if args.auto and args.device:
+        raise UsageError("--auto picks the device itself; use --config with --device")
+
+
+def _train_config(args: argparse.Namespace) -> TrainConfig:
+    """The run's config: the resumed run's, ``--auto``'s (``paper`` on CUDA, else ``quick``) or ``--config``'s,
+    with ``--device`` and ``--seed`` laid over it."""
+    from manyquad.policy.config import ConfigError, load_config
+    from manyquad.training.train import load_run_config
+
+    device = args.device
+    with as_user_error(ConfigError, FileNotFoundError):
+        if args.resume:
+            cfg = load_run_config(args.resume)
+        elif args.auto:
+            import torch
+
+            if torch.cuda.is_available():
+                cfg, device = load_config(resolve_config_path("paper")), "cuda:0"
+            else:
+                print(NO_CUDA_MESSAGE, flush=True)
+                cfg, device = load_config(resolve_config_path("quick")), "cpu"
+        else:
+            cfg = load_config(resolve_config_path(args.config))
+        if device:
+            cfg = cfg.with_device(device)
+        if args.seed is not None:
+            cfg = cfg.with_seed(args.seed)
+    return cfg
+
+
 def _play(args: argparse.Namespace) -> int:
-    from manyquad.evaluation.command_play import check_takes_commands
+    from manyquad.evaluation.play import PlayRequest, run_play
 
     robots = None
     if args.robots == "all":
@@ -190,177 +201,27 @@ def _play(args: argparse.Namespace) -> int:
     elif args.robots:
         robots = [name.strip() for name in args.robots.split(",") if name.strip()]
     if not args.checkpoint.is_file():
-        raise SystemExit(f"play: no checkpoint {args.checkpoint}")
+        raise UsageError(f"no checkpoint {args.checkpoint}")
     for path, flag in ((args.json, "--json"), (args.figure, "--figure")):
         if path is not None:
             check_writable_file(path, flag)
-    segments = None
-    if args.command_file is not None:  # the file's mistakes first: they are the caller's whatever the policy
-        from manyquad.evaluation.commands import CommandError, load_command_file
-
-        try:
-            segments = load_command_file(args.command_file)
-        except CommandError as exc:
-            raise SystemExit(f"play: --command-file: {exc}") from None
-    try:
-        commanded = check_takes_commands(args.checkpoint, args.device)
-    except ValueError as exc:  # a file that is not a manyquad checkpoint
-        raise SystemExit(f"play: {exc}") from None
-    if commanded or args.velocity_command is not None or args.command_file is not None:
-        return _play_commands(args, robots, commanded, segments)
-    if args.figure is not None:
-        raise SystemExit(f"play: --figure plots commanded velocities; {args.checkpoint} takes no commands")
-    return _play_plain(args, robots)
-
-
-def _start_note(args: argparse.Namespace) -> str:
-    return ", every episode started in the gait (--start-in-gait)" if args.start_in_gait else ""
-
-
-def _play_plain(args: argparse.Namespace, robots: list[str] | None) -> int:
-    from manyquad.training.play import format_table, play
-
-    seconds = args.seconds or 20.0
-    if args.coupling_gait is not None and args.phase_coupling is None:
-        raise SystemExit("play: --coupling-gait needs --phase-coupling W (the coupling's weight)")
-    try:
-        rows = play(
-            args.checkpoint,
-            robots=robots,
-            seconds=seconds,
-            device=args.device,
-            env_factory=args.env_factory,
-            envs_per_robot=args.envs,
-            seed=args.seed,
-            phase_coupling=args.phase_coupling,
-            coupling_gait=args.coupling_gait,
-            start_in_gait=args.start_in_gait,
-        )
-    except ValueError as exc:  # an unknown robot, a bad coupling
-        raise SystemExit(f"play: {exc}") from None
-    envs = f", means over {args.envs} envs per robot" if args.envs > 1 else ""
-    coupled = args.phase_coupling is not None
-    gait = args.coupling_gait or "the trained gait"
-    coupling = f", phases coupled: w = {args.phase_coupling} rad/s, {gait}" if coupled else ""
-    coupling += _start_note(args)
-    print(f"policy {args.checkpoint}, {seconds:g} s per robot, deterministic (actor mean){envs}{coupling}")
-    print(format_table(rows))
-    if args.json:
-        report = {
-            "checkpoint": str(args.checkpoint),
-            "seconds": seconds,
-            "envs_per_robot": args.envs,
-            "device": args.device,
-            "phase_coupling": args.phase_coupling,
-            "coupling_gait": args.coupling_gait,
-            "start_in_gait": args.start_in_gait,
-            "robots": rows,
-        }
-        args.json.parent.mkdir(parents=True, exist_ok=True)
-        args.json.write_text(json.dumps(report, indent=2) + "\n")
-    return 0
-
-
-def _play_commands(args: argparse.Namespace, robots: list[str] | None, commanded: bool, segments: list | None) -> int:
-    from manyquad.evaluation.command_play import CommandPlan, play_commands
-    from manyquad.evaluation.commands import CommandSegment, total_duration
-    from manyquad.evaluation.tracking import GOAL, GOAL_COLUMNS, describe_fall, format_rows
-    from manyquad.evaluation.tracking_figure import cpg_figure_path, plot_cpg, plot_tracking
-
-    if args.phase_coupling is not None or args.coupling_gait is not None:
-        raise SystemExit("play: --phase-coupling and --coupling-gait are for policies without velocity commands")
-    if not commanded:
-        flag = "--command" if args.velocity_command is not None else "--command-file"
-        raise SystemExit(
-            f"play: {flag}: {args.checkpoint} was trained without velocity commands ([env.commands] enabled ="
-            " false): it cannot follow one (train a commanded policy, e.g. --config omni)"
-        )
-    seconds = args.seconds
-    if segments is not None:
-        plan = CommandPlan("file", segments, source=str(args.command_file))
-        seconds = seconds or total_duration(segments)
-    elif args.velocity_command is None or args.velocity_command == "random":
-        plan = CommandPlan("random", source="random" if args.velocity_command else "none given")
-        if args.velocity_command is None:
-            print("no --command: the env draws commands as in training (as --command random)")
-    elif args.velocity_command == "goal":
-        plan = CommandPlan("goal", source="goal")
-        seconds = seconds or GOAL.seconds
-    else:
-        mode, value = ("zero", (0.0, 0.0, 0.0)) if args.velocity_command == "zero" else ("fixed", args.velocity_command)
-        plan = CommandPlan(mode, [CommandSegment(seconds or 20.0, value)], source=",".join(f"{x:g}" for x in value))
-    seconds = seconds or 20.0
-    try:
-        result = play_commands(
-            args.checkpoint,
-            plan,
-            robots=robots,
-            seconds=seconds,
-            device=args.device,
-            env_factory=args.env_factory,
-            envs_per_robot=args.envs,
-            seed=args.seed,
-            progress=lambda line: print(line, file=sys.stderr, flush=True),
-            start_in_gait=args.start_in_gait,
-        )
-    except ValueError as exc:  # an unknown robot
-        raise SystemExit(f"play: {exc}") from None
-    envs = f", means over {args.envs} envs per robot" if args.envs > 1 else ""
-    print(
-        f"policy {args.checkpoint}, {seconds:g} s per robot, deterministic (actor mean){envs}, seed {result.seed}"
-        + _start_note(args)
+    request = PlayRequest(
+        checkpoint=args.checkpoint,
+        robots=robots,
+        seconds=args.seconds,
+        envs_per_robot=args.envs,
+        device=args.device,
+        env_factory=args.env_factory,
+        seed=args.seed,
+        phase_coupling=args.phase_coupling,
+        coupling_gait=args.coupling_gait,
+        start_in_gait=args.start_in_gait,
+        command=args.velocity_command,
+        command_file=args.command_file,
+        json=args.json,
+        figure=args.figure,
     )
-    print(plan.describe())
-    if plan.mode == "goal":
-        print(format_rows(result.rows, GOAL_COLUMNS))
-        met = sum(row["meets_goal"] for row in result.rows)
-        print(
-            f"goal (err_v < {GOAL.tracking_error} m/s, err_wz < {GOAL.yaw_rate_error} rad/s, no falls, zero-command"
-            f" |v| < {GOAL.zero_speed} m/s): {met} of {len(result.rows)} robots meet it"
-        )
-        met_windowed = sum(row["meets_goal_windowed"] for row in result.rows)
-        print(
-            f"over 0.5 s means (the 0.5s: columns, each stride's sway averaged out): {met_windowed} of"
-            f" {len(result.rows)}; the goal's verdict is the per-step one above"
-        )
-        for row in result.rows:
-            if row["misses"]:
-                print(f"  {row['robot']}: " + "; ".join(row["misses"]))
-    else:
-        print(format_rows(result.rows))
-    for row in result.rows:
-        for event in row["fall_events"]:
-            where = {"random": " under random commands", "zero": " under the zero command"}.get(event.get("run"), "")
-            print(f"  {row['robot']}{where}: {describe_fall(event)}")
-    figure = args.figure or (args.json.with_suffix(".png") if args.json else None)
-    cpg_figure = None
-    if figure is not None:
-        title = f"{args.checkpoint.name}: {plan.title()}, seed {result.seed}"
-        plot_tracking(result.run, figure, title=title)
-        cpg_figure = plot_cpg(result.run, cpg_figure_path(figure), title=f"{title}: CPG commands")
-        print(f"figures {figure}, {cpg_figure}")
-    if args.json:
-        report = {
-            "checkpoint": str(args.checkpoint),
-            "seconds": seconds,
-            "envs_per_robot": args.envs,
-            "device": args.device,
-            "seed": result.seed,
-            "start_in_gait": args.start_in_gait,
-            "command": plan.as_json(),
-            "figure": str(figure),
-            "cpg_figure": str(cpg_figure),
-            "robots": result.rows,
-        }
-        if plan.mode == "goal":
-            report["goal"] = {
-                **{k: (list(v) if isinstance(v, tuple) else v) for k, v in vars(GOAL).items()},
-                "robots_meeting_it": sum(row["meets_goal"] for row in result.rows),
-                "robots_meeting_it_windowed": sum(row["meets_goal_windowed"] for row in result.rows),
-            }
-            report["zero_command"] = result.zero_rows
-        args.json.parent.mkdir(parents=True, exist_ok=True)
-        args.json.write_text(json.dumps(report, indent=2) + "\n")
+    run_play(request, out=print, progress=lambda line: print(line, file=sys.stderr, flush=True))
     return 0
 
 
@@ -376,20 +237,16 @@ def _curves(args: argparse.Namespace) -> int:
     )
 
     if args.window < 1:
-        raise SystemExit(f"curves: --window must be >= 1, got {args.window}")
-    try:
+        raise UsageError(f"--window must be >= 1, got {args.window}")
+    with as_user_error(FileNotFoundError, ValueError):
         names = [run_dir.resolve().name for run_dir in args.run_dir]
         labels = names if len(set(names)) == len(names) else [str(run_dir) for run_dir in args.run_dir]
         runs = {label: read_curves(run_dir) for label, run_dir in zip(labels, args.run_dir, strict=True)}
-    except (FileNotFoundError, ValueError) as exc:
-        raise SystemExit(f"curves: {exc}") from None
     if len(runs) > 1:
         if args.json:
-            raise SystemExit("curves: --json is for one run")
-        try:
+            raise UsageError("--json is for one run")
+        with as_user_error(ValueError):
             stat = compared_statistic(runs)
-        except ValueError as exc:
-            raise SystemExit(f"curves: {exc}") from None
         path = plot_comparison(runs, args.out, window=args.window)
         shown = COMPARED[stat]
         print(f"{path}: {shown.title} of {len(runs)} runs (last {args.window} iterations)")

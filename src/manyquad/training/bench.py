@@ -28,6 +28,7 @@ import warp as wp
 
 from manyquad.envs.config import EnvConfig
 from manyquad.envs.env import ManyQuadrupedEnv
+from manyquad.errors import UsageError
 from manyquad.robots.usd_reader import library_robot_names
 from manyquad.sim.groups import RobotGroup
 from manyquad.sim.streams import GroupStreams
@@ -101,7 +102,7 @@ def _mix(envs: int) -> dict[str, int]:
     names = library_robot_names()
     base, extra = divmod(envs, len(names))
     if base == 0:
-        raise SystemExit(f"bench: --envs must be at least {len(names)} (one env per robot)")
+        raise UsageError(f"--envs must be at least {len(names)} (one env per robot)")
     return {n: base + (1 if i < extra else 0) for i, n in enumerate(names)}
 
 
