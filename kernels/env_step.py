@@ -33,7 +33,6 @@ from .observation_layout import (  # noqa: F401 (re-exported)
     OBS_SCALE_OMEGA,
     OBS_VERSION,
 )
-from .reward_terms import REWARD_TERMS  # noqa: F401 (re-exported)
 from .termination import (  # noqa: F401 (re-exported)
     DONE_BASE_CONTACT,
     DONE_LOW,

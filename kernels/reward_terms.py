@@ -1,14 +1,15 @@
 """Reward terms of the env, one small kernel each, and the kernel that sums them.
 
-Every term kernel writes ``weight * value`` into its own column of the per-env ``reward_terms`` rows (the column
-is the term's index in :data:`REWARD_TERMS`); the env launches only the terms whose weight is positive (the other
-columns stay 0) and then :func:`sum_reward_terms`. Values are signed: rewards positive, penalties negative, so the
-weights (``[env.reward]`` in a TOML config, ``RewardConfig``) are all >= 0. Launch every kernel with
-``dim = world_count``. The motion row is ``base_motion.measure_base_motion``'s; commands are (v_x [m/s], v_y [m/s],
-yaw rate [rad/s]) in the heading frame.
+Every term kernel writes ``weight * value`` into its own column of the per-env ``reward_terms`` rows; each term is
+declared once, in ``manyquad.envs.rewards.REWARD_TERMS`` (its name, this kernel, the inputs it reads between
+``(weight, column)`` and ``reward_terms_out``, its default weight), whose order gives the columns. The env launches
+only the terms whose weight is positive (the other columns stay 0) and then :func:`sum_reward_terms`. Values are
+signed: rewards positive, penalties negative, so the weights (``[env.reward]`` in a TOML config, ``RewardConfig``)
+are all >= 0. Launch every kernel with ``dim = world_count``. The motion row is
+``base_motion.measure_base_motion``'s; commands are (v_x [m/s], v_y [m/s], yaw rate [rad/s]) in the heading frame.
 
-The paper's reward (DESIGN.md) is ``forward + orientation + energy`` with its weights, the others at 0; summed in
-column order it is today's float32 total bit for bit (``tests/test_env_paper_bit_equal.py``).
+The paper's reward is ``forward + orientation + energy`` with its weights, the others at 0; summed in column order it
+is the paper's float32 total bit for bit (``tests/test_env_paper_bit_equal.py``).
 """
 
 import warp as wp
@@ -17,30 +18,6 @@ from .base_motion import M_ANG_VEL_B, M_FINITE, M_LIN_VEL_H, M_LIN_VEL_Z, M_POWE
 from .base_state import wrap_to_pi
 
 wp.set_module_options({"enable_backward": False})
-
-REWARD_TERMS = (
-    "forward",
-    "orientation",
-    "energy",
-    "action_bound",
-    "action_rate",
-    "lin_vel_tracking",
-    "yaw_rate_tracking",
-    "roll_pitch",
-    "lin_vel_z",
-    "ang_vel_xy",
-    "lin_vel_progress",
-    "yaw_rate_progress",
-    "frequency_spread",
-    "overspeed",
-    "lin_vel_abs_error",
-    "yaw_rate_abs_error",
-    "zero_command_frequency",
-)
-"""The terms' names, in the order of the ``reward_terms`` columns (the paper's first). Each has a weight
-``RewardConfig.<name>_weight`` and a kernel (``manyquad.envs.rewards``); ``action_bound``, ``action_rate``,
-``frequency_spread`` and ``zero_command_frequency`` are in ``kernels/action_terms.py``."""
-
 
 # ----------------------------------------------------------------------------------------------
 # The terms' mathematics
@@ -290,7 +267,7 @@ def lin_vel_abs_error_term(
     # Data out:
     reward_terms_out: wp.array2d[float],
 ):
-    """``lin_vel_abs_error``: ``-weight * |v_xy - c_xy| dt`` [m], issue 15's linear error as a cost. Its slope does
+    """``lin_vel_abs_error``: ``-weight * |v_xy - c_xy| dt`` [m], the linear tracking error as a cost. Its slope does
     not vanish at the command, where the tracking kernel's does (a 0.06 m/s drift under the zero command costs
     that kernel 2 % of its pay)."""
     w = wp.tid()
@@ -308,7 +285,7 @@ def yaw_rate_abs_error_term(
     # Data out:
     reward_terms_out: wp.array2d[float],
 ):
-    """``yaw_rate_abs_error``: ``-weight * |yaw_rate - c_yaw| dt`` [rad], issue 15's yaw-rate error as a cost."""
+    """``yaw_rate_abs_error``: ``-weight * |yaw_rate - c_yaw| dt`` [rad], the yaw-rate tracking error as a cost."""
     w = wp.tid()
     reward_terms_out[w, column] = weight * -wp.abs(yaw_rate_error(motion_in, command_in, w)) * dt
 

@@ -10,8 +10,8 @@ import warp as wp
 from manyquad.control.config import CpgConfig
 from manyquad.control.numpy_control import gait_phase_offsets
 from manyquad.envs import EnvConfig, ManyQuadrupedEnv, ResetConfig, RewardConfig
+from manyquad.envs.rewards import TERM_NAMES
 from manyquad.kernels import env_step as k
-from manyquad.kernels.reward_terms import REWARD_TERMS
 
 MIX = {"a1": 2, "little_dog": 1, "hyq": 1, "dog1": 1}
 
@@ -120,8 +120,8 @@ def _check_rewards_against_numpy(env, action_scale: float = 1.0):
     rate = -env.cfg.reward.action_rate_weight * np.sum((np.clip(raw, -1.0, 1.0) - previous) ** 2, axis=1)
     frequency = np.clip(raw, -1.0, 1.0)[:, 4:8]
     spread = -env.cfg.reward.frequency_spread_weight * np.sum((frequency - frequency.mean(1, keepdims=True)) ** 2, 1)
-    spread_column = REWARD_TERMS.index("frequency_spread")
-    overspeed_column = REWARD_TERMS.index("overspeed")
+    spread_column = TERM_NAMES.index("frequency_spread")
+    overspeed_column = TERM_NAMES.index("overspeed")
     cfg = env.cfg
     overspeeding = 0
     terms = env._reward_terms_t.numpy()
@@ -148,7 +148,7 @@ def _check_rewards_against_numpy(env, action_scale: float = 1.0):
             np.testing.assert_allclose(terms[row, :5], expected, rtol=1e-4, atol=1e-6)
             assert terms[row, spread_column] == pytest.approx(spread[row], rel=1e-4, abs=1e-6)
             assert terms[row, overspeed_column] == pytest.approx(overspeed, rel=1e-4, abs=1e-6)
-            others = [c for c in range(5, len(REWARD_TERMS)) if c not in (spread_column, overspeed_column)]
+            others = [c for c in range(5, len(TERM_NAMES)) if c not in (spread_column, overspeed_column)]
             assert (terms[row, others] == 0.0).all()  # the commanded policy's terms are off
             total = forward + orientation + energy + bound[row] + rate[row] + spread[row] + overspeed
             if cfg.reward.only_positive_total:

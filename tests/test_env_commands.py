@@ -11,8 +11,7 @@ import torch
 import warp as wp
 
 from manyquad.envs import CommandConfig, CpgConfig, EnvConfig, ManyQuadrupedEnv, RewardConfig
-from manyquad.envs.config import COMMAND_TERMS
-from manyquad.kernels import reward_terms as rt
+from manyquad.envs.rewards import COMMAND_TERMS, TERM_NAMES
 from manyquad.kernels.base_motion import MOTION_COLUMN
 
 ROBOTS = {"a1": 2, "dog1": 1}
@@ -145,8 +144,8 @@ def test_heading_frame_velocities_and_the_new_terms_match_numpy(env):
     r = env.cfg.reward
     lin = r.lin_vel_tracking_weight * np.exp(-np.sum((v_h - command[:, :2]) ** 2, axis=1) / r.lin_vel_sigma)
     yaw = r.yaw_rate_tracking_weight * np.exp(-((turned / dt - command[:, 2]) ** 2) / r.yaw_rate_sigma)
-    np.testing.assert_allclose(terms[live, rt.REWARD_TERMS.index("lin_vel_tracking")], lin[live], rtol=1e-3, atol=1e-5)
-    np.testing.assert_allclose(terms[live, rt.REWARD_TERMS.index("yaw_rate_tracking")], yaw[live], rtol=1e-3, atol=1e-5)
+    np.testing.assert_allclose(terms[live, TERM_NAMES.index("lin_vel_tracking")], lin[live], rtol=1e-3, atol=1e-5)
+    np.testing.assert_allclose(terms[live, TERM_NAMES.index("yaw_rate_tracking")], yaw[live], rtol=1e-3, atol=1e-5)
     speed = np.linalg.norm(command[:, :2], axis=1)
     along = np.where(speed > 0, np.minimum(np.sum(v_h * command[:, :2], axis=1) / np.maximum(speed, 1e-12), speed), 0)
     progress = r.lin_vel_progress_weight * along * dt
@@ -159,10 +158,10 @@ def test_heading_frame_velocities_and_the_new_terms_match_numpy(env):
         ("lin_vel_abs_error", lin_abs),
         ("yaw_rate_abs_error", yaw_abs),
     ):
-        got = terms[live, rt.REWARD_TERMS.index(name)]
+        got = terms[live, TERM_NAMES.index(name)]
         np.testing.assert_allclose(got, expected[live], rtol=1e-3, atol=2e-5, err_msg=name)
     for off in ("forward", "orientation"):
-        assert (terms[:, rt.REWARD_TERMS.index(off)] == 0.0).all()  # weight 0: not launched
+        assert (terms[:, TERM_NAMES.index(off)] == 0.0).all()  # weight 0: not launched
     np.testing.assert_allclose(rew.numpy()[live], terms[live].sum(axis=1), rtol=1e-5, atol=1e-7)
     log_keys = {f"/robot/a1/{s}" for s in ("lin_vel_error", "yaw_rate_error", "reward_lin_vel_tracking")}
     _, _, _, extras = env.step(_actions(env, gen))
@@ -187,7 +186,7 @@ def test_the_zero_command_frequency_term_costs_the_legs_stepping_under_a_zero_co
     frequency = np.clip(actions.numpy().astype(np.float64)[:, 4:8], -1.0, 1.0)
     expected = -2.5 * np.mean((frequency + 1.0) / 2.0, axis=1) * cfg.control_dt
     expected[0] = 0.0
-    got = env._reward_terms_t.numpy()[:, rt.REWARD_TERMS.index("zero_command_frequency")]
+    got = env._reward_terms_t.numpy()[:, TERM_NAMES.index("zero_command_frequency")]
     live = ~dones.bool().numpy()
     np.testing.assert_allclose(got[live], expected[live], rtol=1e-6, atol=1e-9)
     assert got[0] == 0.0 and (got[1:] < 0.0).all()

@@ -4,11 +4,12 @@ import numpy as np
 import pytest
 import warp as wp
 
+from manyquad.envs.rewards import TERM_NAMES
 from manyquad.kernels import base_motion as bm
 from manyquad.kernels import reward_terms as rt
 
 W = 256
-COLUMNS = len(rt.REWARD_TERMS)
+COLUMNS = len(TERM_NAMES)
 
 
 def _f32(x: np.ndarray, device: str) -> wp.array:
@@ -101,7 +102,7 @@ def test_reward_term_matches_numpy(device, rng, name):
     rpy0 = g.uniform(-np.pi, np.pi, (W, 3)).astype(np.float32).astype(np.float64)
     command[4:8] = 0.0  # zero commands: no direction, no progress
     params = {"forward_max": 0.015, "sigma": float(g.uniform(0.05, 1.0)), "dt": float(g.uniform(0.005, 0.02))}
-    weight, column = float(g.uniform(0.01, 10.0)), rt.REWARD_TERMS.index(name)
+    weight, column = float(g.uniform(0.01, 10.0)), TERM_NAMES.index(name)
     inputs = {
         "forward": [params["forward_max"], _f32(m, device)],
         "overspeed": [params["forward_max"], _f32(m, device)],

@@ -26,19 +26,14 @@ def test_termination_terms_match_numpy(device, rng):
     episode_length = wp.array(length.astype(np.int32), dtype=int, device=device)
     nan_count = wp.zeros(1, dtype=int, device=device)
     done, time_out, reason = (wp.zeros(W, dtype=int, device=device) for _ in range(3))
+    model = tm.TerminationModel()
+    model.nominal_height = wp.array(nominal.astype(np.float32), dtype=float, device=device)
+    model.time_out_length = wp.array(limit.astype(np.int32), dtype=int, device=device)
+    model.min_height_fraction, model.max_tilt, model.base_contact_height = fraction, max_tilt, contact
     wp.launch(
         tm.evaluate_termination,
         dim=W,
-        inputs=[
-            wp.array(nominal.astype(np.float32), dtype=float, device=device),
-            wp.array(limit.astype(np.int32), dtype=int, device=device),
-            fraction,
-            max_tilt,
-            contact,
-            wp.array(m.astype(np.float32), dtype=float, device=device),
-            episode_length,
-            nan_count,
-        ],
+        inputs=[model, wp.array(m.astype(np.float32), dtype=float, device=device), episode_length, nan_count],
         outputs=[done, time_out, reason],
         device=device,
     )
@@ -52,12 +47,13 @@ def test_termination_terms_match_numpy(device, rng):
         "time_out": length1 >= limit,
     }
     expected = np.zeros(W, dtype=int)
-    for name, code in reversed(tm.TERMINATION_TERMS):
-        expected = np.where(holds[name], code, expected)
+    for term in reversed(tm.TERMINATION_TERMS):
+        expected = np.where(holds[term.name], term.code, expected)
     np.testing.assert_array_equal(reason.numpy(), expected, err_msg=rng.msg)
     np.testing.assert_array_equal(done.numpy(), expected != 0)
     np.testing.assert_array_equal(time_out.numpy(), expected == tm.DONE_TIME_OUT)
+    assert [t.name for t in tm.TERMINATION_TERMS if not t.fall] == ["time_out"]
     np.testing.assert_array_equal(episode_length.numpy(), length1)
     assert nan_count.numpy()[0] == holds["nan"].sum()
-    for _, code in tm.TERMINATION_TERMS:  # every term decided some world
-        assert (expected == code).any(), rng.msg
+    for term in tm.TERMINATION_TERMS:  # every term decided some world
+        assert (expected == term.code).any(), rng.msg

@@ -8,6 +8,7 @@ from pathlib import Path
 
 from manyquad.assets import robot_names as library_robot_names
 from manyquad.control.config import CpgConfig, check_frequency_ceilings  # (the CPG filters, floor and ceilings)
+from manyquad.envs.rewards import COMMAND_TERMS, REWARD_TERMS, TERM_NAMES
 from manyquad.sim.terrain_config import TERRAIN_KINDS, TerrainConfig  # noqa: F401 (the env config's terrain)
 
 
@@ -15,95 +16,51 @@ def _all_robots() -> dict[str, int]:
     return dict.fromkeys(library_robot_names(), 1)
 
 
-@dataclass(kw_only=True)
-class RewardConfig:
-    """The env's reward as named terms (``kernels/reward_terms.py``): one weight per term, 0 = off (not launched).
+def _term_weights(cls: type) -> type:
+    """Give ``cls`` one field ``<name>_weight: float`` per declared reward term (``manyquad.envs.rewards``), with
+    the term's default weight, ahead of its own fields; then make it a dataclass."""
+    cls.__annotations__ = {f"{t.name}_weight": "float" for t in REWARD_TERMS} | cls.__annotations__
+    for t in REWARD_TERMS:
+        setattr(cls, f"{t.name}_weight", t.weight)
+    return cls
 
-    Each name in ``manyquad.kernels.reward_terms.REWARD_TERMS`` has a field ``<name>_weight`` here, and each such
-    field a term (``manyquad.envs.rewards`` checks both ways). All weights are >= 0; the terms carry their own sign
-    (rewards positive, penalties negative), and each is per control step. The defaults are the paper's reward
-    (DESIGN.md): ``forward``, ``orientation`` and ``energy`` with its weights, everything else off.
+
+@dataclass(kw_only=True)
+@_term_weights
+class RewardConfig:
+    """The env's reward as named terms: one weight per term, 0 = off (not launched).
+
+    Every reward term declared in ``manyquad.envs.rewards.REWARD_TERMS`` has a field ``<name>_weight: float`` here
+    (``[env.reward] <name>_weight`` in a TOML config), made from its declaration: its default there, its meaning and
+    unit in the declaration's ``doc``. All weights are >= 0; the terms carry their own sign (rewards positive,
+    penalties negative), and each is per control step. The defaults are the paper's reward: ``forward``,
+    ``orientation`` and ``energy`` with its weights, everything else off.
     """
 
-    forward_weight: float = 8.0
-    """Weight of ``min(dx, v_max * dt)``, the base's forward progress in world x per control step [1/m]."""
-    orientation_weight: float = 0.25
-    """Weight of the penalty ``|rpy - rpy_at_reset|`` (Euclidean norm, yaw difference wrapped) [1/rad]. It penalizes
-    any turn: configs with yaw commands use ``roll_pitch`` instead."""
-    energy_weight: float = 1e-5
-    """Weight of the penalty ``|tau . (q'_t - q'_{t-1})|`` over the leg joints."""
     only_positive_total: bool = True
     """Clip each step's total reward at 0 from below (the terms are logged unclipped). Our choice, the paper being
     silent: its code base (Isaac Gym, rsl-rl) is legged_gym's, whose default does this (``only_positive_rewards``).
     Without it the orientation penalty makes every step's reward negative while the policy is still random, and
     falling early becomes the best policy: on the 2-core VM, 45 iterations of ``train/configs/cpu.toml`` shortened
     the mean episode from 9.9 s to 4.0 s while the action noise grew from 1.00 to 1.14."""
-
-    action_bound_weight: float = 0.0
-    """Weight of the penalty ``sum_i max(|a_raw_i| - 1, 0)^2`` on the policy's outputs beyond the applied range
-    [-1, 1] (not in the paper; 0 = the paper's reward). Without it the clip hides how far the policy's mean goes
-    past the range, and the trained policies drive every CPG command to one limit or the other (issue 14)."""
-    action_rate_weight: float = 0.0
-    """Weight of the penalty ``sum_i (a_i - a_prev_i)^2`` on the change of the applied action per control step
-    (not in the paper; 0 = the paper's reward): a CPG command that jumps between its limits costs up to 4 per
-    action and step, a steady one nothing."""
-
-    lin_vel_tracking_weight: float = 0.0
-    """Weight of ``exp(-|v_xy - c_xy|^2 / lin_vel_sigma)``, the step's mean horizontal base velocity in the heading
-    frame against the command (issue 15; needs ``EnvConfig.commands``)."""
-    yaw_rate_tracking_weight: float = 0.0
-    """Weight of ``exp(-(yaw_rate - c_yaw)^2 / yaw_rate_sigma)`` (issue 15; needs ``EnvConfig.commands``)."""
-    roll_pitch_weight: float = 0.0
-    """Weight of the penalty ``|(roll, pitch)|`` [1/rad]: the orientation term without its yaw."""
-    lin_vel_z_weight: float = 0.0
-    """Weight of the penalty ``v_z^2`` on the base's vertical velocity [s^2/m^2]."""
-    ang_vel_xy_weight: float = 0.0
-    """Weight of the penalty ``omega_x^2 + omega_y^2`` on the base's roll and pitch rates [s^2/rad^2]."""
-    lin_vel_progress_weight: float = 0.0
-    """Weight of ``min(v_xy . c_xy / |c_xy|, |c_xy|) dt``, the progress along the commanded direction per control
-    step [1/m]: the paper's forward term with the command in place of world x at v_max (0 for a zero command).
-    Unlike the tracking kernel, whose pay vanishes far from the command, it pays each bit of progress the same, as
-    the paper's term does (issue 15; needs ``EnvConfig.commands``)."""
-    yaw_rate_progress_weight: float = 0.0
-    """Weight of ``min(yaw_rate sign(c_yaw), |c_yaw|) dt``, the turn in the commanded sense per control step
-    [1/rad] (issue 15; needs ``EnvConfig.commands``)."""
-    frequency_spread_weight: float = 0.0
-    """Weight of the penalty ``sum_legs (a_f,leg - mean_legs a_f)^2`` on how much the legs' applied frequency
-    actions differ (not in the paper; issue 14): with the phases coupled the legs step at one rate whatever their
-    commands, and without a cost a policy holds them apart (Dog3: front legs 3.2 Hz, hind legs 5 Hz)."""
-    overspeed_weight: float = 0.0
-    """Weight of the penalty ``max(dx - v_max dt, 0)`` on the forward progress beyond v_max per control step [1/m]
-    (issue 14; 0 = our reading of the paper, whose forward term only stops paying at v_max). The paper's text says
-    its reward penalizes velocities above 1.5 m/s; with ``min(dx, v_max dt)`` alone nothing does, and the trained
-    policies walk at about 2 m/s with every frequency at the top of its range."""
-    lin_vel_abs_error_weight: float = 0.0
-    """Weight of the penalty ``|v_xy - c_xy| dt`` per control step [1/m]: issue 15's linear tracking error itself
-    (not squared, not inside an exp), so that a small error costs in proportion where ``exp(-e^2 / sigma)`` is flat:
-    the committed commanded policies drift at 0.02-0.09 m/s under the zero command (needs ``EnvConfig.commands``)."""
-    yaw_rate_abs_error_weight: float = 0.0
-    """Weight of the penalty ``|yaw_rate - c_yaw| dt`` per control step [1/rad] (needs ``EnvConfig.commands``)."""
-    zero_command_frequency_weight: float = 0.0
-    """Weight of the penalty ``mean_legs (a_f,leg + 1) / 2 dt`` under an exactly zero command [1/s]: the legs'
-    frequency as a fraction of their range (which ``cpg.stand_on_zero_command`` starts at 0 Hz there), so that only a
-    stand costs nothing. At 2.5, legs stepping in place at 2 of 5 Hz cost 0.01 a step, as 0.1 m/s of drift does under
-    ``lin_vel_abs_error`` at 10 (needs ``EnvConfig.commands``, and ``cpg.stand_on_zero_command`` above a frequency
-    floor)."""
-
     lin_vel_sigma: float = 0.25
     """Width of the linear tracking term [m^2/s^2]: it pays 1/e at a squared error of this (legged_gym's 0.25)."""
     yaw_rate_sigma: float = 0.25
     """Width of the yaw-rate tracking term [rad^2/s^2]."""
 
     def weight(self, term: str) -> float:
-        """The weight of reward term ``term`` (a name of ``REWARD_TERMS``)."""
+        """The weight of reward term ``term`` (a name of ``TERM_NAMES``)."""
         return float(getattr(self, f"{term}_weight"))
 
     @property
     def active_terms(self) -> tuple[str, ...]:
         """The terms with a positive weight, in column order (the ones the env launches)."""
-        from manyquad.kernels.reward_terms import REWARD_TERMS
+        return tuple(term for term in TERM_NAMES if self.weight(term) > 0.0)
 
-        return tuple(term for term in REWARD_TERMS if self.weight(term) > 0.0)
+    @property
+    def active_weights(self) -> dict[str, float]:
+        """Term -> weight of the terms with a positive weight, in column order."""
+        return {term: self.weight(term) for term in self.active_terms}
 
     def __post_init__(self):
         for f in fields(self):
@@ -114,18 +71,6 @@ class RewardConfig:
         for name in ("lin_vel_sigma", "yaw_rate_sigma"):
             if getattr(self, name) <= 0.0:
                 raise ValueError(f"RewardConfig.{name} must be > 0, got {getattr(self, name)}")
-
-
-COMMAND_TERMS = (
-    "lin_vel_tracking",
-    "yaw_rate_tracking",
-    "lin_vel_progress",
-    "yaw_rate_progress",
-    "lin_vel_abs_error",
-    "yaw_rate_abs_error",
-    "zero_command_frequency",
-)
-"""Reward terms that read the velocity command: on only with ``EnvConfig.commands``."""
 
 
 @dataclass(kw_only=True)
@@ -318,7 +263,7 @@ class EnvConfig:
                     "EnvConfig.cpg.stand_on_zero_command acts under a zero velocity command: set commands.enabled"
                 )
         floor = self.cpg.frequency_min_hz > 0.0 and not self.cpg.stand_on_zero_command
-        if self.reward.zero_command_frequency_weight > 0.0 and floor:
+        if self.reward.weight("zero_command_frequency") > 0.0 and floor:
             raise ValueError(
                 "EnvConfig.reward.zero_command_frequency_weight asks the legs to stop under a zero command, which "
                 f"cpg.frequency_min_hz = {self.cpg.frequency_min_hz} forbids: set cpg.stand_on_zero_command"

@@ -27,15 +27,15 @@ from tensordict import TensorDict
 from manyquad.control.constants import MU_MIN
 from manyquad.control.controller import CpgController
 from manyquad.envs.config import EnvConfig, RewardConfig
-from manyquad.envs.rewards import TermInputs, reward_launches
+from manyquad.envs.rewards import ALWAYS_LOGGED, TERM_NAMES, TermInputs, check_terms, reward_launches
 from manyquad.envs.torch_handoff import TorchHandoff
 from manyquad.kernels import env_step as k
 from manyquad.kernels.action_layout import action_dim, action_layout, rest_action
 from manyquad.kernels.base_motion import MOTION_COLUMN, MOTION_DIM, measure_base_motion, snapshot_before_step
 from manyquad.kernels.commands import COMMAND_DIM, resample_commands
 from manyquad.kernels.observation import layout_dim, layout_slice, obs_offsets, observation_layout, write_observation
-from manyquad.kernels.reward_terms import REWARD_TERMS, sum_reward_terms
-from manyquad.kernels.termination import evaluate_termination
+from manyquad.kernels.reward_terms import sum_reward_terms
+from manyquad.kernels.termination import TerminationModel, evaluate_termination
 from manyquad.robots.usd_reader import robot_stem
 from manyquad.sim.groups import RobotGroup, SimConfig, build_groups
 from manyquad.sim.stepping import GroupStepper
@@ -45,19 +45,13 @@ from manyquad.sim.terrain import make_ground
 FOOT_CONTACT_HEIGHT = 0.005
 """A foot touches the ground when its sphere's lowest point is within this height of it [m]."""
 
-STATS = (
-    "forward_velocity",
-    "reward_forward",
-    "reward_orientation",
-    "reward_energy",
-    "reward_action_bound",
-    "reward_action_rate",
-    "fall_rate",
-    "episode_length",
-)
-"""Per-robot statistics in ``extras["log"]`` as ``/robot/<name>/<stat>`` in every env; an env also logs its other
-active reward terms (``reward_<term>``) and, with commands, ``lin_vel_error`` [m/s] and ``yaw_rate_error``
-[rad/s] (:attr:`ManyQuadrupedEnv.stat_names`)."""
+STATS = ("forward_velocity", *(f"reward_{name}" for name in ALWAYS_LOGGED), "fall_rate", "episode_length")
+"""Per-robot statistics in ``extras["log"]`` as ``/robot/<name>/<stat>`` in every env: the forward velocity, the
+reward terms declared ``logged="always"`` (``manyquad.envs.rewards``), the fall rate and the episode length; an env
+also logs its other active reward terms (``reward_<term>``) and, with commands, ``lin_vel_error`` [m/s] and
+``yaw_rate_error`` [rad/s] (:attr:`ManyQuadrupedEnv.stat_names`)."""
+
+check_terms()  # every declared reward term has its kernel, taking its declared inputs
 
 
 def world_seed_keys(group: RobotGroup) -> np.ndarray:
@@ -106,6 +100,8 @@ class _GroupRuntime:
     """The arrays the group's reward terms read."""
     reward_launches: list
     """(kernel, inputs) of the group's active reward terms (``manyquad.envs.rewards.reward_launches``)."""
+    termination: TerminationModel
+    """What the termination terms compare with (``nominal_height``, ``time_out_length``, the config's thresholds)."""
 
 
 class ManyQuadrupedEnv(VecEnv):
@@ -146,7 +142,7 @@ class ManyQuadrupedEnv(VecEnv):
         self._action_rest: wp.array = wp.array(rest, dtype=float, device=dev)
         self._obs = wp.zeros((n, self.obs_dim), dtype=float, device=dev)
         self._reward = wp.zeros(n, dtype=float, device=dev)
-        self._reward_terms = wp.zeros((n, len(REWARD_TERMS)), dtype=float, device=dev)  # inactive columns stay 0
+        self._reward_terms = wp.zeros((n, len(TERM_NAMES)), dtype=float, device=dev)  # inactive columns stay 0
         self._done = wp.ones(n, dtype=int, device=dev)  # everything starts with a reset
         self._time_out = wp.zeros(n, dtype=int, device=dev)
         self._done_reason = wp.zeros(n, dtype=int, device=dev)
@@ -227,8 +223,18 @@ class ManyQuadrupedEnv(VecEnv):
             return wp.array(np.asarray(values, dtype=np.float32), dtype=float, device=dev)
 
         rpy_at_reset = wp.zeros(worlds, dtype=wp.vec3, device=dev)
+        nominal_height = f32(g.world_param(lambda a: a.params.nominal_base_z))
+        time_out_length = wp.full(worlds, self.cfg.max_episode_length, dtype=int, device=dev)
+        termination = TerminationModel()
+        termination.nominal_height, termination.time_out_length = nominal_height, time_out_length
+        t = self.cfg.termination
+        termination.min_height_fraction, termination.max_tilt = t.min_height_fraction, t.max_tilt
+        termination.base_contact_height = t.base_contact_height
         terms = TermInputs(
-            cfg=self.cfg,
+            control_dt=self.cfg.control_dt,
+            forward_max=self.cfg.v_max * self.cfg.control_dt,
+            lin_vel_sigma=self.cfg.reward.lin_vel_sigma,
+            yaw_rate_sigma=self.cfg.reward.yaw_rate_sigma,
             motion=self._motion[rows],
             command=self._command[rows],
             rpy_at_reset=rpy_at_reset,
@@ -241,20 +247,21 @@ class ManyQuadrupedEnv(VecEnv):
             controller=controller,
             stepper=stepper,
             rows=rows,
-            nominal_height=f32(g.world_param(lambda a: a.params.nominal_base_z)),
+            nominal_height=nominal_height,
             nominal_q=f32(g.world_param(lambda a: a.params.nominal_q.reshape(-1))),
             foot_radius=f32(g.world_param(lambda a: a.params.foot_radius)),
             base_pose=wp.zeros(worlds, dtype=wp.vec3, device=dev),
             joint_qd_prev=wp.zeros((worlds, g.joint_count), dtype=float, device=dev),
             rpy_at_reset=rpy_at_reset,
             seed_key=wp.array(world_seed_keys(g), dtype=int, device=dev),
-            time_out_length=wp.full(worlds, self.cfg.max_episode_length, dtype=int, device=dev),
+            time_out_length=time_out_length,
             world_mask=wp.zeros(worlds + 1, dtype=bool, device=dev),
             foot_contact=wp.zeros((worlds, 4), dtype=float, device=dev),
             yaw_since_reset=wp.zeros(worlds, dtype=float, device=dev),
             command_steps_left=wp.zeros(worlds, dtype=int, device=dev),
             reward_inputs=terms,
-            reward_launches=reward_launches(terms, self._reward_terms[rows]),
+            reward_launches=reward_launches(terms, self.cfg.reward.active_weights, self._reward_terms[rows]),
+            termination=termination,
         )
 
     # ------------------------------------------------------------------------------------------
@@ -318,20 +325,10 @@ class ManyQuadrupedEnv(VecEnv):
             outputs=[self._reward[rt.rows]],
             device=dev,
         )
-        t = cfg.termination
         wp.launch(
             evaluate_termination,
             dim=g.world_count,
-            inputs=[
-                rt.nominal_height,
-                rt.time_out_length,
-                t.min_height_fraction,
-                t.max_tilt,
-                t.base_contact_height,
-                motion,
-                self._episode_length[rt.rows],
-                self._nan_count,
-            ],
+            inputs=[rt.termination, motion, self._episode_length[rt.rows], self._nan_count],
             outputs=[self._done[rt.rows], self._time_out[rt.rows], self._done_reason[rt.rows]],
             device=dev,
         )
@@ -433,7 +430,7 @@ class ManyQuadrupedEnv(VecEnv):
             outputs=[rt.foot_contact, self._obs[rt.rows]],
             device=dev,
         )
-        if cfg.reward.action_rate_weight > 0.0:  # the next step's rate is against the action the policy observes now
+        if cfg.reward.weight("action_rate") > 0.0:  # the next step's rate is against the action the policy observes now
             wp.copy(self._action_prev[rt.rows], self._action[rt.rows])
 
     def _group_step(self, rt: _GroupRuntime) -> None:
@@ -469,8 +466,10 @@ class ManyQuadrupedEnv(VecEnv):
         with self._handoff():
             self._reward_terms.zero_()
         for rt in self._runtimes:
-            rt.reward_inputs = dataclasses.replace(rt.reward_inputs, cfg=self.cfg)
-            rt.reward_launches = reward_launches(rt.reward_inputs, self._reward_terms[rt.rows])
+            rt.reward_inputs = dataclasses.replace(
+                rt.reward_inputs, lin_vel_sigma=reward.lin_vel_sigma, yaw_rate_sigma=reward.yaw_rate_sigma
+            )
+            rt.reward_launches = reward_launches(rt.reward_inputs, reward.active_weights, self._reward_terms[rt.rows])
         self._graphs = [None] * len(self._runtimes)
 
     @property
@@ -537,7 +536,7 @@ class ManyQuadrupedEnv(VecEnv):
             return (self.base_lin_vel_h - self._command_t[:, :2]).norm(dim=1)
         if stat == "yaw_rate_error":
             return (self.base_yaw_rate - self._command_t[:, 2]).abs()
-        return self._reward_terms_t[:, REWARD_TERMS.index(stat.removeprefix("reward_"))]
+        return self._reward_terms_t[:, TERM_NAMES.index(stat.removeprefix("reward_"))]
 
     @property
     def nan_resets(self) -> int:
