@@ -30,6 +30,23 @@ ACTION_DIM = action_dim(PAPER_ACTION_LAYOUT)
 """The paper's action size per world: 4 amplitudes then 4 frequencies (``action_layout.PAPER_ACTION_LAYOUT``)."""
 
 
+@wp.struct
+class CpgState:
+    """The oscillators' state and commands per (world, leg), shape (world_count, 4) each: what a reset writes and the
+    observation reads (``manyquad.control.controller.CpgController.state`` holds the controller's arrays)."""
+
+    r: wp.array2d[float]
+    """Amplitude r [-]."""
+    dr: wp.array2d[float]
+    """Its rate r' [1/s]."""
+    theta: wp.array2d[float]
+    """Phase theta [rad], in [0, 2 pi)."""
+    mu: wp.array2d[float]
+    """The amplitude r converges to [-] (the command, or its filter's state)."""
+    omega: wp.array2d[float]
+    """The phase rate [rad/s] (the command, or its filter's state)."""
+
+
 @wp.func
 def map_unit_interval(x: float, lo: float, hi: float) -> float:
     """Clip ``x`` to [-1, 1] and map it linearly onto [lo, hi]: ``lo + (clip(x) + 1) / 2 (hi - lo)``."""

@@ -6,6 +6,7 @@ import sys
 
 MODULES = (
     "constants",
+    "structs",
     "cpg",
     "pattern",
     "leg_kinematics",
@@ -21,7 +22,7 @@ MODULES = (
     "commands",
     "env_step",
 )
-PLAIN_MODULES = ("constants", "action_layout", "observation_layout")
+PLAIN_MODULES = ("constants", "action_layout", "observation_layout", "structs")
 """The tables: plain Python."""
 
 

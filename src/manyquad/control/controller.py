@@ -19,10 +19,17 @@ import warp as wp
 from manyquad.control.config import CpgConfig
 from manyquad.control.constants import F_MAX_HZ, LEG_COUNT, MU_MIN, gait_phase_offsets, low_pass_gain
 from manyquad.kernels.action_layout import action_dim, action_layout
-from manyquad.kernels.cpg import action_to_cpg_command, coupled_oscillator_step, low_pass_command, oscillator_step
+from manyquad.kernels.cpg import (
+    CpgState,
+    action_to_cpg_command,
+    coupled_oscillator_step,
+    low_pass_command,
+    oscillator_step,
+)
 from manyquad.kernels.joint_pd import joint_pd
 from manyquad.kernels.leg_kinematics import foot_position_base, leg_ik
 from manyquad.kernels.pattern import action_to_stride_direction, foot_target, foot_target_steered
+from manyquad.kernels.structs import filled
 
 
 class ControlledGroup(Protocol):
@@ -177,6 +184,8 @@ class CpgController:
         self.r = wp.full((worlds, legs), MU_MIN, dtype=float, device=device)
         self.dr = wp.zeros((worlds, legs), dtype=float, device=device)
         self.theta = wp.zeros((worlds, legs), dtype=float, device=device)
+        self.state = filled(CpgState, r=self.r, dr=self.dr, theta=self.theta, mu=self.mu, omega=self.omega)
+        """The oscillator arrays above as one struct, for the env's reset and observation kernels."""
         self.stride_direction = wp.zeros((worlds, legs), dtype=wp.vec2, device=device)
         """Each leg's stride direction (unit disk, base axes) with steering; unused without."""
         self.foot_pos_h = wp.zeros((worlds, legs), dtype=wp.vec3, device=device)

@@ -33,8 +33,16 @@ from manyquad.kernels import env_step as k
 from manyquad.kernels.action_layout import action_dim, action_layout, rest_action
 from manyquad.kernels.base_motion import MOTION_COLUMN, MOTION_DIM, measure_base_motion, snapshot_before_step
 from manyquad.kernels.commands import COMMAND_DIM, resample_commands
-from manyquad.kernels.observation import layout_dim, layout_slice, obs_offsets, observation_layout, write_observation
+from manyquad.kernels.observation import (
+    ObservationModel,
+    layout_dim,
+    layout_slice,
+    obs_offsets,
+    observation_layout,
+    write_observation,
+)
 from manyquad.kernels.reward_terms import sum_reward_terms
+from manyquad.kernels.structs import filled
 from manyquad.kernels.termination import TerminationModel, evaluate_termination
 from manyquad.robots.usd_reader import robot_stem
 from manyquad.sim.groups import RobotGroup, SimConfig, build_groups
@@ -102,6 +110,10 @@ class _GroupRuntime:
     """(kernel, inputs) of the group's active reward terms (``manyquad.envs.rewards.reward_launches``)."""
     termination: TerminationModel
     """What the termination terms compare with (``nominal_height``, ``time_out_length``, the config's thresholds)."""
+    reset_model: k.ResetModel
+    """What the reset reads (the nominal pose, the seed keys, the config's ranges)."""
+    observation_model: ObservationModel
+    """What the observation reads besides the state (offsets, feet, ground)."""
 
 
 class ManyQuadrupedEnv(VecEnv):
@@ -225,11 +237,15 @@ class ManyQuadrupedEnv(VecEnv):
         rpy_at_reset = wp.zeros(worlds, dtype=wp.vec3, device=dev)
         nominal_height = f32(g.world_param(lambda a: a.params.nominal_base_z))
         time_out_length = wp.full(worlds, self.cfg.max_episode_length, dtype=int, device=dev)
-        termination = TerminationModel()
-        termination.nominal_height, termination.time_out_length = nominal_height, time_out_length
         t = self.cfg.termination
-        termination.min_height_fraction, termination.max_tilt = t.min_height_fraction, t.max_tilt
-        termination.base_contact_height = t.base_contact_height
+        termination = filled(
+            TerminationModel,
+            nominal_height=nominal_height,
+            time_out_length=time_out_length,
+            min_height_fraction=t.min_height_fraction,
+            max_tilt=t.max_tilt,
+            base_contact_height=t.base_contact_height,
+        )
         terms = TermInputs(
             control_dt=self.cfg.control_dt,
             forward_max=self.cfg.v_max * self.cfg.control_dt,
@@ -242,18 +258,21 @@ class ManyQuadrupedEnv(VecEnv):
             action=self._action[rows],
             action_prev=self._action_prev[rows],
         )
+        nominal_q = f32(g.world_param(lambda a: a.params.nominal_q.reshape(-1)))
+        foot_radius = f32(g.world_param(lambda a: a.params.foot_radius))
+        seed_key: wp.array = wp.array(world_seed_keys(g), dtype=int, device=dev)
         return _GroupRuntime(
             group=g,
             controller=controller,
             stepper=stepper,
             rows=rows,
             nominal_height=nominal_height,
-            nominal_q=f32(g.world_param(lambda a: a.params.nominal_q.reshape(-1))),
-            foot_radius=f32(g.world_param(lambda a: a.params.foot_radius)),
+            nominal_q=nominal_q,
+            foot_radius=foot_radius,
             base_pose=wp.zeros(worlds, dtype=wp.vec3, device=dev),
             joint_qd_prev=wp.zeros((worlds, g.joint_count), dtype=float, device=dev),
             rpy_at_reset=rpy_at_reset,
-            seed_key=wp.array(world_seed_keys(g), dtype=int, device=dev),
+            seed_key=seed_key,
             time_out_length=time_out_length,
             world_mask=wp.zeros(worlds + 1, dtype=bool, device=dev),
             foot_contact=wp.zeros((worlds, 4), dtype=float, device=dev),
@@ -262,6 +281,52 @@ class ManyQuadrupedEnv(VecEnv):
             reward_inputs=terms,
             reward_launches=reward_launches(terms, self.cfg.reward.active_weights, self._reward_terms[rows]),
             termination=termination,
+            reset_model=self._reset_model(g, controller, nominal_q, nominal_height, seed_key),
+            observation_model=self._observation_model(g, foot_radius),
+        )
+
+    def _reset_model(
+        self,
+        g: RobotGroup,
+        controller: CpgController,
+        nominal_q: wp.array,
+        nominal_height: wp.array,
+        seed_key: wp.array,
+    ) -> k.ResetModel:
+        cfg, reset = self.cfg, self.cfg.reset
+        return filled(
+            k.ResetModel,
+            q_index=g.q_index,
+            nominal_q=nominal_q,
+            nominal_height=nominal_height,
+            world_seed_key=seed_key,
+            action_rest=self._action_rest,
+            seed=cfg.seed,
+            yaw_range=reset.yaw_range,
+            joint_noise=reset.joint_noise,
+            drop_height=reset.drop_height,
+            random_phase=int(reset.random_phase),
+            start_in_gait=int(reset.start_in_gait),
+            gait_offset=controller.gait_offset,
+            mu_min=MU_MIN,
+            episode_steps=cfg.max_episode_length,
+            spread_time_outs=int(reset.spread_time_outs),
+        )
+
+    def _observation_model(self, g: RobotGroup, foot_radius: wp.array) -> ObservationModel:
+        heights, origin_x, origin_y, spacing = self._ground_args()
+        return filled(
+            ObservationModel,
+            offsets=self._obs_offsets,
+            foot_shape=g.foot_shape,
+            foot_radius=foot_radius,
+            shape_body=g.model.shape_body,
+            shape_transform=g.model.shape_transform,
+            ground_heights=heights,
+            ground_origin_x=origin_x,
+            ground_origin_y=origin_y,
+            ground_spacing=spacing,
+            contact_height=FOOT_CONTACT_HEIGHT,
         )
 
     # ------------------------------------------------------------------------------------------
@@ -336,43 +401,14 @@ class ManyQuadrupedEnv(VecEnv):
     def _reset_and_observe(self, rt: _GroupRuntime) -> None:
         g, cfg, dev, c = rt.group, self.cfg, self.wp_device, rt.controller
         joint_q, joint_qd = self._views(g, g.state_0)
-        reset = cfg.reset
+        rows = rt.rows
         wp.launch(
             k.reset_done_worlds,
             dim=g.world_count,
-            inputs=[
-                g.q_index,
-                rt.nominal_q,
-                rt.nominal_height,
-                cfg.seed,
-                reset.yaw_range,
-                reset.joint_noise,
-                reset.drop_height,
-                int(reset.random_phase),
-                int(reset.start_in_gait),
-                c.gait_offset,
-                MU_MIN,
-                cfg.max_episode_length,
-                int(reset.spread_time_outs),
-                rt.seed_key,
-                self._action_rest,
-                self._done[rt.rows],
-                self._time_out[rt.rows],
-                self._rng_counter,
-            ],
+            inputs=[rt.reset_model, self._done[rows], self._time_out[rows], self._rng_counter],
             outputs=[
-                joint_q,
-                joint_qd,
-                rt.world_mask,
-                rt.rpy_at_reset,
-                self._episode_length[rt.rows],
-                rt.time_out_length,
-                c.r,
-                c.dr,
-                c.theta,
-                c.mu,
-                c.omega,
-                self._action[rt.rows],
+                *(joint_q, joint_qd, rt.world_mask, rt.rpy_at_reset, self._episode_length[rows], rt.time_out_length),
+                *(c.state, self._action[rows]),
             ],
             device=dev,
         )
@@ -408,26 +444,11 @@ class ManyQuadrupedEnv(VecEnv):
             write_observation,
             dim=g.world_count,
             inputs=[
-                self._obs_offsets,
-                g.foot_shape,
-                rt.foot_radius,
-                g.model.shape_body,
-                g.model.shape_transform,
-                *self._ground_args(),
-                FOOT_CONTACT_HEIGHT,
-                joint_q,
-                joint_qd,
-                g.state_0.body_q,
-                c.foot_pos_b,
-                self._action[rt.rows],
-                c.r,
-                c.dr,
-                c.theta,
-                c.omega,
-                rt.rpy_at_reset,
-                self._command[rt.rows],
+                rt.observation_model,
+                *(joint_q, joint_qd, g.state_0.body_q, c.foot_pos_b, self._action[rows], c.state),
+                *(rt.rpy_at_reset, self._command[rows]),
             ],
-            outputs=[rt.foot_contact, self._obs[rt.rows]],
+            outputs=[rt.foot_contact, self._obs[rows]],
             device=dev,
         )
         if cfg.reward.weight("action_rate") > 0.0:  # the next step's rate is against the action the policy observes now
