@@ -1,10 +1,10 @@
 """Reward terms on the policy's actions: how far its outputs leave the applied range, how fast they change, and how
 much the legs' frequency commands differ.
 
-Not in the paper (issue 14): the paper's policy output is clipped to [-1, 1] with no cost beyond it, and a policy
-trained that way pushes its mean far past the clip (median |output| about 15 for ``paper_h200.pt``), which makes
-every CPG command bang-bang. Both terms are off with zero weights (not launched), and the reward is then the
-paper's, bit for bit. They are the omni config's smoothness terms too (issue 15).
+Not in the paper (the smooth-CPG goal's terms): the paper's policy output is clipped to [-1, 1] with no cost beyond
+it, and a policy trained that way pushes its mean far past the clip (median |output| about 15 for ``paper_h200.pt``),
+which makes every CPG command bang-bang. Both terms are off with zero weights (not launched), and the reward is then the
+paper's, bit for bit. They are the commanded (omni) configs' smoothness terms too.
 
     action_bound = -sum_i min(max(|a_raw_i| - 1, 0), EXCESS_CAP)^2,     action_rate = -sum_i (a_i - a_prev_i)^2,
     frequency_spread = -sum_legs (a_f,leg - mean_legs a_f)^2,
@@ -111,8 +111,8 @@ def zero_command_frequency_term(
     reward_terms_out: wp.array2d[float],
 ):
     """``zero_command_frequency``: ``-weight * mean_legs (a_f,leg + 1) / 2 * dt`` where the world's command is exactly
-    (0, 0, 0), 0 elsewhere (issue 15). With ``stand_on_zero_command`` a zero command maps the frequency action onto
-    [0, f_max], so ``(a_f + 1) / 2`` is the leg's frequency as a fraction of its range, and the term is 0 only when
+    (0, 0, 0), 0 elsewhere (velocity commands). With ``stand_on_zero_command`` a zero command maps the frequency action
+    onto [0, f_max], so ``(a_f + 1) / 2`` is the leg's frequency as a fraction of its range, and the term is 0 only when
     every leg stops: the stand, which the velocity error alone does not ask for (the committed policies step in place
     at 1.4-2.8 Hz and sway at 0.05 m/s)."""
     w = wp.tid()

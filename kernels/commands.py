@@ -1,4 +1,4 @@
-"""Velocity commands: per env (v_x [m/s], v_y [m/s], yaw rate [rad/s]) in the base's heading frame (issue 15).
+"""Velocity commands: per env (v_x [m/s], v_y [m/s], yaw rate [rad/s]) in the base's heading frame (not in the paper).
 
 Each env draws a new command when its episode starts and then every ``resample_steps`` control steps; with
 probability ``zero_fraction`` the draw is the zero command (stand, or step in place), else each component is

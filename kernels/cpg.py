@@ -1,6 +1,6 @@
 """Rhythm generator of the CPG-RL layer: action mapping and the per-leg amplitude/phase oscillators.
 
-One oscillator per leg, no coupling (DESIGN.md, "Rhythm generator"):
+One oscillator per leg, no coupling (the paper's rhythm generator):
 
     r'' = a (a/4 (mu - r) - r'),    theta' = omega,    a = CONVERGENCE_A = 150 [1/s].
 
@@ -12,10 +12,10 @@ back to 0 under a zero velocity command; ``f_max`` = ``F_MAX_HZ`` = 5 Hz in the 
 ``EnvConfig.frequency_max_hz``). Arrays are
 world-major, legs ordered FL, FR, HL, HR.
 
-Optionally (issue 14, not in the paper) the frequency and the amplitude command each pass a first-order low-pass
-filter once per control step before the oscillators see them (``constants.low_pass_gain``, :func:`low_pass_command`;
-``EnvConfig.cpg``), and the phases may be coupled towards a gait (:func:`coupled_oscillator_step`; the paper
-deliberately has no coupling, so it is off by default).
+Optionally (not in the paper: for smooth CPG commands) the frequency and the amplitude command each pass a first-order
+low-pass filter once per control step before the oscillators see them (``constants.low_pass_gain``,
+:func:`low_pass_command`; ``EnvConfig.cpg``), and the phases may be coupled towards a gait
+(:func:`coupled_oscillator_step`; the paper deliberately has no coupling, so it is off by default).
 """
 
 import warp as wp
@@ -232,9 +232,9 @@ def coupled_oscillator_step(
     dr_out: wp.array2d[float],
     theta_out: wp.array2d[float],
 ):
-    """:func:`oscillator_step` with each leg's phase pulled towards a gait (optional, not in the paper: issues 12 and
-    14). Launch with ``dim = world_count``: a thread reads all four phases of its world before writing any, so the
-    arrays may still alias.
+    """:func:`oscillator_step` with each leg's phase pulled towards a gait (optional, not in the paper: for smooth
+    CPG commands). Launch with ``dim = world_count``: a thread reads all four phases of its world before writing any,
+    so the arrays may still alias.
 
     ``theta_i' = omega_i + w sum_{j != i} sin(theta_j - theta_i - (psi_j - psi_i))``, ``w = coupling_weight``
     [rad/s], ``psi = gait_offset`` [rad]: with ``delta_i = theta_i - psi_i`` this is Kuramoto's

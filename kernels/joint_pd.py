@@ -1,7 +1,7 @@
 """Explicit joint PD at the physics rate, written into Newton's ``control.joint_f``.
 
 ``tau = clip(Kp (q* - q) + Kd (q*' - q'), -tau_max, tau_max)``. With ``feedforward = 0`` the target rate
-``q*'`` is zero and this is the paper's law ``Kp (q* - q) - Kd q'`` (DESIGN.md, "Joint control"); with
+``q*'`` is zero and this is the paper's law ``Kp (q* - q) - Kd q'`` (its joint control); with
 ``feedforward = 1`` it is the rate of the IK targets over the last physics step, ``(q*_k - q*_{k-1}) / dt``.
 Why: the paper's law lags a moving target by ``Kd / Kp`` (0.1 s for Dog3, 0.05 s for Spot), far from
 tracking a 1 Hz CPG; the feed-forward removes that lag. SolverMuJoCo copies ``joint_f`` verbatim into

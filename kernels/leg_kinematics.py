@@ -1,7 +1,7 @@
 """Leg kinematics: forward kinematics (measured joints -> feet in the base frame) and analytic, clamped IK.
 
 Geometry per (world, leg), float32 ``wp.vec3`` arrays of shape (world_count, 4), already mirrored for the
-leg, in the base frame at zero joint angles (every leg hangs straight down at zero; robots/NOTES.md, 1):
+leg, in the base frame at zero joint angles (every leg hangs straight down at zero, ``RobotSpec.leg_geometry``):
 ``hip_pos`` (base -> HAA), ``abd_offset`` (HAA -> HFE), ``thigh`` (HFE -> KFE), ``calf`` (KFE -> foot centre
 for 2-segment legs, KFE -> ankle for 3-segment legs), ``foot`` (ankle -> foot centre; zero for 2-segment
 legs). Abduction turns about +x, hip pitch, knee and ankle about +y; ``Ry(q) (0, 0, -1) = (-sin q, 0, -cos q)``:

@@ -39,7 +39,7 @@ HEADING_OBS_DIM = 2
 episode's reset, as (cos, sin). Without it the policy cannot see that it turns, while the paper's reward pays
 progress along the world x axis."""
 COMMAND_OBS_DIM = 3
-"""The ``command`` block (``EnvConfig.commands``; issue 15): the velocity command (v_x [m/s], v_y [m/s], yaw rate
+"""The ``command`` block (``EnvConfig.commands``; not the paper's): the velocity command (v_x [m/s], v_y [m/s], yaw rate
 [rad/s]) in the base's heading frame, unscaled (the policy normalizes its observations)."""
 
 OBS_SCALE_DR = 0.01

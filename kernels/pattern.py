@@ -1,6 +1,6 @@
 """Pattern formation of the CPG-RL layer: oscillator state (r, theta) -> foot target in the leg's hip frame.
 
-Per leg (DESIGN.md, "Pattern formation"), in the leg's HFE frame (origin at the hip-pitch axis at zero
+Per leg (the paper's pattern formation), in the leg's HFE frame (origin at the hip-pitch axis at zero
 abduction, axes aligned with the base: x forward, y left, z up):
 
     s = clip((r - MU_MIN) / (MU_MAX - MU_MIN), 0, 1)          stride fraction (our reading of L_step(r))
@@ -11,13 +11,13 @@ abduction, axes aligned with the base: x forward, y left, z up):
 
 ``x_off_signed = +x_off`` for the front legs (0, 1), ``-x_off`` for the hind legs (2, 3).
 
-Steering (not in the paper; issue 15, ``EnvConfig.steering``): each leg strides along its own horizontal direction
-``u = (u_x, u_y)``, a vector in the unit disk that the policy sets per leg and control step
+Steering (not in the paper; ``EnvConfig.steering``, for velocity commands): each leg strides along its own
+horizontal direction ``u = (u_x, u_y)``, a vector in the unit disk that the policy sets per leg and control step
 (:func:`stride_direction`), and the stride term moves the foot along ``u`` instead of x:
 
     x = x_off_signed - L_step s u_x cos(theta),    y = y_lateral - L_step s u_y cos(theta),    z as above.
 
-Swing lift that follows the frequency (not in the paper; issue 15, ``[env.cpg] swing_lift_full_hz``): with
+Swing lift that follows the frequency (not in the paper; ``[env.cpg] swing_lift_full_hz``): with
 steering the lift and the stance depth may scale with the leg's phase rate, ``L_clrnc, L_pntr x
 min(1, omega / omega_full)``, so that a leg the policy stops (omega -> 0, allowed under a zero command with
 ``stand_on_zero_command``) puts its foot down at -h wherever its phase stopped, instead of holding it in the air.

@@ -1,4 +1,4 @@
-"""Velocity commands, the tracking terms and steering in the env (issue 15): what the policy observes, how the
+"""Velocity commands, the tracking terms and steering in the env: what the policy observes, how the
 commands are drawn and held, the heading-frame velocities and terms against numpy, and the action layout."""
 
 import dataclasses

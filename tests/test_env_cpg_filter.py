@@ -1,5 +1,5 @@
-"""The CPG filters in the env (``[env.cpg] frequency_tau_s``, ``amplitude_tau_s``, issue 14) and the frequency floor
-(``frequency_min_hz``, issue 15): what the oscillators run at and the observation shows, the change per control step,
+"""The CPG filters in the env (``[env.cpg] frequency_tau_s``, ``amplitude_tau_s``) and the frequency floor
+(``frequency_min_hz``): what the oscillators run at and the observation shows, the change per control step,
 the reset, and the config errors."""
 
 import math

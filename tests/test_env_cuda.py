@@ -46,7 +46,7 @@ def _rollout(
     "cpg",
     [
         CpgConfig(),
-        CpgConfig(frequency_tau_s=0.2, amplitude_tau_s=0.1),  # with the CPG filters (issue 14) too
+        CpgConfig(frequency_tau_s=0.2, amplitude_tau_s=0.1),  # with the CPG filters too
         CpgConfig(phase_coupling=4.0),  # and the coupled oscillators (one thread per world)
     ],
     ids=["paper", "filters", "coupled"],

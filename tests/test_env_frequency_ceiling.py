@@ -1,4 +1,4 @@
-"""A per-robot top of the frequency command's range (``[env] frequency_max_hz``, issue 14; the paper's is 5 Hz for
+"""A per-robot top of the frequency command's range (``[env] frequency_max_hz``; the paper's is 5 Hz for
 every robot): the env maps each robot's action onto its own range in both topology groups, and a config names a bad
 ceiling (the deployment side: tests/evaluation/test_frequency_ceiling_deploy.py)."""
 

@@ -1,4 +1,4 @@
-"""The swing lift that follows the frequency (``[env.cpg] swing_lift_full_hz``, issue 15): a leg stopped under a
+"""The swing lift that follows the frequency (``[env.cpg] swing_lift_full_hz``): a leg stopped under a
 zero command stands on its foot instead of holding it in the air; walking above the full frequency is unchanged;
 the config errors and the ONNX metadata."""
 

@@ -10,7 +10,7 @@ rotated into the base frame, joint angles) and the env's last observation (foot 
   numpy CPG, pattern formation and IK from the policy's float32 differences.
 
 Resets after a fall re-sync the oscillators (the env draws random phases). ``paper_obs_filtered`` runs the paper
-policy with the CPG frequency and amplitude filters on both sides (``[env.cpg]``, issue 14), ``paper_obs_coupled``
+policy with the CPG frequency and amplitude filters on both sides (``[env.cpg]``), ``paper_obs_coupled``
 with the phase coupling towards a walk. The omni policy
 (commands, steering: 16 actions, 64 observations) runs with a different held command per env, given to each
 controller as well.

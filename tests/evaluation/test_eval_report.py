@@ -47,7 +47,7 @@ def test_eval_writes_reports_and_figures(checkpoint, tmp_path):
         assert 0.0 <= row["cpg_frequency_hz"]["mean"] <= 5.0 and 0.5 <= row["cpg_amplitude"]["mean"] <= 4.0
     markdown = (out / "report.md").read_text()
     assert "| smooth goal |" in markdown and "| smooth per leg |" in markdown and "| smooth stepped |" in markdown
-    assert "smooth-CPG goal (issue 14): " in stdout and "; per leg over time: " in stdout and "; stepped: " in stdout
+    assert "smooth-CPG goal: " in stdout and "; per leg over time: " in stdout and "; stepped: " in stdout
     for key in ("smooth_goal", "smooth_goal_over_time", "smooth_goal_stepped"):
         assert all(row[key] == "yes" or row[key].startswith("no: ") for row in report["robots"])
     for row in report["robots"]:  # each leg's spread over time is part of the pooled spread
@@ -190,7 +190,7 @@ def test_smooth_goal_names_each_miss_and_takes_the_papers_velocity_where_it_stat
     rows = with_smooth_goal([_goal_row(), _goal_row(robot="spot", paper=1.55, v=1.2), _goal_row(robot="dog2")])
     assert [row["smooth_goal"] for row in rows] == ["yes", "no: v_x 1.20 < 1.55", "yes"]
     assert smooth_goal_summary(rows) == (
-        "smooth-CPG goal (issue 14): 2 of 3 robots (a1, dog2); per leg over time: 2 of 3 robots (a1, dog2); "
+        "smooth-CPG goal: 2 of 3 robots (a1, dog2); per leg over time: 2 of 3 robots (a1, dog2); "
         "stepped: 2 of 3 robots (a1, dog2)"
     )
     steady_legs = _goal_row(robot="dog3", f_std=0.92, f_time_std=0.22)  # hind legs at 5 Hz, front legs at 3.2

@@ -1,4 +1,4 @@
-"""``manyquad play`` of a commanded policy (issue 15): fixed commands, command files, the env's own draws and the
+"""``manyquad play`` of a commanded policy: fixed commands, command files, the env's own draws and the
 goal; the recorded velocities against the base's displacement, the errors recomputed from the recorded arrays."""
 
 from __future__ import annotations

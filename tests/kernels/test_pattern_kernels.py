@@ -1,4 +1,4 @@
-"""kernels/pattern.py against the pattern-formation equations of DESIGN.md, in float64 numpy."""
+"""kernels/pattern.py against the paper's pattern-formation equations, in float64 numpy."""
 
 import numpy as np
 import warp as wp

@@ -1,4 +1,4 @@
-"""The omni env (issue 15: commands, tracking terms, steering) trains end to end through rsl-rl on the CPU, and its
+"""The omni env (commands, tracking terms, steering) trains end to end through rsl-rl on the CPU, and its
 checkpoint rebuilds an actor of the right size: ``omni_cpu.toml`` with two robots, one env each, a few iterations."""
 
 import re

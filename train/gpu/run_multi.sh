@@ -1,5 +1,5 @@
 #!/usr/bin/env bash
-# Training over the GPUs of one host with torchrun (issue 8): every rank simulates its share of every
+# Training over the GPUs of one host with torchrun: every rank simulates its share of every
 # robot's envs on its own GPU; rsl-rl averages the gradients (NCCL); rank 0 logs and checkpoints.
 #
 #   GPUS=4 CONFIG=paper CALL_SECONDS=540 bash train/gpu/run_multi.sh

@@ -75,7 +75,7 @@ class RewardConfig:
 
 @dataclass(kw_only=True)
 class CommandConfig:
-    """Velocity commands (v_x, v_y, yaw rate) per env in the base's heading frame (issue 15; not in the paper).
+    """Velocity commands (v_x, v_y, yaw rate) per env in the base's heading frame (not in the paper).
 
     With ``enabled``, each env draws a command at the start of its episode and every ``resampling_time_s``
     (``kernels/commands.py``), the command is in the observation (its last 3 entries) and the tracking terms can
@@ -87,7 +87,7 @@ class CommandConfig:
     resampling_time_s: float = 5.0
     """A new command this often [s] (and at every reset): four per 20 s episode."""
     lin_vel_x: list[float] = field(default_factory=lambda: [-1.0, 1.5])
-    """Range [lo, hi] of the forward command v_x [m/s] (issue 15's goal)."""
+    """Range [lo, hi] of the forward command v_x [m/s] (the tracking goal's)."""
     lin_vel_y: list[float] = field(default_factory=lambda: [-0.5, 0.5])
     """Range [lo, hi] of the lateral command v_y [m/s] (+ left)."""
     yaw_rate: list[float] = field(default_factory=lambda: [-1.0, 1.0])
@@ -192,9 +192,9 @@ class EnvConfig:
     """Append the yaw turned since reset, as (cos, sin), to the observation (``kernels/observation.py``,
     ``HEADING_OBS_DIM``; our addition: the paper's observation has no heading)."""
     steering: bool = False
-    """Pattern formation that steers (issue 15; not the paper's): each leg strides along its own horizontal direction,
-    set by 8 more action entries (``kernels/action_layout.py``, ``kernels/pattern.py``). Off: the paper's 8 actions,
-    every foot striding along x."""
+    """Pattern formation that steers (for velocity commands; not the paper's): each leg strides along its own
+    horizontal direction, set by 8 more action entries (``kernels/action_layout.py``, ``kernels/pattern.py``). Off: the
+    paper's 8 actions, every foot striding along x."""
     pd_gain_scale: dict[str, float] = field(default_factory=dict)
     """Robot name -> factor on its Table I Kp, Kd times the factor's square root (beyond the paper; empty: the
     paper's gains). For a robot whose joints are too soft for its weight to walk on a constant CPG command

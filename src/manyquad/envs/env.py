@@ -570,7 +570,7 @@ class ManyQuadrupedEnv(VecEnv):
         return self._action_t.clone()
 
     # ------------------------------------------------------------------------------------------
-    # Velocity commands and the measured base velocities (EnvConfig.commands; issue 15)
+    # Velocity commands and the measured base velocities (EnvConfig.commands)
 
     @property
     def commands(self) -> torch.Tensor:

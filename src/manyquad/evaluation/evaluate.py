@@ -48,7 +48,7 @@ def evaluate_checkpoint(
     envs_per_robot: int = 8,
 ) -> tuple[Evaluation, list[Path]]:
     """The ``eval`` command: evaluate ``envs_per_robot`` envs of each robot (each from its own initial condition;
-    the figures show the first), mark each row with issue 14's goal (``smooth_goal``) and, with ``out_dir``,
+    the figures show the first), mark each row with the smooth-CPG goal (``smooth_goal``) and, with ``out_dir``,
     write the reports and figures there (their paths)."""
     policy_env = make_policy_env(checkpoint, robots, device=device, envs_per_robot=envs_per_robot)
     result = evaluate(policy_env, seconds, warmup_s)

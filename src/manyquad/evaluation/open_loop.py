@@ -4,10 +4,11 @@ Every env of a robot holds one cell of the grid: the same raw amplitude action a
 for the whole rollout (with steering, every stride points forward), from the config's reset. A row per robot and
 cell gives the mean forward velocity after a warm-up, its spread over the cell's envs, falls and tilt.
 
-Why: a smooth policy (issue 14) holds its CPG commands nearly constant over a stride. The grid shows which constant
-commands walk a robot forward from rest, and which robot no constant command walks: there a policy can only get
-forward by changing its commands within the stride, the bang-bang the smooth goal rules out, and a policy that has
-not found that yet earns nothing on the robot (the total reward is clipped at 0, ``RewardConfig.only_positive_total``).
+Why: a smooth policy (the smooth-CPG goal) holds its CPG commands nearly constant over a stride. The grid shows which
+constant commands walk a robot forward from rest, and which robot no constant command walks: there a policy can only
+get forward by changing its commands within the stride, the bang-bang the smooth goal rules out, and a policy that has
+not found that yet earns nothing on the robot (the total reward is clipped at 0,
+``RewardConfig.only_positive_total``).
 """
 
 from __future__ import annotations

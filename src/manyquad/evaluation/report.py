@@ -34,7 +34,7 @@ EVAL_COLUMNS = (
     ("smooth_goal_stepped", "smooth stepped", "{}"),
 )
 """``manyquad eval``'s table: the summary, each leg's CPG command spread over time, the frequency the legs step at
-and how much it differs between them, and issue 14's goal in its three readings
+and how much it differs between them, and the smooth-CPG goal in its three readings
 (:mod:`manyquad.evaluation.smooth_goal`)."""
 
 

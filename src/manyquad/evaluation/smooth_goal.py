@@ -1,4 +1,4 @@
-"""Issue 14's goal, per robot of an evaluation: smooth CPG commands at the paper's velocity.
+"""The smooth-CPG goal, per robot of an evaluation: smooth CPG commands at the paper's velocity.
 
 A robot meets it when, over the evaluated seconds (after the warm-up), its legs' CPG frequency and amplitude
 vary by less than 0.5 Hz and 0.5 (std over steps, legs and envs), it walks at least at the paper's velocity,
@@ -90,7 +90,7 @@ def _met(rows: Sequence[dict[str, Any]], key: str) -> str:
 def smooth_goal_summary(rows: Sequence[dict[str, Any]]) -> str:
     """One line: how many robots meet the goal, and which; then the same per leg over time, and stepped."""
     return (
-        f"smooth-CPG goal (issue 14): {_met(rows, 'smooth_goal')}; "
+        f"smooth-CPG goal: {_met(rows, 'smooth_goal')}; "
         f"per leg over time: {_met(rows, 'smooth_goal_over_time')}; "
         f"stepped: {_met(rows, 'smooth_goal_stepped')}"
     )

@@ -1,5 +1,6 @@
-"""Velocity tracking of a commanded policy (issue 15): run it under given or drawn commands, record commanded and
-measured velocities per control step, and measure per robot how well it follows them, and against the goal.
+"""Velocity tracking of a commanded policy, and the tracking goal: run it under given or drawn commands, record
+commanded and measured velocities per control step, and measure per robot how well it follows them, and against the
+goal (:class:`TrackingGoal`).
 
 Measured velocities are the env's (``ManyQuadrupedEnv.base_lin_vel_h``, ``base_yaw_rate``): the base's mean
 velocity over each control step in its heading frame. The command recorded for a step is the one the policy saw
@@ -39,7 +40,7 @@ from manyquad.evaluation.progress import Progress, RolloutProgress
 
 @dataclass(frozen=True)
 class TrackingGoal:
-    """Issue 15's goal for a commanded policy."""
+    """The tracking goal for a commanded policy."""
 
     lin_vel_x: tuple[float, float] = (-1.0, 1.5)
     """Range of the drawn forward commands [m/s]."""

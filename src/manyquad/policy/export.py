@@ -78,8 +78,8 @@ def export_onnx(checkpoint: str | Path, out_path: str | Path) -> tuple[Path, int
         verbose=False,
     )
     env = load_policy_checkpoint(checkpoint, "cpu")[1].env
-    # the deployment controller must map and filter the CPG commands as the env did (issues 14, 15), and the joint
-    # PD use the gains the policy was trained with, and its oscillators start where training started them
+    # the deployment controller must map and filter the CPG commands as the env did (filters, floor, coupling), and
+    # the joint PD use the gains the policy was trained with, and its oscillators start where training started them
     recorded = (
         env.cpg.to_metadata()
         | pd_gain_scale_metadata(env.pd_gain_scale)

@@ -824,7 +824,7 @@ def _joint_table(
         r.estimated.append("max_velocity: not in the file; from manyquad.robots.paper_rule")
     armature = [float(r.m.dof_armature[r.m.jnt_dofadr[j]]) for j in joints]
     if not any(armature):
-        r.estimated.append("armature: none in the file; 0 (light robots may need some with explicit PD: DESIGN.md)")
+        r.estimated.append("armature: none in the file; 0 (light robots may need some with explicit PD)")
     table["max_torque"] = [guess["max_torque"] if t is None else t for t in torque]
     table["max_velocity"] = [velocity.get(r.jname(j), guess["max_velocity"]) for j in joints]
     table["armature"] = armature

@@ -14,7 +14,7 @@ schedule down to 1e-5 in the first one).
 
 It keeps the policy from collapsing, not from drifting: continuing ``smooth_amplitude_cpu.pt`` (2 CPU ranks, 40
 warm-up updates) still lost ground over the next 140 updates (training reward 0.069 to 0.056 a step; robots that
-meet issue 14's goal 9 to 3). A run is best continued from its own checkpoint (``--resume``), which keeps the
+meet the smooth-CPG goal 9 to 3). A run is best continued from its own checkpoint (``--resume``), which keeps the
 critic and Adam's moments; this is for a policy whose run is gone.
 """
 

@@ -1,7 +1,7 @@
 """Compile, on a machine without a GPU, the CUDA kernels a GPU run will load, and pack them for Warp's kernel cache.
 
 A fresh GPU machine compiles every Warp module it loads (NVRTC), and this project's GPU machines start bare each
-session: on an H200 (session 33) the installing call spent 165 s building the env and 86 s in its first training
+time: on an H200 the installing call spent 165 s building the env and 86 s in its first training
 iteration, where a warm machine, its cache full, needs about 60 s for both. Warp names a module's CUDA binary by a hash
 of its code and options, the same on every machine, so the binaries can be built here, ahead of time
 (``warp.compile_aot_module``, NVRTC from Warp's wheel), and unpacked into the GPU machine's kernel cache, where
