@@ -40,6 +40,16 @@ OPEN_LOOP_COLUMNS = (
 
 def add_parser(subparsers: argparse._SubParsersAction) -> None:
     """Register the evaluation commands on the ``manyquad`` command line."""
+    _add_eval(subparsers)
+    _add_record(subparsers)
+    _add_compare(subparsers)
+    _add_experiments(subparsers)
+    _add_export(subparsers)
+    _add_sim2sim(subparsers)
+
+
+def _add_eval(subparsers: argparse._SubParsersAction) -> None:
+    """``eval``."""
     ev = subparsers.add_parser("eval", help="evaluate a policy per robot: Markdown/JSON reports and PNG figures")
     _checkpoint(ev)
     ev.add_argument("--robots", default=None, help="`all`, or names separated by commas (default: trained robots)")
@@ -52,6 +62,9 @@ def add_parser(subparsers: argparse._SubParsersAction) -> None:
     ev.add_argument("--device", type=device, default="cpu", help="device (cpu, cuda, cuda:N)")
     ev.set_defaults(func=_eval)
 
+
+def _add_record(subparsers: argparse._SubParsersAction) -> None:
+    """``record``."""
     rec = subparsers.add_parser(
         "record", help="a policy rollout as a USD animation (-o), an MP4 video (--mp4) and/or a PNG still (--still)"
     )
@@ -69,6 +82,9 @@ def add_parser(subparsers: argparse._SubParsersAction) -> None:
     rec.add_argument("--device", type=device, default="cpu", help="device (cpu, cuda, cuda:N)")
     rec.set_defaults(func=_record)
 
+
+def _add_compare(subparsers: argparse._SubParsersAction) -> None:
+    """``compare``."""
     cmp = subparsers.add_parser(
         "compare", help="two `manyquad eval` reports side by side: velocity, falls, CPG spreads, the smooth goal"
     )
@@ -77,6 +93,9 @@ def add_parser(subparsers: argparse._SubParsersAction) -> None:
     cmp.add_argument("-o", "--out", type=Path, default=None, help="also write the comparison to this Markdown file")
     cmp.set_defaults(func=_compare)
 
+
+def _add_experiments(subparsers: argparse._SubParsersAction) -> None:
+    """``experiment`` and its subcommands."""
     ex = subparsers.add_parser("experiment", help="the paper's experiments: heldout, payload, terrain, zero-shot")
     which = ex.add_subparsers(dest="experiment", required=True)
     held = which.add_parser("heldout", help="the trained robots and the held-out hyq, dog3, b1")
@@ -125,6 +144,9 @@ def add_parser(subparsers: argparse._SubParsersAction) -> None:
     payload.set_defaults(func=_payload)
     terrain.set_defaults(func=_terrain)
 
+
+def _add_export(subparsers: argparse._SubParsersAction) -> None:
+    """``export``."""
     export = subparsers.add_parser(
         "export",
         help="export the policy as ONNX (normalizer + actor mean) or as a small .pt for policies/ (-o), and/or the"
@@ -142,6 +164,9 @@ def add_parser(subparsers: argparse._SubParsersAction) -> None:
     export.add_argument("--robots", default="all", help="for --mjcf: `all`, or names separated by commas")
     export.set_defaults(func=_export)
 
+
+def _add_sim2sim(subparsers: argparse._SubParsersAction) -> None:
+    """``sim2sim``."""
     s2s = subparsers.add_parser(
         "sim2sim",
         help="the exported ONNX policy in native MuJoCo (CPU) against our env: velocity, falls, tilt (and velocity"

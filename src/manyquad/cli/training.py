@@ -17,6 +17,13 @@ NO_CUDA_MESSAGE = "no CUDA device: running the CPU smoke config `quick` (not a r
 
 def add_parser(subparsers: argparse._SubParsersAction) -> None:
     """Register ``train`` and ``play`` on the ``manyquad`` command line."""
+    _add_train(subparsers)
+    _add_play(subparsers)
+    _add_curves(subparsers)
+
+
+def _add_train(subparsers: argparse._SubParsersAction) -> None:
+    """``train``."""
     train = subparsers.add_parser("train", help="train a policy (PPO, rsl-rl) from a TOML config")
     source = train.add_mutually_exclusive_group(required=True)
     names = ", ".join(config_names()) or "none found"
@@ -56,6 +63,9 @@ def add_parser(subparsers: argparse._SubParsersAction) -> None:
     )
     train.set_defaults(func=_train)
 
+
+def _add_play(subparsers: argparse._SubParsersAction) -> None:
+    """``play``."""
     play = subparsers.add_parser("play", help="run a trained policy deterministically and report per robot")
     play.add_argument("--checkpoint", type=Path, required=True, help="a model_<n>.pt of a run")
     play.add_argument("--robots", default=None, help="`all`, or names separated by commas (default: trained robots)")
@@ -108,6 +118,9 @@ def add_parser(subparsers: argparse._SubParsersAction) -> None:
     play.add_argument("--env-factory", help="env class as module.path:callable (default: manyquad.envs)")
     play.set_defaults(func=_play)
 
+
+def _add_curves(subparsers: argparse._SubParsersAction) -> None:
+    """``curves``."""
     curves = subparsers.add_parser("curves", help="plot a run's per-robot training curves (velocity, falls, episodes)")
     curves.add_argument(
         "run_dir", type=Path, nargs="+", help="a run folder of `manyquad train` (several: compare them)"

@@ -146,6 +146,30 @@ class ManyQuadrupedEnv(VecEnv):
         self.obs_dim = layout_dim(self.obs_layout)
         self._obs_offsets = obs_offsets(self.obs_layout)
 
+        self._make_buffers()
+        env_robot = self._make_runtimes()
+        self._make_torch_views(env_robot)
+        extra_terms = [t for t in cfg.reward.active_terms if f"reward_{t}" not in STATS]
+        self.stat_names: tuple[str, ...] = STATS + tuple(f"reward_{t}" for t in extra_terms)
+        """The per-robot statistics this env logs (:data:`STATS`, then its other active terms and, with commands,
+        the tracking errors)."""
+        if cfg.commands.enabled:
+            self.stat_names += ("lin_vel_error", "yaw_rate_error")
+
+        self._streams = GroupStreams(self.wp_device, len(self._runtimes))
+        self._handoff = TorchHandoff(self.wp_device, self._streams.main)
+        self._graphs: list[wp.Graph | None] = [None] * len(self._runtimes)
+        self._use_graph = cfg.use_graph and (self.wp_device.is_cpu or wp.is_mempool_enabled(self.wp_device))
+        with self._handoff():
+            for rt in self._runtimes:
+                self._reset_and_observe(rt)
+            self._done.zero_()
+
+    # ------------------------------------------------------------------------------------------
+    # Construction
+
+    def _make_buffers(self) -> None:
+        """The env's Warp buffers, one row per env (groups' rows in order), allocated once."""
         n, dev = self.num_envs, self.wp_device
         self._action = wp.zeros((n, self.num_actions), dtype=float, device=dev)  # applied, in [-1, 1]
         self._action_raw = wp.zeros((n, self.num_actions), dtype=float, device=dev)  # the policy's output
@@ -165,10 +189,14 @@ class ManyQuadrupedEnv(VecEnv):
         self._nan_count = wp.zeros(1, dtype=int, device=dev)
         self._rng_counter = wp.zeros(1, dtype=int, device=dev)
 
+    def _make_runtimes(self) -> list[np.ndarray]:
+        """Each group's controller, stepper and rows in the buffers (:class:`_GroupRuntime`); returns each group's
+        robot index per world, offset into :attr:`robot_names`."""
         self._runtimes: list[_GroupRuntime] = []
         offset = 0
         robot_offset = 0
         env_robot = []
+        cfg = self.cfg
         for g in self.groups:
             rows = slice(offset, offset + g.world_count)
             controller = CpgController(
@@ -194,8 +222,10 @@ class ManyQuadrupedEnv(VecEnv):
             env_robot.append(g.world_robot_np + robot_offset)
             offset += g.world_count
             robot_offset += len(g.robots)
+        return env_robot
 
-        # Torch views of the Warp buffers (zero-copy).
+    def _make_torch_views(self, env_robot: list[np.ndarray]) -> None:
+        """Torch tensors of the Warp buffers (zero-copy), and the robot of each env."""
         self._obs_t = wp.to_torch(self._obs)
         self._action_t = wp.to_torch(self._action)
         self._action_raw_t = wp.to_torch(self._action_raw)
@@ -209,24 +239,6 @@ class ManyQuadrupedEnv(VecEnv):
         self._nan_count_t = wp.to_torch(self._nan_count)
         self.env_robot = torch.as_tensor(np.concatenate(env_robot), dtype=torch.long, device=self.device)
         self._robot_env_count = torch.bincount(self.env_robot, minlength=len(self.robot_names)).clamp(min=1)
-        extra_terms = [t for t in cfg.reward.active_terms if f"reward_{t}" not in STATS]
-        self.stat_names: tuple[str, ...] = STATS + tuple(f"reward_{t}" for t in extra_terms)
-        """The per-robot statistics this env logs (:data:`STATS`, then its other active terms and, with commands,
-        the tracking errors)."""
-        if cfg.commands.enabled:
-            self.stat_names += ("lin_vel_error", "yaw_rate_error")
-
-        self._streams = GroupStreams(self.wp_device, len(self._runtimes))
-        self._handoff = TorchHandoff(self.wp_device, self._streams.main)
-        self._graphs: list[wp.Graph | None] = [None] * len(self._runtimes)
-        self._use_graph = cfg.use_graph and (self.wp_device.is_cpu or wp.is_mempool_enabled(self.wp_device))
-        with self._handoff():
-            for rt in self._runtimes:
-                self._reset_and_observe(rt)
-            self._done.zero_()
-
-    # ------------------------------------------------------------------------------------------
-    # Construction
 
     def _make_runtime(self, g: RobotGroup, controller: CpgController, stepper: GroupStepper, rows: slice):
         dev, worlds = self.wp_device, g.world_count

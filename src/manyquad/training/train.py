@@ -93,34 +93,16 @@ def train(
     if critic_warmup_iterations and init_from is None:
         raise ValueError("critic_warmup_iterations is for a run started from init_from")
     start_state = load_policy_checkpoint(init_from, cfg.env.device)[0] if init_from is not None else None
-    if resume:
-        for stale in remove_partial_files(run_dir):
-            print(f"removed {stale.name} (a partial write of a killed run)")
-        checkpoint, saved = resumable_checkpoint(run_dir)
-    else:
-        run_dir.mkdir(parents=True, exist_ok=True)
-        if list_checkpoints(run_dir):
-            raise FileExistsError(f"{run_dir}: already holds checkpoints (use --resume {run_dir})")
+    checkpoint, saved = _prepare_run_dir(run_dir, resume)
     torch.manual_seed(cfg.env.seed)
     if cfg.env.device.startswith("cuda"):
         torch.set_float32_matmul_precision("high" if cfg.runner.tf32 else "highest")
     train_cfg = rsl_rl_train_cfg(cfg)
     env = resolve_env_factory(env_factory)(cfg.env)
     obs = env.get_observations()
-    if resume:
+    if checkpoint is not None:
         check_policy_fits(saved["infos"], int(obs["policy"].shape[-1]), int(env.num_actions), str(checkpoint))
-    infos = {
-        "train_config": cfg.to_dict(),
-        "rsl_rl_cfg": copy.deepcopy(train_cfg),
-        "obs_dims": {key: int(value.shape[-1]) for key, value in obs.items()},
-        "num_actions": int(env.num_actions),
-        "robot_names": list(env.robot_names),
-        "obs_version": OBS_VERSION,
-    }
-    infos["train_config"] = full_cfg.to_dict()  # the whole run's config, not this rank's share
-    if init_from is not None:
-        infos["init_from"] = str(init_from)  # provenance, in every checkpoint and the run's config.json
-        infos["critic_warmup_iterations"] = critic_warmup_iterations
+    infos = _run_infos(full_cfg, train_cfg, env, obs, init_from, critic_warmup_iterations)
     if not resume and ctx.is_main:
         _write_resolved_config(run_dir, full_cfg, infos)
     runner = ManyQuadRunner(
@@ -140,15 +122,8 @@ def train(
         check_policy_fits(start_state["infos"], int(obs["policy"].shape[-1]), int(env.num_actions), str(init_from))
         _start_from_policy(runner, start_state, str(init_from))
         if critic_warmup_iterations:
-            actor_lr = start_state["infos"].get("learning_rate")  # where the source's run ended (None: unrecorded)
-            warm_up_critic_first(runner.alg, critic_warmup_iterations, actor_lr)
-            then = f"{actor_lr:.3e}, the source's last" if actor_lr is not None else "the config's"
-            print(
-                f"critic warm-up: the first {critic_warmup_iterations} updates train the critic only;"
-                f" then the actor learns from learning rate {then}",
-                flush=True,
-            )
-    if resume:
+            _warm_up_critic(runner, start_state, critic_warmup_iterations)
+    if checkpoint is not None:
         runner.load(checkpoint)
         print(
             f"resumed {run_dir} from {checkpoint.name}: {runner.iterations_done} iterations done, "
@@ -176,6 +151,43 @@ def train(
     return runner
 
 
+def _prepare_run_dir(run_dir: Path, resume: bool) -> tuple[Path | None, dict[str, Any]]:
+    """A resumed run's folder without a killed run's partial files, and its last readable checkpoint (its path and
+    contents); a new run's folder, created, which must hold no checkpoint (``None, {}``)."""
+    if resume:
+        for stale in remove_partial_files(run_dir):
+            print(f"removed {stale.name} (a partial write of a killed run)")
+        return resumable_checkpoint(run_dir)
+    run_dir.mkdir(parents=True, exist_ok=True)
+    if list_checkpoints(run_dir):
+        raise FileExistsError(f"{run_dir}: already holds checkpoints (use --resume {run_dir})")
+    return None, {}
+
+
+def _run_infos(
+    full_cfg: TrainConfig,
+    train_cfg: dict[str, Any],
+    env: Any,
+    obs: Any,
+    init_from: str | Path | None,
+    critic_warmup_iterations: int,
+) -> dict[str, Any]:
+    """What every checkpoint of the run records: the whole run's config (not this rank's share), rsl-rl's config,
+    the sizes, the robots, the observation version and, for a run started from a policy, where it started."""
+    infos = {
+        "train_config": full_cfg.to_dict(),
+        "rsl_rl_cfg": copy.deepcopy(train_cfg),
+        "obs_dims": {key: int(value.shape[-1]) for key, value in obs.items()},
+        "num_actions": int(env.num_actions),
+        "robot_names": list(env.robot_names),
+        "obs_version": OBS_VERSION,
+    }
+    if init_from is not None:
+        infos["init_from"] = str(init_from)  # provenance, in every checkpoint and the run's config.json
+        infos["critic_warmup_iterations"] = critic_warmup_iterations
+    return infos
+
+
 def _start_from_policy(runner: ManyQuadRunner, state: dict[str, Any], source: str) -> None:
     """Load a checkpoint's actor (with its observation normalizer and action noise) and, where it has one, its
     critic into a new run; the optimizer, the learning rate and the iteration count start fresh."""
@@ -183,6 +195,19 @@ def _start_from_policy(runner: ManyQuadRunner, state: dict[str, Any], source: st
     runner.alg.load(state, {"actor": True, "critic": has_critic}, strict=True)
     critic = "and critic" if has_critic else "(no critic in the file: the critic starts fresh)"
     print(f"started from {source}: its actor {critic}", flush=True)
+
+
+def _warm_up_critic(runner: ManyQuadRunner, state: dict[str, Any], iterations: int) -> None:
+    """The first ``iterations`` updates of a run started from ``state`` train the critic only (``critic_warmup``);
+    then the actor learns from the learning rate the source's run ended with, where it recorded one."""
+    actor_lr = state["infos"].get("learning_rate")  # where the source's run ended (None: unrecorded)
+    warm_up_critic_first(runner.alg, iterations, actor_lr)
+    then = f"{actor_lr:.3e}, the source's last" if actor_lr is not None else "the config's"
+    print(
+        f"critic warm-up: the first {iterations} updates train the critic only;"
+        f" then the actor learns from learning rate {then}",
+        flush=True,
+    )
 
 
 def _write_resolved_config(run_dir: Path, cfg: TrainConfig, infos: dict[str, Any]) -> None:
