@@ -19,14 +19,26 @@ def pd_torque(q_des: float, qd_des: float, q: float, qd: float, kp: float, kd: f
     return wp.clamp(kp * (q_des - q) + kd * (qd_des - qd), -tau_max, tau_max)
 
 
+@wp.struct
+class JointPdModel:
+    """Where each world's actuated joints sit, and their gains and torque limits (``CpgController.pd``)."""
+
+    q_index: wp.array2d[int]
+    """Column of each of our joints in ``joint_q``, shape (world_count, J), leg-major."""
+    qd_index: wp.array2d[int]
+    """Column of each of our joints in ``joint_qd`` and ``joint_f``, shape (world_count, J)."""
+    kp: wp.array[float]
+    """Proportional gain per world, shape (world_count,) [N m / rad]."""
+    kd: wp.array[float]
+    """Damping gain per world, shape (world_count,) [N m s / rad]."""
+    tau_max: wp.array2d[float]
+    """Torque limit per joint, shape (world_count, J) [N m], >= 0."""
+
+
 @wp.kernel
 def joint_pd(
     # Model:
-    q_index: wp.array2d[int],
-    qd_index: wp.array2d[int],
-    kp: wp.array[float],
-    kd: wp.array[float],
-    tau_max: wp.array2d[float],
+    pd: JointPdModel,
     feedforward: float,
     dt: float,
     # Data in:
@@ -40,15 +52,11 @@ def joint_pd(
 ):
     """PD torque of every actuated joint (``pd_torque``). Launch with ``dim = (world_count, J)``.
 
-    Writes only the DOFs named by ``qd_index``; every other entry of ``joint_f_out`` (the free joint's
+    Writes only the DOFs named by ``pd.qd_index``; every other entry of ``joint_f_out`` (the free joint's
     6 DOFs, say) is left untouched.
 
     Args:
-        q_index: column of each of our joints in ``joint_q_in``, shape (world_count, J), leg-major.
-        qd_index: column of each of our joints in ``joint_qd_in`` and ``joint_f_out``, shape (world_count, J).
-        kp: proportional gain per world, shape (world_count,) [N m / rad].
-        kd: damping gain per world, shape (world_count,) [N m s / rad].
-        tau_max: torque limit per joint, shape (world_count, J) [N m], >= 0.
+        pd: each world's joint columns, gains and torque limits (:class:`JointPdModel`).
         feedforward: 1 to feed the targets' rate forward, 0 for the paper's law (target rate 0).
         dt: physics step [s], for the targets' rate.
         q_des_in: joint targets q*, shape (world_count, J) [rad], leg-major (output of ``leg_ik``).
@@ -58,8 +66,8 @@ def joint_pd(
         joint_f_out: generalized forces, shape (world_count, dof_stride) [N m] (Newton ``control.joint_f``).
     """
     worldid, jointid = wp.tid()
-    q = joint_q_in[worldid, q_index[worldid, jointid]]
-    dof = qd_index[worldid, jointid]
+    q = joint_q_in[worldid, pd.q_index[worldid, jointid]]
+    dof = pd.qd_index[worldid, jointid]
     q_des = q_des_in[worldid, jointid]
     qd_des = feedforward * (q_des - q_des_prev[worldid, jointid]) / dt
     q_des_prev[worldid, jointid] = q_des
@@ -68,7 +76,7 @@ def joint_pd(
         qd_des,
         q,
         joint_qd_in[worldid, dof],
-        kp[worldid],
-        kd[worldid],
-        tau_max[worldid, jointid],
+        pd.kp[worldid],
+        pd.kd[worldid],
+        pd.tau_max[worldid, jointid],
     )

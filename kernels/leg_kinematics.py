@@ -151,15 +151,34 @@ def two_link_ik(sx: float, sz: float, t: wp.vec3, c: wp.vec3, knee_sign: float) 
     return wp.vec2(q_hip, phi - alpha_c + alpha_t)
 
 
+@wp.struct
+class LegModel:
+    """Each world's leg geometry and joint limits (module docstring; ``CpgController.legs``)."""
+
+    hip_pos: wp.array2d[wp.vec3]
+    """Base -> HAA, shape (world_count, 4) [m]."""
+    abd_offset: wp.array2d[wp.vec3]
+    """HAA -> HFE, shape (world_count, 4) [m]."""
+    thigh: wp.array2d[wp.vec3]
+    """HFE -> KFE, shape (world_count, 4) [m]."""
+    calf: wp.array2d[wp.vec3]
+    """KFE -> foot centre (2 segments) or ankle (3 segments), shape (world_count, 4) [m]."""
+    foot: wp.array2d[wp.vec3]
+    """Ankle -> foot centre (zero for 2 segments), shape (world_count, 4) [m]."""
+    segments: wp.array2d[int]
+    """2 or 3 leg segments, shape (world_count, 4)."""
+    knee_sign: wp.array2d[float]
+    """The IK's branch, -1 (knee apex backward) or +1 (forward), shape (world_count, 4) (``two_link_ik``)."""
+    joint_lower: wp.array2d[float]
+    joint_upper: wp.array2d[float]
+    """Joint limits, shape (world_count, J) [rad], leg-major."""
+
+
 @wp.kernel
 def foot_position_base(
     # Model:
     q_index: wp.array2d[int],
-    hip_pos: wp.array2d[wp.vec3],
-    abd_offset: wp.array2d[wp.vec3],
-    thigh: wp.array2d[wp.vec3],
-    calf: wp.array2d[wp.vec3],
-    foot: wp.array2d[wp.vec3],
+    legs: LegModel,
     # Data in:
     joint_q_in: wp.array2d[float],
     # Data out:
@@ -170,8 +189,8 @@ def foot_position_base(
     Args:
         q_index: column of each of our joints in ``joint_q_in``, shape (world_count, J), J = 12 or 16,
             leg-major ``[abd, hip, knee(, ankle)]``; ``joints_per_leg = J / 4``.
-        hip_pos, abd_offset, thigh, calf, foot: leg geometry at zero angles, base frame, shape
-            (world_count, 4) [m] (see the module docstring).
+        legs: each world's leg geometry at zero angles, base frame (:class:`LegModel`; its ``hip_pos``,
+            ``abd_offset``, ``thigh``, ``calf``, ``foot`` are read).
         joint_q_in: joint coordinates, shape (world_count, coord_stride) [rad] (Newton's ``state.joint_q``
             reshaped per world: 7 free-joint coordinates, then the revolute ones; or any layout ``q_index``
             describes).
@@ -187,11 +206,11 @@ def foot_position_base(
     if joints_per_leg == 4:
         q_ankle = joint_q_in[worldid, q_index[worldid, j0 + 3]]
     foot_pos_b_out[worldid, legid] = leg_fk(
-        hip_pos[worldid, legid],
-        abd_offset[worldid, legid],
-        thigh[worldid, legid],
-        calf[worldid, legid],
-        foot[worldid, legid],
+        legs.hip_pos[worldid, legid],
+        legs.abd_offset[worldid, legid],
+        legs.thigh[worldid, legid],
+        legs.calf[worldid, legid],
+        legs.foot[worldid, legid],
         q_abd,
         q_hip,
         q_knee,
@@ -202,14 +221,7 @@ def foot_position_base(
 @wp.kernel
 def leg_ik(
     # Model:
-    abd_offset: wp.array2d[wp.vec3],
-    thigh: wp.array2d[wp.vec3],
-    calf: wp.array2d[wp.vec3],
-    foot: wp.array2d[wp.vec3],
-    segments: wp.array2d[int],
-    knee_sign: wp.array2d[float],
-    joint_lower: wp.array2d[float],
-    joint_upper: wp.array2d[float],
+    legs: LegModel,
     # Data in:
     foot_pos_h_in: wp.array2d[wp.vec3],
     # Data out:
@@ -231,40 +243,41 @@ def leg_ik(
     modulo 2 pi (``clamp_angle``; the ankle after ``ankle = -clamped knee``). Never NaN for finite inputs.
 
     Args:
-        abd_offset, thigh, calf, foot: leg geometry at zero angles, base frame, shape (world_count, 4) [m].
-        segments: 2 or 3 leg segments, shape (world_count, 4).
-        knee_sign: branch, -1 (knee < 0, apex backward, "elbow-up") or +1 (apex forward), shape
-            (world_count, 4); exactly: the sign of the effective knee angle ``phi`` (see ``two_link_ik``),
-            which is the knee angle's sign when thigh and calf have no x offsets.
-        joint_lower, joint_upper: joint limits, shape (world_count, J) [rad], leg-major.
+        legs: each world's leg geometry at zero angles (base frame), segments, knee branches and joint limits
+            (:class:`LegModel`). The branch ``knee_sign`` is exactly the sign of the effective knee angle ``phi``
+            (see ``two_link_ik``), which is the knee angle's sign when thigh and calf have no x offsets.
         foot_pos_h_in: foot target relative to the HFE joint at zero abduction, base-aligned axes, shape
             (world_count, 4) [m] (output of ``pattern.foot_target``).
         q_des_out: joint targets, shape (world_count, J) [rad], leg-major ``[abd, hip, knee(, ankle)]``,
             ``joints_per_leg = J / 4``.
     """
     worldid, legid = wp.tid()
-    a = abd_offset[worldid, legid]
-    t = thigh[worldid, legid]
-    c = calf[worldid, legid]
-    f = foot[worldid, legid]
-    three_segments = segments[worldid, legid] == 3
+    a = legs.abd_offset[worldid, legid]
+    t = legs.thigh[worldid, legid]
+    c = legs.calf[worldid, legid]
+    f = legs.foot[worldid, legid]
+    three_segments = legs.segments[worldid, legid] == 3
     if three_segments:
         t = t + f
     else:
         c = c + f
     p = a + foot_pos_h_in[worldid, legid]
-    d = a[1] + thigh[worldid, legid][1] + calf[worldid, legid][1] + f[1]
+    d = a[1] + legs.thigh[worldid, legid][1] + legs.calf[worldid, legid][1] + f[1]
     lateral = abduction_ik(p[1], p[2], d)
-    sagittal = two_link_ik(p[0] - a[0], lateral[1] - a[2], t, c, knee_sign[worldid, legid])
+    sagittal = two_link_ik(p[0] - a[0], lateral[1] - a[2], t, c, legs.knee_sign[worldid, legid])
 
     joints_per_leg = q_des_out.shape[1] // 4
     j0 = legid * joints_per_leg
-    q_knee = clamp_angle(sagittal[1], joint_lower[worldid, j0 + 2], joint_upper[worldid, j0 + 2])
-    q_des_out[worldid, j0] = clamp_angle(lateral[0], joint_lower[worldid, j0], joint_upper[worldid, j0])
-    q_des_out[worldid, j0 + 1] = clamp_angle(sagittal[0], joint_lower[worldid, j0 + 1], joint_upper[worldid, j0 + 1])
+    q_knee = clamp_angle(sagittal[1], legs.joint_lower[worldid, j0 + 2], legs.joint_upper[worldid, j0 + 2])
+    q_des_out[worldid, j0] = clamp_angle(lateral[0], legs.joint_lower[worldid, j0], legs.joint_upper[worldid, j0])
+    q_des_out[worldid, j0 + 1] = clamp_angle(
+        sagittal[0], legs.joint_lower[worldid, j0 + 1], legs.joint_upper[worldid, j0 + 1]
+    )
     q_des_out[worldid, j0 + 2] = q_knee
     if joints_per_leg == 4:
         q_ankle = wp.float32(0.0)
         if three_segments:
             q_ankle = -q_knee
-        q_des_out[worldid, j0 + 3] = clamp_angle(q_ankle, joint_lower[worldid, j0 + 3], joint_upper[worldid, j0 + 3])
+        q_des_out[worldid, j0 + 3] = clamp_angle(
+            q_ankle, legs.joint_lower[worldid, j0 + 3], legs.joint_upper[worldid, j0 + 3]
+        )

@@ -119,15 +119,29 @@ def foot_target_hip(
     )
 
 
+@wp.struct
+class PatternModel:
+    """Pattern formation's parameters per world (a robot's Table I values; ``CpgController.pattern``)."""
+
+    height: wp.array[float]
+    """h, the nominal height of the HFE axis above the foot centre, shape (world_count,) [m]."""
+    step_length: wp.array[float]
+    """L_step, shape (world_count,) [m]."""
+    clearance: wp.array[float]
+    """L_clrnc, swing foot lift, shape (world_count,) [m]."""
+    penetration: wp.array[float]
+    """L_pntr, stance foot depth below -h, shape (world_count,) [m]."""
+    x_offset: wp.array[float]
+    """Unsigned x_off, applied as +x_off on the front legs and -x_off on the hind legs, shape (world_count,) [m]."""
+    y_lateral: wp.array2d[float]
+    """The leg's nominal lateral foot offset in its HFE frame (+ left legs, - right legs), shape (world_count, 4)
+    [m]."""
+
+
 @wp.kernel
 def foot_target(
     # Model:
-    height: wp.array[float],
-    step_length: wp.array[float],
-    clearance: wp.array[float],
-    penetration: wp.array[float],
-    x_offset: wp.array[float],
-    y_lateral: wp.array2d[float],
+    pattern: PatternModel,
     # Data in:
     r_in: wp.array2d[float],
     theta_in: wp.array2d[float],
@@ -137,14 +151,7 @@ def foot_target(
     """Foot targets of every leg in its HFE frame (``foot_target_hip``). Launch with ``dim = (world_count, 4)``.
 
     Args:
-        height: h, the nominal height of the HFE axis above the foot centre, shape (world_count,) [m].
-        step_length: L_step, shape (world_count,) [m].
-        clearance: L_clrnc, swing foot lift, shape (world_count,) [m].
-        penetration: L_pntr, stance foot depth below -h, shape (world_count,) [m].
-        x_offset: unsigned x_off; applied as +x_off on the front legs and -x_off on the hind legs,
-            shape (world_count,) [m].
-        y_lateral: the leg's nominal lateral foot offset in its HFE frame (+ left legs, - right legs),
-            shape (world_count, 4) [m].
+        pattern: each world's h, L_step, L_clrnc, L_pntr, x_off and lateral offsets (:class:`PatternModel`).
         r_in: oscillator amplitude r, shape (world_count, 4) [-].
         theta_in: oscillator phase theta, shape (world_count, 4) [rad].
         foot_pos_h_out: foot target relative to the HFE joint at zero abduction, base-aligned axes,
@@ -154,12 +161,12 @@ def foot_target(
     foot_pos_h_out[worldid, legid] = foot_target_hip(
         r_in[worldid, legid],
         theta_in[worldid, legid],
-        height[worldid],
-        step_length[worldid],
-        clearance[worldid],
-        penetration[worldid],
-        leg_x_offset_sign(legid) * x_offset[worldid],
-        y_lateral[worldid, legid],
+        pattern.height[worldid],
+        pattern.step_length[worldid],
+        pattern.clearance[worldid],
+        pattern.penetration[worldid],
+        leg_x_offset_sign(legid) * pattern.x_offset[worldid],
+        pattern.y_lateral[worldid, legid],
     )
 
 
@@ -190,12 +197,7 @@ def action_to_stride_direction(
 @wp.kernel
 def foot_target_steered(
     # Model:
-    height: wp.array[float],
-    step_length: wp.array[float],
-    clearance: wp.array[float],
-    penetration: wp.array[float],
-    x_offset: wp.array[float],
-    y_lateral: wp.array2d[float],
+    pattern: PatternModel,
     # Data in:
     r_in: wp.array2d[float],
     theta_in: wp.array2d[float],
@@ -213,12 +215,12 @@ def foot_target_steered(
     foot_pos_h_out[worldid, legid] = foot_target_hip_steered(
         r_in[worldid, legid],
         theta_in[worldid, legid],
-        height[worldid],
-        step_length[worldid],
-        clearance[worldid],
-        penetration[worldid],
-        leg_x_offset_sign(legid) * x_offset[worldid],
-        y_lateral[worldid, legid],
+        pattern.height[worldid],
+        pattern.step_length[worldid],
+        pattern.clearance[worldid],
+        pattern.penetration[worldid],
+        leg_x_offset_sign(legid) * pattern.x_offset[worldid],
+        pattern.y_lateral[worldid, legid],
         direction_in[worldid, legid],
         swing_lift(omega_in[worldid, legid], swing_lift_full_rate),
     )

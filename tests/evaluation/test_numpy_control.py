@@ -164,8 +164,7 @@ def test_pattern_ik_and_fk_match(controllers):
         wild = (rng.normal(size=(n, 4, 3)) * scale).astype(np.float32)
         foot_pos_h = wp.array(wild, dtype=wp.vec3, device=dev)
         q_des = wp.zeros_like(c.q_des)
-        inputs = [c.abd_offset, c.thigh, c.calf, c.foot, c.segments, c.knee_sign, c.joint_lower, c.joint_upper]
-        wp.launch(leg_kinematics.leg_ik, dim=(n, 4), inputs=[*inputs, foot_pos_h], outputs=[q_des])
+        wp.launch(leg_kinematics.leg_ik, dim=(n, 4), inputs=[c.legs, foot_pos_h], outputs=[q_des])
         for w in range(n):
             q = nc.leg_ik(_geometry(c, w), wild[w], c.joint_lower.numpy()[w], c.joint_upper.numpy()[w])
             np.testing.assert_allclose(q, q_des.numpy()[w], atol=IK_TOL, rtol=0)

@@ -5,6 +5,7 @@ import pytest
 import warp as wp
 
 from manyquad.kernels import joint_pd
+from manyquad.kernels.structs import filled
 
 W = 128
 
@@ -40,11 +41,14 @@ def test_pd_torque_formula_clipping_and_untouched_dofs(device, rng, feedforward)
             joint_pd.joint_pd,
             dim=(W, joints),
             inputs=[
-                _i32(q_index, device),
-                _i32(qd_index, device),
-                _f32(kp, device),
-                _f32(kd, device),
-                _f32(tau_max, device),
+                filled(
+                    joint_pd.JointPdModel,
+                    q_index=_i32(q_index, device),
+                    qd_index=_i32(qd_index, device),
+                    kp=_f32(kp, device),
+                    kd=_f32(kd, device),
+                    tau_max=_f32(tau_max, device),
+                ),
                 feedforward,
                 dt,
                 _f32(q_des, device),

@@ -6,6 +6,7 @@ import pytest
 import warp as wp
 
 from manyquad.kernels import leg_kinematics as lk
+from manyquad.kernels.structs import filled
 
 VEC_KEYS = ("hip_pos", "abd_offset", "thigh", "calf", "foot")
 W = 128
@@ -157,11 +158,29 @@ def _f32(x: np.ndarray, device: str) -> wp.array:
     return wp.array(np.ascontiguousarray(x, dtype=np.float32), dtype=wp.float32, device=device)
 
 
+def _legs(device: str, geom: dict, lower: np.ndarray, upper: np.ndarray) -> lk.LegModel:
+    """The kernels' per-world leg geometry and limits (``geom``'s arrays, float32 on ``device``)."""
+    return filled(
+        lk.LegModel,
+        **{key: _vec3(geom[key], device) for key in VEC_KEYS},
+        segments=wp.array(geom["segments"].astype(np.int32), dtype=wp.int32, device=device),
+        knee_sign=_f32(geom["knee_sign"], device),
+        joint_lower=_f32(lower, device),
+        joint_upper=_f32(upper, device),
+    )
+
+
 def _run_fk(device: str, geom: dict, joint_q: np.ndarray, q_index: np.ndarray) -> np.ndarray:
     out = wp.zeros((joint_q.shape[0], 4), dtype=wp.vec3, device=device)
     q_idx = wp.array(q_index.astype(np.int32), dtype=wp.int32, device=device)
-    vecs = [_vec3(geom[k], device) for k in VEC_KEYS]
-    wp.launch(lk.foot_position_base, dim=out.shape, inputs=[q_idx, *vecs, _f32(joint_q, device)], outputs=[out])
+    no_limits = np.zeros((joint_q.shape[0], q_index.shape[1]))  # the FK reads no limits
+    legs = _legs(
+        device,
+        {"segments": np.full((joint_q.shape[0], 4), 2), "knee_sign": np.ones((joint_q.shape[0], 4)), **geom},
+        no_limits,
+        no_limits,
+    )
+    wp.launch(lk.foot_position_base, dim=out.shape, inputs=[q_idx, legs, _f32(joint_q, device)], outputs=[out])
     return out.numpy().astype(np.float64)
 
 
@@ -173,9 +192,7 @@ def _fk_of(device: str, geom: dict, q_flat: np.ndarray) -> np.ndarray:
 def _run_ik(device: str, geom: dict, target_h: np.ndarray, lower: np.ndarray, upper: np.ndarray) -> np.ndarray:
     w, j = lower.shape
     out = wp.zeros((w, j), dtype=wp.float32, device=device)
-    inputs = [_vec3(geom[k], device) for k in VEC_KEYS[1:]]
-    inputs += [wp.array(geom["segments"].astype(np.int32), dtype=wp.int32, device=device)]
-    inputs += [_f32(geom["knee_sign"], device), _f32(lower, device), _f32(upper, device), _vec3(target_h, device)]
+    inputs = [_legs(device, geom, lower, upper), _vec3(target_h, device)]
     wp.launch(lk.leg_ik, dim=(w, 4), inputs=inputs, outputs=[out], device=device)
     return out.numpy().astype(np.float64)
 

@@ -5,6 +5,7 @@ import warp as wp
 
 from manyquad.kernels import pattern
 from manyquad.kernels.constants import MU_MAX, MU_MIN
+from manyquad.kernels.structs import filled
 
 W = 256
 
@@ -21,6 +22,13 @@ def _reference(r, theta, h, step, clearance, penetration, x_off, y_lateral):
     sin = np.sin(theta)
     z = np.where(sin > 0.0, -h[:, None] + clearance[:, None] * sin, -h[:, None] + penetration[:, None] * sin)
     return np.stack([x, y_lateral, z], axis=-1)
+
+
+def _model(device: str, h, step, clearance, penetration, x_off, y_lateral) -> pattern.PatternModel:
+    """The kernels' per-world pattern parameters (float32 arrays on ``device``)."""
+    values = (h, step, clearance, penetration, x_off, y_lateral)
+    names = ("height", "step_length", "clearance", "penetration", "x_offset", "y_lateral")
+    return filled(pattern.PatternModel, **{name: _arr(x, device) for name, x in zip(names, values, strict=True)})
 
 
 def test_foot_target_matches_the_equations(device, rng):
@@ -40,7 +48,11 @@ def test_foot_target_matches_the_equations(device, rng):
     wp.launch(
         pattern.foot_target,
         dim=(W, 4),
-        inputs=[_arr(x, device) for x in (h, step, clearance, penetration, x_off, y_lateral, r, theta)],
+        inputs=[
+            _model(device, h, step, clearance, penetration, x_off, y_lateral),
+            _arr(r, device),
+            _arr(theta, device),
+        ],
         outputs=[out],
         device=device,
     )
@@ -85,7 +97,7 @@ def test_steered_foot_target_matches_the_equations_and_the_paper_s_along_x(devic
     u[0] = [1.0, 0.0]  # the paper's direction
     inputs32 = [x.astype(np.float32) for x in (r, theta, h, step, clearance, penetration, x_off, y_lateral, u)]
     r, theta, h, step, clearance, penetration, x_off, y_lateral, u = (x.astype(np.float64) for x in inputs32)
-    params = [_arr(x, device) for x in (h, step, clearance, penetration, x_off, y_lateral, r, theta)]
+    params = [_model(device, h, step, clearance, penetration, x_off, y_lateral), _arr(r, device), _arr(theta, device)]
 
     out = wp.zeros((W, 4), dtype=wp.vec3, device=device)
     direction = wp.array(u.astype(np.float32), dtype=wp.vec2, device=device)
@@ -121,7 +133,7 @@ def test_swing_lift_scales_the_lift_and_depth_with_the_phase_rate(device, rng):
     omega[0] = 0.0  # a stopped world
     inputs32 = [x.astype(np.float32) for x in (r, theta, h, step, clearance, penetration, x_off, y_lateral, u, omega)]
     r, theta, h, step, clearance, penetration, x_off, y_lateral, u, omega = (x.astype(np.float64) for x in inputs32)
-    params = [_arr(x, device) for x in (h, step, clearance, penetration, x_off, y_lateral, r, theta)]
+    params = [_model(device, h, step, clearance, penetration, x_off, y_lateral), _arr(r, device), _arr(theta, device)]
     direction = wp.array(u.astype(np.float32), dtype=wp.vec2, device=device)
 
     def launch(rate: float) -> np.ndarray:

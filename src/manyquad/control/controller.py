@@ -26,9 +26,9 @@ from manyquad.kernels.cpg import (
     low_pass_command,
     oscillator_step,
 )
-from manyquad.kernels.joint_pd import joint_pd
-from manyquad.kernels.leg_kinematics import foot_position_base, leg_ik
-from manyquad.kernels.pattern import action_to_stride_direction, foot_target, foot_target_steered
+from manyquad.kernels.joint_pd import JointPdModel, joint_pd
+from manyquad.kernels.leg_kinematics import LegModel, foot_position_base, leg_ik
+from manyquad.kernels.pattern import PatternModel, action_to_stride_direction, foot_target, foot_target_steered
 from manyquad.kernels.structs import filled
 
 
@@ -158,6 +158,33 @@ class CpgController:
         self.thigh = vec3("thigh")
         self.calf = vec3("calf")
         self.foot = vec3("foot")
+        self.pattern = filled(
+            PatternModel,
+            height=self.height,
+            step_length=self.step_length,
+            clearance=self.clearance,
+            penetration=self.penetration,
+            x_offset=self.x_offset,
+            y_lateral=self.y_lateral,
+        )
+        """Pattern formation's parameters above, as the kernels take them."""
+        self.legs = filled(
+            LegModel,
+            hip_pos=self.hip_pos,
+            abd_offset=self.abd_offset,
+            thigh=self.thigh,
+            calf=self.calf,
+            foot=self.foot,
+            segments=self.segments,
+            knee_sign=self.knee_sign,
+            joint_lower=self.joint_lower,
+            joint_upper=self.joint_upper,
+        )
+        """The legs' geometry and limits above, as the IK and FK kernels take them."""
+        self.pd = filled(
+            JointPdModel, q_index=group.q_index, qd_index=group.qd_index, kp=self.kp, kd=self.kd, tau_max=self.tau_max
+        )
+        """The joints' columns, gains and torque limits, as the PD kernel takes them."""
 
     def _make_data(self, action: wp.array | None, velocity_command: wp.array | None) -> None:
         """Data: the policy's raw actions (written by the env), CPG commands and states, targets."""
@@ -256,17 +283,8 @@ class CpgController:
             joint_pd,
             dim=(worlds, self.joint_count),
             inputs=[
-                g.q_index,
-                g.qd_index,
-                self.kp,
-                self.kd,
-                self.tau_max,
-                self.feedforward,
-                self.dt,
-                self.q_des,
-                joint_q.reshape((worlds, g.coord_stride)),
-                joint_qd.reshape((worlds, g.dof_stride)),
-                self.q_des_prev,
+                *(self.pd, self.feedforward, self.dt, self.q_des),
+                *(joint_q.reshape((worlds, g.coord_stride)), joint_qd.reshape((worlds, g.dof_stride)), self.q_des_prev),
             ],
             outputs=[joint_f.reshape((worlds, g.dof_stride))],
             device=device,
@@ -276,37 +294,24 @@ class CpgController:
         """Foot targets from the current oscillator states, and their joint targets by IK."""
         device = self.group.device
         dims = (self.world_count, LEG_COUNT)
-        params = [self.height, self.step_length, self.clearance, self.penetration, self.x_offset, self.y_lateral]
         if self.steering:
             # The stride direction is the last control step's (r = MU_MIN after a reset: no stride, any direction).
             wp.launch(
                 foot_target_steered,
                 dim=dims,
-                inputs=[*params, self.r, self.theta, self.stride_direction, self.omega, self.swing_lift_full_rate],
+                inputs=[self.pattern, self.r, self.theta, self.stride_direction, self.omega, self.swing_lift_full_rate],
                 outputs=[self.foot_pos_h],
                 device=device,
             )
         else:
             wp.launch(
-                foot_target, dim=dims, inputs=[*params, self.r, self.theta], outputs=[self.foot_pos_h], device=device
+                foot_target,
+                dim=dims,
+                inputs=[self.pattern, self.r, self.theta],
+                outputs=[self.foot_pos_h],
+                device=device,
             )
-        wp.launch(
-            leg_ik,
-            dim=dims,
-            inputs=[
-                self.abd_offset,
-                self.thigh,
-                self.calf,
-                self.foot,
-                self.segments,
-                self.knee_sign,
-                self.joint_lower,
-                self.joint_upper,
-                self.foot_pos_h,
-            ],
-            outputs=[self.q_des],
-            device=device,
-        )
+        wp.launch(leg_ik, dim=dims, inputs=[self.legs, self.foot_pos_h], outputs=[self.q_des], device=device)
 
     def restart_targets(self) -> None:
         """Targets from the current oscillator states, with no rate: call after (re)setting r or theta."""
@@ -320,15 +325,7 @@ class CpgController:
         wp.launch(
             foot_position_base,
             dim=(self.world_count, LEG_COUNT),
-            inputs=[
-                g.q_index,
-                self.hip_pos,
-                self.abd_offset,
-                self.thigh,
-                self.calf,
-                self.foot,
-                state.joint_q.reshape((self.world_count, g.coord_stride)),
-            ],
+            inputs=[g.q_index, self.legs, state.joint_q.reshape((self.world_count, g.coord_stride))],
             outputs=[self.foot_pos_b],
             device=g.device,
         )

@@ -60,8 +60,7 @@ def hold_standing_pose(group: RobotGroup, seconds: float, dt: float = 0.001) -> 
     newton.eval_fk(model, state.joint_q, state.joint_qd, state)
     before_substep = None
     if group.config.control_mode == "torque":
-        gains = CpgController(group, dt)  # the robots' Kp, Kd and torque limits per world
-        kp, kd, tau_max = gains.kp, gains.kd, gains.tau_max
+        gains = CpgController(group, dt)  # the robots' Kp, Kd and torque limits per world (gains.pd)
         q_des: wp.array = wp.array(
             group.world_param(lambda a: a.params.nominal_q.reshape(-1)), dtype=float, device=group.device
         )
@@ -72,11 +71,7 @@ def hold_standing_pose(group: RobotGroup, seconds: float, dt: float = 0.001) -> 
                 joint_pd,
                 dim=(worlds, joints),
                 inputs=[
-                    group.q_index,
-                    group.qd_index,
-                    kp,
-                    kd,
-                    tau_max,
+                    gains.pd,
                     0.0,
                     dt,
                     q_des,
