@@ -1,6 +1,6 @@
 """Rhythm generator of the CPG-RL layer: action mapping and the per-leg amplitude/phase oscillators.
 
-One oscillator per leg, no coupling (DESIGN.md, "Rhythm generator"):
+One oscillator per leg, no coupling (the paper's rhythm generator):
 
     r'' = a (a/4 (mu - r) - r'),    theta' = omega,    a = CONVERGENCE_A = 150 [1/s].
 
@@ -12,41 +12,39 @@ back to 0 under a zero velocity command; ``f_max`` = ``F_MAX_HZ`` = 5 Hz in the 
 ``EnvConfig.frequency_max_hz``). Arrays are
 world-major, legs ordered FL, FR, HL, HR.
 
-Optionally (issue 14, not in the paper) the frequency and the amplitude command each pass a first-order low-pass
-filter once per control step before the oscillators see them (:func:`low_pass_gain`, :func:`low_pass_command`;
-``EnvConfig.cpg``), and the phases may be coupled towards a gait (:func:`coupled_oscillator_step`; the paper
-deliberately has no coupling, so it is off by default).
+Optionally (not in the paper: for smooth CPG commands) the frequency and the amplitude command each pass a first-order
+low-pass filter once per control step before the oscillators see them (``constants.low_pass_gain``,
+:func:`low_pass_command`; ``EnvConfig.cpg``), and the phases may be coupled towards a gait
+(:func:`coupled_oscillator_step`; the paper deliberately has no coupling, so it is off by default).
 """
-
-import math
 
 import warp as wp
 
 from .action_layout import AMPLITUDE_OFFSET, FREQUENCY_OFFSET, PAPER_ACTION_LAYOUT, action_dim
 from .commands import is_zero_command
+from .constants import CONVERGENCE_A, F_MIN_HZ, LEG_COUNT, MU_MAX, MU_MIN, TWO_PI
 
 wp.set_module_options({"enable_backward": False})
 
-# The constants below are plain Python floats (``wp.constant`` returns its argument) that Warp kernels
-# may also read: import them from here, never repeat the numbers.
-MU_MIN = wp.constant(0.5)
-"""Lower bound of the amplitude command mu [-] (r converges to mu)."""
-MU_MAX = wp.constant(4.0)
-"""Upper bound of the amplitude command mu [-]."""
-F_MIN_HZ = wp.constant(0.0)
-"""Lower bound of the oscillator frequency command [Hz] (the paper's; a config may raise it, ``f_min_hz``)."""
-F_MAX_HZ = wp.constant(5.0)
-"""Upper bound of the oscillator frequency command [Hz] (the paper's, for every robot; ``EnvConfig.frequency_max_hz``
-may set another per robot)."""
-CONVERGENCE_A = wp.constant(150.0)
-"""Convergence factor a of the amplitude equation [1/s]."""
-TWO_PI = wp.constant(6.283185307179586)
-"""2 pi as a float32 kernel constant (6.2831855, one ulp above the real 2 pi)."""
-
-LEG_COUNT = wp.constant(4)
-"""Legs per robot, ordered FL, FR, HL, HR."""
 ACTION_DIM = action_dim(PAPER_ACTION_LAYOUT)
 """The paper's action size per world: 4 amplitudes then 4 frequencies (``action_layout.PAPER_ACTION_LAYOUT``)."""
+
+
+@wp.struct
+class CpgState:
+    """The oscillators' state and commands per (world, leg), shape (world_count, 4) each: what a reset writes and the
+    observation reads (``manyquad.control.controller.CpgController.state`` holds the controller's arrays)."""
+
+    r: wp.array2d[float]
+    """Amplitude r [-]."""
+    dr: wp.array2d[float]
+    """Its rate r' [1/s]."""
+    theta: wp.array2d[float]
+    """Phase theta [rad], in [0, 2 pi)."""
+    mu: wp.array2d[float]
+    """The amplitude r converges to [-] (the command, or its filter's state)."""
+    omega: wp.array2d[float]
+    """The phase rate [rad/s] (the command, or its filter's state)."""
 
 
 @wp.func
@@ -129,19 +127,10 @@ def action_to_cpg_command(
         omega_out[worldid, legid] = TWO_PI * f_hz
 
 
-def low_pass_gain(dt: float, tau: float) -> float:
-    """Gain ``1 - exp(-dt / tau)`` of the first-order low-pass filter ``tau x' = u - x`` over a step ``dt`` [s] in
-    which the input ``u`` is held (the exact discretization); ``tau`` [s] = 0 gives 1 (no filter). Computed in float64
-    on the host (``-expm1``: accurate for ``dt << tau``); the kernels take it as a float32 argument."""
-    if not (math.isfinite(tau) and tau >= 0.0) or not dt > 0.0:
-        raise ValueError(f"low_pass_gain: needs dt > 0 and a finite tau >= 0, got dt={dt}, tau={tau}")
-    return 1.0 if tau == 0.0 else -math.expm1(-dt / tau)
-
-
 @wp.func
 def first_order_low_pass(x: float, u: float, gain: float) -> float:
     """One step of the filter ``tau x' = u - x`` with ``u`` held over the step: ``x + gain (u - x)``,
-    ``gain = 1 - exp(-dt / tau)`` (:func:`low_pass_gain`)."""
+    ``gain = 1 - exp(-dt / tau)`` (``constants.low_pass_gain``)."""
     return x + gain * (u - x)
 
 
@@ -243,9 +232,9 @@ def coupled_oscillator_step(
     dr_out: wp.array2d[float],
     theta_out: wp.array2d[float],
 ):
-    """:func:`oscillator_step` with each leg's phase pulled towards a gait (optional, not in the paper: issues 12 and
-    14). Launch with ``dim = world_count``: a thread reads all four phases of its world before writing any, so the
-    arrays may still alias.
+    """:func:`oscillator_step` with each leg's phase pulled towards a gait (optional, not in the paper: for smooth
+    CPG commands). Launch with ``dim = world_count``: a thread reads all four phases of its world before writing any,
+    so the arrays may still alias.
 
     ``theta_i' = omega_i + w sum_{j != i} sin(theta_j - theta_i - (psi_j - psi_i))``, ``w = coupling_weight``
     [rad/s], ``psi = gait_offset`` [rad]: with ``delta_i = theta_i - psi_i`` this is Kuramoto's

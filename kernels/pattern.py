@@ -1,6 +1,6 @@
 """Pattern formation of the CPG-RL layer: oscillator state (r, theta) -> foot target in the leg's hip frame.
 
-Per leg (DESIGN.md, "Pattern formation"), in the leg's HFE frame (origin at the hip-pitch axis at zero
+Per leg (the paper's pattern formation), in the leg's HFE frame (origin at the hip-pitch axis at zero
 abduction, axes aligned with the base: x forward, y left, z up):
 
     s = clip((r - MU_MIN) / (MU_MAX - MU_MIN), 0, 1)          stride fraction (our reading of L_step(r))
@@ -11,13 +11,13 @@ abduction, axes aligned with the base: x forward, y left, z up):
 
 ``x_off_signed = +x_off`` for the front legs (0, 1), ``-x_off`` for the hind legs (2, 3).
 
-Steering (not in the paper; issue 15, ``EnvConfig.steering``): each leg strides along its own horizontal direction
-``u = (u_x, u_y)``, a vector in the unit disk that the policy sets per leg and control step
+Steering (not in the paper; ``EnvConfig.steering``, for velocity commands): each leg strides along its own
+horizontal direction ``u = (u_x, u_y)``, a vector in the unit disk that the policy sets per leg and control step
 (:func:`stride_direction`), and the stride term moves the foot along ``u`` instead of x:
 
     x = x_off_signed - L_step s u_x cos(theta),    y = y_lateral - L_step s u_y cos(theta),    z as above.
 
-Swing lift that follows the frequency (not in the paper; issue 15, ``[env.cpg] swing_lift_full_hz``): with
+Swing lift that follows the frequency (not in the paper; ``[env.cpg] swing_lift_full_hz``): with
 steering the lift and the stance depth may scale with the leg's phase rate, ``L_clrnc, L_pntr x
 min(1, omega / omega_full)``, so that a leg the policy stops (omega -> 0, allowed under a zero command with
 ``stand_on_zero_command``) puts its foot down at -h wherever its phase stopped, instead of holding it in the air.
@@ -36,7 +36,7 @@ in one direction without touching the amplitude oscillator.
 import warp as wp
 
 from .action_layout import STRIDE_X_OFFSET, STRIDE_Y_OFFSET
-from .cpg import MU_MAX, MU_MIN
+from .constants import MU_MAX, MU_MIN
 
 wp.set_module_options({"enable_backward": False})
 
@@ -119,15 +119,29 @@ def foot_target_hip(
     )
 
 
+@wp.struct
+class PatternModel:
+    """Pattern formation's parameters per world (a robot's Table I values; ``CpgController.pattern``)."""
+
+    height: wp.array[float]
+    """h, the nominal height of the HFE axis above the foot centre, shape (world_count,) [m]."""
+    step_length: wp.array[float]
+    """L_step, shape (world_count,) [m]."""
+    clearance: wp.array[float]
+    """L_clrnc, swing foot lift, shape (world_count,) [m]."""
+    penetration: wp.array[float]
+    """L_pntr, stance foot depth below -h, shape (world_count,) [m]."""
+    x_offset: wp.array[float]
+    """Unsigned x_off, applied as +x_off on the front legs and -x_off on the hind legs, shape (world_count,) [m]."""
+    y_lateral: wp.array2d[float]
+    """The leg's nominal lateral foot offset in its HFE frame (+ left legs, - right legs), shape (world_count, 4)
+    [m]."""
+
+
 @wp.kernel
 def foot_target(
     # Model:
-    height: wp.array[float],
-    step_length: wp.array[float],
-    clearance: wp.array[float],
-    penetration: wp.array[float],
-    x_offset: wp.array[float],
-    y_lateral: wp.array2d[float],
+    pattern: PatternModel,
     # Data in:
     r_in: wp.array2d[float],
     theta_in: wp.array2d[float],
@@ -137,14 +151,7 @@ def foot_target(
     """Foot targets of every leg in its HFE frame (``foot_target_hip``). Launch with ``dim = (world_count, 4)``.
 
     Args:
-        height: h, the nominal height of the HFE axis above the foot centre, shape (world_count,) [m].
-        step_length: L_step, shape (world_count,) [m].
-        clearance: L_clrnc, swing foot lift, shape (world_count,) [m].
-        penetration: L_pntr, stance foot depth below -h, shape (world_count,) [m].
-        x_offset: unsigned x_off; applied as +x_off on the front legs and -x_off on the hind legs,
-            shape (world_count,) [m].
-        y_lateral: the leg's nominal lateral foot offset in its HFE frame (+ left legs, - right legs),
-            shape (world_count, 4) [m].
+        pattern: each world's h, L_step, L_clrnc, L_pntr, x_off and lateral offsets (:class:`PatternModel`).
         r_in: oscillator amplitude r, shape (world_count, 4) [-].
         theta_in: oscillator phase theta, shape (world_count, 4) [rad].
         foot_pos_h_out: foot target relative to the HFE joint at zero abduction, base-aligned axes,
@@ -154,12 +161,12 @@ def foot_target(
     foot_pos_h_out[worldid, legid] = foot_target_hip(
         r_in[worldid, legid],
         theta_in[worldid, legid],
-        height[worldid],
-        step_length[worldid],
-        clearance[worldid],
-        penetration[worldid],
-        leg_x_offset_sign(legid) * x_offset[worldid],
-        y_lateral[worldid, legid],
+        pattern.height[worldid],
+        pattern.step_length[worldid],
+        pattern.clearance[worldid],
+        pattern.penetration[worldid],
+        leg_x_offset_sign(legid) * pattern.x_offset[worldid],
+        pattern.y_lateral[worldid, legid],
     )
 
 
@@ -190,12 +197,7 @@ def action_to_stride_direction(
 @wp.kernel
 def foot_target_steered(
     # Model:
-    height: wp.array[float],
-    step_length: wp.array[float],
-    clearance: wp.array[float],
-    penetration: wp.array[float],
-    x_offset: wp.array[float],
-    y_lateral: wp.array2d[float],
+    pattern: PatternModel,
     # Data in:
     r_in: wp.array2d[float],
     theta_in: wp.array2d[float],
@@ -213,12 +215,12 @@ def foot_target_steered(
     foot_pos_h_out[worldid, legid] = foot_target_hip_steered(
         r_in[worldid, legid],
         theta_in[worldid, legid],
-        height[worldid],
-        step_length[worldid],
-        clearance[worldid],
-        penetration[worldid],
-        leg_x_offset_sign(legid) * x_offset[worldid],
-        y_lateral[worldid, legid],
+        pattern.height[worldid],
+        pattern.step_length[worldid],
+        pattern.clearance[worldid],
+        pattern.penetration[worldid],
+        leg_x_offset_sign(legid) * pattern.x_offset[worldid],
+        pattern.y_lateral[worldid, legid],
         direction_in[worldid, legid],
         swing_lift(omega_in[worldid, legid], swing_lift_full_rate),
     )

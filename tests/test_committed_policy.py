@@ -15,8 +15,8 @@ import pytest
 import torch
 
 from manyquad.evaluation.evaluate import evaluate_checkpoint
+from manyquad.evaluation.play import play
 from manyquad.kernels.env_step import OBS_VERSION
-from manyquad.training.play import play
 
 POLICIES = Path(__file__).resolve().parents[1] / "policies"
 PAPER_POLICY = POLICIES / "paper.pt"
@@ -199,8 +199,8 @@ def test_the_smooth_policy_walks_little_dog_and_aliengo_smooth_and_starts_a1_and
 def _held_commands(policy, cases) -> list[dict]:
     """A commanded policy (steering, commands, the 1 Hz floor) playing each (robot, command) of ``cases`` for 4 s
     from one env: its rows, after checking that none fell."""
-    from manyquad.evaluation.command_play import CommandPlan, play_commands
     from manyquad.evaluation.commands import CommandSegment
+    from manyquad.evaluation.play import CommandPlan, play_commands
 
     state = torch.load(policy, map_location="cpu", weights_only=False)
     env = state["infos"]["train_config"]["env"]
@@ -267,7 +267,7 @@ def test_the_velocity_policy_turns_the_small_robots_and_walks_diagonally_within_
 def test_the_velocity_policy_keeps_little_dog_up_under_the_goals_random_commands():
     # The goal's random commands, 2 envs, 3 s from a reset, seed 0: the smallest robot's first second, while its
     # legs come into step, is where the commanded policies fell.
-    from manyquad.evaluation.command_play import CommandPlan, play_commands
+    from manyquad.evaluation.play import CommandPlan, play_commands
 
     plan = CommandPlan("goal")
     (row,) = play_commands(VELOCITY_POLICY, plan, robots=["little_dog"], seconds=3.0, envs_per_robot=2, seed=0).rows

@@ -8,9 +8,9 @@ import numpy as np
 import pytest
 import torch
 
+from manyquad.control import numpy_control as nc
 from manyquad.envs import CpgConfig, EnvConfig, ManyQuadrupedEnv
-from manyquad.evaluation import numpy_control as nc
-from manyquad.training.config import ConfigError, config_from_dict
+from manyquad.policy.config import ConfigError, config_from_dict
 
 ROBOTS = {"a1": 2, "dog1": 1}
 """Both topology groups (12 and 16 joints)."""

@@ -1,4 +1,4 @@
-"""A per-robot top of the frequency command's range (``[env] frequency_max_hz``, issue 14; the paper's is 5 Hz for
+"""A per-robot top of the frequency command's range (``[env] frequency_max_hz``; the paper's is 5 Hz for
 every robot): the env maps each robot's action onto its own range in both topology groups, and a config names a bad
 ceiling (the deployment side: tests/evaluation/test_frequency_ceiling_deploy.py)."""
 
@@ -9,7 +9,7 @@ import pytest
 import torch
 
 from manyquad.envs import CpgConfig, EnvConfig, ManyQuadrupedEnv
-from manyquad.training.config import ConfigError, config_from_dict
+from manyquad.policy.config import ConfigError, config_from_dict
 
 F_MAX_HZ = 5.0
 

@@ -8,8 +8,8 @@ import pytest
 from manyquad.cli import main
 from manyquad.evaluation import goals
 from manyquad.evaluation.goal_docs import DocsBlockError, goal_block, read_block, replace_block, tasks_block
+from manyquad.policy.config import load_config
 from manyquad.policy.tasks import HEADLINE, TASKS, TaskError, get_task, resolve_checkpoint
-from manyquad.training.config import load_config
 
 ROOT = Path(__file__).resolve().parents[1]
 

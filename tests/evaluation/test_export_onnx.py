@@ -8,7 +8,7 @@ import pytest
 import torch
 from tensordict import TensorDict
 
-from manyquad.evaluation.export import load_actor
+from manyquad.policy.export import load_actor
 
 ATOL, RTOL = 1e-5, 1e-6
 """float32 on both sides: outputs reach |50| on these inputs, where onnxruntime's and torch's summation orders
@@ -20,7 +20,7 @@ differ by a few float32 ulps (1.1e-5 at -37.6 on one CPU); a wrong export is off
 )
 def test_onnx_matches_torch_on_random_observations(request, policy, sizes):
     """The paper's policy, and the omni one: the velocity command is the observation's last 3 entries, the 16
-    actions end with the stride directions (``kernels/observation.py``, ``kernels/action_layout.py``)."""
+    actions end with the stride directions (``kernels/observation_layout.py``, ``kernels/action_layout.py``)."""
     checkpoint, onnx_policy = (request.getfixturevalue(name) for name in policy)
     actor, obs_dim, num_actions = load_actor(checkpoint)
     assert (obs_dim, num_actions) == sizes
@@ -56,13 +56,13 @@ def test_the_cpg_filters_travel_with_the_onnx_policy(checkpoint, onnx_policy, tm
     ``phase_coupling`` / ``coupling_gait`` records them in the ONNX metadata, and the deployment controller filters,
     maps and couples with them; a file without them (the paper CPG's) means none; a config overrides."""
     from manyquad.envs import CpgConfig
-    from manyquad.evaluation.deploy import (
+    from manyquad.policy.deploy import (
         AMPLITUDE_TAU_METADATA,
         FREQUENCY_MIN_METADATA,
         FREQUENCY_TAU_METADATA,
         DeploymentController,
     )
-    from manyquad.evaluation.export import export_onnx
+    from manyquad.policy.export import export_onnx
     from manyquad.robots.usd_reader import load_robot_usd, robot_usd_path
 
     state = torch.load(checkpoint, map_location="cpu", weights_only=False)

@@ -1,4 +1,4 @@
-"""``manyquad play`` of a commanded policy (issue 15): fixed commands, command files, the env's own draws and the
+"""``manyquad play`` of a commanded policy: fixed commands, command files, the env's own draws and the
 goal; the recorded velocities against the base's displacement, the errors recomputed from the recorded arrays."""
 
 from __future__ import annotations
@@ -10,7 +10,6 @@ import numpy as np
 import pytest
 from evaluation_helpers import run_cli
 
-from manyquad.evaluation.command_play import CommandPlan, play_commands
 from manyquad.evaluation.commands import (
     CommandError,
     CommandSegment,
@@ -18,6 +17,7 @@ from manyquad.evaluation.commands import (
     load_command_file,
     parse_command,
 )
+from manyquad.evaluation.play import CommandPlan, play_commands
 from manyquad.evaluation.policy_env import make_policy_env
 from manyquad.evaluation.tracking import (
     FALL_LOOKBACK_S,
@@ -366,7 +366,7 @@ def test_fall_events_say_how_long_the_command_was_held_and_how_the_base_moved_be
 
 def _phases_at_construction(started: list[np.ndarray]):
     """The project's env factory, recording each built env's oscillator phases right after its first reset."""
-    from manyquad.training.env_factory import resolve_env_factory
+    from manyquad.policy.env_factory import resolve_env_factory
 
     build = resolve_env_factory(None)
 
@@ -379,8 +379,8 @@ def _phases_at_construction(started: list[np.ndarray]):
 
 
 def test_start_in_gait_starts_a_policy_trained_without_it_in_the_trot(omni_checkpoint, tmp_path):
-    from manyquad.evaluation.numpy_control import gait_phase_offsets
-    from manyquad.training.play import play
+    from manyquad.control.numpy_control import gait_phase_offsets
+    from manyquad.evaluation.play import play
 
     trot = gait_phase_offsets("trot")
     plan = CommandPlan("fixed", [CommandSegment(0.05, (0.5, 0.0, 0.0))], source="0.5,0,0")

@@ -1,4 +1,4 @@
-"""The observation and action layout tables (kernels/observation.py, kernels/action_layout.py)."""
+"""The observation and action layout tables (kernels/observation_layout.py, kernels/action_layout.py)."""
 
 import pytest
 

@@ -17,7 +17,7 @@ import pytest
 import torch
 from training_helpers import CONFIG_DIR, ROOT
 
-from manyquad.training.config import config_from_dict, config_names, experiment_names, load_config
+from manyquad.policy.config import config_from_dict, config_names, experiment_names, load_config
 
 POLICIES = ROOT / "policies"
 TASKS = ("paper", "forward", "forward_fast", "velocity", "smooth", "heldout", "hardware", "cpu")

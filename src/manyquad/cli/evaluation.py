@@ -18,7 +18,7 @@ from manyquad.cli.args import (
     roughness_list,
     velocity_command,
 )
-from manyquad.errors import ManyquadError
+from manyquad.errors import ManyquadError, UsageError, as_user_error
 
 HELDOUT_COLUMNS = (("trained", "trained", "{}"),)
 HELDOUT_BASELINE_COLUMNS = (
@@ -41,6 +41,16 @@ OPEN_LOOP_COLUMNS = (
 
 def add_parser(subparsers: argparse._SubParsersAction) -> None:
     """Register the evaluation commands on the ``manyquad`` command line."""
+    _add_eval(subparsers)
+    _add_record(subparsers)
+    _add_compare(subparsers)
+    _add_experiments(subparsers)
+    _add_export(subparsers)
+    _add_sim2sim(subparsers)
+
+
+def _add_eval(subparsers: argparse._SubParsersAction) -> None:
+    """``eval``."""
     ev = subparsers.add_parser("eval", help="evaluate a policy per robot: Markdown/JSON reports and PNG figures")
     _checkpoint(ev)
     ev.add_argument("--robots", default=None, help="`all`, or names separated by commas (default: trained robots)")
@@ -53,6 +63,9 @@ def add_parser(subparsers: argparse._SubParsersAction) -> None:
     ev.add_argument("--device", type=device, default="cpu", help="device (cpu, cuda, cuda:N)")
     ev.set_defaults(func=_eval)
 
+
+def _add_record(subparsers: argparse._SubParsersAction) -> None:
+    """``record``."""
     rec = subparsers.add_parser(
         "record", help="a policy rollout as a USD animation (-o), an MP4 video (--mp4) and/or a PNG still (--still)"
     )
@@ -70,6 +83,9 @@ def add_parser(subparsers: argparse._SubParsersAction) -> None:
     rec.add_argument("--device", type=device, default="cpu", help="device (cpu, cuda, cuda:N)")
     rec.set_defaults(func=_record)
 
+
+def _add_compare(subparsers: argparse._SubParsersAction) -> None:
+    """``compare``."""
     cmp = subparsers.add_parser(
         "compare", help="two `manyquad eval` reports side by side: velocity, falls, CPG spreads, the smooth goal"
     )
@@ -78,6 +94,9 @@ def add_parser(subparsers: argparse._SubParsersAction) -> None:
     cmp.add_argument("-o", "--out", type=Path, default=None, help="also write the comparison to this Markdown file")
     cmp.set_defaults(func=_compare)
 
+
+def _add_experiments(subparsers: argparse._SubParsersAction) -> None:
+    """``experiment`` and its subcommands."""
     ex = subparsers.add_parser("experiment", help="the paper's experiments: heldout, payload, terrain, zero-shot")
     which = ex.add_subparsers(dest="experiment", required=True)
     held = which.add_parser("heldout", help="the trained robots and the held-out hyq, dog3, b1")
@@ -126,6 +145,9 @@ def add_parser(subparsers: argparse._SubParsersAction) -> None:
     payload.set_defaults(func=_payload)
     terrain.set_defaults(func=_terrain)
 
+
+def _add_export(subparsers: argparse._SubParsersAction) -> None:
+    """``export``."""
     export = subparsers.add_parser(
         "export",
         help="export the policy as ONNX (normalizer + actor mean) or as a small .pt for policies/ (-o), and/or the"
@@ -145,6 +167,9 @@ def add_parser(subparsers: argparse._SubParsersAction) -> None:
     export.add_argument("--robots", default="all", help="for --mjcf: `all`, or names separated by commas")
     export.set_defaults(func=_export)
 
+
+def _add_sim2sim(subparsers: argparse._SubParsersAction) -> None:
+    """``sim2sim``."""
     s2s = subparsers.add_parser(
         "sim2sim",
         help="the exported ONNX policy in native MuJoCo (CPU) against our env: velocity, falls, tilt (and velocity"
@@ -190,12 +215,12 @@ def _checkpoint(parser: argparse.ArgumentParser) -> None:
 def _check(args: argparse.Namespace) -> None:
     """Checks that need no simulation, before any: the checkpoint exists, the outputs can be written."""
     if not args.checkpoint.is_file():
-        raise SystemExit(f"{args.command}: no checkpoint {args.checkpoint}")
+        raise UsageError(f"no checkpoint {args.checkpoint}")
     out = getattr(args, "out", None)
     if args.command == "eval":
         check_writable_dir(args.out, "--out")
         if args.warmup >= args.seconds:
-            raise SystemExit(f"eval: --warmup ({args.warmup:g} s) must be shorter than --seconds ({args.seconds:g} s)")
+            raise UsageError(f"--warmup ({args.warmup:g} s) must be shorter than --seconds ({args.seconds:g} s)")
     elif out is not None:
         check_writable_file(out, "-o")
     if getattr(args, "json", None) is not None:
@@ -216,13 +241,11 @@ def _eval(args: argparse.Namespace) -> int:
     from manyquad.evaluation.report import EVAL_COLUMNS, text_table
     from manyquad.evaluation.smooth_goal import smooth_goal_summary
 
-    try:
+    with as_user_error(ValueError):
         result, paths = evaluate_checkpoint(
             args.checkpoint, _robots(args), seconds=args.seconds, warmup_s=args.warmup, out_dir=args.out,
             device=args.device, envs_per_robot=args.envs,
         )  # fmt: skip
-    except ValueError as exc:
-        raise SystemExit(f"eval: {exc}") from None
     print(f"policy {args.checkpoint}, {args.seconds:g} s per robot, {args.envs} envs each, deterministic (actor mean)")
     print(text_table(result.rows, EVAL_COLUMNS))
     print(smooth_goal_summary(result.rows))
@@ -261,10 +284,8 @@ def _record(args: argparse.Namespace) -> int:
     if args.out is not None:
         from manyquad.evaluation.usd_recording import record_checkpoint
 
-        try:
+        with as_user_error(ValueError):
             info = record_checkpoint(args.checkpoint, args.robot, args.out, args.seconds, args.fps or 50, args.device)
-        except ValueError as exc:
-            raise SystemExit(f"record: {exc}") from None
         print(f"wrote {info.path}: {args.robot}, {info.seconds:g} s, {info.frames} frames at {info.fps} fps")
     if args.mp4 is not None or args.still is not None:
         _record_video(args, robots)
@@ -276,7 +297,7 @@ def _record_video(args: argparse.Namespace, robots: str) -> None:
 
     check_rendering()
     size = {"width": args.width, "height": args.height, "device": args.device}
-    try:
+    with as_user_error(ValueError):  # an unknown robot
         if args.mp4 is not None:
             video = record_mp4(args.checkpoint, robots, args.mp4, seconds=args.seconds, fps=args.fps or 30, **size)
             print(
@@ -286,8 +307,6 @@ def _record_video(args: argparse.Namespace, robots: str) -> None:
         if args.still is not None:
             path = write_still(args.checkpoint, robots, args.still, at_seconds=args.still_at, **size)
             print(f"wrote {path}: {robots} at {args.still_at:g} s")
-    except ValueError as exc:  # an unknown robot
-        raise SystemExit(f"record: {exc}") from None
 
 
 def _print_rows(
@@ -318,20 +337,18 @@ def _open_loop(args: argparse.Namespace) -> int:
 
     from manyquad.evaluation.open_loop import open_loop_grid, summary_rows
     from manyquad.evaluation.report import text_table
-    from manyquad.training.config import load_config, resolve_config_path
+    from manyquad.policy.config import load_config, resolve_config_path
 
     for out, what in ((args.json, "--json"), (args.figure, "--figure")):
         if out is not None:
             check_writable_file(out, what)
-    try:
+    with as_user_error(ValueError):
         cfg = load_config(resolve_config_path(args.config))
         robots = _robots(args) or list(cfg.env.robots)
         rows = open_loop_grid(
             cfg.env, robots, levels=args.levels, envs_per_cell=args.envs, seconds=args.seconds,
             warmup_s=args.warmup, device=args.device, progress=lambda line: print(line, file=sys.stderr, flush=True),
         )  # fmt: skip
-    except ValueError as exc:
-        raise SystemExit(f"experiment open-loop: {exc}") from None
     print(
         f"constant CPG commands, no policy: config {args.config}, {args.levels}x{args.levels} cells x {args.envs}"
         f" envs, {args.seconds:g} s from rest (v_x after {args.warmup:g} s); a cell walks forward at >= 0.1 m/s"
@@ -368,13 +385,11 @@ def _payload(args: argparse.Namespace) -> int:
     _check(args)
     from manyquad.evaluation.experiments import payload
 
-    try:
+    with as_user_error(ValueError):
         rows = payload(
             args.checkpoint, robot=args.robot, loads=args.loads, seconds=args.seconds, device=args.device,
             envs_per_load=args.envs,
         )  # fmt: skip
-    except ValueError as exc:
-        raise SystemExit(f"experiment payload: {exc}") from None
     title = f"payload on {args.robot}'s base: policy {args.checkpoint}, {args.seconds:g} s per load (CoT: mass + load)"
     return _print_rows(args, title, rows, PAYLOAD_COLUMNS, ("load_kg", "load on the base [kg]"))
 
@@ -399,12 +414,10 @@ def _zero_shot(args: argparse.Namespace) -> int:
     _check(args)
     from manyquad.evaluation.experiments import zero_shot
 
-    try:
+    with as_user_error(ValueError):
         rows = zero_shot(
             args.checkpoint, _robots(args) or [], seconds=args.seconds, device=args.device, envs_per_robot=args.envs
         )
-    except ValueError as exc:
-        raise SystemExit(f"experiment zero-shot: {exc}") from None
     title = f"zero-shot robots: policy {args.checkpoint}, {args.seconds:g} s per robot"
     return _print_rows(args, title, rows, HELDOUT_COLUMNS)
 
@@ -432,7 +445,7 @@ def _export(args: argparse.Namespace) -> int:
             raise ManyquadError("-o needs --checkpoint")
         _check(args)
         if args.out.suffix not in (".onnx", ".pt"):
-            raise SystemExit(f"export: -o must end in .onnx or .pt, got {args.out}")
+            raise UsageError(f"-o must end in .onnx or .pt, got {args.out}")
     robots = []
     if args.mjcf is not None:
         check_writable_dir(args.mjcf, "--mjcf")
@@ -450,7 +463,7 @@ def _export(args: argparse.Namespace) -> int:
 
 
 def _export_policy(checkpoint: Path, out: Path) -> None:
-    from manyquad.evaluation.export import export_onnx, export_policy
+    from manyquad.policy.export import export_onnx, export_policy
 
     if out.suffix == ".pt":
         path = export_policy(checkpoint, out)

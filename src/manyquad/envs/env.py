@@ -24,19 +24,27 @@ import warp as wp
 from rsl_rl.env import VecEnv
 from tensordict import TensorDict
 
+from manyquad.control.constants import MU_MIN
+from manyquad.control.controller import CpgController
 from manyquad.envs.config import EnvConfig, RewardConfig
-from manyquad.envs.rewards import TermInputs, reward_launches
+from manyquad.envs.rewards import ALWAYS_LOGGED, TERM_NAMES, TermInputs, check_terms, reward_launches
 from manyquad.envs.torch_handoff import TorchHandoff
 from manyquad.kernels import env_step as k
 from manyquad.kernels.action_layout import action_dim, action_layout, rest_action
 from manyquad.kernels.base_motion import MOTION_COLUMN, MOTION_DIM, measure_base_motion, snapshot_before_step
 from manyquad.kernels.commands import COMMAND_DIM, resample_commands
-from manyquad.kernels.cpg import MU_MIN
-from manyquad.kernels.observation import layout_dim, layout_slice, obs_offsets, observation_layout, write_observation
-from manyquad.kernels.reward_terms import REWARD_TERMS, sum_reward_terms
-from manyquad.kernels.termination import evaluate_termination
+from manyquad.kernels.observation import (
+    ObservationModel,
+    layout_dim,
+    layout_slice,
+    obs_offsets,
+    observation_layout,
+    write_observation,
+)
+from manyquad.kernels.reward_terms import sum_reward_terms
+from manyquad.kernels.structs import filled
+from manyquad.kernels.termination import TerminationModel, evaluate_termination
 from manyquad.robots.usd_reader import robot_stem
-from manyquad.sim.controller import CpgController
 from manyquad.sim.groups import RobotGroup, SimConfig, build_groups
 from manyquad.sim.stepping import GroupStepper
 from manyquad.sim.streams import GroupStreams
@@ -45,19 +53,13 @@ from manyquad.sim.terrain import make_ground
 FOOT_CONTACT_HEIGHT = 0.005
 """A foot touches the ground when its sphere's lowest point is within this height of it [m]."""
 
-STATS = (
-    "forward_velocity",
-    "reward_forward",
-    "reward_orientation",
-    "reward_energy",
-    "reward_action_bound",
-    "reward_action_rate",
-    "fall_rate",
-    "episode_length",
-)
-"""Per-robot statistics in ``extras["log"]`` as ``/robot/<name>/<stat>`` in every env; an env also logs its other
-active reward terms (``reward_<term>``) and, with commands, ``lin_vel_error`` [m/s] and ``yaw_rate_error``
-[rad/s] (:attr:`ManyQuadrupedEnv.stat_names`)."""
+STATS = ("forward_velocity", *(f"reward_{name}" for name in ALWAYS_LOGGED), "fall_rate", "episode_length")
+"""Per-robot statistics in ``extras["log"]`` as ``/robot/<name>/<stat>`` in every env: the forward velocity, the
+reward terms declared ``logged="always"`` (``manyquad.envs.rewards``), the fall rate and the episode length; an env
+also logs its other active reward terms (``reward_<term>``) and, with commands, ``lin_vel_error`` [m/s] and
+``yaw_rate_error`` [rad/s] (:attr:`ManyQuadrupedEnv.stat_names`)."""
+
+check_terms()  # every declared reward term has its kernel, taking its declared inputs
 
 
 def world_seed_keys(group: RobotGroup) -> np.ndarray:
@@ -106,6 +108,12 @@ class _GroupRuntime:
     """The arrays the group's reward terms read."""
     reward_launches: list
     """(kernel, inputs) of the group's active reward terms (``manyquad.envs.rewards.reward_launches``)."""
+    termination: TerminationModel
+    """What the termination terms compare with (``nominal_height``, ``time_out_length``, the config's thresholds)."""
+    reset_model: k.ResetModel
+    """What the reset reads (the nominal pose, the seed keys, the config's ranges)."""
+    observation_model: ObservationModel
+    """What the observation reads besides the state (offsets, feet, ground)."""
 
 
 class ManyQuadrupedEnv(VecEnv):
@@ -134,10 +142,34 @@ class ManyQuadrupedEnv(VecEnv):
         self.max_episode_length = cfg.max_episode_length
         self.robot_names = [name for g in self.groups for name in g.robots]
         self.obs_layout = observation_layout(self.num_actions, cfg.observe_heading, cfg.commands.enabled)
-        """(name, size) of the observation's blocks (``kernels/observation.py``)."""
+        """(name, size) of the observation's blocks (``kernels/observation_layout.py``)."""
         self.obs_dim = layout_dim(self.obs_layout)
         self._obs_offsets = obs_offsets(self.obs_layout)
 
+        self._make_buffers()
+        env_robot = self._make_runtimes()
+        self._make_torch_views(env_robot)
+        extra_terms = [t for t in cfg.reward.active_terms if f"reward_{t}" not in STATS]
+        self.stat_names: tuple[str, ...] = STATS + tuple(f"reward_{t}" for t in extra_terms)
+        """The per-robot statistics this env logs (:data:`STATS`, then its other active terms and, with commands,
+        the tracking errors)."""
+        if cfg.commands.enabled:
+            self.stat_names += ("lin_vel_error", "yaw_rate_error")
+
+        self._streams = GroupStreams(self.wp_device, len(self._runtimes))
+        self._handoff = TorchHandoff(self.wp_device, self._streams.main)
+        self._graphs: list[wp.Graph | None] = [None] * len(self._runtimes)
+        self._use_graph = cfg.use_graph and (self.wp_device.is_cpu or wp.is_mempool_enabled(self.wp_device))
+        with self._handoff():
+            for rt in self._runtimes:
+                self._reset_and_observe(rt)
+            self._done.zero_()
+
+    # ------------------------------------------------------------------------------------------
+    # Construction
+
+    def _make_buffers(self) -> None:
+        """The env's Warp buffers, one row per env (groups' rows in order), allocated once."""
         n, dev = self.num_envs, self.wp_device
         self._action = wp.zeros((n, self.num_actions), dtype=float, device=dev)  # applied, in [-1, 1]
         self._action_raw = wp.zeros((n, self.num_actions), dtype=float, device=dev)  # the policy's output
@@ -146,7 +178,7 @@ class ManyQuadrupedEnv(VecEnv):
         self._action_rest: wp.array = wp.array(rest, dtype=float, device=dev)
         self._obs = wp.zeros((n, self.obs_dim), dtype=float, device=dev)
         self._reward = wp.zeros(n, dtype=float, device=dev)
-        self._reward_terms = wp.zeros((n, len(REWARD_TERMS)), dtype=float, device=dev)  # inactive columns stay 0
+        self._reward_terms = wp.zeros((n, len(TERM_NAMES)), dtype=float, device=dev)  # inactive columns stay 0
         self._done = wp.ones(n, dtype=int, device=dev)  # everything starts with a reset
         self._time_out = wp.zeros(n, dtype=int, device=dev)
         self._done_reason = wp.zeros(n, dtype=int, device=dev)
@@ -157,10 +189,14 @@ class ManyQuadrupedEnv(VecEnv):
         self._nan_count = wp.zeros(1, dtype=int, device=dev)
         self._rng_counter = wp.zeros(1, dtype=int, device=dev)
 
+    def _make_runtimes(self) -> list[np.ndarray]:
+        """Each group's controller, stepper and rows in the buffers (:class:`_GroupRuntime`); returns each group's
+        robot index per world, offset into :attr:`robot_names`."""
         self._runtimes: list[_GroupRuntime] = []
         offset = 0
         robot_offset = 0
         env_robot = []
+        cfg = self.cfg
         for g in self.groups:
             rows = slice(offset, offset + g.world_count)
             controller = CpgController(
@@ -186,8 +222,10 @@ class ManyQuadrupedEnv(VecEnv):
             env_robot.append(g.world_robot_np + robot_offset)
             offset += g.world_count
             robot_offset += len(g.robots)
+        return env_robot
 
-        # Torch views of the Warp buffers (zero-copy).
+    def _make_torch_views(self, env_robot: list[np.ndarray]) -> None:
+        """Torch tensors of the Warp buffers (zero-copy), and the robot of each env."""
         self._obs_t = wp.to_torch(self._obs)
         self._action_t = wp.to_torch(self._action)
         self._action_raw_t = wp.to_torch(self._action_raw)
@@ -201,24 +239,6 @@ class ManyQuadrupedEnv(VecEnv):
         self._nan_count_t = wp.to_torch(self._nan_count)
         self.env_robot = torch.as_tensor(np.concatenate(env_robot), dtype=torch.long, device=self.device)
         self._robot_env_count = torch.bincount(self.env_robot, minlength=len(self.robot_names)).clamp(min=1)
-        extra_terms = [t for t in cfg.reward.active_terms if f"reward_{t}" not in STATS]
-        self.stat_names: tuple[str, ...] = STATS + tuple(f"reward_{t}" for t in extra_terms)
-        """The per-robot statistics this env logs (:data:`STATS`, then its other active terms and, with commands,
-        the tracking errors)."""
-        if cfg.commands.enabled:
-            self.stat_names += ("lin_vel_error", "yaw_rate_error")
-
-        self._streams = GroupStreams(self.wp_device, len(self._runtimes))
-        self._handoff = TorchHandoff(self.wp_device, self._streams.main)
-        self._graphs: list[wp.Graph | None] = [None] * len(self._runtimes)
-        self._use_graph = cfg.use_graph and (self.wp_device.is_cpu or wp.is_mempool_enabled(self.wp_device))
-        with self._handoff():
-            for rt in self._runtimes:
-                self._reset_and_observe(rt)
-            self._done.zero_()
-
-    # ------------------------------------------------------------------------------------------
-    # Construction
 
     def _make_runtime(self, g: RobotGroup, controller: CpgController, stepper: GroupStepper, rows: slice):
         dev, worlds = self.wp_device, g.world_count
@@ -227,8 +247,22 @@ class ManyQuadrupedEnv(VecEnv):
             return wp.array(np.asarray(values, dtype=np.float32), dtype=float, device=dev)
 
         rpy_at_reset = wp.zeros(worlds, dtype=wp.vec3, device=dev)
+        nominal_height = f32(g.world_param(lambda a: a.params.nominal_base_z))
+        time_out_length = wp.full(worlds, self.cfg.max_episode_length, dtype=int, device=dev)
+        t = self.cfg.termination
+        termination = filled(
+            TerminationModel,
+            nominal_height=nominal_height,
+            time_out_length=time_out_length,
+            min_height_fraction=t.min_height_fraction,
+            max_tilt=t.max_tilt,
+            base_contact_height=t.base_contact_height,
+        )
         terms = TermInputs(
-            cfg=self.cfg,
+            control_dt=self.cfg.control_dt,
+            forward_max=self.cfg.v_max * self.cfg.control_dt,
+            lin_vel_sigma=self.cfg.reward.lin_vel_sigma,
+            yaw_rate_sigma=self.cfg.reward.yaw_rate_sigma,
             motion=self._motion[rows],
             command=self._command[rows],
             rpy_at_reset=rpy_at_reset,
@@ -236,25 +270,75 @@ class ManyQuadrupedEnv(VecEnv):
             action=self._action[rows],
             action_prev=self._action_prev[rows],
         )
+        nominal_q = f32(g.world_param(lambda a: a.params.nominal_q.reshape(-1)))
+        foot_radius = f32(g.world_param(lambda a: a.params.foot_radius))
+        seed_key: wp.array = wp.array(world_seed_keys(g), dtype=int, device=dev)
         return _GroupRuntime(
             group=g,
             controller=controller,
             stepper=stepper,
             rows=rows,
-            nominal_height=f32(g.world_param(lambda a: a.params.nominal_base_z)),
-            nominal_q=f32(g.world_param(lambda a: a.params.nominal_q.reshape(-1))),
-            foot_radius=f32(g.world_param(lambda a: a.params.foot_radius)),
+            nominal_height=nominal_height,
+            nominal_q=nominal_q,
+            foot_radius=foot_radius,
             base_pose=wp.zeros(worlds, dtype=wp.vec3, device=dev),
             joint_qd_prev=wp.zeros((worlds, g.joint_count), dtype=float, device=dev),
             rpy_at_reset=rpy_at_reset,
-            seed_key=wp.array(world_seed_keys(g), dtype=int, device=dev),
-            time_out_length=wp.full(worlds, self.cfg.max_episode_length, dtype=int, device=dev),
+            seed_key=seed_key,
+            time_out_length=time_out_length,
             world_mask=wp.zeros(worlds + 1, dtype=bool, device=dev),
             foot_contact=wp.zeros((worlds, 4), dtype=float, device=dev),
             yaw_since_reset=wp.zeros(worlds, dtype=float, device=dev),
             command_steps_left=wp.zeros(worlds, dtype=int, device=dev),
             reward_inputs=terms,
-            reward_launches=reward_launches(terms, self._reward_terms[rows]),
+            reward_launches=reward_launches(terms, self.cfg.reward.active_weights, self._reward_terms[rows]),
+            termination=termination,
+            reset_model=self._reset_model(g, controller, nominal_q, nominal_height, seed_key),
+            observation_model=self._observation_model(g, foot_radius),
+        )
+
+    def _reset_model(
+        self,
+        g: RobotGroup,
+        controller: CpgController,
+        nominal_q: wp.array,
+        nominal_height: wp.array,
+        seed_key: wp.array,
+    ) -> k.ResetModel:
+        cfg, reset = self.cfg, self.cfg.reset
+        return filled(
+            k.ResetModel,
+            q_index=g.q_index,
+            nominal_q=nominal_q,
+            nominal_height=nominal_height,
+            world_seed_key=seed_key,
+            action_rest=self._action_rest,
+            seed=cfg.seed,
+            yaw_range=reset.yaw_range,
+            joint_noise=reset.joint_noise,
+            drop_height=reset.drop_height,
+            random_phase=int(reset.random_phase),
+            start_in_gait=int(reset.start_in_gait),
+            gait_offset=controller.gait_offset,
+            mu_min=MU_MIN,
+            episode_steps=cfg.max_episode_length,
+            spread_time_outs=int(reset.spread_time_outs),
+        )
+
+    def _observation_model(self, g: RobotGroup, foot_radius: wp.array) -> ObservationModel:
+        heights, origin_x, origin_y, spacing = self._ground_args()
+        return filled(
+            ObservationModel,
+            offsets=self._obs_offsets,
+            foot_shape=g.foot_shape,
+            foot_radius=foot_radius,
+            shape_body=g.model.shape_body,
+            shape_transform=g.model.shape_transform,
+            ground_heights=heights,
+            ground_origin_x=origin_x,
+            ground_origin_y=origin_y,
+            ground_spacing=spacing,
+            contact_height=FOOT_CONTACT_HEIGHT,
         )
 
     # ------------------------------------------------------------------------------------------
@@ -318,20 +402,10 @@ class ManyQuadrupedEnv(VecEnv):
             outputs=[self._reward[rt.rows]],
             device=dev,
         )
-        t = cfg.termination
         wp.launch(
             evaluate_termination,
             dim=g.world_count,
-            inputs=[
-                rt.nominal_height,
-                rt.time_out_length,
-                t.min_height_fraction,
-                t.max_tilt,
-                t.base_contact_height,
-                motion,
-                self._episode_length[rt.rows],
-                self._nan_count,
-            ],
+            inputs=[rt.termination, motion, self._episode_length[rt.rows], self._nan_count],
             outputs=[self._done[rt.rows], self._time_out[rt.rows], self._done_reason[rt.rows]],
             device=dev,
         )
@@ -339,43 +413,14 @@ class ManyQuadrupedEnv(VecEnv):
     def _reset_and_observe(self, rt: _GroupRuntime) -> None:
         g, cfg, dev, c = rt.group, self.cfg, self.wp_device, rt.controller
         joint_q, joint_qd = self._views(g, g.state_0)
-        reset = cfg.reset
+        rows = rt.rows
         wp.launch(
             k.reset_done_worlds,
             dim=g.world_count,
-            inputs=[
-                g.q_index,
-                rt.nominal_q,
-                rt.nominal_height,
-                cfg.seed,
-                reset.yaw_range,
-                reset.joint_noise,
-                reset.drop_height,
-                int(reset.random_phase),
-                int(reset.start_in_gait),
-                c.gait_offset,
-                MU_MIN,
-                cfg.max_episode_length,
-                int(reset.spread_time_outs),
-                rt.seed_key,
-                self._action_rest,
-                self._done[rt.rows],
-                self._time_out[rt.rows],
-                self._rng_counter,
-            ],
+            inputs=[rt.reset_model, self._done[rows], self._time_out[rows], self._rng_counter],
             outputs=[
-                joint_q,
-                joint_qd,
-                rt.world_mask,
-                rt.rpy_at_reset,
-                self._episode_length[rt.rows],
-                rt.time_out_length,
-                c.r,
-                c.dr,
-                c.theta,
-                c.mu,
-                c.omega,
-                self._action[rt.rows],
+                *(joint_q, joint_qd, rt.world_mask, rt.rpy_at_reset, self._episode_length[rows], rt.time_out_length),
+                *(c.state, self._action[rows]),
             ],
             device=dev,
         )
@@ -411,29 +456,14 @@ class ManyQuadrupedEnv(VecEnv):
             write_observation,
             dim=g.world_count,
             inputs=[
-                self._obs_offsets,
-                g.foot_shape,
-                rt.foot_radius,
-                g.model.shape_body,
-                g.model.shape_transform,
-                *self._ground_args(),
-                FOOT_CONTACT_HEIGHT,
-                joint_q,
-                joint_qd,
-                g.state_0.body_q,
-                c.foot_pos_b,
-                self._action[rt.rows],
-                c.r,
-                c.dr,
-                c.theta,
-                c.omega,
-                rt.rpy_at_reset,
-                self._command[rt.rows],
+                rt.observation_model,
+                *(joint_q, joint_qd, g.state_0.body_q, c.foot_pos_b, self._action[rows], c.state),
+                *(rt.rpy_at_reset, self._command[rows]),
             ],
-            outputs=[rt.foot_contact, self._obs[rt.rows]],
+            outputs=[rt.foot_contact, self._obs[rows]],
             device=dev,
         )
-        if cfg.reward.action_rate_weight > 0.0:  # the next step's rate is against the action the policy observes now
+        if cfg.reward.weight("action_rate") > 0.0:  # the next step's rate is against the action the policy observes now
             wp.copy(self._action_prev[rt.rows], self._action[rt.rows])
 
     def _group_step(self, rt: _GroupRuntime) -> None:
@@ -469,8 +499,10 @@ class ManyQuadrupedEnv(VecEnv):
         with self._handoff():
             self._reward_terms.zero_()
         for rt in self._runtimes:
-            rt.reward_inputs = dataclasses.replace(rt.reward_inputs, cfg=self.cfg)
-            rt.reward_launches = reward_launches(rt.reward_inputs, self._reward_terms[rt.rows])
+            rt.reward_inputs = dataclasses.replace(
+                rt.reward_inputs, lin_vel_sigma=reward.lin_vel_sigma, yaw_rate_sigma=reward.yaw_rate_sigma
+            )
+            rt.reward_launches = reward_launches(rt.reward_inputs, reward.active_weights, self._reward_terms[rt.rows])
         self._graphs = [None] * len(self._runtimes)
 
     @property
@@ -537,7 +569,7 @@ class ManyQuadrupedEnv(VecEnv):
             return (self.base_lin_vel_h - self._command_t[:, :2]).norm(dim=1)
         if stat == "yaw_rate_error":
             return (self.base_yaw_rate - self._command_t[:, 2]).abs()
-        return self._reward_terms_t[:, REWARD_TERMS.index(stat.removeprefix("reward_"))]
+        return self._reward_terms_t[:, TERM_NAMES.index(stat.removeprefix("reward_"))]
 
     @property
     def nan_resets(self) -> int:
@@ -550,7 +582,7 @@ class ManyQuadrupedEnv(VecEnv):
         return self._action_t.clone()
 
     # ------------------------------------------------------------------------------------------
-    # Velocity commands and the measured base velocities (EnvConfig.commands; issue 15)
+    # Velocity commands and the measured base velocities (EnvConfig.commands)
 
     @property
     def commands(self) -> torch.Tensor:

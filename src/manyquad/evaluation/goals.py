@@ -161,7 +161,7 @@ FORWARD_SECONDS, FORWARD_ENVS = 20.0, 8
 
 
 def forward_goal(checkpoint: str | Path, device: str = "cpu") -> GoalResult:
-    from manyquad.training.play import play
+    from manyquad.evaluation.play import play
 
     rows = []
     for row in play(checkpoint, seconds=FORWARD_SECONDS, device=device, envs_per_robot=FORWARD_ENVS):
@@ -182,7 +182,7 @@ TRACKING_ENVS, TRACKING_SEED = 2, 0
 
 
 def tracking_goal(checkpoint: str | Path, device: str = "cpu") -> GoalResult:
-    from manyquad.evaluation.command_play import CommandPlan, play_commands
+    from manyquad.evaluation.play import CommandPlan, play_commands
     from manyquad.evaluation.tracking import GOAL, describe_fall
 
     result = play_commands(

@@ -4,10 +4,11 @@ Every env of a robot holds one cell of the grid: the same raw amplitude action a
 for the whole rollout (with steering, every stride points forward), from the config's reset. A row per robot and
 cell gives the mean forward velocity after a warm-up, its spread over the cell's envs, falls and tilt.
 
-Why: a smooth policy (issue 14) holds its CPG commands nearly constant over a stride. The grid shows which constant
-commands walk a robot forward from rest, and which robot no constant command walks: there a policy can only get
-forward by changing its commands within the stride, the bang-bang the smooth goal rules out, and a policy that has
-not found that yet earns nothing on the robot (the total reward is clipped at 0, ``RewardConfig.only_positive_total``).
+Why: a smooth policy (the smooth-CPG goal) holds its CPG commands nearly constant over a stride. The grid shows which
+constant commands walk a robot forward from rest, and which robot no constant command walks: there a policy can only
+get forward by changing its commands within the stride, the bang-bang the smooth goal rules out, and a policy that has
+not found that yet earns nothing on the robot (the total reward is clipped at 0,
+``RewardConfig.only_positive_total``).
 """
 
 from __future__ import annotations
@@ -18,13 +19,13 @@ from typing import Any
 import numpy as np
 import torch
 
+from manyquad.control.constants import F_MAX_HZ, LEG_COUNT, MU_MAX, MU_MIN
+from manyquad.control.numpy_control import map_unit_interval
 from manyquad.envs.config import EnvConfig
-from manyquad.evaluation.numpy_control import map_unit_interval
 from manyquad.evaluation.progress import RolloutProgress
 from manyquad.kernels.action_layout import action_layout, block_offset
-from manyquad.kernels.cpg import F_MAX_HZ, LEG_COUNT, MU_MAX, MU_MIN
-from manyquad.training.env_factory import resolve_env_factory
-from manyquad.training.policy_file import evaluation_env_config
+from manyquad.policy.env_factory import resolve_env_factory
+from manyquad.policy.policy_file import evaluation_env_config
 
 
 def command_levels(count: int) -> np.ndarray:

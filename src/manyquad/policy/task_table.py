@@ -23,7 +23,7 @@ COLUMNS = (
 def _samples(task: Task, derived: dict[str, Any]) -> str:
     """Samples the shipped policy trained on: its iterations (recorded in the file) x the batch; for a policy
     fine-tuned from another, those of its own run."""
-    from manyquad.training.policy_file import read_checkpoint
+    from manyquad.policy.policy_file import read_checkpoint
 
     infos = read_checkpoint(task.policy_path)["infos"]
     samples = float(infos.get("iterations", derived["max_iterations"]) * derived["samples_per_update"])
