@@ -4,8 +4,6 @@ the session they came from, and cite no document that is not in the repository."
 import subprocess
 from pathlib import Path
 
-import pytest
-
 ROOT = Path(__file__).resolve().parents[1]
 
 
@@ -17,7 +15,6 @@ def _git_grep(pattern: str, *paths: str) -> list[str]:
     return proc.stdout.splitlines()
 
 
-@pytest.mark.xfail(strict=False, reason="configs and docs are cleaned in the product branch")
 def test_nothing_in_the_repository_names_an_issue_or_a_session_number():
     hits = _git_grep(r"[Ii]ssue [0-9]|[Ss]ession [0-9]")
     assert not hits, f"{len(hits)} lines name an issue or a session; name the concept instead:\n" + "\n".join(hits[:40])
