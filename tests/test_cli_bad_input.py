@@ -256,6 +256,38 @@ CASES: dict[str, tuple[Callable[[Path], list], str]] = {
     ),
 }
 
+EXIT_2: dict[str, tuple[Callable[[Path], list], str]] = {
+    "curves -o not a figure": (lambda t: ["curves", t / "run", "-o", t / "out.txt"], "argument -o/--out"),
+    "curves -o a folder": (lambda t: ["curves", t / "run", "-o", t], "is a folder"),
+    "play --figure not a figure": (
+        lambda t: ["play", "--checkpoint", ROOT / "policies" / "velocity.pt", "--figure", t / "out.txt"],
+        "argument --figure",
+    ),
+    "experiment payload --figure not a figure": (
+        lambda t: ["experiment", "payload", "--checkpoint", POLICY, "--figure", t / "out.txt"],
+        "argument --figure",
+    ),
+    "experiment terrain --figure a folder": (
+        lambda t: ["experiment", "terrain", "--checkpoint", POLICY, "--figure", t],
+        "is a folder",
+    ),
+    "experiment open-loop --figure not a figure": (
+        lambda t: ["experiment", "open-loop", "--config", "cpu", "--figure", t / "out.txt"],
+        "argument --figure",
+    ),
+}
+"""Cases added with the rule in full: exit status 2 exactly, and nothing written under the tmp folder."""
+CASES.update(EXIT_2)
+
+
+def _files(folder: Path) -> dict[str, bytes]:
+    """Every file under ``folder`` with its content, and every folder (as ``b"<dir>"``)."""
+    return {
+        str(p.relative_to(folder)): b"<dir>" if p.is_dir() else p.read_bytes()
+        for p in sorted(folder.rglob("*"))
+        if not p.is_symlink()
+    }
+
 
 def _run(argv: list, capsys) -> tuple[int, str]:
     try:
@@ -273,8 +305,13 @@ def test_bad_input_gets_a_short_message_and_a_non_zero_exit(case, tmp_path, caps
     if case == "eval --out in a read-only folder" and _root():
         pytest.skip("root writes into read-only folders")
     argv, fragment = CASES[case]
-    code, output = _run(argv(tmp_path), capsys)
+    args = argv(tmp_path)
+    before = _files(tmp_path)
+    code, output = _run(args, capsys)
     assert code != 0, output
+    if case in EXIT_2:
+        assert code == 2, output
+        assert _files(tmp_path) == before, "a refused command wrote"
     assert "Traceback" not in output, output
     lines = [line for line in output.splitlines() if line.strip() and not line.startswith("Warp CUDA warning")]
     message = [line for line in lines if not line.startswith(("usage:", " "))]

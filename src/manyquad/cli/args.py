@@ -8,8 +8,8 @@ from __future__ import annotations
 
 import argparse
 import math
-import os
 import re
+import tempfile
 from pathlib import Path
 
 DEVICE_PATTERN = re.compile(r"cpu|cuda(:\d+)?")
@@ -111,15 +111,34 @@ def _number(text: str) -> float:
     return value
 
 
+FIGURE_SUFFIXES = (".png", ".pdf", ".svg", ".jpg", ".jpeg", ".eps", ".ps", ".tif", ".tiff", ".webp")
+"""What a figure output may end in: the formats matplotlib's default (Agg) canvas writes."""
+
+
+def figure_file(text: str) -> Path:
+    """A figure output (``-o``/``--figure``): a file ending in one of :data:`FIGURE_SUFFIXES`, not a folder."""
+    path = Path(text)
+    if path.is_dir():
+        raise argparse.ArgumentTypeError(f"{text}: is a folder; name the figure file (e.g. {path / 'figure.png'})")
+    if path.suffix.lower() not in FIGURE_SUFFIXES:
+        raise argparse.ArgumentTypeError(f"{text}: a figure must end in {', '.join(FIGURE_SUFFIXES)}")
+    return path
+
+
 def check_writable_file(path: Path, what: str) -> None:
-    """Fail now, before the work, if ``path`` cannot be written: a folder, under a file, or in a read-only place.
-    Missing folders are fine (the commands create them)."""
+    """Fail now, before the work, if ``path`` cannot be written: a folder, under a file, or in a place where no file
+    can be made (read-only, ``/proc``). Missing folders are fine (the commands create them); nothing is left
+    behind by the check."""
     from manyquad.errors import ManyquadError
 
     if path.is_dir():
         raise ManyquadError(f"{what} {path}: is a folder, not a file")
-    if path.exists() and not os.access(path, os.W_OK):
-        raise ManyquadError(f"{what} {path}: not writable")
+    if path.exists():
+        try:
+            with path.open("ab"):  # appends nothing: the file stays as it is
+                pass
+        except OSError as exc:
+            raise ManyquadError(f"{what} {path}: not writable ({exc.strerror or exc})") from None
     try:
         check_writable_dir(path.parent, "its folder")
     except ManyquadError as exc:
@@ -127,13 +146,20 @@ def check_writable_file(path: Path, what: str) -> None:
 
 
 def check_writable_dir(path: Path, what: str) -> None:
-    """Fail now if the folder ``path`` cannot be created or written."""
+    """Fail now if the folder ``path`` cannot be created or written: a temporary file is made (and removed) in it,
+    or in its nearest existing folder when it is still to be created (``os.access`` says yes to root anywhere,
+    ``/proc`` included)."""
     from manyquad.errors import ManyquadError
 
     if path.exists() and not path.is_dir():
         raise ManyquadError(f"{what} {path}: exists and is not a folder")
     existing = path
-    while not existing.exists():
+    while not existing.exists() and existing != existing.parent:
         existing = existing.parent
-    if not existing.is_dir() or not os.access(existing, os.W_OK):
-        raise ManyquadError(f"{what} {path}: {existing} is not writable")
+    if not existing.is_dir():
+        raise ManyquadError(f"{what} {path}: {existing} is not a folder")
+    try:
+        with tempfile.NamedTemporaryFile(dir=existing, prefix=".manyquad-check-", delete=True):
+            pass
+    except OSError as exc:
+        raise ManyquadError(f"{what} {path}: {existing} is not writable ({exc.strerror or exc})") from None

@@ -11,6 +11,7 @@ from manyquad.cli.args import (
     check_writable_file,
     checkpoint,
     device,
+    figure_file,
     load_list,
     non_negative_float,
     positive_float,
@@ -125,7 +126,9 @@ def _add_experiments(subparsers: argparse._SubParsersAction) -> None:
         p.add_argument("--device", type=device, default="cpu", help="device (cpu, cuda, cuda:N)")
         p.add_argument("--json", type=Path, help="also write the rows as JSON to this file")
     for p in (payload, terrain):
-        p.add_argument("--figure", type=Path, help="also plot velocity and falls against the load/roughness (PNG)")
+        p.add_argument(
+            "--figure", type=figure_file, help="also plot velocity and falls against the load/roughness (PNG, PDF...)"
+        )
     open_loop = which.add_parser(
         "open-loop",
         help="no policy: each robot under a grid of constant CPG commands (amplitude x frequency), from rest",
@@ -138,7 +141,7 @@ def _add_experiments(subparsers: argparse._SubParsersAction) -> None:
     open_loop.add_argument("--warmup", type=non_negative_float, default=1.0, help="seconds not averaged [s]")
     open_loop.add_argument("--device", type=device, default="cpu", help="device (cpu, cuda, cuda:N)")
     open_loop.add_argument("--json", type=Path, help="also write every cell's row as JSON to this file")
-    open_loop.add_argument("--figure", type=Path, help="also draw a heat map of v_x per robot (PNG)")
+    open_loop.add_argument("--figure", type=figure_file, help="also draw a heat map of v_x per robot (PNG...)")
     open_loop.set_defaults(func=_open_loop)
     held.set_defaults(func=_heldout)
     zero.set_defaults(func=_zero_shot)

@@ -8,7 +8,15 @@ import os
 import sys
 from pathlib import Path
 
-from manyquad.cli.args import check_writable_file, checkpoint, device, play_command, positive_float, positive_int
+from manyquad.cli.args import (
+    check_writable_file,
+    checkpoint,
+    device,
+    figure_file,
+    play_command,
+    positive_float,
+    positive_int,
+)
 from manyquad.errors import UsageError, as_user_error
 from manyquad.policy.config import TrainConfig, config_names, resolve_config_path
 
@@ -124,7 +132,7 @@ def _add_play(subparsers: argparse._SubParsersAction) -> None:
     play.add_argument("--json", type=Path, help="also write the table as JSON to this file")
     play.add_argument(
         "--figure",
-        type=Path,
+        type=figure_file,
         help="commanded vs measured velocity per robot (PNG; default with --json: next to it, <json stem>.png)",
     )
     play.add_argument("--device", type=device, default="cpu", help="device (cpu, cuda, cuda:N)")
@@ -138,7 +146,7 @@ def _add_curves(subparsers: argparse._SubParsersAction) -> None:
     curves.add_argument(
         "run_dir", type=Path, nargs="+", help="a run folder of `manyquad train` (several: compare them)"
     )
-    curves.add_argument("-o", "--out", type=Path, required=True, help="output PNG")
+    curves.add_argument("-o", "--out", type=figure_file, required=True, help="output figure (PNG, PDF, SVG...)")
     curves.add_argument("--window", type=int, default=10, help="moving mean over this many iterations")
     curves.add_argument("--json", type=Path, help="also write the last smoothed value of each curve as JSON")
     curves.set_defaults(func=_curves)
@@ -267,6 +275,9 @@ def _curves(args: argparse.Namespace) -> int:
 
     if args.window < 1:
         raise UsageError(f"--window must be >= 1, got {args.window}")
+    check_writable_file(args.out, "-o")
+    if args.json is not None:
+        check_writable_file(args.json, "--json")
     with as_user_error(FileNotFoundError, ValueError):
         names = [run_dir.resolve().name for run_dir in args.run_dir]
         labels = names if len(set(names)) == len(names) else [str(run_dir) for run_dir in args.run_dir]
