@@ -275,6 +275,16 @@ EXIT_2: dict[str, tuple[Callable[[Path], list], str]] = {
         lambda t: ["experiment", "open-loop", "--config", "cpu", "--figure", t / "out.txt"],
         "argument --figure",
     ),
+    "play --json in /proc": (lambda t: ["play", "--checkpoint", POLICY, "--json", "/proc/x.json"], "--json"),
+    "eval --out in /proc": (lambda t: ["eval", "--checkpoint", POLICY, "--out", "/proc/d"], "--out"),
+    "export -o in /proc": (lambda t: ["export", "--checkpoint", POLICY, "-o", "/proc/x.onnx"], "-o"),
+    "export --mjcf in /proc": (lambda t: ["export", "--mjcf", "/proc/d", "--robots", "a1"], "--mjcf"),
+    "curves --json in /proc": (
+        lambda t: ["curves", t / "run", "-o", t / "c.png", "--json", "/proc/c.json"],
+        "--json",
+    ),
+    "bench --config without --train": (lambda t: ["bench", "--config", "cpu"], "--config is for --train"),
+    "bench --train --config missing": (lambda t: ["bench", "--train", "--config", "no_such"], "no_such"),
 }
 """Cases added with the rule in full: exit status 2 exactly, and nothing written under the tmp folder."""
 CASES.update(EXIT_2)
@@ -351,3 +361,16 @@ def test_resume_skips_a_damaged_latest_checkpoint(tmp_path, capsys):
     path, state = resumable_checkpoint(run)
     assert path == run / "model_10.pt" and "actor_state_dict" in state
     assert "skipped model_20.pt" in capsys.readouterr().out
+
+
+def test_the_writability_checks_make_a_file_but_leave_nothing(tmp_path):
+    from manyquad.cli.args import check_writable_dir, check_writable_file
+    from manyquad.errors import ManyquadError
+
+    check_writable_dir(tmp_path / "a" / "b", "--out")
+    check_writable_file(tmp_path / "c" / "x.json", "--json")
+    kept = _file(tmp_path, "kept.json", b"keep")
+    check_writable_file(kept, "--json")
+    assert _files(tmp_path) == {"kept.json": b"keep"}
+    with pytest.raises(ManyquadError, match=r"^--json /proc/x\.json: its folder /proc"):
+        check_writable_file(Path("/proc/x.json"), "--json")

@@ -5,6 +5,7 @@ from __future__ import annotations
 import argparse
 
 from manyquad.cli.args import device, positive_int
+from manyquad.errors import UsageError, as_user_error
 
 
 def add_parser(subparsers: argparse._SubParsersAction) -> None:
@@ -30,6 +31,13 @@ def add_parser(subparsers: argparse._SubParsersAction) -> None:
 
 
 def _bench(args: argparse.Namespace) -> int:
+    if args.config is not None:
+        if not args.train:
+            raise UsageError("--config is for --train (it names the training config whose PPO iterations are timed)")
+        from manyquad.policy.config import ConfigError, load_config, resolve_config_path
+
+        with as_user_error(ConfigError, FileNotFoundError):  # before any timing
+            load_config(resolve_config_path(args.config))
     from manyquad.training.bench import bench_command
 
     return bench_command(args)
