@@ -82,6 +82,12 @@ def _run_with_checkpoint(tmp: Path) -> Path:
     return run
 
 
+def _run_with_config(tmp: Path, text: str) -> Path:
+    run = _run_with_checkpoint(tmp)
+    (run / "config.json").write_text(text)
+    return run
+
+
 def _unwritable_folder(tmp: Path) -> Path:
     folder = tmp / "locked"
     folder.mkdir()
@@ -285,6 +291,30 @@ EXIT_2: dict[str, tuple[Callable[[Path], list], str]] = {
     ),
     "bench --config without --train": (lambda t: ["bench", "--config", "cpu"], "--config is for --train"),
     "bench --train --config missing": (lambda t: ["bench", "--train", "--config", "no_such"], "no_such"),
+    "train --env-factory not importable": (
+        lambda t: ["train", "--config", "experiments/quick", "--env-factory", "no.such:thing", "--run-dir", t / "r"],
+        "argument --env-factory: no.such:thing",
+    ),
+    "train --env-factory no such callable": (
+        lambda t: [
+            "train",
+            "--config",
+            "experiments/quick",
+            "--env-factory",
+            "manyquad.envs:Nothing",
+            "--run-dir",
+            t / "r",
+        ],
+        "argument --env-factory",
+    ),
+    "play --env-factory not importable": (
+        lambda t: ["play", "--checkpoint", POLICY, "--env-factory", "no.such:thing"],
+        "argument --env-factory",
+    ),
+    "resume: config.json not JSON": (
+        lambda t: ["train", "--resume", _run_with_config(t, "{not json")],
+        "config.json: not valid JSON",
+    ),
 }
 """Cases added with the rule in full: exit status 2 exactly, and nothing written under the tmp folder."""
 CASES.update(EXIT_2)

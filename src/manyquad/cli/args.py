@@ -22,6 +22,17 @@ def checkpoint(text: str) -> Path:
     return resolve_checkpoint(text)
 
 
+def env_factory(text: str) -> str:
+    """An ``--env-factory``: ``module.path:callable``, imported now (before a run folder is made or an env built)."""
+    from manyquad.policy.env_factory import resolve_env_factory
+
+    try:
+        resolve_env_factory(text)
+    except (ImportError, AttributeError, ValueError) as exc:
+        raise argparse.ArgumentTypeError(f"{text}: {exc}") from None
+    return text
+
+
 def positive_float(text: str) -> float:
     value = _number(text)
     if not value > 0.0:

@@ -12,6 +12,7 @@ from manyquad.cli.args import (
     check_writable_file,
     checkpoint,
     device,
+    env_factory,
     figure_file,
     play_command,
     positive_float,
@@ -57,7 +58,9 @@ def _add_train(subparsers: argparse._SubParsersAction) -> None:
         "--seed", type=int, help="override the config's [env].seed (resets and torch), e.g. to compare seeds"
     )
     train.add_argument("--run-dir", type=Path, help="run folder (default: runs/<config>-<timestamp>)")
-    train.add_argument("--env-factory", help="env class as module.path:callable (default: manyquad.envs)")
+    train.add_argument(
+        "--env-factory", type=env_factory, help="env class as module.path:callable (default: manyquad.envs)"
+    )
     train.add_argument("--verbose", action="store_true", help="also print rsl-rl's block per iteration")
     train.add_argument(
         "--time-limit",
@@ -136,7 +139,9 @@ def _add_play(subparsers: argparse._SubParsersAction) -> None:
         help="commanded vs measured velocity per robot (PNG; default with --json: next to it, <json stem>.png)",
     )
     play.add_argument("--device", type=device, default="cpu", help="device (cpu, cuda, cuda:N)")
-    play.add_argument("--env-factory", help="env class as module.path:callable (default: manyquad.envs)")
+    play.add_argument(
+        "--env-factory", type=env_factory, help="env class as module.path:callable (default: manyquad.envs)"
+    )
     play.set_defaults(func=_play)
 
 

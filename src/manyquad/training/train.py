@@ -13,7 +13,7 @@ import torch
 
 from manyquad.errors import CheckpointError
 from manyquad.kernels.env_step import OBS_VERSION
-from manyquad.policy.config import TrainConfig, config_from_dict
+from manyquad.policy.config import ConfigError, TrainConfig, config_from_dict
 from manyquad.policy.env_factory import resolve_env_factory
 from manyquad.policy.phases import phase_start_iterations, phase_values
 from manyquad.policy.policy_file import check_policy_fits, load_policy_checkpoint, read_checkpoint
@@ -43,7 +43,13 @@ def load_run_config(run_dir: str | Path) -> TrainConfig:
     path = Path(run_dir) / RESOLVED_CONFIG
     if not path.exists():
         raise FileNotFoundError(f"{run_dir}: no {RESOLVED_CONFIG}: not a run folder")
-    return config_from_dict(json.loads(path.read_text())["train_config"], source=str(path))
+    try:
+        saved = json.loads(path.read_text())
+    except json.JSONDecodeError as exc:
+        raise ConfigError(f"{path}: not valid JSON ({exc})") from None
+    if not isinstance(saved, dict) or not isinstance(saved.get("train_config"), dict):
+        raise ConfigError(f"{path}: no train_config table (not a manyquad run's config.json)")
+    return config_from_dict(saved["train_config"], source=str(path))
 
 
 def resumable_checkpoint(run_dir: Path) -> tuple[Path, dict[str, Any]]:
