@@ -88,6 +88,14 @@ def _run_with_config(tmp: Path, text: str) -> Path:
     return run
 
 
+def _a1_urdf(tmp: Path) -> Path:
+    from robot_files import write_urdf
+
+    from manyquad.robots.spec import load_spec
+
+    return _file(tmp, "a1.urdf", write_urdf(load_spec(A1_SPEC)).encode())
+
+
 def _unwritable_folder(tmp: Path) -> Path:
     folder = tmp / "locked"
     folder.mkdir()
@@ -314,6 +322,10 @@ EXIT_2: dict[str, tuple[Callable[[Path], list], str]] = {
     "resume: config.json not JSON": (
         lambda t: ["train", "--resume", _run_with_config(t, "{not json")],
         "config.json: not valid JSON",
+    ),
+    "robots import --usd in /proc": (
+        lambda t: ["robots", "import", _a1_urdf(t), "-o", t / "a1.toml", "--usd", "/proc/x.usda"],
+        "--usd /proc/x.usda",
     ),
 }
 """Cases added with the rule in full: exit status 2 exactly, and nothing written under the tmp folder."""
