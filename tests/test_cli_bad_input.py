@@ -69,6 +69,17 @@ def _other_observation_size(tmp: Path) -> Path:
     return path
 
 
+def _actor_changed(tmp: Path, key: str, value: torch.Tensor | None) -> Path:
+    """The cpu policy with one actor weight replaced by ``value``, or removed (``None``)."""
+    state = torch.load(POLICY, weights_only=False)
+    if value is None:
+        del state["actor_state_dict"][key]
+    else:
+        state["actor_state_dict"][key] = value
+    name = "nobias.pt" if value is None else "nan.pt" if not torch.isfinite(value).all() else "wide.pt"
+    return _torch_file(tmp, name, state)
+
+
 def _run_without_checkpoint(tmp: Path) -> Path:
     run = tmp / "run"
     run.mkdir()
@@ -326,6 +337,54 @@ EXIT_2: dict[str, tuple[Callable[[Path], list], str]] = {
     "robots import --usd in /proc": (
         lambda t: ["robots", "import", _a1_urdf(t), "-o", t / "a1.toml", "--usd", "/proc/x.usda"],
         "--usd /proc/x.usda",
+    ),
+    "checkpoint: an actor weight missing (play)": (
+        lambda t: ["play", "--checkpoint", _actor_changed(t, "mlp.6.bias", None)],
+        "nobias.pt: actor_state_dict has no mlp.6.bias",
+    ),
+    "checkpoint: actor inputs against its sizes (export)": (
+        lambda t: [
+            "export",
+            "--checkpoint",
+            _actor_changed(t, "mlp.0.weight", torch.zeros(512, 64)),
+            "-o",
+            t / "x.onnx",
+        ],
+        "wide.pt: actor_state_dict mlp.0.weight is (512, 64)",
+    ),
+    "checkpoint: non-finite weights (eval)": (
+        lambda t: [
+            "eval",
+            "--checkpoint",
+            _actor_changed(t, "mlp.4.bias", torch.full((128,), float("nan"))),
+            "--out",
+            t / "e",
+        ],
+        "nan.pt: actor_state_dict mlp.4.bias holds non-finite values",
+    ),
+    "checkpoint: non-finite weights (record)": (
+        lambda t: [
+            "record",
+            "--checkpoint",
+            _actor_changed(t, "mlp.4.bias", torch.full((128,), float("inf"))),
+            "--robot",
+            "a1",
+            "-o",
+            t / "a.usda",
+        ],
+        "nan.pt: actor_state_dict mlp.4.bias holds non-finite values",
+    ),
+    "checkpoint: an actor weight missing (sim2sim)": (
+        lambda t: [
+            "sim2sim",
+            "--checkpoint",
+            _actor_changed(t, "mlp.6.bias", None),
+            "--robots",
+            "a1",
+            "--seconds",
+            "1",
+        ],
+        "nobias.pt: actor_state_dict has no mlp.6.bias",
     ),
 }
 """Cases added with the rule in full: exit status 2 exactly, and nothing written under the tmp folder."""

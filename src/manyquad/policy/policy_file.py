@@ -49,7 +49,44 @@ def load_policy_checkpoint(path: str | Path, device: str) -> tuple[dict[str, Any
             f"{path}: trained on observation version {infos.get('obs_version')}, this env writes version "
             f"{OBS_VERSION} (manyquad.kernels.env_step.OBS_VERSION): retrain, or use the matching manyquad"
         )
+    check_actor_weights(state, path)
     return state, config_from_dict(infos["train_config"], source=f"{Path(path).name}: infos.train_config")
+
+
+def check_actor_weights(state: dict[str, Any], path: str | Path) -> None:
+    """:class:`CheckpointError` naming the file and the key unless the actor's weights are those of the actor its
+    ``infos`` describe (the keys and shapes of ``rsl_rl_cfg``'s actor on ``obs_dims`` and ``num_actions``), each
+    tensor finite. Checked when the file is read, before any env is built."""
+    from tensordict import TensorDict
+
+    infos, weights = state["infos"], state["actor_state_dict"]
+    if not isinstance(weights, dict):
+        raise CheckpointError(f"{path}: actor_state_dict is a {type(weights).__name__}, not a dict of tensors")
+    obs_dims, num_actions = infos.get("obs_dims"), infos.get("num_actions")
+    if isinstance(obs_dims, dict) and isinstance(num_actions, int):
+        rsl_cfg = infos["rsl_rl_cfg"]
+        obs = TensorDict({group: torch.zeros(1, int(size)) for group, size in obs_dims.items()}, batch_size=[1])
+        try:
+            actor_class, actor_cfg = resolve_class(rsl_cfg["actor"])
+            expected = actor_class(obs, rsl_cfg["obs_groups"], "actor", num_actions, **actor_cfg).state_dict()
+        except (KeyError, TypeError, ValueError, AttributeError, ImportError) as exc:
+            raise CheckpointError(f"{path}: infos.rsl_rl_cfg does not describe an actor ({exc})") from exc
+        for key, tensor in expected.items():
+            if key not in weights:
+                raise CheckpointError(f"{path}: actor_state_dict has no {key} (its infos' actor needs it)")
+            saved = weights[key]
+            if not isinstance(saved, torch.Tensor) or saved.shape != tensor.shape:
+                shape = tuple(saved.shape) if isinstance(saved, torch.Tensor) else type(saved).__name__
+                raise CheckpointError(
+                    f"{path}: actor_state_dict {key} is {shape}, its infos' sizes ({obs_dims.get('policy')}"
+                    f" observations, {num_actions} actions) give {tuple(tensor.shape)}"
+                )
+        extra = sorted(set(weights) - set(expected))
+        if extra:
+            raise CheckpointError(f"{path}: actor_state_dict has {extra[0]}, which its infos' actor does not")
+    for key, tensor in weights.items():
+        if isinstance(tensor, torch.Tensor) and tensor.is_floating_point() and not bool(torch.isfinite(tensor).all()):
+            raise CheckpointError(f"{path}: actor_state_dict {key} holds non-finite values (NaN or inf)")
 
 
 def evaluation_env_config(
