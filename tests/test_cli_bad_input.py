@@ -386,6 +386,10 @@ EXIT_2: dict[str, tuple[Callable[[Path], list], str]] = {
         ],
         "nobias.pt: actor_state_dict has no mlp.6.bias",
     ),
+    "experiment payload --loads above 10 masses": (
+        lambda t: ["experiment", "payload", "--checkpoint", POLICY, "--loads", "0,1e9", "--json", t / "p.json"],
+        "--loads 0,1e+09: 1e+09 kg is more than 10 times a1's mass",
+    ),
 }
 """Cases added with the rule in full: exit status 2 exactly, and nothing written under the tmp folder."""
 CASES.update(EXIT_2)

@@ -386,8 +386,17 @@ def _heldout(args: argparse.Namespace) -> int:
 
 def _payload(args: argparse.Namespace) -> int:
     _check(args)
-    from manyquad.evaluation.experiments import payload
+    from manyquad.evaluation.experiments import check_payload_loads, payload
+    from manyquad.robots.usd_reader import check_robot_ref
 
+    try:
+        check_robot_ref(args.robot)
+    except ValueError as exc:
+        raise UsageError(f"--robot: {exc}") from None
+    try:  # before the rollout
+        check_payload_loads(args.robot, args.loads)
+    except ValueError as exc:
+        raise UsageError(f"--loads {','.join(f'{x:g}' for x in args.loads)}: {exc}") from None
     with as_user_error(ValueError):
         rows = payload(
             args.checkpoint, robot=args.robot, loads=args.loads, seconds=args.seconds, device=args.device,

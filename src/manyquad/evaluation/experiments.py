@@ -88,6 +88,24 @@ def _marked_rows(
     return rows
 
 
+MAX_LOAD_FRACTION = 10.0
+"""The heaviest payload :func:`payload` puts on a robot, in multiples of the robot's mass."""
+
+
+def check_payload_loads(robot: str, loads: Sequence[float]) -> None:
+    """``ValueError`` if a load [kg] is above :data:`MAX_LOAD_FRACTION` times ``robot``'s mass (its asset's), or
+    ``robot`` is not known; reads only the robot's USD file (no env)."""
+    from manyquad.robots.usd_reader import load_robot_usd, robot_usd_path
+
+    mass = load_robot_usd(robot_usd_path(robot)).total_mass
+    heaviest = max(loads, default=0.0)
+    if heaviest > MAX_LOAD_FRACTION * mass:
+        raise ValueError(
+            f"{heaviest:g} kg is more than {MAX_LOAD_FRACTION:g} times {robot}'s mass ({mass:.2f} kg): at most"
+            f" {MAX_LOAD_FRACTION * mass:.1f} kg"
+        )
+
+
 def payload(
     checkpoint: str | Path,
     *,
@@ -104,6 +122,7 @@ def payload(
     """
     from manyquad.evaluation.payload import add_payload
 
+    check_payload_loads(robot, loads)
     n = envs_per_load
     policy_env = make_policy_env(checkpoint, [robot], device=device, envs_per_robot=len(loads) * n)
     for i, load in enumerate(loads):
