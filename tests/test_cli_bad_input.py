@@ -479,3 +479,21 @@ def test_the_writability_checks_make_a_file_but_leave_nothing(tmp_path):
     assert _files(tmp_path) == {"kept.json": b"keep"}
     with pytest.raises(ManyquadError, match=r"^--json /proc/x\.json: its folder /proc"):
         check_writable_file(Path("/proc/x.json"), "--json")
+
+
+def test_a_command_outside_the_trained_ranges_is_played_with_a_warning(capsys):
+    argv = ["play", "--checkpoint", ROOT / "policies" / "velocity.pt", "--command", "3,0,0", "--seconds", "0.1"]
+    code = main([str(a) for a in [*argv, "--robots", "a1", "--envs", "1"]])
+    captured = capsys.readouterr()
+    warnings = [line for line in captured.err.splitlines() if line.startswith("warning:")]
+    assert code == 0 and len(warnings) == 1, captured.err
+    assert "vx 3 outside [-1, 1.5]" in warnings[0] and "command (3, 0, 0)" in captured.out
+
+
+def test_a_command_inside_the_trained_ranges_has_no_warning():
+    from manyquad.evaluation.play import untrained_command_warning
+    from manyquad.policy.policy_file import load_policy_checkpoint
+
+    cfg = load_policy_checkpoint(ROOT / "policies" / "velocity.pt", "cpu")[1]
+    assert untrained_command_warning((0.5, -0.5, 1.0), cfg) is None
+    assert "wz -2 outside [-1, 1]" in (untrained_command_warning((0.0, 0.0, -2.0), cfg) or "")

@@ -15,6 +15,7 @@ from __future__ import annotations
 
 import dataclasses
 import json
+import sys
 from collections.abc import Callable
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -43,6 +44,7 @@ from manyquad.evaluation.tracking import (
     run_commands,
     tracking_rows,
 )
+from manyquad.policy.config import TrainConfig
 from manyquad.policy.env_factory import resolve_env_factory
 from manyquad.policy.policy_file import build_actor, evaluation_env_config, load_policy_checkpoint
 
@@ -204,6 +206,25 @@ class CommandPlay:
     seed: int
     zero_run: CommandRun | None = None
     zero_rows: list[dict[str, Any]] = field(default_factory=list)
+
+
+def untrained_command_warning(command: tuple[float, float, float], cfg: TrainConfig) -> str | None:
+    """A one-line warning if ``command`` (v_x, v_y, yaw rate) lies outside the ranges the policy was trained on
+    (its ``[env.commands]`` ``lin_vel_x``, ``lin_vel_y``, ``yaw_rate``), else ``None``: it still plays."""
+    ranges = cfg.env.commands
+    outside = [
+        f"{name} {value:g} outside [{lo:g}, {hi:g}]"
+        for name, value, (lo, hi) in zip(
+            ("vx", "vy", "wz"), command, (ranges.lin_vel_x, ranges.lin_vel_y, ranges.yaw_rate), strict=True
+        )
+        if not lo <= value <= hi
+    ]
+    if not outside:
+        return None
+    return (
+        f"warning: --command {','.join(f'{x:g}' for x in command)}: {', '.join(outside)}, the trained range"
+        " ([env.commands] lin_vel_x, lin_vel_y, yaw_rate); playing it anyway"
+    )
 
 
 def check_takes_commands(checkpoint: str | Path, device: str = "cpu") -> bool:
@@ -405,6 +426,10 @@ def _play_commanded(
             f"{flag}: {request.checkpoint} was trained without velocity commands ([env.commands] enabled ="
             " false): it cannot follow one (train a commanded policy, e.g. --config omni)"
         )
+    if isinstance(request.command, tuple):
+        warning = untrained_command_warning(request.command, load_policy_checkpoint(request.checkpoint, "cpu")[1])
+        if warning is not None:
+            print(warning, file=sys.stderr, flush=True)
     plan, seconds = command_plan(request, segments, out)
     with as_user_error(ValueError):  # an unknown robot
         result = play_commands(
