@@ -7,7 +7,8 @@ read with ``ast``. A module may import its own layer and the layers below it, in
     kernels < control < robots, sim < envs < policy < training, evaluation < cli
 
 (``robots`` and ``sim`` share a layer; ``training`` and ``evaluation`` do not import each other), and every layer may
-import the base modules (``manyquad.errors``, ``manyquad.plotting``, ``manyquad.assets``), which import no layer.
+import the base modules (``manyquad.errors``, ``manyquad.files``, ``manyquad.plotting``, ``manyquad.assets``), which
+import no layer.
 The import graph must have no cycle.
 """
 
@@ -37,7 +38,7 @@ LAYERS: dict[str, int] = {
     "cli": 7,
 }
 """Each subpackage's layer; a module may import layers at or below its own."""
-BASE = {"manyquad", "manyquad.errors", "manyquad.plotting", "manyquad.assets"}
+BASE = {"manyquad", "manyquad.errors", "manyquad.files", "manyquad.plotting", "manyquad.assets"}
 """Modules every layer may import (layer 0); they import no layer."""
 APART = {frozenset({"training", "evaluation"})}
 """Packages of one layer that may not import each other."""

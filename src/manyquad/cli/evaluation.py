@@ -20,6 +20,7 @@ from manyquad.cli.args import (
     velocity_command,
 )
 from manyquad.errors import ManyquadError, UsageError, as_user_error
+from manyquad.files import write_text
 
 HELDOUT_COLUMNS = (("trained", "trained", "{}"),)
 HELDOUT_BASELINE_COLUMNS = (
@@ -264,8 +265,7 @@ def _compare(args: argparse.Namespace) -> int:
     markdown = compare_reports(args.before, args.after)
     print(markdown, end="")
     if args.out is not None:
-        args.out.parent.mkdir(parents=True, exist_ok=True)
-        args.out.write_text(markdown)
+        write_text(args.out, markdown)
         print(f"wrote {args.out}")
     return 0
 
@@ -324,8 +324,7 @@ def _print_rows(
     print(text_table(rows, (*extra, *TABLE_COLUMNS)))
     if args.json:
         report = {"checkpoint": str(args.checkpoint), "seconds": args.seconds, "device": args.device, "rows": rows}
-        args.json.parent.mkdir(parents=True, exist_ok=True)
-        args.json.write_text(json.dumps(report, indent=2, allow_nan=False) + "\n")
+        write_text(args.json, json.dumps(report, indent=2, allow_nan=False) + "\n")
     if figure is not None and getattr(args, "figure", None) is not None:
         from manyquad.evaluation.experiment_figures import condition_figure
 
@@ -360,8 +359,7 @@ def _open_loop(args: argparse.Namespace) -> int:
     print(text_table(summary_rows(rows), OPEN_LOOP_COLUMNS))
     if args.json:
         report = {"config": args.config, "seconds": args.seconds, "warmup_s": args.warmup, "rows": rows}
-        args.json.parent.mkdir(parents=True, exist_ok=True)
-        args.json.write_text(json.dumps(report, indent=2, allow_nan=False) + "\n")
+        write_text(args.json, json.dumps(report, indent=2, allow_nan=False) + "\n")
     if args.figure:
         from manyquad.evaluation.experiment_figures import open_loop_figure
 
@@ -560,8 +558,7 @@ def _sim2sim(args: argparse.Namespace) -> int:
             "mjcf_dir": None if args.mjcf_dir is None else str(args.mjcf_dir),
             "rows": rows,
         }
-        args.json.parent.mkdir(parents=True, exist_ok=True)
-        args.json.write_text(json.dumps(report, indent=2, allow_nan=False) + "\n")
+        write_text(args.json, json.dumps(report, indent=2, allow_nan=False) + "\n")
     return 0
 
 

@@ -10,6 +10,7 @@ from pathlib import Path
 from manyquad.assets import ASSET_DIR, SPEC_DIR
 from manyquad.cli.args import device, positive_float
 from manyquad.errors import UsageError
+from manyquad.files import write_text
 
 
 def add_parser(subparsers: argparse._SubParsersAction) -> None:
@@ -179,8 +180,7 @@ def _import(args: argparse.Namespace) -> int:
         print(f"note       {note}")
     for item in spec.provenance.estimated:
         print(f"estimated  {item}")
-    out.parent.mkdir(parents=True, exist_ok=True)
-    out.write_text(imported.toml)
+    write_text(out, imported.toml)
     print(f"wrote      {out}")
     if args.usd is not None:
         from manyquad.robots.authoring import write_usda

@@ -9,6 +9,7 @@ from pathlib import Path
 from typing import IO
 
 from manyquad.cli.args import check_writable_file, checkpoint, device
+from manyquad.files import write_text
 
 
 def add_parser(subparsers: argparse._SubParsersAction) -> None:
@@ -63,15 +64,15 @@ def _goal(args: argparse.Namespace) -> int:
     record = {"task": task.name, "policy": str(policy), "command": command, "device": args.device, **result.as_json()}
     for path in [args.json] + ([task.goal_record_path] if args.record else []):
         if path is not None:
-            path.write_text(json.dumps(record, indent=2) + "\n")
+            write_text(path, json.dumps(record, indent=2) + "\n")
             print(f"wrote {path}")
     return 0
 
 
 def _write_docs() -> int:
     from manyquad.evaluation.goal_docs import updated_readme, updated_results
+    from manyquad.files import atomic_write
     from manyquad.policy.tasks import shipped_file
-    from manyquad.training.checkpoint import atomic_write
 
     for relative, update in ((Path("README.md"), updated_readme), (Path("docs/results.md"), updated_results)):
         path = shipped_file(relative)

@@ -19,6 +19,7 @@ from manyquad.cli.args import (
     positive_int,
 )
 from manyquad.errors import UsageError, as_user_error
+from manyquad.files import write_text
 from manyquad.policy.config import TrainConfig, config_names, resolve_config_path
 
 SMOKE_SECONDS = 300.0
@@ -316,5 +317,5 @@ def _curves(args: argparse.Namespace) -> int:
             figures = f"v_x {stats.get('forward_velocity', nan):+.2f} m/s"
         print(f"  {name:14s} {figures} (last {args.window} iterations)")
     if args.json:
-        args.json.write_text(json.dumps({"samples": int(curves.samples[-1]), "robots": last}, indent=2) + "\n")
+        write_text(args.json, json.dumps({"samples": int(curves.samples[-1]), "robots": last}, indent=2) + "\n")
     return 0

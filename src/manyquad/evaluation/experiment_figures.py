@@ -9,7 +9,7 @@ from typing import Any
 
 import numpy as np
 
-from manyquad.plotting import pyplot
+from manyquad.plotting import pyplot, save_figure
 
 
 def condition_figure(
@@ -43,7 +43,7 @@ def condition_figure(
         fig.suptitle(title)
     fig.tight_layout()
     path = Path(path)
-    fig.savefig(path, dpi=110)
+    save_figure(fig, path, dpi=110)
     plt.close(fig)
     return path
 
@@ -89,6 +89,6 @@ def open_loop_figure(rows: Sequence[dict[str, Any]], path: str | Path, title: st
     if title:  # wrapped to the figure's width (about 12 characters an inch at 10 pt): one robot's panel is narrow
         fig.suptitle(textwrap.fill(title, width=int(12 * width)), fontsize=10)
     path = Path(path)
-    fig.savefig(path, dpi=110)
+    save_figure(fig, path, dpi=110)
     plt.close(fig)
     return path

@@ -10,7 +10,7 @@ import numpy as np
 
 from manyquad.evaluation.metrics import FRONT_RIGHT, phase_rate_hz
 from manyquad.evaluation.recorder import Recording
-from manyquad.plotting import pyplot
+from manyquad.plotting import pyplot, save_figure
 
 LEG_LABELS = ("FL", "FR", "HL", "HR")
 ROBOTS_PER_PANEL = 3
@@ -164,7 +164,7 @@ def leg_frequencies(rec: Recording, path: str | Path, last_s: float = 4.0) -> Pa
 def _save(fig, path: str | Path) -> Path:
     path = Path(path)
     path.parent.mkdir(parents=True, exist_ok=True)
-    fig.savefig(path, dpi=110)
+    save_figure(fig, path, dpi=110)
     import matplotlib.pyplot as plt
 
     plt.close(fig)

@@ -44,6 +44,7 @@ from manyquad.evaluation.tracking import (
     run_commands,
     tracking_rows,
 )
+from manyquad.files import write_text
 from manyquad.policy.config import TrainConfig
 from manyquad.policy.env_factory import resolve_env_factory
 from manyquad.policy.policy_file import build_actor, evaluation_env_config, load_policy_checkpoint
@@ -531,5 +532,4 @@ def command_report(
 
 
 def _write_json(path: Path, report: dict[str, Any]) -> None:
-    path.parent.mkdir(parents=True, exist_ok=True)
-    path.write_text(json.dumps(report, indent=2) + "\n")
+    write_text(path, json.dumps(report, indent=2) + "\n")

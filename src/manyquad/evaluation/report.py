@@ -7,6 +7,8 @@ from collections.abc import Sequence
 from pathlib import Path
 from typing import Any
 
+from manyquad.files import write_text
+
 TABLE_COLUMNS = (
     ("forward_velocity", "v_x [m/s]", "{:.3f}"),
     ("forward_velocity_env_sd", "sd over envs", "{:.3f}"),
@@ -128,13 +130,13 @@ def write_reports(
     paths = []
     for row in rows:
         md = out / f"{row['robot']}.md"
-        md.write_text(robot_markdown(row, meta, figures))
+        write_text(md, robot_markdown(row, meta, figures))
         js = out / f"{row['robot']}.json"
-        js.write_text(json.dumps({**meta, "robot": row}, indent=2, allow_nan=False) + "\n")
+        write_text(js, json.dumps({**meta, "robot": row}, indent=2, allow_nan=False) + "\n")
         paths += [md, js]
     summary = out / "report.json"
     everything = {**meta, "figures": [Path(p).name for p in figures], "robots": list(rows)}
-    summary.write_text(json.dumps(everything, indent=2, allow_nan=False) + "\n")
+    write_text(summary, json.dumps(everything, indent=2, allow_nan=False) + "\n")
     lines = [
         "# Evaluation report",
         "",
@@ -147,5 +149,5 @@ def write_reports(
         *[f"![{Path(p).stem}]({Path(p).name})" for p in figures],
     ]
     md = out / "report.md"
-    md.write_text("\n".join(lines) + "\n")
+    write_text(md, "\n".join(lines) + "\n")
     return [*paths, summary, md]

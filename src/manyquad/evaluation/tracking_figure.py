@@ -10,7 +10,7 @@ from matplotlib.lines import Line2D
 
 from manyquad.control.constants import LEG_NAMES
 from manyquad.evaluation.tracking import CommandRun
-from manyquad.plotting import pyplot
+from manyquad.plotting import pyplot, save_figure
 
 QUANTITIES = (("v_x [m/s]", 0), ("v_y [m/s]", 1), ("yaw rate [rad/s]", 2))
 """Column title and command component of each panel."""
@@ -103,6 +103,6 @@ def _save(fig, path: str | Path, title: str) -> Path:
         fig.suptitle(title, fontsize=11)
     path = Path(path)
     path.parent.mkdir(parents=True, exist_ok=True)
-    fig.savefig(path, dpi=90)
+    save_figure(fig, path, dpi=90)
     pyplot().close(fig)
     return path

@@ -9,45 +9,21 @@ file or the new complete file, never a partial one. The pointer is replaced the 
 from __future__ import annotations
 
 import json
-import os
 import re
-import tempfile
-from collections.abc import Callable
 from pathlib import Path
-from typing import IO, Any
+from typing import Any
+
+from manyquad.files import TEMP_SUFFIX, atomic_write
 
 CHECKPOINT_PATTERN = re.compile(r"model_(\d+)\.pt")
 """Checkpoint file names; the number is the count of completed iterations."""
 LATEST_POINTER = "checkpoint_latest.json"
 """Names the last complete checkpoint of a run: ``{"checkpoint": "model_<n>.pt", "iteration": n}``."""
-TEMP_SUFFIX = ".partial"
-"""Suffix of files being written (left behind only by a killed run; never matched by ``CHECKPOINT_PATTERN``)."""
 
 
 def checkpoint_path(run_dir: str | Path, iterations_done: int) -> Path:
     """``run_dir/model_<iterations_done>.pt``."""
     return Path(run_dir) / f"model_{iterations_done}.pt"
-
-
-def atomic_write(path: str | Path, write: Callable[[IO[bytes]], object]) -> Path:
-    """Call ``write`` on a temporary file beside ``path``, fsync it, and rename it to ``path``."""
-    path = Path(path)
-    fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=f".{path.name}.", suffix=TEMP_SUFFIX)
-    try:
-        with os.fdopen(fd, "wb") as f:
-            write(f)
-            f.flush()
-            os.fsync(f.fileno())
-        os.replace(tmp, path)
-    except BaseException:
-        Path(tmp).unlink(missing_ok=True)
-        raise
-    dir_fd = os.open(path.parent, os.O_RDONLY)
-    try:
-        os.fsync(dir_fd)  # make the rename itself durable
-    finally:
-        os.close(dir_fd)
-    return path
 
 
 def save_checkpoint(run_dir: str | Path, state: dict[str, Any], iterations_done: int) -> Path:

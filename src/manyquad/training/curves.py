@@ -92,7 +92,7 @@ def smooth(values: np.ndarray, window: int) -> np.ndarray:
 def plot_curves(curves: RunCurves, path: str | Path, window: int = 10) -> Path:
     """One column per statistic of :func:`plotted_statistics`, one line per robot, smoothed over ``window``
     iterations."""
-    from manyquad.plotting import pyplot
+    from manyquad.plotting import pyplot, save_figure
 
     plt = pyplot()
     panels = plotted_statistics(curves)
@@ -111,7 +111,7 @@ def plot_curves(curves: RunCurves, path: str | Path, window: int = 10) -> Path:
     fig.tight_layout(rect=(0.0, 0.1, 1.0, 1.0))  # room below for the legend
     path = Path(path)
     path.parent.mkdir(parents=True, exist_ok=True)
-    fig.savefig(path, dpi=110)
+    save_figure(fig, path, dpi=110)
     plt.close(fig)
     return path
 
@@ -158,7 +158,7 @@ def robot_spread(curves: RunCurves, stat: str, window: int) -> tuple[np.ndarray,
 def plot_comparison(runs: dict[str, RunCurves], path: str | Path, window: int = 10) -> Path:
     """One line pair per run: the mean over the robots (solid) and the worst robot (dashed) of the forward velocity,
     or of the linear tracking error for runs with velocity commands (:func:`compared_statistic`)."""
-    from manyquad.plotting import pyplot
+    from manyquad.plotting import pyplot, save_figure
 
     stat = compared_statistic(runs)
     shown = COMPARED[stat]
@@ -177,6 +177,6 @@ def plot_comparison(runs: dict[str, RunCurves], path: str | Path, window: int = 
     fig.tight_layout()
     path = Path(path)
     path.parent.mkdir(parents=True, exist_ok=True)
-    fig.savefig(path, dpi=110)
+    save_figure(fig, path, dpi=110)
     plt.close(fig)
     return path

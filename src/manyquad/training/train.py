@@ -12,6 +12,7 @@ from typing import Any
 import torch
 
 from manyquad.errors import CheckpointError
+from manyquad.files import atomic_write
 from manyquad.kernels.env_step import OBS_VERSION
 from manyquad.policy.config import ConfigError, TrainConfig, config_from_dict
 from manyquad.policy.env_factory import resolve_env_factory
@@ -19,7 +20,6 @@ from manyquad.policy.phases import phase_start_iterations, phase_values
 from manyquad.policy.policy_file import check_policy_fits, load_policy_checkpoint, read_checkpoint
 from manyquad.training import distributed
 from manyquad.training.checkpoint import (
-    atomic_write,
     latest_checkpoint,
     list_checkpoints,
     remove_partial_files,
