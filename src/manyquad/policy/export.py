@@ -21,6 +21,7 @@ deployment controller takes for its initial phases.
 from __future__ import annotations
 
 import inspect
+import tempfile
 from pathlib import Path
 from typing import Any
 
@@ -28,6 +29,7 @@ import torch
 from rsl_rl.models import MLPModel
 from tensordict import TensorDict
 
+from manyquad.files import atomic_write
 from manyquad.policy.deploy import (
     FREQUENCY_MAX_METADATA,
     pd_gain_scale_metadata,
@@ -66,6 +68,15 @@ def export_onnx(checkpoint: str | Path, out_path: str | Path) -> tuple[Path, int
     model = _onnx_module(actor).to("cpu").eval()
     out_path = Path(out_path)
     out_path.parent.mkdir(parents=True, exist_ok=True)
+    with tempfile.TemporaryDirectory(dir=out_path.parent, prefix=f".{out_path.name}.") as folder:
+        written = Path(folder) / out_path.name
+        _write_onnx(checkpoint, model, written)
+        atomic_write(out_path, lambda f: f.write(written.read_bytes()))  # a complete file, or the old one
+    return out_path, obs_size, num_actions
+
+
+def _write_onnx(checkpoint: str | Path, model: Any, out_path: Path) -> None:
+    """The ONNX file of ``model`` (:func:`_onnx_module`) with the checkpoint's env settings as metadata."""
     torch.onnx.export(
         model,
         model.get_dummy_inputs(),
@@ -92,7 +103,6 @@ def export_onnx(checkpoint: str | Path, out_path: str | Path) -> tuple[Path, int
         proto = onnx.load(str(out_path))
         onnx.helper.set_model_props(proto, recorded)
         onnx.save(proto, str(out_path))
-    return out_path, obs_size, num_actions
 
 
 POLICY_KEYS = ("actor_state_dict", "iter", "infos")
@@ -106,5 +116,4 @@ def export_policy(checkpoint: str | Path, out_path: str | Path) -> Path:
     policy = {key: state[key] for key in POLICY_KEYS}
     out_path = Path(out_path)
     out_path.parent.mkdir(parents=True, exist_ok=True)
-    torch.save(policy, out_path)
-    return out_path
+    return atomic_write(out_path, lambda f: torch.save(policy, f))

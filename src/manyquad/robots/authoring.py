@@ -30,6 +30,7 @@ import numpy as np
 from pxr import Gf, Sdf, Usd, UsdGeom, UsdPhysics
 
 from manyquad.control.constants import LEG_COUNT, LEG_NAMES
+from manyquad.files import write_text
 from manyquad.robots import inertia
 from manyquad.robots.spec import (
     FRONT_LEGS,
@@ -279,7 +280,4 @@ def usda_text(spec: RobotSpec) -> str:
 
 
 def write_usda(spec: RobotSpec, path: str | Path) -> Path:
-    path = Path(path)
-    path.parent.mkdir(parents=True, exist_ok=True)
-    path.write_text(usda_text(spec))
-    return path
+    return write_text(path, usda_text(spec))

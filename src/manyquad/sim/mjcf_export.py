@@ -37,6 +37,7 @@ from pathlib import Path
 import numpy as np
 
 from manyquad.control.constants import LEG_NAMES
+from manyquad.files import write_text
 from manyquad.robots.authoring import ROOT_PATH, joint_label, link_names
 
 GEOM_INDEX_SUFFIX = re.compile(r"_\d+$")
@@ -106,6 +107,4 @@ def export_mjcf(
         " the PD torques through qfrc_applied (manyquad.sim.mjcf_export)."
     )
     out_path = Path(out_path)
-    out_path.parent.mkdir(parents=True, exist_ok=True)
-    out_path.write_text(spec.to_xml())
-    return out_path
+    return write_text(out_path, spec.to_xml())
