@@ -4,9 +4,7 @@ from __future__ import annotations
 
 import argparse
 import json
-from functools import partial
 from pathlib import Path
-from typing import IO
 
 from manyquad.cli.args import check_writable_file, checkpoint, device
 from manyquad.files import write_text
@@ -71,7 +69,6 @@ def _goal(args: argparse.Namespace) -> int:
 
 def _write_docs() -> int:
     from manyquad.evaluation.goal_docs import updated_readme, updated_results
-    from manyquad.files import atomic_write
     from manyquad.policy.tasks import shipped_file
 
     for relative, update in ((Path("README.md"), updated_readme), (Path("docs/results.md"), updated_results)):
@@ -79,10 +76,6 @@ def _write_docs() -> int:
         old = path.read_text()
         new = update(old)
         if new != old:
-            atomic_write(path, partial(_write, new.encode()))
+            write_text(path, new)
         print(f"{path}: {'updated' if new != old else 'up to date'}")
     return 0
-
-
-def _write(data: bytes, file: IO[bytes]) -> None:
-    file.write(data)
