@@ -107,6 +107,15 @@ def _a1_urdf(tmp: Path) -> Path:
     return _file(tmp, "a1.urdf", write_urdf(load_spec(A1_SPEC)).encode())
 
 
+def _mjcf_dir_with_timestep(tmp: Path, timestep: float) -> Path:
+    """A folder with a1.xml exported for another physics step than the policy's."""
+    from manyquad.sim.mjcf_export import export_mjcf
+
+    folder = tmp / "mjcf"
+    export_mjcf("a1", folder / "a1.xml", physics_dt=timestep)
+    return folder
+
+
 def _unwritable_folder(tmp: Path) -> Path:
     folder = tmp / "locked"
     folder.mkdir()
@@ -390,6 +399,32 @@ EXIT_2: dict[str, tuple[Callable[[Path], list], str]] = {
         lambda t: ["experiment", "payload", "--checkpoint", POLICY, "--loads", "0,1e9", "--json", t / "p.json"],
         "--loads 0,1e+09: 1e+09 kg is more than 10 times a1's mass",
     ),
+    "record --fps not dividing the control rate": (
+        lambda t: ["record", "--checkpoint", POLICY, "--robot", "a1", "-o", t / "a.usda", "--fps", "7"],
+        "--fps 7: a USD animation's rate must divide the control rate 100 Hz",
+    ),
+    "train --init-from a policy of other sizes": (
+        lambda t: ["train", "--config", "experiments/quick", "--init-from", "velocity", "--run-dir", t / "r"],
+        "velocity.pt: trained on 64 observations and 16 actions, this env gives 55 and 8",
+    ),
+    "sim2sim --mjcf-dir of another timestep": (
+        lambda t: [
+            "sim2sim",
+            "--checkpoint",
+            POLICY,
+            "--robots",
+            "a1",
+            "--seconds",
+            "1",
+            "--mjcf-dir",
+            _mjcf_dir_with_timestep(t, 0.002),
+        ],
+        "timestep 0.002 s, the policy's physics step is 0.001 s",
+    ),
+    "experiment open-loop --levels 1": (
+        lambda t: ["experiment", "open-loop", "--config", "cpu", "--levels", "1"],
+        "argument --levels: must be an integer >= 2",
+    ),
 }
 """Cases added with the rule in full: exit status 2 exactly, and nothing written under the tmp folder."""
 CASES.update(EXIT_2)
@@ -423,10 +458,8 @@ def test_bad_input_gets_a_short_message_and_a_non_zero_exit(case, tmp_path, caps
     args = argv(tmp_path)
     before = _files(tmp_path)
     code, output = _run(args, capsys)
-    assert code != 0, output
-    if case in EXIT_2:
-        assert code == 2, output
-        assert _files(tmp_path) == before, "a refused command wrote"
+    assert code == 2, output
+    assert _files(tmp_path) == before, "a refused command wrote"
     assert "Traceback" not in output, output
     lines = [line for line in output.splitlines() if line.strip() and not line.startswith("Warp CUDA warning")]
     message = [line for line in lines if not line.startswith(("usage:", " "))]
@@ -495,5 +528,33 @@ def test_a_command_inside_the_trained_ranges_has_no_warning():
     from manyquad.policy.policy_file import load_policy_checkpoint
 
     cfg = load_policy_checkpoint(ROOT / "policies" / "velocity.pt", "cpu")[1]
-    assert untrained_command_warning((0.5, -0.5, 1.0), cfg) is None
-    assert "wz -2 outside [-1, 1]" in (untrained_command_warning((0.0, 0.0, -2.0), cfg) or "")
+    assert untrained_command_warning([(0.5, -0.5, 1.0)], cfg) is None
+    assert "wz -2 outside [-1, 1]" in (untrained_command_warning([(0.0, 0.0, -2.0)], cfg) or "")
+
+
+def test_a_command_file_with_a_segment_outside_the_trained_ranges_is_played_with_a_warning(tmp_path, capsys):
+    sequence = _file(
+        tmp_path,
+        "seq.toml",
+        b"[[segment]]\nduration = 0.05\nvx = 0.5\n[[segment]]\nduration = 0.05\nvy = 0.9\n",
+    )
+    argv = ["play", "--checkpoint", ROOT / "policies" / "velocity.pt", "--command-file", sequence]
+    code = main([str(a) for a in [*argv, "--robots", "a1", "--envs", "1"]])
+    captured = capsys.readouterr()
+    warnings = [line for line in captured.err.splitlines() if line.startswith("warning:")]
+    assert code == 0 and len(warnings) == 1, captured.err
+    assert "segment 2 0,0.9,0: vy 0.9 outside [-0.5, 0.5]" in warnings[0] and "segment 1" not in warnings[0]
+
+
+def test_a_start_policy_of_other_layers_is_refused_naming_the_config_field():
+    from manyquad.errors import CheckpointError
+    from manyquad.policy.config import load_config, resolve_config_path
+    from manyquad.policy.policy_file import check_networks_fit
+    from manyquad.training.rsl_rl_cfg import rsl_rl_train_cfg
+
+    infos = torch.load(POLICY, weights_only=False)["infos"]
+    cfg = load_config(resolve_config_path("cpu"))
+    check_networks_fit(infos, rsl_rl_train_cfg(cfg), "cpu.pt")  # its own config: fits
+    cfg.policy.critic_hidden_dims = [64, 64]
+    with pytest.raises(CheckpointError, match=r"^cpu\.pt: its critic has hidden_dims \[512, 256, 128\], .*\[64, 64\]"):
+        check_networks_fit(infos, rsl_rl_train_cfg(cfg), "cpu.pt")

@@ -57,6 +57,14 @@ def positive_int(text: str) -> int:
     return value
 
 
+def grid_count(text: str) -> int:
+    """A number of grid values spanning an interval: an integer >= 2 (its two ends at least)."""
+    value = positive_int(text)
+    if value < 2:
+        raise argparse.ArgumentTypeError(f"must be an integer >= 2 (the grid's two ends at least), got {text}")
+    return value
+
+
 def load_list(text: str) -> list[float]:
     """Loads [kg] separated by commas, each a finite number >= 0."""
     return _non_negative_list(text, "load [kg]")

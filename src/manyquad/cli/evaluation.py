@@ -12,6 +12,7 @@ from manyquad.cli.args import (
     checkpoint,
     device,
     figure_file,
+    grid_count,
     load_list,
     non_negative_float,
     positive_float,
@@ -136,7 +137,9 @@ def _add_experiments(subparsers: argparse._SubParsersAction) -> None:
     )
     open_loop.add_argument("--config", required=True, help="training config (file, or a name in train/configs)")
     open_loop.add_argument("--robots", default=None, help="`all`, or names separated by commas (default: config's)")
-    open_loop.add_argument("--levels", type=positive_int, default=5, help="raw action values over [-1, 1] per axis")
+    open_loop.add_argument(
+        "--levels", type=grid_count, default=5, help="how many evenly spaced raw action values span [-1, 1] per axis"
+    )
     open_loop.add_argument("--envs", type=positive_int, default=2, help="envs per grid cell (means)")
     open_loop.add_argument("--seconds", type=positive_float, default=5.0, help="simulated time [s]")
     open_loop.add_argument("--warmup", type=non_negative_float, default=1.0, help="seconds not averaged [s]")
@@ -285,9 +288,11 @@ def _record(args: argparse.Namespace) -> int:
                 raise ManyquadError(f"{flag} {path}: must end in {suffix}")
             check_writable_file(path, flag)
     if args.out is not None:
-        from manyquad.evaluation.usd_recording import record_checkpoint
+        from manyquad.evaluation.usd_recording import check_usd_fps, record_checkpoint
+        from manyquad.policy.policy_file import load_policy_checkpoint
 
         with as_user_error(ValueError):
+            check_usd_fps(args.fps or 50, load_policy_checkpoint(args.checkpoint, "cpu")[1].env.control_dt)
             info = record_checkpoint(args.checkpoint, args.robot, args.out, args.seconds, args.fps or 50, args.device)
         print(f"wrote {info.path}: {args.robot}, {info.seconds:g} s, {info.frames} frames at {info.fps} fps")
     if args.mp4 is not None or args.still is not None:

@@ -9,6 +9,8 @@ from pathlib import Path
 from manyquad.assets import robot_names as library_robot_names
 from manyquad.control.config import CpgConfig, check_frequency_ceilings  # (the CPG filters, floor and ceilings)
 from manyquad.envs.rewards import COMMAND_TERMS, REWARD_TERMS, TERM_NAMES
+from manyquad.kernels.action_layout import action_dim, action_layout
+from manyquad.kernels.observation_layout import layout_dim, observation_layout
 from manyquad.sim.terrain_config import TERRAIN_KINDS, TerrainConfig  # noqa: F401 (the env config's terrain)
 
 
@@ -290,3 +292,13 @@ class EnvConfig:
     @property
     def num_envs(self) -> int:
         return sum(self.robots.values())
+
+    @property
+    def action_size(self) -> int:
+        """Entries of the policy's action (``kernels/action_layout.py``)."""
+        return action_dim(action_layout(self.steering))
+
+    @property
+    def observation_size(self) -> int:
+        """Entries of the policy's observation (``kernels/observation_layout.py``)."""
+        return layout_dim(observation_layout(self.action_size, self.observe_heading, self.commands.enabled))

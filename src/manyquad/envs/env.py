@@ -30,12 +30,11 @@ from manyquad.envs.config import EnvConfig, RewardConfig
 from manyquad.envs.rewards import ALWAYS_LOGGED, TERM_NAMES, TermInputs, check_terms, reward_launches
 from manyquad.envs.torch_handoff import TorchHandoff
 from manyquad.kernels import env_step as k
-from manyquad.kernels.action_layout import action_dim, action_layout, rest_action
+from manyquad.kernels.action_layout import action_layout, rest_action
 from manyquad.kernels.base_motion import MOTION_COLUMN, MOTION_DIM, measure_base_motion, snapshot_before_step
 from manyquad.kernels.commands import COMMAND_DIM, resample_commands
 from manyquad.kernels.observation import (
     ObservationModel,
-    layout_dim,
     layout_slice,
     obs_offsets,
     observation_layout,
@@ -138,12 +137,12 @@ class ManyQuadrupedEnv(VecEnv):
         self.num_envs = sum(g.world_count for g in self.groups)
         self.action_layout = action_layout(cfg.steering)
         """(name, size, rest) of the action's blocks (``kernels/action_layout.py``)."""
-        self.num_actions = action_dim(self.action_layout)
+        self.num_actions = cfg.action_size
         self.max_episode_length = cfg.max_episode_length
         self.robot_names = [name for g in self.groups for name in g.robots]
         self.obs_layout = observation_layout(self.num_actions, cfg.observe_heading, cfg.commands.enabled)
         """(name, size) of the observation's blocks (``kernels/observation_layout.py``)."""
-        self.obs_dim = layout_dim(self.obs_layout)
+        self.obs_dim = cfg.observation_size
         self._obs_offsets = obs_offsets(self.obs_layout)
 
         self._make_buffers()

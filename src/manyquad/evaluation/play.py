@@ -16,7 +16,7 @@ from __future__ import annotations
 import dataclasses
 import json
 import sys
-from collections.abc import Callable
+from collections.abc import Callable, Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
@@ -209,22 +209,30 @@ class CommandPlay:
     zero_rows: list[dict[str, Any]] = field(default_factory=list)
 
 
-def untrained_command_warning(command: tuple[float, float, float], cfg: TrainConfig) -> str | None:
-    """A one-line warning if ``command`` (v_x, v_y, yaw rate) lies outside the ranges the policy was trained on
-    (its ``[env.commands]`` ``lin_vel_x``, ``lin_vel_y``, ``yaw_rate``), else ``None``: it still plays."""
+def untrained_command_warning(
+    commands: Sequence[tuple[float, float, float]], cfg: TrainConfig, source: str = "--command"
+) -> str | None:
+    """A one-line warning if any of ``commands`` (v_x, v_y, yaw rate; one, or a command file's segments) lies
+    outside the ranges the policy was trained on (its ``[env.commands]`` ``lin_vel_x``, ``lin_vel_y``,
+    ``yaw_rate``), else ``None``: it still plays. ``source`` names where the commands came from."""
     ranges = cfg.env.commands
-    outside = [
-        f"{name} {value:g} outside [{lo:g}, {hi:g}]"
-        for name, value, (lo, hi) in zip(
-            ("vx", "vy", "wz"), command, (ranges.lin_vel_x, ranges.lin_vel_y, ranges.yaw_rate), strict=True
-        )
-        if not lo <= value <= hi
-    ]
-    if not outside:
+    found = []
+    for index, command in enumerate(commands):
+        outside = [
+            f"{name} {value:g} outside [{lo:g}, {hi:g}]"
+            for name, value, (lo, hi) in zip(
+                ("vx", "vy", "wz"), command, (ranges.lin_vel_x, ranges.lin_vel_y, ranges.yaw_rate), strict=True
+            )
+            if not lo <= value <= hi
+        ]
+        if outside:
+            where = f"segment {index + 1} " if len(commands) > 1 else ""
+            found.append(f"{where}{','.join(f'{x:g}' for x in command)}: {', '.join(outside)}")
+    if not found:
         return None
     return (
-        f"warning: --command {','.join(f'{x:g}' for x in command)}: {', '.join(outside)}, the trained range"
-        " ([env.commands] lin_vel_x, lin_vel_y, yaw_rate); playing it anyway"
+        f"warning: {source} {'; '.join(found)}, the trained range ([env.commands] lin_vel_x, lin_vel_y, yaw_rate);"
+        " playing it anyway"
     )
 
 
@@ -425,12 +433,19 @@ def _play_commanded(
         flag = "--command" if request.command is not None else "--command-file"
         raise UsageError(
             f"{flag}: {request.checkpoint} was trained without velocity commands ([env.commands] enabled ="
-            " false): it cannot follow one (train a commanded policy, e.g. --config omni)"
+            " false): it cannot follow one (train a commanded policy, e.g. --config velocity)"
         )
+    warning = None
     if isinstance(request.command, tuple):
-        warning = untrained_command_warning(request.command, load_policy_checkpoint(request.checkpoint, "cpu")[1])
-        if warning is not None:
-            print(warning, file=sys.stderr, flush=True)
+        cfg = load_policy_checkpoint(request.checkpoint, "cpu")[1]
+        warning = untrained_command_warning([request.command], cfg)
+    elif segments is not None:
+        cfg = load_policy_checkpoint(request.checkpoint, "cpu")[1]
+        warning = untrained_command_warning(
+            [segment.command for segment in segments], cfg, f"--command-file {request.command_file}:"
+        )
+    if warning is not None:
+        print(warning, file=sys.stderr, flush=True)
     plan, seconds = command_plan(request, segments, out)
     with as_user_error(ValueError):  # an unknown robot
         result = play_commands(

@@ -262,8 +262,6 @@ def sim2sim(
     by one that does not (:func:`check_command`); the summaries then hold the :data:`TRACKING_KEYS` too.
     """
     from manyquad.envs.config import EnvConfig
-    from manyquad.robots.usd_reader import load_robot_usd, robot_usd_path
-    from manyquad.sim.groups import scale_pd_gains
 
     if onnx is None and checkpoint is None:
         raise ManyquadError("sim2sim needs --onnx or --checkpoint")
@@ -286,6 +284,8 @@ def sim2sim(
             settings = dataclasses.replace(
                 LoopSettings.from_env_config(EnvConfig()), cpg=None, pd_gain_scale=recorded, frequency_max_hz=None
             )
+        # Given files are checked (joints, timestep) before anything runs; exported ones as they are written.
+        native_robots = {name: _native_robot(name, mjcf_dir, Path(tmp), settings) for name in robots if mjcf_dir}
         ours: dict[str, dict[str, Any]] = {}
         if checkpoint is not None:
             start = time.perf_counter()
@@ -294,15 +294,23 @@ def sim2sim(
         rows = []
         for name in robots:
             start = time.perf_counter()
-            asset = load_robot_usd(robot_usd_path(name))
-            if name in settings.pd_gain_scale:  # the gains the policy was trained with
-                asset = scale_pd_gains(asset, settings.pd_gain_scale[name])
-            path = _mjcf_file(name, mjcf_dir, Path(tmp), settings.physics_dt)
-            robot = load_mjcf_robot(path, asset.params.dof, settings.physics_dt)
+            asset, robot = native_robots.get(name) or _native_robot(name, mjcf_dir, Path(tmp), settings)
             native = run_native(robot, asset, onnx, seconds, settings, command)
             rows.append(_row(name, native, ours.get(name)))
             say(f"{_progress_line(rows[-1])}; {seconds:g} s in {time.perf_counter() - start:.1f} s")
     return rows
+
+
+def _native_robot(name: str, mjcf_dir: str | Path | None, tmp: Path, settings: LoopSettings) -> tuple[Any, MjcfRobot]:
+    """The robot's asset (with the gains the policy was trained with) and its MJCF model, loaded and checked."""
+    from manyquad.robots.usd_reader import load_robot_usd, robot_usd_path
+    from manyquad.sim.groups import scale_pd_gains
+
+    asset = load_robot_usd(robot_usd_path(name))
+    if name in settings.pd_gain_scale:
+        asset = scale_pd_gains(asset, settings.pd_gain_scale[name])
+    path = _mjcf_file(name, mjcf_dir, tmp, settings.physics_dt)
+    return asset, load_mjcf_robot(path, asset.params.dof, settings.physics_dt)
 
 
 def _mjcf_file(name: str, mjcf_dir: str | Path | None, tmp: Path, physics_dt: float) -> Path:

@@ -36,6 +36,7 @@ from typing import TYPE_CHECKING, Any
 import numpy as np
 
 from manyquad.errors import ManyquadError
+from manyquad.files import atomic_output, atomic_write
 
 if TYPE_CHECKING:
     import mujoco
@@ -466,14 +467,13 @@ def record_mp4(
         raise ManyquadError(f"need fps >= 1 and seconds > 0, got fps {fps}, seconds {seconds:g}")
     frames = max(1, round(seconds * fps))
     out_path = Path(out_path)
-    out_path.parent.mkdir(parents=True, exist_ok=True)
     writer: Any = None
 
     def write(image: np.ndarray) -> None:
         nonlocal writer
         if writer is None:  # the frame size is known once the grid is laid out
             writer = imageio_ffmpeg.write_frames(
-                str(out_path),
+                str(tmp_path),
                 (image.shape[1], image.shape[0]),
                 fps=fps,
                 codec="libx264",
@@ -488,21 +488,22 @@ def record_mp4(
             writer.send(None)  # start the generator
         writer.send(np.ascontiguousarray(image))
 
-    try:
-        names, size, grid_used = _rollout(
-            checkpoint,
-            robots,
-            [k / fps for k in range(frames)],
-            width=width,
-            height=height,
-            device=device,
-            grid=grid,
-            labels=labels,
-            on_frame=write,
-        )
-    finally:
-        if writer is not None:
-            writer.close()
+    with atomic_output(out_path) as tmp_path:
+        try:
+            names, size, grid_used = _rollout(
+                checkpoint,
+                robots,
+                [k / fps for k in range(frames)],
+                width=width,
+                height=height,
+                device=device,
+                grid=grid,
+                labels=labels,
+                on_frame=write,
+            )
+        finally:
+            if writer is not None:
+                writer.close()
     return VideoInfo(
         path=out_path,
         robots=tuple(names),
@@ -546,5 +547,4 @@ def write_still(
     )
     out_path = Path(out_path)
     out_path.parent.mkdir(parents=True, exist_ok=True)
-    Image.fromarray(images[0]).save(out_path, optimize=True)
-    return out_path
+    return atomic_write(out_path, lambda f: Image.fromarray(images[0]).save(f, format="PNG", optimize=True))

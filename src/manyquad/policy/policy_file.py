@@ -124,3 +124,18 @@ def check_policy_fits(infos: dict[str, Any], obs_size: int, num_actions: int, so
             f"{source}: trained on {trained} observations and {actions} actions, this env gives {obs_size} and "
             f"{num_actions}{heading}"
         )
+
+
+def check_networks_fit(infos: dict[str, Any], rsl_cfg: dict[str, Any], source: str = "the checkpoint") -> None:
+    """:class:`CheckpointError` unless a checkpoint's actor (and critic, where it has one) have the layers and
+    activation of the networks ``rsl_cfg`` (rsl-rl's config of the run that would load them) builds."""
+    saved = infos.get("rsl_rl_cfg") or {}
+    for model in ("actor", "critic"):
+        if model not in saved:
+            continue
+        for key in ("hidden_dims", "activation"):
+            theirs, ours = saved[model].get(key), rsl_cfg[model].get(key)
+            if theirs is not None and theirs != ours:
+                raise CheckpointError(
+                    f"{source}: its {model} has {key} {theirs}, this run's config [policy] {model}_{key} gives {ours}"
+                )

@@ -17,7 +17,7 @@ from manyquad.kernels.env_step import OBS_VERSION
 from manyquad.policy.config import ConfigError, TrainConfig, config_from_dict
 from manyquad.policy.env_factory import resolve_env_factory
 from manyquad.policy.phases import phase_start_iterations, phase_values
-from manyquad.policy.policy_file import check_policy_fits, load_policy_checkpoint, read_checkpoint
+from manyquad.policy.policy_file import check_networks_fit, check_policy_fits, load_policy_checkpoint, read_checkpoint
 from manyquad.training import distributed
 from manyquad.training.checkpoint import (
     latest_checkpoint,
@@ -99,12 +99,17 @@ def train(
         raise ValueError("init_from starts a new run from another policy's weights; a resumed run continues its own")
     if critic_warmup_iterations and init_from is None:
         raise ValueError("critic_warmup_iterations is for a run started from init_from")
-    start_state = load_policy_checkpoint(init_from, cfg.env.device)[0] if init_from is not None else None
+    train_cfg = rsl_rl_train_cfg(cfg)
+    start_state = None
+    if init_from is not None:  # checked against the run before anything is built or written
+        start_state = load_policy_checkpoint(init_from, cfg.env.device)[0]
+        check_networks_fit(start_state["infos"], train_cfg, str(init_from))
+        if env_factory is None:  # the project's env: its sizes follow from the config
+            check_policy_fits(start_state["infos"], cfg.env.observation_size, cfg.env.action_size, str(init_from))
     checkpoint, saved = _prepare_run_dir(run_dir, resume)
     torch.manual_seed(cfg.env.seed)
     if cfg.env.device.startswith("cuda"):
         torch.set_float32_matmul_precision("high" if cfg.runner.tf32 else "highest")
-    train_cfg = rsl_rl_train_cfg(cfg)
     env = resolve_env_factory(env_factory)(cfg.env)
     obs = env.get_observations()
     if checkpoint is not None:
