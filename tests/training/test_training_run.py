@@ -70,6 +70,15 @@ def test_quick_trains_two_iterations_and_writes_a_checkpoint(quick_run):
     for _, _, robots in progress:
         assert set(robots) == set(infos["robot_names"]) and len(robots) == 16
     assert list(run.glob("events.out.tfevents.*")), "no TensorBoard log"
+    (clock,) = [line for line in out.splitlines() if line.startswith("wall-clock")]
+    match = re.match(
+        r"wall-clock (\S+) s: set-up (\S+) s \(env (\S+) s\), first iteration (\S+) s,"
+        r" 1 more in (\S+) s \([\d,]+ samples/s\)",
+        clock,
+    )
+    assert match, clock
+    total, set_up, env, first, rest = map(float, match.groups())
+    assert 0 <= env <= set_up and first > 0 and rest > 0 and set_up + first + rest <= total + 0.1, clock
 
 
 def test_tensorboard_has_per_robot_metrics(quick_run):

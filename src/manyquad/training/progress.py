@@ -53,6 +53,8 @@ class ProgressLogger(Logger):
         """The last iteration's mean of each ``extras["log"]`` key over its steps (rank 0)."""
         self.after_iteration: Callable[[int], None] | None = None
         """Called on every rank after each iteration's log (the runner's time limit and sync check)."""
+        self.iteration_seconds: list[float] = []
+        """Each iteration's rollout plus update time [s] in this process (the first holds its kernel builds)."""
         self.deadline: float | None = None
         """``time.monotonic()`` at which the run stops for its time limit (set by the runner's ``learn``); the ETA
         is never later."""
@@ -127,6 +129,7 @@ class ProgressLogger(Logger):
                 it=it, start_it=start_it, total_it=total_it, collect_time=collect_time, learn_time=learn_time, **kwargs
             )
         samples = self.cfg["num_steps_per_env"] * self.num_envs * self.gpu_world_size
+        self.iteration_seconds.append(collect_time + learn_time)
         done = it + 1 - start_it
         eta = self.tot_time / done * (total_it - it - 1)
         limit = ""

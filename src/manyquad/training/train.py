@@ -111,6 +111,7 @@ def train(
     if cfg.env.device.startswith("cuda"):
         torch.set_float32_matmul_precision("high" if cfg.runner.tf32 else "highest")
     env = resolve_env_factory(env_factory)(cfg.env)
+    env_built = time.monotonic()
     obs = env.get_observations()
     if checkpoint is not None:
         check_policy_fits(saved["infos"], int(obs["policy"].shape[-1]), int(env.num_actions), str(checkpoint))
@@ -156,12 +157,29 @@ def train(
         distributed.finish(ctx)
         return runner
     deadline = started + time_limit_s if time_limit_s is not None else None
+    set_up = time.monotonic()
     with stop_requests() as runner.stop_request:  # Ctrl-C, SIGTERM: stop after the iteration, checkpointed
         runner.learn(end - start, init_at_random_ep_len=cfg.runner.random_initial_episode_length, deadline=deadline)
     if ctx.is_main:
         print(f"done: {runner.iterations_done} iterations, last checkpoint {latest_checkpoint(run_dir)}")
+        print(wall_clock_line(env_built - started, set_up - started, runner.logger.iteration_seconds,
+                              full_cfg.samples_per_update, time.monotonic() - started), flush=True)  # fmt: skip
     distributed.finish(ctx)
     return runner
+
+
+def wall_clock_line(
+    env_s: float, set_up_s: float, iteration_s: list[float], samples_per_update: int, total_s: float
+) -> str:
+    """Where a run's wall-clock went: set-up (the env's build within it), the first iteration (which builds the
+    kernels and captures the graphs), the rest and their rate, and everything else (checkpoints, logging) [s]."""
+    first, rest = (iteration_s[0], iteration_s[1:]) if iteration_s else (0.0, [])
+    rate = f" ({samples_per_update * len(rest) / sum(rest):,.0f} samples/s)" if rest and sum(rest) > 0 else ""
+    other = total_s - set_up_s - sum(iteration_s)
+    return (
+        f"wall-clock {total_s:.1f} s: set-up {set_up_s:.1f} s (env {env_s:.1f} s), first iteration {first:.1f} s,"
+        f" {len(rest)} more in {sum(rest):.1f} s{rate}, checkpoints and logging {other:.1f} s"
+    )
 
 
 def _prepare_run_dir(run_dir: Path, resume: bool) -> tuple[Path | None, dict[str, Any]]:
