@@ -11,7 +11,7 @@ from manyquad.control.config import CpgConfig, check_frequency_ceilings  # (the 
 from manyquad.envs.rewards import COMMAND_TERMS, REWARD_TERMS, TERM_NAMES
 from manyquad.kernels.action_layout import action_dim, action_layout
 from manyquad.kernels.observation_layout import layout_dim, observation_layout
-from manyquad.sim.terrain_config import TERRAIN_KINDS, TerrainConfig  # noqa: F401 (the env config's terrain)
+from manyquad.sim.terrain_config import GROUND_CONTACTS, TERRAIN_KINDS, TerrainConfig  # noqa: F401 (the env config's terrain)
 
 
 def _all_robots() -> dict[str, int]:
@@ -197,6 +197,10 @@ class EnvConfig:
     """Pattern formation that steers (for velocity commands; not the paper's): each leg strides along its own
     horizontal direction, set by 8 more action entries (``kernels/action_layout.py``, ``kernels/pattern.py``). Off: the
     paper's 8 actions, every foot striding along x."""
+    ground_contact: str = "all"
+    """Which shapes collide (``sim.terrain_config.GROUND_CONTACTS``): ``all`` (the paper's robots as authored), or
+    ``feet_and_base``: the solver sees 5 shapes per robot instead of 13 or 17 (faster on a GPU); a leg's links then
+    pass through the ground, so a policy trained so is checked with ``all`` (``manyquad play``)."""
     pd_gain_scale: dict[str, float] = field(default_factory=dict)
     """Robot name -> factor on its Table I Kp, Kd times the factor's square root (beyond the paper; empty: the
     paper's gains). For a robot whose joints are too soft for its weight to walk on a constant CPG command
@@ -222,6 +226,8 @@ class EnvConfig:
     def __post_init__(self):
         if not self.robots:
             raise ValueError("EnvConfig.robots must name at least one robot")
+        if self.ground_contact not in GROUND_CONTACTS:
+            raise ValueError(f"EnvConfig.ground_contact must be one of {GROUND_CONTACTS}, got {self.ground_contact!r}")
         from manyquad.robots.usd_reader import check_robot_ref  # (imports pxr and newton: only when checked)
 
         for folder in self.robot_dirs:

@@ -123,7 +123,7 @@ class ManyQuadrupedEnv(VecEnv):
         wp.init()
         self.wp_device = wp.get_device(cfg.device)
         self.device = str(self.wp_device) if not self.wp_device.is_cpu else "cpu"
-        sim_config = SimConfig(physics_dt=cfg.physics_dt, control_mode="torque")
+        sim_config = SimConfig(physics_dt=cfg.physics_dt, control_mode="torque", ground_contact=cfg.ground_contact)
         ground, self.ground_grid = make_ground(cfg.terrain)
         self.groups = build_groups(
             cfg.robots,

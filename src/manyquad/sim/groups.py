@@ -25,6 +25,7 @@ import warp as wp
 
 from manyquad.control.constants import LEG_COUNT
 from manyquad.robots.usd_reader import RobotAsset, load_robot_usd, read_robot_params, robot_usd_path
+from manyquad.sim.terrain_config import GROUND_CONTACTS
 
 CONTROL_MODES = ("torque", "drive")
 """``torque``: our PD kernel writes ``control.joint_f`` (explicit PD; the solver has no actuators).
@@ -44,10 +45,14 @@ class SimConfig:
     """Contacts per world for MuJoCo."""
     fixed_base_lift: float | None = None
     """If set, weld each base in the air, this fraction of its h above its nominal height (tests)."""
+    ground_contact: str = "all"
+    """One of :data:`GROUND_CONTACTS`."""
 
     def __post_init__(self):
         if self.control_mode not in CONTROL_MODES:
             raise ValueError(f"SimConfig.control_mode must be one of {CONTROL_MODES}, got {self.control_mode!r}")
+        if self.ground_contact not in GROUND_CONTACTS:
+            raise ValueError(f"SimConfig.ground_contact must be one of {GROUND_CONTACTS}, got {self.ground_contact!r}")
         if not 0.0 < self.physics_dt <= 0.01:
             raise ValueError(f"SimConfig.physics_dt must be in (0, 0.01] s, got {self.physics_dt}")
 
@@ -192,6 +197,8 @@ def build_model(
     builders = [a.builder for a in robots]
     if config.control_mode == "torque":
         builders = [_without_drives(b) for b in builders]
+    if config.ground_contact == "feet_and_base":
+        builders = [_only_feet_and_base_collide(b, a) for b, a in zip(builders, robots, strict=True)]
     scene = newton.ModelBuilder()
     for r in world_robot:
         scene.add_world(builders[r])
@@ -274,6 +281,16 @@ def _without_drives(robot: newton.ModelBuilder) -> newton.ModelBuilder:
             robot.joint_target_mode[d] = int(mode)
             robot.joint_target_ke[d] = 0.0
             robot.joint_target_kd[d] = 0.0
+    return robot
+
+
+def _only_feet_and_base_collide(robot: newton.ModelBuilder, asset: RobotAsset) -> newton.ModelBuilder:
+    """A copy of the robot whose shapes other than the feet and the base collide with nothing."""
+    robot = copy.deepcopy(robot)
+    keep = {int(shape) for shape in asset.foot_shapes} | {int(asset.base_shape)}
+    for shape in range(robot.shape_count):
+        if shape not in keep:
+            robot.shape_flags[shape] &= ~int(newton.ShapeFlags.COLLIDE_SHAPES)
     return robot
 
 

@@ -5,6 +5,10 @@ from __future__ import annotations
 import math
 from dataclasses import dataclass
 
+GROUND_CONTACTS = ("all", "feet_and_base")
+"""Which of a robot's shapes collide: ``all``, or only the four feet and the base (the legs' links pass through the
+ground and each other: fewer contact pairs for the solver, but a fallen robot's knees go through the floor)."""
+
 TERRAIN_KINDS = ("flat", "heightfield")
 """``flat``: Newton's ground plane at z = 0. ``heightfield``: random bumps (:mod:`manyquad.sim.terrain`)."""
 

@@ -21,7 +21,7 @@ import argparse
 import json
 import sys
 import time
-from dataclasses import asdict, dataclass
+from dataclasses import asdict, dataclass, replace
 
 import torch
 import warp as wp
@@ -178,7 +178,9 @@ def _time_env(env: ManyQuadrupedEnv, steps: int) -> float:
 
 
 def run_bench(device: str, envs: int, steps: int, train: bool = False, config: str | None = None) -> BenchResult:
-    env = ManyQuadrupedEnv(EnvConfig(robots=_mix(envs), device=device))
+    """The bench on ``envs`` envs spread over the 16 robots: the default env, or with ``config`` that config's env
+    (its observation, CPG, contacts) and PPO."""
+    env = ManyQuadrupedEnv(_bench_env_config(device, envs, config))
     env_rate = _time_env(env, steps)
     physics_rate = _time_physics(env, steps)
     sequential_rate = _time_physics(env, steps, concurrent=False)
@@ -193,6 +195,14 @@ def run_bench(device: str, envs: int, steps: int, train: bool = False, config: s
         env_env_steps_per_s=env_rate,
         training=training,
     )
+
+
+def _bench_env_config(device: str, envs: int, config: str | None) -> EnvConfig:
+    if config is None:
+        return EnvConfig(robots=_mix(envs), device=device)
+    from manyquad.policy.config import load_config, resolve_config_path
+
+    return replace(load_config(resolve_config_path(config)).env, robots=_mix(envs), device=device)
 
 
 def bench_command(args: argparse.Namespace) -> int:
