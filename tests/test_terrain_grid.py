@@ -167,8 +167,33 @@ def test_a_smaller_robot_gets_the_same_region_scaled(stairs, smooth):
                 big, small = tile(t, 0, level, column), tile(t, 1, level, column)
                 np.testing.assert_allclose(small, 0.5 * big[::2, ::2], atol=1e-6)
         np.testing.assert_allclose(t.pad_height[1], 0.5 * t.pad_height[0], atol=1e-6)
-    # The regions do not overlap: the small robot's tiles lie beyond the big one's in +y.
-    assert stairs.centre[1, :, :, 1].min() > stairs.centre[0, :, :, 1].max() + 0.5 * stairs.tile_size.sum()
+    lo, hi = region_bounds(stairs)
+    assert np.any((lo[0] >= hi[1] + SMALL.region_gap - 1e-9) | (lo[1] >= hi[0] + SMALL.region_gap - 1e-9))  # apart
+
+
+def region_bounds(t: TerrainGrid) -> tuple[np.ndarray, np.ndarray]:
+    """(robots, 2) lowest and highest x, y of each robot's region [m]."""
+    half = 0.5 * t.tile_size[:, None]
+    return t.centre.min(axis=(1, 2)) - half, t.centre.max(axis=(1, 2)) + half
+
+
+def test_the_regions_of_sixteen_sizes_are_packed_apart():
+    """Regions (of 2 levels x 3 columns here) as tall as 0.18 m to 1.07 m robots: a gap between any two, all inside
+    the grid, and the grid at most twice their area."""
+    config = TerrainGridConfig(levels=2, columns=3, tile_size=2.0, cell=0.05, region_gap=0.5)
+    heights = {f"r{i}": h for i, h in enumerate(np.linspace(0.18, 1.07, 16))}
+    t = make_terrain_grid(config, heights)
+    lo, hi = region_bounds(t)
+    for a in range(16):
+        for b in range(a):
+            apart = (lo[a] >= hi[b] + config.region_gap - 1e-9) | (lo[b] >= hi[a] + config.region_gap - 1e-9)
+            assert apart.any(), (a, b)
+    rows, cols = t.grid.heights.shape
+    assert np.all(lo >= t.grid.origin_x + config.region_gap - 1e-9)
+    assert np.all(hi[:, 0] <= t.grid.origin_x + (cols - 1) * config.cell - config.region_gap + 1e-9)
+    assert np.all(hi[:, 1] <= t.grid.origin_y + (rows - 1) * config.cell - config.region_gap + 1e-9)
+    area = np.prod(hi - lo, axis=1).sum()
+    assert (rows - 1) * (cols - 1) * config.cell**2 < 2.0 * area
 
 
 def test_the_grid_is_deterministic_from_its_seed(stairs):

@@ -20,9 +20,9 @@ tile's border):
 How robots of different sizes share the ground. Each robot gets its own sub-grid (region), a copy of one grid scaled
 by ``s = h / reference_height`` for its standing height ``h``: heights (risers, blocks, bumps) *and* in-tile lengths
 (tile side, pad, tread, block sides) scale by ``s``, gradients do not, so a level means the same terrain in body
-heights for a 0.18 m and a 1 m robot. The regions lie side by side along +y, ``region_gap`` of flat ground between
-them and around them, in one :class:`~manyquad.sim.terrain.HeightGrid` of one spacing ``cell``; a robot's worlds spawn
-on the tiles of its own region. Why this, and not one grid per group of worlds:
+heights for a 0.18 m and a 1 m robot. The regions are packed on shelves (:func:`pack_regions`), ``region_gap`` of
+flat ground between them and around them, in one :class:`~manyquad.sim.terrain.HeightGrid` of one spacing
+``cell``; a robot's worlds spawn on the tiles of its own region. Why this, and not one grid per group of worlds:
 
 - A model's ground is one static, global shape that every world of the model collides with (the worlds are
   separate, they do not collide with each other), so all worlds may share one place and there is no per-world
@@ -32,10 +32,10 @@ on the tiles of its own region. Why this, and not one grid per group of worlds:
 - The env's kernels read one height grid (heights, origin, spacing) for foot contact and base height: one grid for
   all regions keeps them unchanged.
 
-The price: the grid is the regions' bounding rectangle, and the shared spacing limits the smallest robot's features
-(each length is snapped to whole cells; a tread is at least one cell). A tile's side is an even number of cells, so
-its centre is a grid point. The random draws of a tile (bumps, blocks) are seeded by ``(seed, level, column)``:
-deterministic, and the block layouts are the same, scaled, in every region.
+The price: the grid is one rectangle around the packed regions, and the shared spacing limits the smallest robot's
+features (each length is snapped to whole cells; a tread is at least one cell). A tile's side is an even number of
+cells, so its centre is a grid point. The random draws of a tile (bumps, blocks) are seeded by
+``(seed, level, column)``: deterministic, and the block layouts are the same, scaled, in every region.
 
 The surface: between grid points the heightfield is two triangles per cell, and :func:`grid_mesh` gives exactly those
 triangles, so the two ground representations (:func:`add_grid_heightfield`, :func:`add_grid_mesh`) are one surface.
@@ -145,6 +145,32 @@ def tile_heights(
     raise ValueError(f"unknown tile type {kind!r} (one of {TILE_TYPES})")
 
 
+def _shelves(height: np.ndarray, width: np.ndarray, gap: int, limit: int) -> tuple[np.ndarray, tuple[int, int]]:
+    """Regions on shelves no wider than ``limit`` (tallest first, each shelf filled along +x): each region's
+    (row, column) corner and the grid's (rows, columns) of points, all in cells."""
+    corner = np.zeros((len(height), 2), dtype=int)
+    x, y, shelf = gap, gap, 0
+    for r in np.argsort(-height, kind="stable"):
+        if x > gap and x + width[r] > gap + limit:
+            x, y, shelf = gap, y + shelf + gap, 0
+        corner[r] = y, x
+        x += width[r] + gap
+        shelf = max(shelf, int(height[r]))
+    return corner, (y + shelf + gap + 1, gap + max(limit, int(width.max())) + gap + 1)
+
+
+def pack_regions(height: np.ndarray, width: np.ndarray, gap: int) -> tuple[np.ndarray, tuple[int, int]]:
+    """Place regions of ``height`` x ``width`` cells (rows y, columns x) in one grid, ``gap`` cells apart and from
+    the grid's edge: shelf packing, with the shelf width among 1 to 4 times the widest region that gives the grid
+    of fewest points. Returns each region's (row, column) corner and the grid's (rows, columns) of points."""
+    widest = int(width.max())
+    best = min(
+        (_shelves(height, width, gap, widest * k // 4) for k in range(4, 17)),
+        key=lambda packed: packed[1][0] * packed[1][1],
+    )
+    return best
+
+
 def make_terrain_grid(config: TerrainGridConfig, standing_heights: Mapping[str, float]) -> TerrainGrid:
     """One region of tiles per robot of ``standing_heights`` ({robot name: standing height [m]}), in that order, in
     one height grid (see the module docstring); deterministic from ``config.seed``."""
@@ -161,25 +187,21 @@ def make_terrain_grid(config: TerrainGridConfig, standing_heights: Mapping[str, 
     gap = round(config.region_gap / cell)
     types = column_types(config)
 
-    region_rows = columns * 2 * half
-    rows = int(region_rows.sum()) + gap * (len(robots) + 1) + 1
-    cols = int(levels * 2 * half.max()) + 2 * gap + 1
+    corner, (rows, cols) = pack_regions(columns * 2 * half, levels * 2 * half, gap)
     heights = np.zeros((rows, cols))
     centre = np.zeros((len(robots), levels, columns, 2))
     pad_height = np.zeros((len(robots), levels, columns))
-    origin = -gap * cell  # the grid starts a gap before the first tile's corner, at x = y = 0
-    row0 = gap
+    origin = -gap * cell  # the grid starts a gap before the first region's corner, at x = y = 0
     for r in range(len(robots)):
         n = 2 * half[r]
         for level in range(levels):
             for column in range(columns):
                 rng = np.random.default_rng([config.seed, level, column])
                 z = tile_heights(TILE_TYPES[types[column]], level / levels, scale[r], half[r], pad[r], config, rng)
-                i, j = row0 + column * n, gap + level * n
+                i, j = corner[r, 0] + column * n, corner[r, 1] + level * n
                 heights[i : i + n + 1, j : j + n + 1] = z
                 centre[r, level, column] = origin + cell * (j + half[r]), origin + cell * (i + half[r])
                 pad_height[r, level, column] = z[half[r], half[r]]
-        row0 += region_rows[r] + gap
     grid = HeightGrid(heights=heights.astype(np.float32), origin_x=origin, origin_y=origin, spacing=cell)
     return TerrainGrid(
         config=config,
