@@ -10,7 +10,7 @@ from manyquad.sim.terrain_grid import make_terrain_grid
 
 GRID = make_terrain_grid(TerrainGridConfig(levels=5, columns=4, tile_size=2.0), {"big": 0.5, "small": 0.25})
 """2 robots x 5 levels x 4 columns; tiles of 2 m and 1 m."""
-ENV_ROBOT = np.array([0, 1] * 50)
+ENV_ROBOT = GRID.robot_index(["big", "small"] * 50)
 """100 envs, robots interleaved."""
 
 
@@ -87,5 +87,7 @@ def test_bad_arguments_are_rejected():
         curriculum(max_start_level=5)
     with pytest.raises(ValueError, match="env_robot"):
         curriculum(env_robot=np.array([0, 2]))
+    with pytest.raises(ValueError, match="no region for robots"):
+        GRID.robot_index(["big", "medium"])
     with pytest.raises(ValueError, match="tile_size"):
         TerrainCurriculum(GRID.centre, GRID.pad_height, GRID.tile_size[:1], ENV_ROBOT)

@@ -13,7 +13,8 @@ tile's border):
 - ``slope_up`` / ``slope_down``: a pit / hill of four faces of gradient ``g``, z = -/+ g (E - e); the pad at -/+ g E.
 - ``rough_slope``: the hill plus the rough tile's bumps (none on the pad).
 - ``stairs_up`` / ``stairs_down``: concentric square steps of tread ``step_width``, each riser ``step_height``; going
-  out of the pad a robot climbs up (the pad at the bottom of a pit) / walks down (the pad on top).
+  out of the pad a robot climbs up (the pad at the bottom of a pit) / walks down (the pad on top); the outermost
+  tread may be narrower.
 - ``obstacles``: ``obstacle_count`` rectangular blocks, each of height uniform in ``+/- obstacle_height`` (blocks
   and holes), the pad and the border cleared to z = 0.
 
@@ -48,7 +49,7 @@ MuJoCo's own.
 
 from __future__ import annotations
 
-from collections.abc import Mapping
+from collections.abc import Mapping, Sequence
 from dataclasses import dataclass
 
 import newton
@@ -67,7 +68,7 @@ class TerrainGrid:
 
     config: TerrainGridConfig
     robots: tuple[str, ...]
-    """The robots, one region each, in region order (+y)."""
+    """The robots, one region each (the order of ``standing_heights``; regions are placed by :func:`pack_regions`)."""
     scale: np.ndarray
     """(robots,) each robot's scale ``h / reference_height``."""
     tile_size: np.ndarray
@@ -80,6 +81,13 @@ class TerrainGrid:
     """(robots, levels, columns) z of each tile's spawn pad [m]."""
     grid: HeightGrid
     """The ground heights of all regions [m]."""
+
+    def robot_index(self, names: Sequence[str]) -> np.ndarray:
+        """(len(names),) each robot name's region index (e.g. per env, for :attr:`centre` and :attr:`pad_height`)."""
+        missing = sorted(set(names) - set(self.robots))
+        if missing:
+            raise ValueError(f"TerrainGrid: no region for robots {missing} (regions: {list(self.robots)})")
+        return np.array([self.robots.index(n) for n in names], dtype=np.int64)
 
 
 def column_types(config: TerrainGridConfig) -> np.ndarray:
@@ -133,11 +141,11 @@ def tile_heights(
         top = s * _at(config.obstacle_height, d)
         side = 2 * half * cell
         lo, hi = config.obstacle_size
+        x = offset * cell
         for _ in range(config.obstacle_count):
             cx, cy = (rng.random(2) - 0.5) * side
             wx, wy = s * (lo + (hi - lo) * rng.random(2))
             height = top * (2.0 * rng.random() - 1.0)
-            x = offset * cell
             inside = (np.abs(x - cy)[:, None] <= 0.5 * wy) & (np.abs(x - cx)[None, :] <= 0.5 * wx)
             z[inside] = height
         z[on_pad | (k == half)] = 0.0
@@ -164,11 +172,10 @@ def pack_regions(height: np.ndarray, width: np.ndarray, gap: int) -> tuple[np.nd
     the grid's edge: shelf packing, with the shelf width among 1 to 4 times the widest region that gives the grid
     of fewest points. Returns each region's (row, column) corner and the grid's (rows, columns) of points."""
     widest = int(width.max())
-    best = min(
+    return min(
         (_shelves(height, width, gap, widest * k // 4) for k in range(4, 17)),
         key=lambda packed: packed[1][0] * packed[1][1],
     )
-    return best
 
 
 def make_terrain_grid(config: TerrainGridConfig, standing_heights: Mapping[str, float]) -> TerrainGrid:
