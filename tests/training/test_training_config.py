@@ -1,6 +1,7 @@
 """Training configs: the shipped TOML files, errors that name file/section/key, and the rsl-rl dict."""
 
 import copy
+import dataclasses
 import inspect
 import json
 import math
@@ -10,11 +11,13 @@ import torch
 from rsl_rl.algorithms import PPO
 from rsl_rl.models import MLPModel
 from rsl_rl.modules.distribution import GaussianDistribution
+from rsl_rl.utils import resolve_callable
 from tensordict import TensorDict
 from training_helpers import CONFIG_DIR
 
 from manyquad.policy.config import ConfigError, config_from_dict, load_config
-from manyquad.training.rsl_rl_cfg import rsl_rl_train_cfg
+from manyquad.training.ppo import DevicePPO
+from manyquad.training.rsl_rl_cfg import DEVICE_PPO, rsl_rl_train_cfg
 
 ALL_ROBOTS = {
     "a1", "aliengo", "anymal_b", "anymal_c", "b1", "dog1", "dog2", "dog3",
@@ -216,8 +219,12 @@ def _parameters(callable_) -> set[str]:
 
 
 def test_rsl_rl_cfg_uses_only_arguments_rsl_rl_takes():
-    rsl = rsl_rl_train_cfg(load_config(CONFIG_DIR / "paper.toml"))
-    assert rsl["algorithm"]["class_name"] == "PPO" and rsl["actor"]["class_name"] == "MLPModel"
+    cfg = load_config(CONFIG_DIR / "paper.toml")
+    rsl = rsl_rl_train_cfg(cfg)
+    assert rsl["algorithm"]["class_name"] == DEVICE_PPO and rsl["actor"]["class_name"] == "MLPModel"
+    assert resolve_callable(DEVICE_PPO) is DevicePPO and issubclass(DevicePPO, PPO)
+    stock = rsl_rl_train_cfg(dataclasses.replace(cfg, ppo=dataclasses.replace(cfg.ppo, device_schedule=False)))
+    assert stock["algorithm"] == {**rsl["algorithm"], "class_name": "PPO"}
     assert set(rsl["algorithm"]) - {"class_name"} <= _parameters(PPO.__init__)
     assert set(rsl["actor"]) - {"class_name"} <= _parameters(MLPModel.__init__)
     assert set(rsl["critic"]) - {"class_name"} <= _parameters(MLPModel.__init__)

@@ -6,7 +6,8 @@ A config file has four sections (``train/configs/*.toml``):
   either as a table ``[env.robots]`` (name -> number of envs) or as a list ``robots = [...]`` together with
   ``envs_per_robot``; the sub-tables (``[env.reward]``, ``[env.termination]``, ``[env.reset]``, ``[env.cpg]``, ...)
   map onto EnvConfig's own sub-configs;
-- ``[ppo]``: rsl-rl's PPO arguments, under rsl-rl's own names (:class:`PPOSection`);
+- ``[ppo]``: rsl-rl's PPO arguments, under rsl-rl's own names, and ``device_schedule`` (which update runs them)
+  (:class:`PPOSection`);
 - ``[policy]``: the actor and critic MLPs and the action noise (:class:`PolicySection`);
 - ``[runner]``: rollout length, length of the run, checkpoints (:class:`RunnerSection`);
 - ``[[phases]]`` (optional): from a fraction of the run on, another entropy coefficient and other reward weights
@@ -83,7 +84,8 @@ def _check_choice(owner: object, key: str, choices: tuple[str, ...]) -> None:
 
 @dataclass(kw_only=True)
 class PPOSection:
-    """rsl-rl's PPO arguments (``rsl_rl.algorithms.PPO``), defaults from the paper's Table II."""
+    """rsl-rl's PPO arguments (``rsl_rl.algorithms.PPO``), defaults from the paper's Table II; ``device_schedule``
+    chooses the update that runs them."""
 
     num_learning_epochs: int = 5
     """Passes over each batch of samples."""
@@ -113,6 +115,11 @@ class PPOSection:
     """Normalize advantages per minibatch instead of per batch (rsl-rl's default: per batch)."""
     optimizer: str = "adam"
     """rsl-rl optimizer name."""
+    device_schedule: bool = True
+    """Our switch, not an rsl-rl argument: run PPO's update without reading the device back per minibatch
+    (``manyquad.training.ppo.DevicePPO``: the adaptive learning rate as a device tensor, fused Adam, the losses
+    read once per update; rsl-rl's numbers, needs ``adam`` or ``adamw``). ``false``: rsl-rl's own ``PPO.update``.
+    Checkpoints of either load in the other."""
 
     def __post_init__(self):
         _check_int(self, "num_learning_epochs", 1)
@@ -127,6 +134,12 @@ class PPOSection:
         _check_choice(self, "schedule", ("adaptive", "fixed"))
         _check_float(self, "desired_kl", 0.0, math.inf, low_open=True, high_open=True)
         _check_choice(self, "optimizer", OPTIMIZERS)
+        if not isinstance(self.device_schedule, bool):
+            raise FieldError("PPOSection", "device_schedule", f"must be true or false, got {self.device_schedule!r}")
+        if self.device_schedule and self.optimizer not in ("adam", "adamw"):
+            raise FieldError(
+                "PPOSection", "device_schedule", f"needs optimizer adam or adamw, got {self.optimizer!r}: set it false"
+            )
 
 
 @dataclass(kw_only=True)

@@ -9,21 +9,26 @@ from manyquad.policy.config import TrainConfig
 
 OBS_GROUPS = {"actor": ["policy"], "critic": ["critic"]}
 """The env's observation groups (``get_observations()`` keys) that feed rsl-rl's actor and critic."""
+DEVICE_PPO = "manyquad.training.ppo:DevicePPO"
+"""rsl-rl's ``class_name`` of our PPO (``[ppo] device_schedule = true``); ``PPO`` is rsl-rl's own."""
 
 
 def rsl_rl_train_cfg(cfg: TrainConfig) -> dict[str, Any]:
-    """rsl-rl's runner config: ``algorithm`` (PPO), ``actor``/``critic`` (MLPModel), observation groups, rollout.
+    """rsl-rl's runner config: ``algorithm`` (:data:`DEVICE_PPO`, or rsl-rl's ``PPO`` with
+    ``[ppo] device_schedule = false``), ``actor``/``critic`` (MLPModel), observation groups, rollout.
 
     ``save_interval`` is 1: rsl-rl then calls the runner's ``save`` after every iteration, and our runner
     (``manyquad.training.runner``) writes a checkpoint only every ``[runner].save_interval`` iterations.
     """
+    ppo = dataclasses.asdict(cfg.ppo)
+    algorithm = DEVICE_PPO if ppo.pop("device_schedule") else "PPO"
     mlp = {
         "class_name": "MLPModel",
         "activation": cfg.policy.activation,
         "obs_normalization": cfg.policy.obs_normalization,
     }
     return {
-        "algorithm": {"class_name": "PPO", **dataclasses.asdict(cfg.ppo), "rnd_cfg": None, "symmetry_cfg": None},
+        "algorithm": {"class_name": algorithm, **ppo, "rnd_cfg": None, "symmetry_cfg": None},
         "actor": {
             **mlp,
             "hidden_dims": list(cfg.policy.actor_hidden_dims),

@@ -31,12 +31,15 @@ from manyquad.policy.phases import PhaseValues, phase_at
 from manyquad.training import distributed
 from manyquad.training.checkpoint import save_checkpoint
 from manyquad.training.interrupt import StopRequest
+from manyquad.training.ppo import DevicePPO
 from manyquad.training.progress import ProgressLogger
 
 
 def set_learning_rate(alg: Any, learning_rate: float) -> None:
-    """PPO's learning rate (what its adaptive schedule reads) and every optimizer param group's."""
+    """PPO's learning rate (what its adaptive schedule reads) and every optimizer param group's [1/update]."""
     alg.learning_rate = learning_rate
+    if isinstance(alg, DevicePPO):
+        return  # its setter fills the device tensor that its param groups hold
     for group in alg.optimizer.param_groups:
         group["lr"] = learning_rate
 

@@ -1,0 +1,230 @@
+"""rsl-rl's PPO with an update that never waits for the device (``[ppo] device_schedule = true``, the default).
+
+rsl-rl's ``PPO.update`` reads the device back to the host several times per minibatch: the adaptive schedule
+compares the KL on the host (``if kl_mean > ...``; under ``torchrun`` also ``lr_tensor.item()`` after the
+broadcast) and each loss is summed with ``.item()``. On a GPU every read waits for all queued kernels, so the
+update runs at the speed of kernel launches and round trips. :class:`DevicePPO` computes the same numbers:
+
+- the learning rate lives in a 0-dim float64 device tensor; the schedule's branches are ``torch.where`` on it,
+  with rsl-rl's constants (x or / 1.5, clamped to [1e-5, 1e-2]) in the same float64 arithmetic as rsl-rl's
+  Python floats. Under ``torchrun`` the KL is all-reduced and rank 0's rate broadcast, as tensors;
+- Adam reads a float32 copy of it as a tensor ``lr`` (fused Adam where torch has it for the device: one kernel
+  for all parameters instead of a few per parameter);
+- the losses of each minibatch stay on the device; one read per update brings them and the learning rate back.
+
+Everything else is rsl-rl's: models, storage, minibatches, losses, clipping, normalizer updates. Checkpoints stay
+rsl-rl's: ``save`` writes the optimizer state as a stock ``torch.optim.Adam`` holds it (a float ``lr``, steps on
+the CPU, no fused flag) and ``load`` takes either kind, so checkpoints of either update load in the other.
+RND and symmetry augmentation are not supported here (this project uses neither): use the stock update.
+"""
+
+from __future__ import annotations
+
+from typing import Any
+
+import torch
+from rsl_rl.algorithms import PPO
+from torch import nn
+
+LEARNING_RATE_MIN = 1e-5
+"""rsl-rl's lower bound of the adaptive learning rate [1/update]."""
+LEARNING_RATE_MAX = 1e-2
+"""rsl-rl's upper bound of the adaptive learning rate [1/update]."""
+LEARNING_RATE_FACTOR = 1.5
+"""rsl-rl's factor by which the adaptive schedule lowers or raises the learning rate."""
+
+_ADAM_KINDS = (torch.optim.Adam, torch.optim.AdamW)
+
+
+def fused_adam_supported(device: str | torch.device) -> bool:
+    """Whether this torch has fused Adam for float32 parameters on ``device`` (CUDA, and the CPU since torch 2.4)."""
+    try:
+        probe = nn.Parameter(torch.zeros(1, device=device))
+        probe.grad = torch.zeros(1, device=device)
+        torch.optim.Adam([probe], lr=torch.tensor(1e-3, device=device), fused=True).step()
+    except (RuntimeError, ValueError, TypeError):
+        return False
+    return True
+
+
+def stock_optimizer_state(state_dict: dict[str, Any], learning_rate: float) -> dict[str, Any]:
+    """``state_dict`` of an Adam as a stock ``torch.optim.Adam`` holds it: ``lr`` a float [1/update], no fused or
+    capturable flag, every ``step`` a float32 CPU tensor. A new dict; the tensors of ``state_dict`` are shared."""
+    groups = [
+        {**g, "lr": learning_rate, "fused": None, "foreach": None, "capturable": False}
+        for g in state_dict["param_groups"]
+    ]
+    state = {
+        key: {name: (value.detach().to("cpu", torch.float32) if name == "step" else value) for name, value in s.items()}
+        for key, s in state_dict["state"].items()
+    }
+    return {**state_dict, "state": state, "param_groups": groups}
+
+
+class DevicePPO(PPO):
+    """rsl-rl's ``PPO`` whose ``update`` keeps the adaptive schedule and the loss sums on the device.
+
+    Same constructor as rsl-rl's; the optimizer must be ``adam`` or ``adamw``. ``learning_rate`` reads as a float
+    (the rate after the last update) and writing it sets the device tensor the optimizer reads.
+    """
+
+    optimizer: torch.optim.Optimizer  # rsl-rl's attribute, untyped there
+
+    def __init__(self, *args: Any, **kwargs: Any) -> None:
+        super().__init__(*args, **kwargs)
+        if self.rnd is not None or self.symmetry is not None:
+            raise ValueError("DevicePPO supports neither RND nor symmetry: set [ppo] device_schedule = false")
+        stock = self.optimizer
+        kind: Any = type(stock)  # Adam or AdamW, checked here
+        if kind not in _ADAM_KINDS:
+            raise ValueError(
+                f"DevicePPO needs the adam or adamw optimizer, got {type(stock).__name__}: "
+                "set [ppo] device_schedule = false"
+            )
+        self._lr64 = torch.tensor(self._learning_rate, dtype=torch.float64, device=self.device)
+        """The learning rate the schedule updates [1/update], in rsl-rl's float64 arithmetic."""
+        self._lr = torch.tensor(self._learning_rate, dtype=torch.float32, device=self.device)
+        """Its float32 copy, Adam's tensor ``lr`` (fused Adam reads a float32 rate)."""
+        self.fused = fused_adam_supported(self.device)
+        """Whether Adam runs fused; else torch's single-tensor Adam (its foreach form takes no tensor ``lr``)."""
+        params = [p for group in stock.param_groups for p in group["params"]]
+        options = {k: stock.defaults[k] for k in ("betas", "eps", "weight_decay", "amsgrad", "maximize")}
+        if kind is torch.optim.Adam:  # AdamW's own constructor takes no such argument
+            options["decoupled_weight_decay"] = stock.defaults["decoupled_weight_decay"]
+        foreach = None if self.fused else False
+        self.optimizer = kind(params, lr=self._lr, **options, fused=self.fused or None, foreach=foreach)
+
+    @property
+    def learning_rate(self) -> float:
+        """The learning rate after the last update, or as last written [1/update]."""
+        return self._learning_rate
+
+    @learning_rate.setter
+    def learning_rate(self, value: float) -> None:
+        self._learning_rate = float(value)
+        if "_lr64" in self.__dict__:  # rsl-rl's constructor writes it before the tensors exist
+            self._lr64.fill_(self._learning_rate)
+            self._lr.copy_(self._lr64)
+            self._install_learning_rate()
+
+    def _install_learning_rate(self) -> None:
+        for group in self.optimizer.param_groups:
+            group["lr"] = self._lr
+
+    def _adopt_written_learning_rate(self) -> None:
+        """A float written into a param group directly (rsl-rl's habit) becomes the learning rate."""
+        for group in self.optimizer.param_groups:
+            if group["lr"] is not self._lr:
+                self.learning_rate = float(group["lr"])
+                return
+
+    def _adapt_learning_rate(self, kl_mean: torch.Tensor) -> None:
+        """rsl-rl's adaptive schedule on the device: lower the rate when the KL passes twice ``desired_kl``, raise it
+        when it is below half (and positive); the rate stays in [1e-5, 1e-2]."""
+        assert self.desired_kl is not None
+        with torch.no_grad():
+            if self.gpu_global_rank == 0:
+                lr = self._lr64
+                lower = torch.clamp(lr / LEARNING_RATE_FACTOR, min=LEARNING_RATE_MIN)
+                raise_ = torch.clamp(lr * LEARNING_RATE_FACTOR, max=LEARNING_RATE_MAX)
+                up = (kl_mean < self.desired_kl / 2.0) & (kl_mean > 0.0)
+                lr.copy_(torch.where(kl_mean > self.desired_kl * 2.0, lower, torch.where(up, raise_, lr)))
+            if self.is_multi_gpu:
+                torch.distributed.broadcast(self._lr64, src=0)
+            self._lr.copy_(self._lr64)
+
+    def update(self) -> dict[str, float]:
+        """rsl-rl's ``PPO.update`` (epochs x minibatches of the stored rollout; mean losses), read back once."""
+        self._adopt_written_learning_rate()
+        if self.actor.is_recurrent or self.critic.is_recurrent:
+            generator = self.storage.recurrent_mini_batch_generator(self.num_mini_batches, self.num_learning_epochs)
+        else:
+            generator = self.storage.mini_batch_generator(self.num_mini_batches, self.num_learning_epochs)
+        adaptive = self.desired_kl is not None and self.schedule == "adaptive"
+        rows: list[torch.Tensor] = []
+        for batch in generator:
+            if self.normalize_advantage_per_mini_batch and batch.advantages.numel() > 1:
+                with torch.no_grad():
+                    batch.advantages = (batch.advantages - batch.advantages.mean()) / (batch.advantages.std() + 1e-8)
+            with torch.amp.autocast(
+                device_type=torch.device(self.device).type, enabled=self.use_mixed_precision, dtype=torch.bfloat16
+            ):
+                self.actor(
+                    batch.observations, masks=batch.masks, hidden_state=batch.hidden_states[0], stochastic_output=True
+                )
+                actions_log_prob = self.actor.get_output_log_prob(batch.actions)
+                values = self.critic(batch.observations, masks=batch.masks, hidden_state=batch.hidden_states[1])
+                distribution_params = self.actor.output_distribution_params
+                entropy_mean = self.actor.output_entropy.mean()
+
+                if adaptive:
+                    with torch.inference_mode():
+                        kl = self.actor.get_kl_divergence(batch.old_distribution_params, distribution_params)
+                        kl_mean = torch.mean(kl)
+                        if self.is_multi_gpu:
+                            torch.distributed.all_reduce(kl_mean, op=torch.distributed.ReduceOp.SUM)
+                            kl_mean /= self.gpu_world_size
+                    self._adapt_learning_rate(kl_mean)
+
+                advantages = batch.advantages.squeeze(-1)
+                ratio = torch.exp(actions_log_prob - batch.old_actions_log_prob.squeeze(-1))
+                surrogate = -advantages * ratio
+                surrogate_clipped = -advantages * torch.clamp(ratio, 1.0 - self.clip_param, 1.0 + self.clip_param)
+                surrogate_loss = torch.max(surrogate, surrogate_clipped).mean()
+
+                if self.use_clipped_value_loss:
+                    value_clipped = batch.values + (values - batch.values).clamp(-self.clip_param, self.clip_param)
+                    value_losses = (values - batch.returns).pow(2)
+                    value_losses_clipped = (value_clipped - batch.returns).pow(2)
+                    value_loss = torch.max(value_losses, value_losses_clipped).mean()
+                else:
+                    value_loss = (batch.returns - values).pow(2).mean()
+
+                loss = surrogate_loss + self.value_loss_coef * value_loss - self.entropy_coef * entropy_mean
+
+            self.optimizer.zero_grad()
+            loss.backward()
+            if self.is_multi_gpu:
+                self.reduce_parameters()
+            nn.utils.clip_grad_norm_(self.actor.parameters(), self.max_grad_norm)
+            nn.utils.clip_grad_norm_(self.critic.parameters(), self.max_grad_norm)
+            self.optimizer.step()
+            rows.append(torch.stack((value_loss, surrogate_loss, entropy_mean)).detach())
+
+        obs = self.storage.observations.flatten(0, 1)
+        self.actor.update_normalization(obs)
+        self.critic.update_normalization(obs)
+
+        # The one read of the update; the sums run in Python floats in rsl-rl's order, as rsl-rl's do.
+        *losses, learning_rate = torch.cat((torch.stack(rows).double().flatten(), self._lr64.reshape(1))).tolist()
+        self._learning_rate = learning_rate
+        sums = [0.0, 0.0, 0.0]
+        for i, value in enumerate(losses):
+            sums[i % 3] += value
+        num_updates = self.num_learning_epochs * self.num_mini_batches
+        self.storage.clear()
+        return {"value": sums[0] / num_updates, "surrogate": sums[1] / num_updates, "entropy": sums[2] / num_updates}
+
+    def save(self) -> dict:
+        """rsl-rl's saved dict, the optimizer state as a stock Adam's (:func:`stock_optimizer_state`)."""
+        saved = super().save()
+        saved["optimizer_state_dict"] = stock_optimizer_state(saved["optimizer_state_dict"], self._learning_rate)
+        return saved
+
+    def load(self, loaded_dict: dict, load_cfg: dict | None, strict: bool) -> bool:
+        """rsl-rl's load of a dict saved by either update; the optimizer keeps its own flags and tensor ``lr``."""
+        state = loaded_dict.get("optimizer_state_dict")
+        if state is not None:
+            own = self.optimizer.param_groups
+            groups = [
+                {
+                    **saved,
+                    "lr": float(saved["lr"]),
+                    **{k: mine[k] for k in ("fused", "foreach", "capturable")},
+                }
+                for saved, mine in zip(state["param_groups"], own, strict=True)
+            ]
+            loaded_dict = {**loaded_dict, "optimizer_state_dict": {**state, "param_groups": groups}}
+        loads_iteration = super().load(loaded_dict, load_cfg, strict)
+        self._adopt_written_learning_rate()
+        return loads_iteration
