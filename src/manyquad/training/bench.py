@@ -12,7 +12,8 @@ resets, torch hand-off) costs.
 With ``--train`` the same env also runs full PPO iterations (rsl-rl, the paper's networks and settings;
 :mod:`manyquad.training.bench_iteration`), and the iteration's time is split into bare physics, our layer
 (env step minus physics), the policy's act and storage during the rollout, and the PPO update. The goal figure
-is end-to-end samples/s against the floor of bare physics plus PPO on the same models.
+is end-to-end samples/s against the floor of bare physics plus PPO on the same models. The PPO update alone is
+timed for rsl-rl's ``PPO.update`` and for ``DevicePPO.update`` in the same run (their ratio: before and after).
 """
 
 from __future__ import annotations
@@ -65,6 +66,15 @@ class TrainingBreakdown:
     """The rest of the env steps: CPG, IK, PD, observation, reward, resets (negative within noise)."""
     policy_act_s: float
     ppo_update_s: float
+    update_stock_s: float
+    """One PPO update alone on the last rollout, by rsl-rl's ``PPO.update`` [s]."""
+    update_device_s: float
+    """... by ``DevicePPO.update`` (``manyquad.training.ppo``), from the same models and rollout [s]."""
+
+    @property
+    def update_speedup(self) -> float:
+        """rsl-rl's update time over ours (above 1: ours is faster)."""
+        return self.update_stock_s / self.update_device_s
 
     @property
     def split_s(self) -> float:
@@ -95,6 +105,8 @@ def _training_breakdown(
         our_layer_s=timing.env_step_s - physics_s,
         policy_act_s=timing.act_s,
         ppo_update_s=timing.update_s,
+        update_stock_s=timing.update_stock_s,
+        update_device_s=timing.update_device_s,
     )
 
 
@@ -201,7 +213,8 @@ def bench_command(args: argparse.Namespace) -> int:
     if args.json:
         out = {**asdict(result), "ratio": result.ratio}
         if result.training is not None:
-            out["training"].update(floor_ratio=result.training.floor_ratio, shares=result.training.shares())
+            tb = result.training
+            out["training"].update(floor_ratio=tb.floor_ratio, shares=tb.shares(), update_speedup=tb.update_speedup)
         if kernels:
             out["kernels"] = [{**asdict(t), "ratio": t.ratio} for t in kernels]
         json.dump(out, sys.stdout, indent=2)
@@ -220,6 +233,10 @@ def bench_command(args: argparse.Namespace) -> int:
         print(f"training          {t.samples_per_s:12.0f} samples/s ({t.samples_per_iteration} per PPO iteration)")
         print("  time per iteration: " + ", ".join(f"{k} {v:.1%}" for k, v in t.shares().items()))
         print(f"  end-to-end / (bare physics + PPO) {t.floor_ratio:.3f}")
+        print(
+            f"  PPO update alone: rsl-rl {t.update_stock_s * 1e3:.1f} ms, device {t.update_device_s * 1e3:.1f} ms "
+            f"(rsl-rl / device {t.update_speedup:.2f})"
+        )
     for t in kernels:
         print(
             f"group {len(t.robots):2d} robots x {t.worlds:5d} worlds: our kernels {t.kernels_us:8.1f} us/substep, "

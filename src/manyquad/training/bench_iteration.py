@@ -5,22 +5,29 @@ storage), the returns, and the PPO update (epochs x minibatches). rsl-rl's own `
 paper's networks and PPO settings (the config defaults, Table II) unless a config is given. Samples/s come
 from iterations synchronized only at their two phase boundaries (as training runs them); the split of an
 iteration's time comes from further iterations synchronized around every env step as well.
+
+The PPO update alone is then timed twice on the last rollout: rsl-rl's own ``PPO.update`` and our
+``DevicePPO.update`` (``manyquad.training.ppo``), each from the same models, alternating, in the same run.
 """
 
 from __future__ import annotations
 
 import contextlib
+import dataclasses
 import sys
 import time
+from collections.abc import Callable
 from dataclasses import dataclass
 
 import torch
 import warp as wp
+from rsl_rl.algorithms import PPO
 from rsl_rl.runners import OnPolicyRunner
 
 from manyquad.envs.env import ManyQuadrupedEnv
 from manyquad.policy.config import RunnerSection, TrainConfig, load_config, resolve_config_path
 from manyquad.training.rsl_rl_cfg import rsl_rl_train_cfg
+from manyquad.training.runner import set_learning_rate
 
 
 @dataclass
@@ -35,7 +42,11 @@ class IterationTiming:
     act_s: float
     """... the policy's act and the storage during the rollout, and the returns [s]."""
     update_s: float
-    """... the PPO update [s]."""
+    """... the PPO update [s] (the config's: ``[ppo] device_schedule``)."""
+    update_stock_s: float
+    """The PPO update alone on the last rollout, rsl-rl's ``PPO.update`` [s]."""
+    update_device_s: float
+    """... and ``DevicePPO.update``, from the same models, in the same run [s]."""
 
     @property
     def samples_per_iteration(self) -> int:
@@ -116,6 +127,8 @@ def time_training_iterations(
     for _ in range(iterations):
         env_time, rollout_time = iteration(split=True)
         env_s, act_s, update_s = env_s + env_time, act_s + rollout_time - env_time, update_s + update()
+    iteration(split=False)  # a rollout to update from
+    stock_s, device_s = time_ppo_updates(runner, cfg, sync, iterations, warmup)
     return IterationTiming(
         num_envs=env.num_envs,
         steps_per_env=steps,
@@ -124,4 +137,43 @@ def time_training_iterations(
         env_step_s=env_s / iterations,
         act_s=act_s / iterations,
         update_s=update_s / iterations,
+        update_stock_s=stock_s,
+        update_device_s=device_s,
     )
+
+
+def time_ppo_updates(
+    runner: OnPolicyRunner, cfg: TrainConfig, sync: Callable[[], None], repeats: int = 3, warmup: int = 1
+) -> tuple[float, float]:
+    """Mean time of one PPO update [s] by rsl-rl's ``PPO`` and by ``DevicePPO``: both built from ``runner``'s
+    models and updating from its filled storage, ``warmup`` untimed updates each, then ``repeats`` alternating."""
+    obs = runner.env.get_observations().to(runner.device)
+    algs = []
+    for device_schedule in (False, True):
+        variant = dataclasses.replace(cfg, ppo=dataclasses.replace(cfg.ppo, device_schedule=device_schedule))
+        train_cfg = rsl_rl_train_cfg(variant)
+        train_cfg["multi_gpu"] = runner.cfg["multi_gpu"]
+        with contextlib.redirect_stdout(sys.stderr):
+            alg = PPO.construct_algorithm(obs, runner.env, train_cfg, runner.device)
+        alg.actor.load_state_dict(runner.alg.actor.state_dict())
+        alg.critic.load_state_dict(runner.alg.critic.state_dict())
+        alg.storage = runner.alg.storage  # the update reads it and only resets its step counter
+        set_learning_rate(alg, runner.alg.learning_rate)
+        alg.train_mode()
+        algs.append(alg)
+
+    def update(alg: PPO) -> float:
+        sync()
+        start = time.perf_counter()
+        alg.update()
+        sync()
+        return time.perf_counter() - start
+
+    for _ in range(warmup):
+        for alg in algs:
+            update(alg)
+    totals = [0.0, 0.0]
+    for _ in range(repeats):
+        for i, alg in enumerate(algs):
+            totals[i] += update(alg)
+    return totals[0] / repeats, totals[1] / repeats
