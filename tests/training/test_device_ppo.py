@@ -11,18 +11,22 @@ from __future__ import annotations
 import contextlib
 import dataclasses
 import io
+import json
+import warnings
 
 import pytest
 import torch
 from fake_env import FakeQuadrupedEnv
 from rsl_rl.algorithms import PPO
+from training_helpers import FAKE_ENV_FACTORY, factory_args, run_cli, write_tiny_config
 
 import manyquad.training.ppo as device_ppo
 from manyquad.envs.config import EnvConfig
 from manyquad.policy.config import FieldError, PolicySection, PPOSection, RunnerSection, TrainConfig
 from manyquad.training.ppo import DevicePPO, stock_optimizer_state
 from manyquad.training.rsl_rl_cfg import rsl_rl_train_cfg
-from manyquad.training.runner import set_learning_rate
+from manyquad.training.runner import ManyQuadRunner, set_learning_rate
+from manyquad.training.train import RESOLVED_CONFIG
 
 ATOL = 1e-6
 """Parameters after one update [parameter units]; they move by up to about 1e-2 (the largest learning rate)."""
@@ -31,7 +35,7 @@ RTOL = 1e-5
 STEPS = 8
 
 
-def _build(device_schedule: bool, env: FakeQuadrupedEnv, ppo: PPOSection) -> PPO:
+def _build(device_schedule: bool, env: FakeQuadrupedEnv, ppo: PPOSection, device: str) -> PPO:
     cfg = TrainConfig(
         name="t",
         env=env.cfg,
@@ -40,14 +44,14 @@ def _build(device_schedule: bool, env: FakeQuadrupedEnv, ppo: PPOSection) -> PPO
         runner=RunnerSection(num_steps_per_env=STEPS, max_iterations=1),
     )
     with contextlib.redirect_stdout(io.StringIO()):  # rsl-rl prints its models
-        return PPO.construct_algorithm(env.get_observations(), env, rsl_rl_train_cfg(cfg), "cpu")
+        return PPO.construct_algorithm(env.get_observations(), env, rsl_rl_train_cfg(cfg), device)
 
 
-def _pair(ppo: PPOSection) -> tuple[PPO, DevicePPO]:
-    """Stock and device PPO from one state dict, sharing one filled rollout storage."""
-    env = FakeQuadrupedEnv(EnvConfig(robots={"a1": 4, "go1": 4}, device="cpu"))
+def _pair(ppo: PPOSection, on: str = "cpu") -> tuple[PPO, DevicePPO]:
+    """Stock and device PPO from one state dict, sharing one filled rollout storage (on device ``on``)."""
+    env = FakeQuadrupedEnv(EnvConfig(robots={"a1": 4, "go1": 4}, device=on))
     torch.manual_seed(0)
-    stock, device = _build(False, env, ppo), _build(True, env, ppo)
+    stock, device = _build(False, env, ppo, on), _build(True, env, ppo, on)
     assert type(stock) is PPO and isinstance(device, DevicePPO)
     device.actor.load_state_dict(stock.actor.state_dict())
     device.critic.load_state_dict(stock.critic.state_dict())
@@ -235,3 +239,67 @@ def test_device_schedule_needs_adam_and_a_bool():
     with pytest.raises(FieldError, match="device_schedule"):
         PPOSection(device_schedule="yes")  # type: ignore[arg-type]
     assert not PPOSection(optimizer="sgd", device_schedule=False).device_schedule
+
+
+def _cuda_syncs(alg: PPO) -> int:
+    """Synchronizing CUDA calls of one update, as torch's sync debug mode reports them."""
+    torch.cuda.synchronize()
+    with warnings.catch_warnings(record=True) as caught:
+        warnings.simplefilter("always")
+        torch.cuda.set_sync_debug_mode("warn")
+        try:
+            _update(alg, 1)
+        finally:
+            torch.cuda.set_sync_debug_mode("default")
+    return sum("synchronizing CUDA operation" in str(w.message) for w in caught)
+
+
+@pytest.mark.gpu
+@pytest.mark.skipif(not torch.cuda.is_available(), reason="needs a CUDA device")
+def test_on_cuda_the_device_update_syncs_per_update_not_per_minibatch():
+    """Fused Adam with a tensor learning rate on the GPU: no sync per minibatch (one update of 1 minibatch and one
+    of 5 x 4 sync equally often: the read of the losses and what the normalizers' update does once), the same
+    numbers as rsl-rl's there too, and checkpoints in stock form."""
+    counts = {}
+    for epochs, batches in ((1, 1), (5, 4)):
+        stock, device = _pair(PPOSection(num_learning_epochs=epochs, num_mini_batches=batches), on="cuda:0")
+        assert device.fused and device._lr.device.type == "cuda"
+        _update(stock, 0), _update(device, 0)  # warm-up: Adam's state, cuBLAS handles
+        counts[epochs * batches] = _cuda_syncs(stock), _cuda_syncs(device)
+        _assert_same(stock, device, (_update(stock, 2), _update(device, 2)), scale=10.0)
+        saved = device.save()["optimizer_state_dict"]
+        assert all(s["step"].device.type == "cpu" for s in saved["state"].values())
+    assert counts[20][1] == counts[1][1] >= 1, counts
+    assert counts[20][0] > counts[1][0], counts  # rsl-rl's: per minibatch
+
+
+def test_a_run_resumes_across_a_switch_of_the_update(tmp_path, monkeypatch):
+    """A run of rsl-rl's update resumed with ours, then with rsl-rl's again (``config.json`` edited in between):
+    each resume restores the learning rate and Adam's state from the other's checkpoint."""
+    config = write_tiny_config(tmp_path, max_iterations=2)
+    config.write_text(config.read_text() + "\n[ppo]\ndevice_schedule = false\n")
+    run = tmp_path / "run"
+    run_cli(["train", "--config", config, "--run-dir", run, *factory_args(FAKE_ENV_FACTORY)])
+    seen = []
+    original = ManyQuadRunner.load
+
+    def load(self, *args, **kwargs):
+        infos = original(self, *args, **kwargs)
+        steps = [s["step"].item() for s in self.alg.optimizer.state_dict()["state"].values()]
+        seen.append((type(self.alg), self.alg.learning_rate, steps))
+        return infos
+
+    monkeypatch.setattr(ManyQuadRunner, "load", load)
+    for device_schedule, done in ((True, 3), (False, 4)):
+        resolved = json.loads((run / RESOLVED_CONFIG).read_text())
+        resolved["train_config"]["ppo"]["device_schedule"] = device_schedule
+        (run / RESOLVED_CONFIG).write_text(json.dumps(resolved))
+        before = torch.load(run / f"model_{done - 1}.pt", weights_only=False)
+        run_cli(["train", "--resume", run, "--max-iterations", 1, *factory_args(FAKE_ENV_FACTORY)])
+        kind, learning_rate, steps = seen.pop()
+        assert (kind is DevicePPO) == device_schedule
+        assert learning_rate == before["infos"]["learning_rate"]
+        assert steps == [(done - 1) * 5 * 4] * len(steps)  # iterations x 5 epochs x 4 minibatches
+        after = torch.load(run / f"model_{done}.pt", weights_only=False)
+        assert after["iter"] == done and isinstance(after["infos"]["learning_rate"], float)
+        assert all(isinstance(g["lr"], float) for g in after["optimizer_state_dict"]["param_groups"])

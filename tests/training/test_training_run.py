@@ -43,7 +43,7 @@ def _spy_on_load(monkeypatch) -> list[dict]:
             {
                 "iterations": self.iterations_done,
                 "alg_lr": self.alg.learning_rate,
-                "group_lrs": [g["lr"] for g in self.alg.optimizer.param_groups],
+                "group_lrs": [float(g["lr"]) for g in self.alg.optimizer.param_groups],  # DevicePPO's: a tensor
                 "actor": {k: v.clone() for k, v in self.alg.actor.state_dict().items()},
                 "adam_step": [s["step"].item() for s in self.alg.optimizer.state_dict()["state"].values()],
             }
@@ -92,7 +92,8 @@ def test_resume_restores_iteration_learning_rate_and_optimizer(quick_run, env_fa
     (loaded,) = seen
     assert loaded["iterations"] == saved["iter"] == 2
     assert loaded["alg_lr"] == saved["infos"]["learning_rate"]
-    assert loaded["group_lrs"] == [saved["infos"]["learning_rate"]] * len(loaded["group_lrs"])
+    # DevicePPO's Adam reads a float32 copy of the rate
+    assert loaded["group_lrs"] == pytest.approx([saved["infos"]["learning_rate"]] * len(loaded["group_lrs"]), rel=1e-7)
     assert all(torch.equal(loaded["actor"][k], v) for k, v in saved["actor_state_dict"].items())
     saved_steps = [s["step"].item() for s in saved["optimizer_state_dict"]["state"].values()]
     assert loaded["adam_step"] == saved_steps and saved_steps[0] == 2 * 5 * 4  # 2 updates x 5 epochs x 4 batches

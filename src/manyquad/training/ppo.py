@@ -189,7 +189,7 @@ class DevicePPO(PPO):
             nn.utils.clip_grad_norm_(self.actor.parameters(), self.max_grad_norm)
             nn.utils.clip_grad_norm_(self.critic.parameters(), self.max_grad_norm)
             self.optimizer.step()
-            rows.append(torch.stack((value_loss, surrogate_loss, entropy_mean)).detach())
+            rows.append(torch.stack([x.detach().float() for x in (value_loss, surrogate_loss, entropy_mean)]))
 
         obs = self.storage.observations.flatten(0, 1)
         self.actor.update_normalization(obs)

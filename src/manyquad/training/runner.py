@@ -8,6 +8,9 @@ rsl-rl's learn loop is used as it is. What changes:
 - ``load`` restores rsl-rl's state (models, optimizer, ``iter``) and then, explicitly, the adaptive learning rate
   into ``alg.learning_rate`` and every optimizer param group. Because ``iter`` counts completed iterations, rsl-rl's
   ``learn`` resumes at the next one (rsl-rl's own ``model_<it>.pt`` would re-run iteration ``it``).
+- The algorithm is ``manyquad.training.ppo.DevicePPO`` (rsl-rl's PPO, its update without host syncs) unless
+  ``[ppo] device_schedule = false`` picks rsl-rl's own; :func:`set_learning_rate` serves both, and checkpoints of
+  either load in the other.
 - The logger prints one progress line per iteration (``manyquad.training.progress``).
 - ``learn(..., deadline=t)`` stops at the first iteration boundary after ``time.monotonic()`` passes ``t``,
   with a checkpoint: the logger's per-iteration hook (run on every rank) writes it and raises :class:`_TimeUp`,
