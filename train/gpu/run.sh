@@ -55,6 +55,9 @@ for stage in $STAGES; do
       MANYQUAD_TEST_DEVICE=cuda:0 timeout "${TEST_TIMEOUT:-240}" python3 -m pytest -q -s -p no:cacheprovider -m "not slow" \
         tests/kernels tests/test_env_cuda.py
       echo "== pytest exit $?"
+      echo "== pytest -m gpu: the device PPO update on CUDA (syncs per update, against rsl-rl's)"
+      timeout 120 python3 -m pytest -q -s -p no:cacheprovider -m gpu tests/training/test_device_ppo.py
+      echo "== pytest gpu exit $?"
       ;;
     bench)
       kernels=(${BENCH_KERNELS---kernels})  # kernel-vs-solver timing at the first size only (BENCH_KERNELS= skips it)
