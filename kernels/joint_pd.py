@@ -33,6 +33,13 @@ class JointPdModel:
     """Damping gain per world, shape (world_count,) [N m s / rad]."""
     tau_max: wp.array2d[float]
     """Torque limit per joint, shape (world_count, J) [N m], >= 0."""
+    kp_scale: wp.array[float]
+    """Factor on ``kp`` per world, shape (world_count,) [-] (1; ``EnvConfig.perturbations.kp_scale``)."""
+    kd_scale: wp.array[float]
+    """Factor on ``kd`` per world, shape (world_count,) [-] (1; ``EnvConfig.perturbations.kd_scale``)."""
+    torque_scale: wp.array[float]
+    """Factor on the clipped torque per world, shape (world_count,) [-]: a motor's strength, its limit included (1;
+    ``EnvConfig.perturbations.motor_strength``)."""
 
 
 @wp.kernel
@@ -50,7 +57,8 @@ def joint_pd(
     # Data out:
     joint_f_out: wp.array2d[float],
 ):
-    """PD torque of every actuated joint (``pd_torque``). Launch with ``dim = (world_count, J)``.
+    """PD torque of every actuated joint, ``torque_scale pd_torque(..., kp kp_scale, kd kd_scale, tau_max)``
+    (factors of 1 leave the paper's law bit for bit). Launch with ``dim = (world_count, J)``.
 
     Writes only the DOFs named by ``pd.qd_index``; every other entry of ``joint_f_out`` (the free joint's
     6 DOFs, say) is left untouched.
@@ -71,12 +79,12 @@ def joint_pd(
     q_des = q_des_in[worldid, jointid]
     qd_des = feedforward * (q_des - q_des_prev[worldid, jointid]) / dt
     q_des_prev[worldid, jointid] = q_des
-    joint_f_out[worldid, dof] = pd_torque(
+    joint_f_out[worldid, dof] = pd.torque_scale[worldid] * pd_torque(
         q_des,
         qd_des,
         q,
         joint_qd_in[worldid, dof],
-        pd.kp[worldid],
-        pd.kd[worldid],
+        pd.kp[worldid] * pd.kp_scale[worldid],
+        pd.kd[worldid] * pd.kd_scale[worldid],
         pd.tau_max[worldid, jointid],
     )

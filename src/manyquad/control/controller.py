@@ -181,10 +181,25 @@ class CpgController:
             joint_upper=self.joint_upper,
         )
         """The legs' geometry and limits above, as the IK and FK kernels take them."""
+        worlds = group.world_count
+        self.kp_scale = wp.ones(worlds, dtype=float, device=device)
+        """(worlds,) factor on Kp (1; the env's perturbations draw it at reset)."""
+        self.kd_scale = wp.ones(worlds, dtype=float, device=device)
+        """(worlds,) factor on Kd (1; the env's perturbations draw it at reset)."""
+        self.torque_scale = wp.ones(worlds, dtype=float, device=device)
+        """(worlds,) factor on the clipped PD torque, a motor's strength (1; the env's perturbations draw it)."""
         self.pd = filled(
-            JointPdModel, q_index=group.q_index, qd_index=group.qd_index, kp=self.kp, kd=self.kd, tau_max=self.tau_max
+            JointPdModel,
+            q_index=group.q_index,
+            qd_index=group.qd_index,
+            kp=self.kp,
+            kd=self.kd,
+            tau_max=self.tau_max,
+            kp_scale=self.kp_scale,
+            kd_scale=self.kd_scale,
+            torque_scale=self.torque_scale,
         )
-        """The joints' columns, gains and torque limits, as the PD kernel takes them."""
+        """The joints' columns, gains, torque limits and their factors, as the PD kernel takes them."""
 
     def _make_data(self, action: wp.array | None, velocity_command: wp.array | None) -> None:
         """Data: the policy's raw actions (written by the env), CPG commands and states, targets."""

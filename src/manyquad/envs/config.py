@@ -8,6 +8,7 @@ from pathlib import Path
 
 from manyquad.assets import robot_names as library_robot_names
 from manyquad.control.config import CpgConfig, check_frequency_ceilings  # (the CPG filters, floor and ceilings)
+from manyquad.envs.perturbation_config import PerturbationConfig
 from manyquad.envs.rewards import COMMAND_TERMS, REWARD_TERMS, TERM_NAMES
 from manyquad.kernels.action_layout import action_dim, action_layout
 from manyquad.kernels.observation_layout import layout_dim, observation_layout
@@ -218,6 +219,7 @@ class EnvConfig:
     terrain: TerrainConfig = field(default_factory=TerrainConfig)
     commands: CommandConfig = field(default_factory=CommandConfig)
     cpg: CpgConfig = field(default_factory=CpgConfig)
+    perturbations: PerturbationConfig = field(default_factory=PerturbationConfig)
 
     def __post_init__(self):
         if not self.robots:
@@ -270,6 +272,10 @@ class EnvConfig:
                 "EnvConfig.reward.zero_command_frequency_weight asks the legs to stop under a zero command, which "
                 f"cpg.frequency_min_hz = {self.cpg.frequency_min_hz} forbids: set cpg.stand_on_zero_command"
             )
+        observed = {"heading": self.observe_heading, "command": self.commands.enabled}
+        for block in self.perturbations.observation_noise:
+            if not observed.get(block, True):
+                raise ValueError(f"EnvConfig.perturbations.observation_noise: block {block!r} is not observed")
         if self.episode_length_s < self.control_dt:
             raise ValueError(
                 f"EnvConfig.episode_length_s must be at least one control step, got {self.episode_length_s}"

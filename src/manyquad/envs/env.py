@@ -27,9 +27,11 @@ from tensordict import TensorDict
 from manyquad.control.constants import MU_MIN
 from manyquad.control.controller import CpgController
 from manyquad.envs.config import EnvConfig, RewardConfig
+from manyquad.envs.perturbations import perturb_model
 from manyquad.envs.rewards import ALWAYS_LOGGED, TERM_NAMES, TermInputs, check_terms, reward_launches
 from manyquad.envs.torch_handoff import TorchHandoff
 from manyquad.kernels import env_step as k
+from manyquad.kernels import perturbations as kp
 from manyquad.kernels.action_layout import action_layout, rest_action
 from manyquad.kernels.base_motion import MOTION_COLUMN, MOTION_DIM, measure_base_motion, snapshot_before_step
 from manyquad.kernels.commands import COMMAND_DIM, resample_commands
@@ -113,6 +115,8 @@ class _GroupRuntime:
     """What the reset reads (the nominal pose, the seed keys, the config's ranges)."""
     observation_model: ObservationModel
     """What the observation reads besides the state (offsets, feet, ground)."""
+    perturbation_model: kp.PerturbationModel
+    """What the perturbations' draws read (the seed, the seed keys, the config's ranges)."""
 
 
 class ManyQuadrupedEnv(VecEnv):
@@ -187,6 +191,31 @@ class ManyQuadrupedEnv(VecEnv):
         self._episode_length = wp.zeros(n, dtype=int, device=dev)
         self._nan_count = wp.zeros(1, dtype=int, device=dev)
         self._rng_counter = wp.zeros(1, dtype=int, device=dev)
+        self._make_perturbation_buffers()
+
+    def _make_perturbation_buffers(self) -> None:
+        """The perturbations' buffers (``EnvConfig.perturbations``), one row per env; unused ones stay small."""
+        n, dev, p = self.num_envs, self.wp_device, self.cfg.perturbations
+        slots = p.action_latency_steps[1] + 1
+        self._action_history = wp.zeros((n, slots, self.num_actions), dtype=float, device=dev)
+        """(envs, latency + 1, actions) the ring of the last actions (``kernels/perturbations.py``)."""
+        self._action_applied = (
+            wp.zeros((n, self.num_actions), dtype=float, device=dev) if p.latency_on else self._action
+        )
+        """The action the CPG applies: the policy's of ``latency_steps`` steps ago (its own without a latency)."""
+        self._latency_steps = wp.zeros(n, dtype=int, device=dev)
+        """(envs,) each env's action latency [control steps], drawn at reset."""
+        self._push_steps_left = wp.zeros(n, dtype=int, device=dev)
+        """(envs,) control steps until each env's next push."""
+        self._push_velocity = wp.zeros(n, dtype=wp.vec3, device=dev)
+        """(envs,) the push of the last step, in the world frame [m/s] (zero without one)."""
+        scale = np.zeros(self.obs_dim, dtype=np.float32)
+        for block, value in p.observation_noise.items():
+            scale[layout_slice(self.obs_layout, block)] = value
+        self._obs_noise_scale: wp.array = wp.array(scale, dtype=float, device=dev)
+        """(obs_dim,) the noise scale of each observation entry, in its units (``observation_noise``)."""
+        self._obs_policy = wp.zeros((n, self.obs_dim), dtype=float, device=dev) if p.noise_on else self._obs
+        """The actor's observation: the critic's (``_obs``) plus noise, or that same buffer without noise."""
 
     def _make_runtimes(self) -> list[np.ndarray]:
         """Each group's controller, stepper and rows in the buffers (:class:`_GroupRuntime`); returns each group's
@@ -198,10 +227,11 @@ class ManyQuadrupedEnv(VecEnv):
         cfg = self.cfg
         for g in self.groups:
             rows = slice(offset, offset + g.world_count)
+            perturb_model(g, cfg.perturbations, cfg.seed, world_seed_keys(g))
             controller = CpgController(
                 g,
                 cfg.physics_dt,
-                action=self._action[rows],
+                action=self._action_applied[rows],
                 velocity_feedforward=cfg.pd_velocity_feedforward,
                 steering=cfg.steering,
                 cpg=cfg.cpg,
@@ -226,6 +256,10 @@ class ManyQuadrupedEnv(VecEnv):
     def _make_torch_views(self, env_robot: list[np.ndarray]) -> None:
         """Torch tensors of the Warp buffers (zero-copy), and the robot of each env."""
         self._obs_t = wp.to_torch(self._obs)
+        self._obs_policy_t = wp.to_torch(self._obs_policy)
+        self._action_applied_t = wp.to_torch(self._action_applied)
+        self._push_velocity_t = wp.to_torch(self._push_velocity)
+        self._latency_steps_t = wp.to_torch(self._latency_steps)
         self._action_t = wp.to_torch(self._action)
         self._action_raw_t = wp.to_torch(self._action_raw)
         self._reward_t = wp.to_torch(self._reward)
@@ -294,6 +328,22 @@ class ManyQuadrupedEnv(VecEnv):
             termination=termination,
             reset_model=self._reset_model(g, controller, nominal_q, nominal_height, seed_key),
             observation_model=self._observation_model(g, foot_radius),
+            perturbation_model=self._perturbation_model(seed_key),
+        )
+
+    def _perturbation_model(self, seed_key: wp.array) -> kp.PerturbationModel:
+        cfg, p = self.cfg, self.cfg.perturbations
+        steps = [max(1, round(t / cfg.control_dt)) for t in p.push_interval_s]
+        return filled(
+            kp.PerturbationModel,
+            seed=cfg.seed,
+            world_seed_key=seed_key,
+            motor_strength=wp.vec2(*p.motor_strength),
+            kp_scale=wp.vec2(*p.kp_scale),
+            kd_scale=wp.vec2(*p.kd_scale),
+            latency_steps=wp.vec2i(*p.action_latency_steps),
+            push_velocity=wp.vec2(*p.push_velocity),
+            push_interval_steps=wp.vec2i(*steps),
         )
 
     def _reset_model(
@@ -359,6 +409,7 @@ class ManyQuadrupedEnv(VecEnv):
     def _simulate_and_evaluate(self, rt: _GroupRuntime) -> None:
         g, cfg, dev = rt.group, self.cfg, self.wp_device
         joint_q, joint_qd = self._views(g, g.state_0)
+        self._perturb_step(rt, joint_qd)
         wp.launch(
             snapshot_before_step,
             dim=g.world_count,
@@ -409,6 +460,42 @@ class ManyQuadrupedEnv(VecEnv):
             device=dev,
         )
 
+    def _perturb_step(self, rt: _GroupRuntime, joint_qd: wp.array) -> None:
+        """The step's perturbations before the physics: the delayed action the CPG applies, and the pushes."""
+        p, rows, dev = self.cfg.perturbations, rt.rows, self.wp_device
+        if p.latency_on:
+            wp.launch(
+                kp.delay_action,
+                dim=rt.group.world_count,
+                inputs=[self._latency_steps[rows], self._rng_counter, self._action[rows]],
+                outputs=[self._action_history[rows], self._action_applied[rows]],
+                device=dev,
+            )
+        if p.pushes_on:
+            wp.launch(
+                kp.push_bases,
+                dim=rt.group.world_count,
+                inputs=[rt.perturbation_model, self._rng_counter],
+                outputs=[self._push_steps_left[rows], joint_qd, self._push_velocity[rows]],
+                device=dev,
+            )
+
+    def _draw_reset_perturbations(self, rt: _GroupRuntime) -> None:
+        """The reset worlds' actuator factors, latency and push timer (after ``reset_done_worlds``)."""
+        p, rows, c = self.cfg.perturbations, rt.rows, rt.controller
+        if not (p.actuator_on or p.latency_on or p.pushes_on):
+            return
+        wp.launch(
+            kp.draw_reset_perturbations,
+            dim=rt.group.world_count,
+            inputs=[rt.perturbation_model, self._done[rows], self._rng_counter, self._action[rows]],
+            outputs=[
+                *(c.torque_scale, c.kp_scale, c.kd_scale, self._latency_steps[rows]),
+                *(self._action_history[rows], self._push_steps_left[rows]),
+            ],
+            device=self.wp_device,
+        )
+
     def _reset_and_observe(self, rt: _GroupRuntime) -> None:
         g, cfg, dev, c = rt.group, self.cfg, self.wp_device, rt.controller
         joint_q, joint_qd = self._views(g, g.state_0)
@@ -423,6 +510,7 @@ class ManyQuadrupedEnv(VecEnv):
             ],
             device=dev,
         )
+        self._draw_reset_perturbations(rt)
         c.restart_targets()  # the reset worlds' new targets, with no rate from their last episode
         # MuJoCo's warm start and applied forces of the reset worlds, then their body poses (masked).
         g.solver.reset(g.state_0, world_mask=rt.world_mask, flags=0)
@@ -462,6 +550,18 @@ class ManyQuadrupedEnv(VecEnv):
             outputs=[rt.foot_contact, self._obs[rows]],
             device=dev,
         )
+        p = cfg.perturbations
+        if p.noise_on:
+            wp.launch(
+                kp.add_observation_noise,
+                dim=g.world_count,
+                inputs=[
+                    *(cfg.seed, rt.seed_key, self._obs_noise_scale, int(p.observation_noise_kind == "gaussian")),
+                    *(self._rng_counter, self._obs[rows]),
+                ],
+                outputs=[self._obs_policy[rows]],
+                device=dev,
+            )
         if cfg.reward.weight("action_rate") > 0.0:  # the next step's rate is against the action the policy observes now
             wp.copy(self._action_prev[rt.rows], self._action[rt.rows])
 
@@ -525,7 +625,8 @@ class ManyQuadrupedEnv(VecEnv):
     def get_observations(self) -> TensorDict:
         # A copy: rsl-rl keeps step t's observations until after step t+1, which rewrites the env's buffer.
         obs = self._obs_t.clone()
-        return TensorDict({"policy": obs, "critic": obs}, batch_size=[self.num_envs])
+        policy = self._obs_policy_t.clone() if self.cfg.perturbations.noise_on else obs
+        return TensorDict({"policy": policy, "critic": obs}, batch_size=[self.num_envs])
 
     def step(self, actions: torch.Tensor) -> tuple[TensorDict, torch.Tensor, torch.Tensor, dict]:
         if actions.shape != (self.num_envs, self.num_actions):
@@ -577,8 +678,9 @@ class ManyQuadrupedEnv(VecEnv):
 
     @property
     def applied_actions(self) -> torch.Tensor:
-        """The action the CPG applied in the last step, (num_envs, num_actions) in [-1, 1] (a copy)."""
-        return self._action_t.clone()
+        """The action the CPG applied in the last step, (num_envs, num_actions) in [-1, 1] (a copy; with an action
+        latency, the policy's action of that many steps before)."""
+        return self._action_applied_t.clone()
 
     # ------------------------------------------------------------------------------------------
     # Velocity commands and the measured base velocities (EnvConfig.commands)
@@ -608,6 +710,7 @@ class ManyQuadrupedEnv(VecEnv):
             self._command_hold.fill_(1)
             column = self.obs_layout_slice("command")
             self._obs_t[:, column] = self._command_t  # what the policy sees next
+            self._obs_policy_t[:, column] = self._command_t
 
     def resume_command_sampling(self) -> None:
         """Draw commands again (each env at its next reset or timer), after :meth:`set_command`."""
