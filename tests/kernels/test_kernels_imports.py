@@ -21,6 +21,7 @@ MODULES = (
     "termination",
     "commands",
     "env_step",
+    "perturbations",
 )
 PLAIN_MODULES = ("constants", "action_layout", "observation_layout", "structs")
 """The tables: plain Python."""
