@@ -194,6 +194,12 @@ class EnvConfig:
     observe_heading: bool = False
     """Append the yaw turned since reset, as (cos, sin), to the observation (``kernels/observation_layout.py``,
     ``HEADING_OBS_DIM``; our addition: the paper's observation has no heading)."""
+    actor_observes_lin_vel: bool = True
+    """The actor's observation holds the base's linear velocity (``root_lin_vel_b``). False ("estimator-free"; not
+    the paper's): the actor's observation (``get_observations()["policy"]``) leaves that block out, since a robot
+    measures it only through a state estimator, while the critic's keeps the full observation (rsl-rl's observation
+    groups). Such a policy is not yet deployable by ``manyquad.policy.deploy``, which reads the layout from the
+    policy's size and refuses it."""
     steering: bool = False
     """Pattern formation that steers (for velocity commands; not the paper's): each leg strides along its own
     horizontal direction, set by 8 more action entries (``kernels/action_layout.py``, ``kernels/pattern.py``). Off: the
@@ -273,6 +279,7 @@ class EnvConfig:
                 f"cpg.frequency_min_hz = {self.cpg.frequency_min_hz} forbids: set cpg.stand_on_zero_command"
             )
         observed = {"heading": self.observe_heading, "command": self.commands.enabled}
+        observed["root_lin_vel_b"] = self.actor_observes_lin_vel  # the noise is the actor's
         for block in self.perturbations.observation_noise:
             if not observed.get(block, True):
                 raise ValueError(f"EnvConfig.perturbations.observation_noise: block {block!r} is not observed")

@@ -148,6 +148,12 @@ class ManyQuadrupedEnv(VecEnv):
         """(name, size) of the observation's blocks (``kernels/observation_layout.py``)."""
         self.obs_dim = cfg.observation_size
         self._obs_offsets = obs_offsets(self.obs_layout)
+        dropped = () if cfg.actor_observes_lin_vel else ("root_lin_vel_b",)
+        self.actor_obs_layout = tuple(block for block in self.obs_layout if block[0] not in dropped)
+        """(name, size) of the actor's observation blocks: :attr:`obs_layout` less the base's linear velocity
+        without ``EnvConfig.actor_observes_lin_vel`` (the critic's is :attr:`obs_layout`)."""
+        kept = [i for name, size in self.obs_layout if name not in dropped for i in range(*self._block_columns(name))]
+        self._actor_columns = torch.as_tensor(kept, dtype=torch.long, device=self.device) if dropped else None
 
         self._make_buffers()
         env_robot = self._make_runtimes()
@@ -626,6 +632,8 @@ class ManyQuadrupedEnv(VecEnv):
         # A copy: rsl-rl keeps step t's observations until after step t+1, which rewrites the env's buffer.
         obs = self._obs_t.clone()
         policy = self._obs_policy_t.clone() if self.cfg.perturbations.noise_on else obs
+        if self._actor_columns is not None:
+            policy = policy[:, self._actor_columns]
         return TensorDict({"policy": policy, "critic": obs}, batch_size=[self.num_envs])
 
     def step(self, actions: torch.Tensor) -> tuple[TensorDict, torch.Tensor, torch.Tensor, dict]:
@@ -716,6 +724,10 @@ class ManyQuadrupedEnv(VecEnv):
         """Draw commands again (each env at its next reset or timer), after :meth:`set_command`."""
         with self._handoff():
             self._command_hold.zero_()
+
+    def _block_columns(self, block: str) -> tuple[int, int]:
+        column = layout_slice(self.obs_layout, block)
+        return column.start, column.stop
 
     def obs_layout_slice(self, block: str) -> slice:
         """The observation columns of ``block`` (a name of :attr:`obs_layout`)."""
