@@ -3,6 +3,8 @@ per robot, A1 in the 12-joint group and Dog1 in the 16-joint one)."""
 
 from __future__ import annotations
 
+import json
+
 import numpy as np
 import pytest
 import torch
@@ -62,9 +64,11 @@ def test_the_env_refuses_noise_on_a_block_it_does_not_observe():
 
 
 def test_a_toml_section_builds_the_perturbations_and_names_a_bad_key():
-    env = {"robots": {"a1": 1}, "perturbations": {"friction": [0.4, 1.2], "action_latency_steps": [0, 2]}}
+    perturbations = {"friction": [0.4, 1.2], "action_latency_steps": [0, 2], "observation_noise": {"cpg_r": 0.01}}
+    env = {"robots": {"a1": 1}, "perturbations": perturbations}
     cfg = config_from_dict({"env": env, "runner": {"max_iterations": 1}})
     assert cfg.env.perturbations.friction == [0.4, 1.2] and cfg.env.perturbations.action_latency_steps == [0, 2]
+    assert config_from_dict(json.loads(json.dumps(cfg.to_dict()))) == cfg  # a saved config loads back
     env["perturbations"] = {"friction": [1.2, 0.4]}
     with pytest.raises(ConfigError, match=r"\[env.perturbations\].*PerturbationConfig.friction"):
         config_from_dict({"env": env, "runner": {"max_iterations": 1}})
