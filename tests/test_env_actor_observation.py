@@ -20,6 +20,7 @@ def test_the_actor_does_not_observe_the_base_velocity_and_the_critic_does():
     actor, critic = obs["policy"].numpy(), obs["critic"].numpy()
     column = env.obs_layout_slice("root_lin_vel_b")
     assert critic.shape == (env.num_envs, env.obs_dim) and actor.shape == (env.num_envs, env.obs_dim - 3)
+    assert env.actor_obs_dim == env.cfg.actor_observation_size == env.obs_dim - 3
     assert np.abs(critic[:, column]).max() > 1e-4, "the critic sees the base moving"
     np.testing.assert_array_equal(actor, np.delete(critic, np.arange(column.start, column.stop), axis=1))
     actor_model = MLPModel(obs, OBS_GROUPS, "actor", env.num_actions, hidden_dims=[8])
@@ -31,7 +32,7 @@ def test_the_actor_does_not_observe_the_base_velocity_and_the_critic_does():
 def test_the_default_actor_observes_everything():
     env = ManyQuadrupedEnv(EnvConfig(robots={"a1": 1}))
     obs = env.get_observations()
-    assert env.actor_obs_layout == env.obs_layout
+    assert env.actor_obs_layout == env.obs_layout and env.actor_obs_dim == env.obs_dim
     np.testing.assert_array_equal(obs["policy"], obs["critic"])
 
 

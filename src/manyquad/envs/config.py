@@ -11,7 +11,7 @@ from manyquad.control.config import CpgConfig, check_frequency_ceilings  # (the 
 from manyquad.envs.perturbation_config import PerturbationConfig
 from manyquad.envs.rewards import COMMAND_TERMS, REWARD_TERMS, TERM_NAMES
 from manyquad.kernels.action_layout import action_dim, action_layout
-from manyquad.kernels.observation_layout import layout_dim, observation_layout
+from manyquad.kernels.observation_layout import OBS_LAYOUT, layout_dim, observation_layout
 from manyquad.sim.terrain_config import TERRAIN_KINDS, TerrainConfig  # noqa: F401 (the env config's terrain)
 
 
@@ -315,3 +315,10 @@ class EnvConfig:
     def observation_size(self) -> int:
         """Entries of the policy's observation (``kernels/observation_layout.py``)."""
         return layout_dim(observation_layout(self.action_size, self.observe_heading, self.commands.enabled))
+
+    @property
+    def actor_observation_size(self) -> int:
+        """Entries of the actor's observation: :attr:`observation_size`, less the base's linear velocity without
+        ``actor_observes_lin_vel``."""
+        dropped = 0 if self.actor_observes_lin_vel else dict(OBS_LAYOUT)["root_lin_vel_b"]
+        return self.observation_size - dropped

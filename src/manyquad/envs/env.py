@@ -147,6 +147,8 @@ class ManyQuadrupedEnv(VecEnv):
         self.obs_layout = observation_layout(self.num_actions, cfg.observe_heading, cfg.commands.enabled)
         """(name, size) of the observation's blocks (``kernels/observation_layout.py``)."""
         self.obs_dim = cfg.observation_size
+        self.actor_obs_dim = cfg.actor_observation_size
+        """Entries of the actor's observation (``get_observations()["policy"]``)."""
         self._obs_offsets = obs_offsets(self.obs_layout)
         dropped = () if cfg.actor_observes_lin_vel else ("root_lin_vel_b",)
         self.actor_obs_layout = tuple(block for block in self.obs_layout if block[0] not in dropped)

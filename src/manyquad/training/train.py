@@ -105,7 +105,7 @@ def train(
         start_state = load_policy_checkpoint(init_from, cfg.env.device)[0]
         check_networks_fit(start_state["infos"], train_cfg, str(init_from))
         if env_factory is None:  # the project's env: its sizes follow from the config
-            check_policy_fits(start_state["infos"], cfg.env.observation_size, cfg.env.action_size, str(init_from))
+            check_policy_fits(start_state["infos"], cfg.env.actor_observation_size, cfg.env.action_size, str(init_from))
     checkpoint, saved = _prepare_run_dir(run_dir, resume)
     torch.manual_seed(cfg.env.seed)
     if cfg.env.device.startswith("cuda"):
