@@ -153,3 +153,51 @@ def test_reward_switched_between_captured_steps_equals_an_env_built_with_it():
         if step >= 4:
             assert torch.equal(reward_switched, reward_built)
     assert switched.captured
+
+
+ALL_PERTURBATIONS = {
+    "friction": [0.4, 1.2],
+    "base_mass_fraction": [-0.1, 0.2],
+    "base_com_offset": [-0.02, 0.02],
+    "motor_strength": [0.8, 1.2],
+    "kp_scale": [0.9, 1.1],
+    "kd_scale": [0.9, 1.1],
+    "action_latency_steps": [0, 2],
+    "observation_noise": {"root_lin_vel_b": 0.1, "root_ang_vel_b": 0.2},
+    "push_velocity": [0.5, 1.0],
+    "push_interval_s": [0.05, 0.1],
+}
+"""Every perturbation term on, pushes every 5-10 control steps: the kernels that draw in the step run in the graph."""
+
+
+def _perturbed_rollout(use_graph: bool, steps: int) -> tuple[ManyQuadrupedEnv, torch.Tensor, torch.Tensor, float]:
+    from manyquad.envs import PerturbationConfig
+
+    cfg = EnvConfig(
+        robots=dict(MIX),
+        device=CUDA,
+        seed=3,
+        use_graph=use_graph,
+        perturbations=PerturbationConfig(**ALL_PERTURBATIONS),
+    )
+    env = ManyQuadrupedEnv(cfg)
+    gen = torch.Generator().manual_seed(3)
+    actor, critic, pushed = [], [], 0.0
+    for _ in range(steps):
+        obs, *_ = env.step(_actions(gen, env))
+        actor.append(obs["policy"].cpu())
+        critic.append(obs["critic"].cpu())
+        pushed = max(pushed, float(env._push_velocity_t.norm(dim=1).max()))
+    return env, torch.stack(actor), torch.stack(critic), pushed
+
+
+def test_the_perturbed_step_replays_in_the_graph_with_fresh_noise_and_pushes():
+    graphed, actor_g, critic_g, pushed = _perturbed_rollout(use_graph=True, steps=20)
+    eager, actor_e, critic_e, _ = _perturbed_rollout(use_graph=False, steps=20)
+    assert graphed.captured and not eager.captured and torch.isfinite(actor_g).all()
+    diff = max((actor_g - actor_e).abs().max().item(), (critic_g - critic_e).abs().max().item())
+    print(f"perturbed, graph vs eager, 20 control steps: max |obs difference| = {diff:.2e}")
+    assert diff < 1e-3  # the same draws (seeded counters on the device), in the graph as eagerly
+    noise = actor_g - critic_g  # the actor's noise: drawn anew at every replay, not frozen at capture
+    assert (noise[1:] - noise[:-1]).abs().amax(dim=(1, 2)).min().item() > 1e-3
+    assert pushed >= 0.5, "a push in the graph's steps"

@@ -8,9 +8,10 @@ from pathlib import Path
 
 from manyquad.assets import robot_names as library_robot_names
 from manyquad.control.config import CpgConfig, check_frequency_ceilings  # (the CPG filters, floor and ceilings)
+from manyquad.envs.perturbation_config import PerturbationConfig
 from manyquad.envs.rewards import COMMAND_TERMS, REWARD_TERMS, TERM_NAMES
 from manyquad.kernels.action_layout import action_dim, action_layout
-from manyquad.kernels.observation_layout import layout_dim, observation_layout
+from manyquad.kernels.observation_layout import OBS_LAYOUT, layout_dim, observation_layout
 from manyquad.sim.terrain_config import GROUND_CONTACTS, TERRAIN_KINDS, TerrainConfig  # noqa: F401 (the env config's terrain)
 
 
@@ -193,6 +194,12 @@ class EnvConfig:
     observe_heading: bool = False
     """Append the yaw turned since reset, as (cos, sin), to the observation (``kernels/observation_layout.py``,
     ``HEADING_OBS_DIM``; our addition: the paper's observation has no heading)."""
+    actor_observes_lin_vel: bool = True
+    """The actor's observation holds the base's linear velocity (``root_lin_vel_b``). False ("estimator-free"; not
+    the paper's): the actor's observation (``get_observations()["policy"]``) leaves that block out, since a robot
+    measures it only through a state estimator, while the critic's keeps the full observation (rsl-rl's observation
+    groups). Such a policy is not yet deployable by ``manyquad.policy.deploy``, which reads the layout from the
+    policy's size and refuses it."""
     steering: bool = False
     """Pattern formation that steers (for velocity commands; not the paper's): each leg strides along its own
     horizontal direction, set by 8 more action entries (``kernels/action_layout.py``, ``kernels/pattern.py``). Off: the
@@ -222,6 +229,7 @@ class EnvConfig:
     terrain: TerrainConfig = field(default_factory=TerrainConfig)
     commands: CommandConfig = field(default_factory=CommandConfig)
     cpg: CpgConfig = field(default_factory=CpgConfig)
+    perturbations: PerturbationConfig = field(default_factory=PerturbationConfig)
 
     def __post_init__(self):
         if not self.robots:
@@ -276,6 +284,11 @@ class EnvConfig:
                 "EnvConfig.reward.zero_command_frequency_weight asks the legs to stop under a zero command, which "
                 f"cpg.frequency_min_hz = {self.cpg.frequency_min_hz} forbids: set cpg.stand_on_zero_command"
             )
+        observed = {"heading": self.observe_heading, "command": self.commands.enabled}
+        observed["root_lin_vel_b"] = self.actor_observes_lin_vel  # the noise is the actor's
+        for block in self.perturbations.observation_noise:
+            if not observed.get(block, True):
+                raise ValueError(f"EnvConfig.perturbations.observation_noise: block {block!r} is not observed")
         if self.episode_length_s < self.control_dt:
             raise ValueError(
                 f"EnvConfig.episode_length_s must be at least one control step, got {self.episode_length_s}"
@@ -308,3 +321,10 @@ class EnvConfig:
     def observation_size(self) -> int:
         """Entries of the policy's observation (``kernels/observation_layout.py``)."""
         return layout_dim(observation_layout(self.action_size, self.observe_heading, self.commands.enabled))
+
+    @property
+    def actor_observation_size(self) -> int:
+        """Entries of the actor's observation: :attr:`observation_size`, less the base's linear velocity without
+        ``actor_observes_lin_vel``."""
+        dropped = 0 if self.actor_observes_lin_vel else dict(OBS_LAYOUT)["root_lin_vel_b"]
+        return self.observation_size - dropped
