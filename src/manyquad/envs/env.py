@@ -692,6 +692,12 @@ class ManyQuadrupedEnv(VecEnv):
         latency, the policy's action of that many steps before)."""
         return self._action_applied_t.clone()
 
+    @property
+    def push_velocity(self) -> torch.Tensor:
+        """The push dealt in the last step, (num_envs, 3): the change of the base's velocity, world frame [m/s];
+        zero where none (``PerturbationConfig.push_velocity``). A copy."""
+        return self._push_velocity_t.clone()
+
     # ------------------------------------------------------------------------------------------
     # Velocity commands and the measured base velocities (EnvConfig.commands)
 
