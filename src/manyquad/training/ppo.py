@@ -149,9 +149,7 @@ class DevicePPO(PPO):
             with torch.amp.autocast(
                 device_type=torch.device(self.device).type, enabled=self.use_mixed_precision, dtype=torch.bfloat16
             ):
-                self.actor(
-                    batch.observations, masks=batch.masks, hidden_state=batch.hidden_states[0], stochastic_output=True
-                )
+                self._update_actor_distribution(batch)
                 actions_log_prob = self.actor.get_output_log_prob(batch.actions)
                 values = self.critic(batch.observations, masks=batch.masks, hidden_state=batch.hidden_states[1])
                 distribution_params = self.actor.output_distribution_params
@@ -204,6 +202,16 @@ class DevicePPO(PPO):
         num_updates = self.num_learning_epochs * self.num_mini_batches
         self.storage.clear()
         return {"value": sums[0] / num_updates, "surrogate": sums[1] / num_updates, "entropy": sums[2] / num_updates}
+
+    def _update_actor_distribution(self, batch: Any) -> None:
+        """The actor's action distribution at the batch's observations, as rsl-rl's ``actor(..., stochastic_output=
+        True)`` sets it, without the sample it draws and drops there: ``torch.normal`` checks its standard deviations
+        on the host, a synchronization per minibatch (seen on an H200). A recurrent actor keeps rsl-rl's call."""
+        actor = self.actor
+        if actor.is_recurrent or batch.masks is not None:
+            actor(batch.observations, masks=batch.masks, hidden_state=batch.hidden_states[0], stochastic_output=True)
+            return
+        actor.distribution.update(actor.mlp(actor.get_latent(batch.observations, None, batch.hidden_states[0])))
 
     def save(self) -> dict:
         """rsl-rl's saved dict, the optimizer state as a stock Adam's (:func:`stock_optimizer_state`)."""
