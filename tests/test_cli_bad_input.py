@@ -425,6 +425,10 @@ EXIT_2: dict[str, tuple[Callable[[Path], list], str]] = {
         lambda t: ["experiment", "open-loop", "--config", "cpu", "--levels", "1"],
         "argument --levels: must be an integer >= 2",
     ),
+    "experiment robustness --sweeps unknown": (
+        lambda t: ["experiment", "robustness", "--checkpoint", POLICY, "--sweeps", "push,wind"],
+        "--sweeps push,wind: no sweep 'wind'",
+    ),
 }
 """Cases added with the rule in full: exit status 2 exactly, and nothing written under the tmp folder."""
 CASES.update(EXIT_2)

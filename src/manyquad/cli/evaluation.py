@@ -147,6 +147,30 @@ def _add_experiments(subparsers: argparse._SubParsersAction) -> None:
     open_loop.add_argument("--json", type=Path, help="also write every cell's row as JSON to this file")
     open_loop.add_argument("--figure", type=figure_file, help="also draw a heat map of v_x per robot (PNG...)")
     open_loop.set_defaults(func=_open_loop)
+    robust = which.add_parser(
+        "robustness", help="each robot under one perturbation at a time (pushes, friction, payload, latency, ...)"
+    )
+    _checkpoint(robust)
+    robust.add_argument("--baseline", type=checkpoint, help="another policy (a task or a file) under the same sweeps")
+    robust.add_argument(
+        "--sweeps",
+        default=None,
+        help="push, friction, payload, latency, motor_strength, observation_noise (separated by commas; default: all)",
+    )
+    robust.add_argument("--robots", default=None, help="`all`, or names separated by commas (default: trained)")
+    robust.add_argument("--envs", type=positive_int, default=4, help="envs per robot and level")
+    robust.add_argument("--seconds", type=positive_float, default=10.0, help="simulated time per level [s]")
+    robust.add_argument(
+        "--command",
+        dest="velocity_command",
+        type=velocity_command,
+        default=(1.0, 0.0, 0.0),
+        help="VX,VY,WZ held by a policy that takes commands (default 1,0,0)",
+    )
+    robust.add_argument("--device", type=device, default="cpu", help="device (cpu, cuda, cuda:N)")
+    robust.add_argument("--json", type=Path, help="also write every robot's row as JSON to this file")
+    robust.add_argument("--figures", type=Path, help="also draw one figure per sweep into this folder (PNG)")
+    robust.set_defaults(func=_robustness)
     held.set_defaults(func=_heldout)
     zero.set_defaults(func=_zero_shot)
     payload.set_defaults(func=_payload)
@@ -370,6 +394,69 @@ def _open_loop(args: argparse.Namespace) -> int:
 
         title = f"constant CPG commands from rest, no policy ({args.config}): v_x after {args.warmup:g} s"
         print(f"wrote {open_loop_figure(rows, args.figure, title)}")
+    return 0
+
+
+ROBUSTNESS_COLUMNS = (
+    ("level", "level", "{:g}"),
+    ("min_survival", "min survival", "{:.0%}"),
+    ("worst_robot", "worst robot", "{}"),
+    ("mean_survival", "mean survival", "{:.0%}"),
+    ("falls", "falls", "{}"),
+    ("falls_per_push", "falls/push", "{:.3f}"),
+    ("mean_velocity", "mean v_x [m/s]", "{:.2f}"),
+    ("max_error_ratio", "max err/nominal", "{:.2f}"),
+)
+
+
+def _robustness(args: argparse.Namespace) -> int:
+    import json
+    import sys
+
+    from manyquad.evaluation.report import text_table
+    from manyquad.evaluation.robustness import (
+        SWEEPS,
+        check_sweeps,
+        robustness_figure,
+        robustness_report,
+        sweep_summary,
+    )
+
+    _check(args)
+    if args.baseline is not None and not args.baseline.is_file():
+        raise UsageError(f"--baseline {args.baseline}: no such file")
+    names = list(SWEEPS) if args.sweeps is None else [name.strip() for name in args.sweeps.split(",") if name.strip()]
+    try:
+        check_sweeps(names)
+    except ValueError as exc:
+        raise UsageError(f"--sweeps {args.sweeps}: {exc}") from None
+    if args.figures is not None:
+        check_writable_dir(args.figures, "--figures")
+    with as_user_error(ValueError):  # an unknown robot
+        rows = robustness_report(
+            args.checkpoint, args.baseline, sweeps=names, robots=_robots(args), seconds=args.seconds,
+            envs_per_robot=args.envs, command=args.velocity_command, device=args.device,
+            progress=lambda line: print(line, file=sys.stderr, flush=True),
+        )  # fmt: skip
+    command = ",".join(f"{x:g}" for x in args.velocity_command)
+    for policy, path in (("policy", args.checkpoint), ("baseline", args.baseline)):
+        mine = [row for row in rows if row["policy"] == policy]
+        if not mine:
+            continue
+        print(f"robustness of {policy} {path}: {args.envs} envs per robot and level, {args.seconds:g} s each,"
+              f" command {command} where the policy takes one")  # fmt: skip
+        for sweep in names:
+            print(f"{sweep}:")
+            print(
+                text_table(sweep_summary([row for row in mine if row["sweep"] == sweep]), ROBUSTNESS_COLUMNS, "sweep")
+            )
+    if args.json:
+        report = {"checkpoint": str(args.checkpoint), "baseline": args.baseline and str(args.baseline), "rows": rows}
+        write_text(args.json, json.dumps(report, indent=2, allow_nan=False) + "\n")
+    if args.figures is not None:
+        for sweep in names:
+            title = f"{sweep}: {args.checkpoint}" + (f" (dashed: {args.baseline})" if args.baseline else "")
+            print(f"wrote {robustness_figure(rows, sweep, args.figures / f'robustness_{sweep}.png', title)}")
     return 0
 
 

@@ -63,18 +63,43 @@ SWEEPS: dict[str, Sweep] = {
             "push: change of the base's horizontal velocity [m/s], every 2-3 s in a random direction",
             (0.0, 0.5, 1.0, 1.5),
             0.0,
-            lambda x: {"push_velocity": [x, x], "push_interval_s": [2.0, 3.0]},
+            lambda x: {"push_velocity": [x, x], "push_interval_s": [2.0, 3.0]} if x > 0.0 else {},
         ),
-        Sweep("friction", "ground and foot friction coefficient [-]", (0.4, 0.6, 0.8, 1.0, 1.2), 1.0,
-              lambda x: {"friction": [x, x]}),  # fmt: skip
-        Sweep("payload", "mass added to the base [fraction of the base's mass]", (0.0, 0.1, 0.2, 0.3), 0.0,
-              lambda x: {"base_mass_fraction": [x, x]}),  # fmt: skip
-        Sweep("latency", "action latency [control steps of 10 ms]", (0.0, 1.0, 2.0), 0.0,
-              lambda x: {"action_latency_steps": [round(x), round(x)]}),  # fmt: skip
-        Sweep("motor_strength", "motor strength [factor on every joint torque and its limit]",
-              (0.8, 0.9, 1.0, 1.1, 1.2), 1.0, lambda x: {"motor_strength": [x, x]}),  # fmt: skip
-        Sweep("observation_noise", "observation noise [multiple of the reference levels]", (0.0, 1.0, 2.0), 0.0,
-              lambda x: {"observation_noise": {block: x * s for block, s in NOISE_REFERENCE.items()}}),  # fmt: skip
+        Sweep(
+            "friction",
+            "ground and foot friction coefficient [-]",
+            (0.4, 0.6, 0.8, 1.0, 1.2),
+            1.0,
+            lambda x: {"friction": [x, x]},
+        ),
+        Sweep(
+            "payload",
+            "mass added to the base [fraction of the base's mass]",
+            (0.0, 0.1, 0.2, 0.3),
+            0.0,
+            lambda x: {"base_mass_fraction": [x, x]},
+        ),
+        Sweep(
+            "latency",
+            "action latency [control steps of 10 ms]",
+            (0.0, 1.0, 2.0),
+            0.0,
+            lambda x: {"action_latency_steps": [round(x), round(x)]},
+        ),
+        Sweep(
+            "motor_strength",
+            "motor strength [factor on every joint torque and its limit]",
+            (0.8, 0.9, 1.0, 1.1, 1.2),
+            1.0,
+            lambda x: {"motor_strength": [x, x]},
+        ),
+        Sweep(
+            "observation_noise",
+            "observation noise [multiple of the reference levels]",
+            (0.0, 1.0, 2.0),
+            0.0,
+            lambda x: {"observation_noise": {block: x * s for block, s in NOISE_REFERENCE.items()}} if x > 0.0 else {},
+        ),
     )
 }
 """The sweeps by name, in the report's order."""
@@ -108,9 +133,13 @@ def robustness(
         rows_of_sweep = []
         for level in sweep.levels:
             policy_env = make_policy_env(
-                checkpoint, robots, device=device, envs_per_robot=envs_per_robot, seed=seed,
+                checkpoint,
+                robots,
+                device=device,
+                envs_per_robot=envs_per_robot,
+                seed=seed,
                 perturbations=sweep.perturbations(level),
-            )  # fmt: skip
+            )
             label = f"{sweep.name} {level:g}"
             for row in _rollout_rows(policy_env, seconds, command, progress, label):
                 rows_of_sweep.append({"sweep": sweep.name, "level": float(level), **row})
@@ -204,3 +233,58 @@ def sweep_summary(rows: Sequence[dict[str, Any]]) -> list[dict[str, Any]]:
             }
         )
     return summary
+
+
+def robustness_report(
+    checkpoint: str | Path, baseline: str | Path | None = None, **kwargs: Any
+) -> list[dict[str, Any]]:
+    """:func:`robustness`'s rows of ``checkpoint`` (``policy = "policy"``) and, with ``baseline``, the same sweeps
+    of that policy on the same robots and seeds (``policy = "baseline"``)."""
+    rows = [{"policy": "policy", **row} for row in robustness(checkpoint, **kwargs)]
+    if baseline is not None:
+        rows += [{"policy": "baseline", **row} for row in robustness(baseline, **kwargs)]
+    return rows
+
+
+def robustness_figure(rows: Sequence[dict[str, Any]], sweep: str, path: str | Path, title: str = "") -> Path:
+    """One sweep: each robot's survival against the level (thin lines, the policy's), the mean over the robots per
+    policy (bold; the baseline's dashed), and the tracking error (or, without commands, the forward velocity) as the
+    mean over the robots with its range; a PNG (or the suffix's format) at ``path``."""
+    from manyquad.plotting import pyplot, save_figure
+
+    mine = [row for row in rows if row["sweep"] == sweep]
+    if not mine:
+        raise ValueError(f"no rows of sweep {sweep!r}")
+    plt = pyplot()
+    fig, (ax_s, ax_e) = plt.subplots(1, 2, figsize=(12, 4.5))
+    commanded = any(row["tracking_error"] is not None for row in mine)
+    key, ylabel = ("tracking_error", "tracking error [m/s]") if commanded else ("forward_velocity", "v_x [m/s]")
+    for policy, style in (("policy", "-"), ("baseline", "--")):
+        ours = [row for row in mine if row["policy"] == policy]
+        if not ours:
+            continue
+        levels = sorted({row["level"] for row in ours})
+        robots = list(dict.fromkeys(row["robot"] for row in ours))
+        table = {(row["robot"], row["level"]): row for row in ours}
+        survival = np.array([[table[r, x]["survival"] for x in levels] for r in robots])
+        value = np.array([[table[r, x][key] or 0.0 for x in levels] for r in robots])
+        if policy == "policy":
+            for i, robot in enumerate(robots):
+                ax_s.plot(levels, survival[i], lw=0.8, alpha=0.5, label=robot)
+        ax_s.plot(levels, survival.mean(axis=0), style, color="k", lw=2.5, label=f"{policy}: mean")
+        line = ax_e.plot(levels, value.mean(axis=0), style, marker="o", lw=2, label=f"{policy}: mean over robots")
+        ax_e.fill_between(levels, value.min(axis=0), value.max(axis=0), color=line[0].get_color(), alpha=0.15)
+    label = SWEEPS[sweep].label if sweep in SWEEPS else sweep
+    ax_s.set(xlabel=label, ylabel="survival (share of envs without a fall)", ylim=(-0.02, 1.02))
+    ax_e.set(xlabel=label, ylabel=f"{ylabel} (band: range over robots)")
+    for ax in (ax_s, ax_e):
+        ax.grid(alpha=0.3)
+    ax_s.legend(fontsize=6, ncol=3, loc="lower left")
+    ax_e.legend(fontsize=8)
+    if title:
+        fig.suptitle(title, fontsize=10)
+    fig.tight_layout()
+    path = Path(path)
+    save_figure(fig, path, dpi=110)
+    plt.close(fig)
+    return path
