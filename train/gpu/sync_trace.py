@@ -10,9 +10,9 @@ from pathlib import Path
 import torch
 
 sys.path.insert(0, str(Path(__file__).resolve().parents[2] / "tests" / "training"))
-import test_device_ppo as t  # noqa: E402
+import test_device_ppo as t
 
-from manyquad.policy.config import PPOSection  # noqa: E402
+from manyquad.policy.config import PPOSection
 
 _, device = t._pair(PPOSection(num_learning_epochs=1, num_mini_batches=4), on="cuda:0")
 t._update(device, 0)
