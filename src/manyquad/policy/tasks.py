@@ -97,10 +97,13 @@ TASKS: dict[str, Task] = {
         ),
         Task(
             name="forward_fast",
-            purpose="the headline in 4 minutes: 16384 envs x 12 steps, the legs' phases coupled towards a trot",
+            purpose=(
+                "the headline in 6 minutes from a fresh GPU machine: 16384 envs x 12 steps, the legs' phases"
+                " coupled towards a trot"
+            ),
             goal="forward",
-            card="NVIDIA H100",
-            wall_clock="3.9 min",
+            card="NVIDIA H200",
+            wall_clock="5.7 min on a fresh machine",
         ),
         Task(
             name="velocity",
