@@ -25,6 +25,7 @@ def test_only_the_feet_and_the_base_reach_the_solver():
         np.testing.assert_array_equal(full.model.body_mass.numpy(), few.model.body_mass.numpy())
 
 
+@pytest.mark.slow  # 45 s on 2 cores; `make test-all` runs it
 def test_the_forward_policy_walks_bit_for_bit_the_same_with_only_feet_and_base_colliding():
     """The shipped forward policy for 2 s: the robots walk on their feet, so the contacts the pruned env drops
     carry no force and both envs give the same observations, bit for bit."""

@@ -28,14 +28,11 @@ def test_every_sweep_s_levels_make_valid_perturbations_and_the_nominal_is_the_de
         check_sweeps(["push", "wind"])
 
 
-def test_pushes_are_dealt_only_above_the_nominal_level_and_a_latency_changes_the_walk():
-    rows = robustness(POLICY, ["push", "latency"], ["a1"], seconds=3.2, envs_per_robot=2)
+def test_pushes_are_dealt_only_above_the_nominal_level():
+    rows = robustness(POLICY, ["push"], ["a1"], seconds=3.2, envs_per_robot=2)
     push = {row["level"]: row for row in rows if row["sweep"] == "push"}
     assert push[0.0]["pushes"] == 0 and push[0.0]["falls_per_push"] is None
     assert all(push[level]["pushes"] >= 2 for level in (0.5, 1.0, 1.5))  # 2 envs, each pushed 2-3 s after its reset
-    latency = {row["level"]: row for row in rows if row["sweep"] == "latency"}
-    assert latency[0.0]["error_ratio"] == pytest.approx(1.0)
-    assert latency[2.0]["tracking_error"] != latency[0.0]["tracking_error"]
     summary = {(row["sweep"], row["level"]): row for row in sweep_summary(rows)}
     assert summary["push", 1.0]["pushes"] == push[1.0]["pushes"] and summary["push", 1.0]["robots"] == 1
 
@@ -51,5 +48,8 @@ def test_the_command_writes_rows_and_a_figure_per_sweep(tmp_path, capsys):
     assert sorted((row["policy"], row["level"]) for row in rows) == [
         ("baseline", 0.0), ("baseline", 1.0), ("baseline", 2.0), ("policy", 0.0), ("policy", 1.0), ("policy", 2.0),
     ]  # fmt: skip
+    latency = {row["level"]: row for row in rows if row["policy"] == "policy"}
+    assert latency[0.0]["error_ratio"] == pytest.approx(1.0)
+    assert latency[2.0]["tracking_error"] != latency[0.0]["tracking_error"]  # the delay reaches the walk
     figure = tmp_path / "fig" / "robustness_latency.png"
     assert figure.read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
