@@ -1,6 +1,6 @@
 """Fixtures of the evaluation tests: a checkpoint of a tiny one-iteration run (a 12- and a 16-joint robot) and its
-ONNX export, and the same for the velocity task (commands and steering). The policies do not walk; the tests check the
-machinery, not the gait."""
+ONNX export, the same for an estimator-free actor and for the velocity task (commands and steering). The policies do
+not walk; the tests check the machinery, not the gait."""
 
 from __future__ import annotations
 
@@ -64,6 +64,18 @@ def heading_checkpoint(tmp_path_factory) -> Path:
 @pytest.fixture(scope="session")
 def heading_onnx_policy(heading_checkpoint, tmp_path_factory) -> Path:
     return _export(heading_checkpoint, tmp_path_factory)
+
+
+@pytest.fixture(scope="session")
+def estimator_free_checkpoint(tmp_path_factory) -> Path:
+    """The same tiny run with an estimator-free actor (``actor_observes_lin_vel = false``): 50 observations."""
+    text = TINY_CONFIG.replace('device = "cpu"', 'device = "cpu"\nactor_observes_lin_vel = false')
+    return _tiny_run(tmp_path_factory, text)
+
+
+@pytest.fixture(scope="session")
+def estimator_free_onnx_policy(estimator_free_checkpoint, tmp_path_factory) -> Path:
+    return _export(estimator_free_checkpoint, tmp_path_factory)
 
 
 CONFIG_DIR = Path(__file__).resolve().parents[2] / "train" / "configs"

@@ -13,7 +13,8 @@ Resets after a fall re-sync the oscillators (the env draws random phases). ``pap
 policy with the CPG frequency and amplitude filters on both sides (``[env.cpg]``), ``paper_obs_coupled``
 with the phase coupling towards a walk. The omni policy
 (commands, steering: 16 actions, 64 observations) runs with a different held command per env, given to each
-controller as well.
+controller as well. The estimator-free policy (``actor_observes_lin_vel = false``: 50 observations) is compared with
+the env's actor observation (``get_observations()["policy"]``), its controllers given no base velocity at all.
 """
 
 from __future__ import annotations
@@ -26,12 +27,11 @@ from evaluation_helpers import linear_policy
 from manyquad.control import numpy_control as nc
 from manyquad.envs import CpgConfig
 from manyquad.evaluation.policy_env import make_policy_env, run_policy
+from manyquad.kernels.observation_layout import layout_slice
 from manyquad.policy.deploy import DeploymentController, SensorReadings
 
 ROBOTS = ("a1", "anymal_c", "dog1")
 SECONDS = 1.0
-SENSOR_BLOCK = 25
-"""Observation entries from the sensors (gravity, velocities, contacts, foot positions by FK): ``OBS_LAYOUT``."""
 TOLERANCE = {
     # The full path. q*: 1e-5 [rad] (observed over 1 s: 2e-6 to 6e-6; over 5 s: 6e-6). The action: ONNX on the numpy
     # observation vs torch on the Warp one (observed: 1e-6 to 2e-6 with the tiny test policy, whose one-iteration
@@ -59,6 +59,7 @@ POLICIES = {
     "paper_obs_filtered": ("checkpoint", "onnx_policy", 53, 8),
     "paper_obs_coupled": ("checkpoint", "onnx_policy", 53, 8),
     "omni_lift": ("omni_checkpoint", "omni_onnx_policy", 64, 16),
+    "estimator_free": ("estimator_free_checkpoint", "estimator_free_onnx_policy", 50, 8),
 }
 CPG_FILTERS = {
     "paper_obs_filtered": CpgConfig(frequency_tau_s=0.2, amplitude_tau_s=0.1),
@@ -90,6 +91,7 @@ def _sync(controller: DeploymentController, rt, world: int) -> None:
         (SECONDS, "paper_obs_filtered"),
         (SECONDS, "paper_obs_coupled"),
         (SECONDS, "omni_lift"),
+        (SECONDS, "estimator_free"),
         pytest.param(5.0, "paper_obs", marks=pytest.mark.slow),
     ],
 )
@@ -100,7 +102,7 @@ def test_deployment_controller_matches_the_warp_controller(request, seconds, pol
     cpg = CPG_FILTERS.get(policy, CpgConfig())
     policy_env = make_policy_env(checkpoint, ROBOTS, use_graph=False, cpg=cpg)
     env = policy_env.env
-    assert (env.obs_dim, env.num_actions) == (obs_dim, action_dim)
+    assert (env.actor_obs_dim, env.num_actions) == (obs_dim, action_dim)
     commanded = policy in ("omni", "omni_lift")
     if commanded:
         env.set_command(torch.tensor(COMMANDS))
@@ -117,6 +119,7 @@ def test_deployment_controller_matches_the_warp_controller(request, seconds, pol
             pair["mirror"].policy = lambda _obs, row=row: env._action_t[row].numpy().copy()
             for controller in pair.values():
                 assert (controller.steering, controller.observes_command) == (commanded, commanded)
+                assert controller.observes_lin_vel == env.cfg.actor_observes_lin_vel
                 if commanded:
                     controller.set_command(COMMANDS[row])
                 _sync(controller, rt, w)
@@ -133,7 +136,9 @@ def test_deployment_controller_matches_the_warp_controller(request, seconds, pol
                         _sync(controller, rt, w)
 
     run_policy(policy_env, round(seconds / env.cfg.control_dt), after_step=resync_after_reset)
-    assert all(c.observation.shape == (env.obs_dim,) for pairs in deployed for pair in pairs for c in pair.values())
+    assert all(
+        c.observation.shape == (env.actor_obs_dim,) for pairs in deployed for pair in pairs for c in pair.values()
+    )
     print(f"worst differences over {compared['substeps']} robot-substeps: {worst}")
     assert compared["substeps"] == round(seconds / env.cfg.physics_dt) * len(ROBOTS)
     for kind, limits in TOLERANCE.items():
@@ -147,21 +152,24 @@ def _comparing_substep(env, rt, pairs, worst, compared):
     g, c, substep = rt.group, rt.controller, rt.stepper.before_substep
     worlds = g.world_count
     q_index = g.q_index.numpy()
+    contact = layout_slice(env.actor_obs_layout, "foot_contact")
+    sensor_block = layout_slice(env.actor_obs_layout, "previous_action").start  # gravity, velocities, contacts, FK
 
     def compare(state, control):
         joint_q = state.joint_q.numpy().reshape(worlds, g.coord_stride)
         joint_qd = state.joint_qd.numpy().reshape(worlds, g.dof_stride)
-        last_obs = env._obs_t[rt.rows].numpy()  # written at the end of the previous control step
+        # the actor's, written at the end of the previous control step
+        last_obs = env.get_observations()["policy"][rt.rows].numpy()
         actions = env._action_t[rt.rows].numpy()  # this control step's torch action
         q_deploy = {kind: [] for kind in worst}
         for w, pair in enumerate(pairs):
             quat = joint_q[w, 3:7] / np.sqrt(np.dot(joint_q[w, 3:7], joint_q[w, 3:7]))
             sensors = SensorReadings(
                 base_quat=joint_q[w, 3:7],
-                base_lin_vel_b=nc.quat_rotate_inv(quat, joint_qd[w, 0:3]),
+                base_lin_vel_b=nc.quat_rotate_inv(quat, joint_qd[w, 0:3]) if env.cfg.actor_observes_lin_vel else None,
                 base_ang_vel_b=nc.quat_rotate_inv(quat, joint_qd[w, 3:6]),
                 joint_q=joint_q[w, q_index[w]],
-                foot_contact=last_obs[w, 9:13],
+                foot_contact=last_obs[w, contact],
             )
             for kind, controller in pair.items():
                 policy_step = controller.step_count % controller.decimation == 0
@@ -169,8 +177,8 @@ def _comparing_substep(env, rt, pairs, worst, compared):
                 if policy_step:
                     diff = np.abs(controller.observation - last_obs[w])
                     k = worst[kind]
-                    k["sensor_obs"] = max(k["sensor_obs"], float(diff[:SENSOR_BLOCK].max()))
-                    k["cpg_obs"] = max(k["cpg_obs"], float(diff[SENSOR_BLOCK:].max()))
+                    k["sensor_obs"] = max(k["sensor_obs"], float(diff[:sensor_block].max()))
+                    k["cpg_obs"] = max(k["cpg_obs"], float(diff[sensor_block:].max()))
                     k["action"] = max(k["action"], float(np.abs(controller.action - actions[w]).max()))
         substep(state, control)
         q_warp = c.q_des.numpy()

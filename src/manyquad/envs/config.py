@@ -198,8 +198,8 @@ class EnvConfig:
     """The actor's observation holds the base's linear velocity (``root_lin_vel_b``). False ("estimator-free"; not
     the paper's): the actor's observation (``get_observations()["policy"]``) leaves that block out, since a robot
     measures it only through a state estimator, while the critic's keeps the full observation (rsl-rl's observation
-    groups). Such a policy is not yet deployable by ``manyquad.policy.deploy``, which reads the layout from the
-    policy's size and refuses it."""
+    groups). ``manyquad export`` records the setting in the ONNX metadata, from which ``manyquad.policy.deploy``
+    assembles the observation without that block."""
     steering: bool = False
     """Pattern formation that steers (for velocity commands; not the paper's): each leg strides along its own
     horizontal direction, set by 8 more action entries (``kernels/action_layout.py``, ``kernels/pattern.py``). Off: the

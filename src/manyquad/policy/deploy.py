@@ -9,7 +9,10 @@ commands; every call then advances the oscillators by one physics step, forms th
 The policy's sizes say its layout (``kernels/observation_layout.py``, ``kernels/action_layout.py``): 8 actions (the
 paper's) or 16 (steering: each leg's stride direction too, ``kernels/pattern.py``); the observation is the paper's
 53 entries (``previous_action`` of the action's size), then the heading (2, ``observe_heading``) and the velocity
-command (3, ``[env.commands]``; set it with :meth:`DeploymentController.set_command`) if the policy takes them.
+command (3, ``[env.commands]``; set it with :meth:`DeploymentController.set_command`) if the policy takes them. An
+estimator-free policy (``[env] actor_observes_lin_vel = false``) takes all of these but ``root_lin_vel_b`` (3 fewer);
+its file says so in its metadata (:data:`ACTOR_OBSERVES_LIN_VEL_METADATA`), since its sizes alone could be those of
+a policy that observes the velocity (50 + 3 = 53).
 
 Timing, as in the env: the policy call at step ``k`` (``k % decimation == 0``) sees the sensors of that instant,
 the oscillators' state before this step's update, the previous raw action and the previous frequency command.
@@ -27,7 +30,14 @@ import numpy as np
 
 from manyquad.control import numpy_control as nc
 from manyquad.control.config import METADATA_PREFIX, CpgConfig, check_frequency_ceilings
-from manyquad.kernels.observation_layout import COMMAND_OBS_DIM, HEADING_OBS_DIM, OBS_DIM, OBS_SCALE_DR, OBS_SCALE_OMEGA
+from manyquad.kernels.observation_layout import (
+    COMMAND_OBS_DIM,
+    HEADING_OBS_DIM,
+    OBS_DIM,
+    OBS_LAYOUT,
+    OBS_SCALE_DR,
+    OBS_SCALE_OMEGA,
+)
 
 if TYPE_CHECKING:
     import onnxruntime
@@ -113,21 +123,50 @@ def start_in_gait_from_metadata(metadata: Mapping[str, str], source: str = "meta
     return text == "1"
 
 
+ACTOR_OBSERVES_LIN_VEL_METADATA = "manyquad.actor_observes_lin_vel"
+"""ONNX metadata key under which ``manyquad export`` records ``[env] actor_observes_lin_vel`` (``'1'`` or ``'0'``,
+always): ``'0'``, an estimator-free policy, takes the observation without ``root_lin_vel_b``. A file without it
+(exported before the key existed) observes the velocity, as its size says."""
+LIN_VEL_OBS_DIM = dict(OBS_LAYOUT)["root_lin_vel_b"]
+"""Entries of the base's linear velocity in the observation (3), which an estimator-free policy leaves out."""
+
+
+def actor_observes_lin_vel_metadata(observes: bool) -> dict[str, str]:
+    """``{ACTOR_OBSERVES_LIN_VEL_METADATA: '1'}`` for a policy that observes the base's linear velocity, else
+    ``'0'``."""
+    return {ACTOR_OBSERVES_LIN_VEL_METADATA: "1" if observes else "0"}
+
+
+def actor_observes_lin_vel_from_metadata(metadata: Mapping[str, str], source: str = "metadata") -> bool | None:
+    """Inverse of :func:`actor_observes_lin_vel_metadata`; None for a file without the key; ``ValueError`` naming
+    the key and ``source`` for a value other than ``'0'`` or ``'1'``."""
+    text = metadata.get(ACTOR_OBSERVES_LIN_VEL_METADATA)
+    if text is None:
+        return None
+    if text not in ("0", "1"):
+        raise ValueError(f"{source}: {ACTOR_OBSERVES_LIN_VEL_METADATA} must be '0' or '1', got {text!r}")
+    return text == "1"
+
+
 @dataclass(frozen=True)
 class PolicyLayout:
-    """What an ONNX policy's sizes say it takes and gives (module docstring)."""
+    """What an ONNX policy's sizes and metadata say it takes and gives (module docstring)."""
 
     obs_dim: int
     action_dim: int
     """8 (the paper's) or 16 (steering)."""
     observes_heading: bool
     observes_command: bool
+    observes_lin_vel: bool = True
+    """The observation holds ``root_lin_vel_b`` (False: estimator-free, :data:`ACTOR_OBSERVES_LIN_VEL_METADATA`)."""
 
 
 def policy_layout(session: onnxruntime.InferenceSession, source: str | Path) -> PolicyLayout:
-    """The layout of the policy of an onnxruntime ``session`` (its output size probed with a zero observation);
+    """The layout of the policy of an onnxruntime ``session`` (its output size probed with a zero observation, its
+    metadata read for :data:`ACTOR_OBSERVES_LIN_VEL_METADATA`; without the key, the velocity is observed);
     ValueError naming ``source`` if this controller drives no such policy: actions other than 8 or 16, or an
-    observation other than the paper's block plus one of :data:`OPTIONAL_BLOCKS`."""
+    observation other than the paper's block (less ``root_lin_vel_b`` for an estimator-free policy) plus one of
+    :data:`OPTIONAL_BLOCKS`."""
     policy_input = session.get_inputs()[0]
     obs_dim = int(policy_input.shape[-1])
     probe = np.zeros((1, obs_dim), dtype=np.float32)
@@ -137,14 +176,23 @@ def policy_layout(session: onnxruntime.InferenceSession, source: str | Path) -> 
             f"{source}: the policy gives {action_dim} actions; this controller drives"
             f" {nc.ACTION_DIM} (the paper's) or {nc.STEERING_ACTION_DIM} (steering)"
         )
-    base = OBS_DIM - nc.ACTION_DIM + action_dim
+    recorded = actor_observes_lin_vel_from_metadata(session.get_modelmeta().custom_metadata_map, str(source))
+    observes_lin_vel = recorded is not False
+    base = OBS_DIM - nc.ACTION_DIM + action_dim - (0 if observes_lin_vel else LIN_VEL_OBS_DIM)
     if obs_dim - base not in OPTIONAL_BLOCKS:
         sizes = ", ".join(str(base + extra) for extra in OPTIONAL_BLOCKS)
+        if recorded is None:
+            raise ValueError(
+                f"{source}: the policy takes {obs_dim} observation entries; with {action_dim} actions"
+                f" this controller assembles {sizes} (the paper's, + heading 2, + command 3, + both)"
+            )
+        observed = "observes" if observes_lin_vel else "does not observe (estimator-free)"
         raise ValueError(
-            f"{source}: the policy takes {obs_dim} observation entries; with {action_dim} actions"
-            f" this controller assembles {sizes} (the paper's, + heading 2, + command 3, + both)"
+            f"{source}: its metadata {ACTOR_OBSERVES_LIN_VEL_METADATA} = {recorded:d} says the policy {observed} the"
+            f" base's linear velocity, which with {action_dim} actions makes {sizes} observation entries, but the"
+            f" policy takes {obs_dim}: the metadata and the policy disagree (re-export it with manyquad export)"
         )
-    return PolicyLayout(obs_dim, action_dim, *OPTIONAL_BLOCKS[obs_dim - base])
+    return PolicyLayout(obs_dim, action_dim, *OPTIONAL_BLOCKS[obs_dim - base], observes_lin_vel=observes_lin_vel)
 
 
 @dataclass(frozen=True)
@@ -153,8 +201,10 @@ class SensorReadings:
 
     base_quat: np.ndarray
     """(4,) base orientation in the world, quaternion (x, y, z, w)."""
-    base_lin_vel_b: np.ndarray
-    """(3,) base linear velocity in the base frame [m/s] (the simulator's: of the base's centre of mass)."""
+    base_lin_vel_b: np.ndarray | None
+    """(3,) base linear velocity in the base frame [m/s] (the simulator's: of the base's centre of mass). Unused by
+    an estimator-free policy (:attr:`DeploymentController.observes_lin_vel` False), for which it may be None: a
+    robot without a velocity estimator has none to give."""
     base_ang_vel_b: np.ndarray
     """(3,) base angular velocity in the base frame [rad/s]."""
     joint_q: np.ndarray
@@ -240,6 +290,9 @@ class DeploymentController:
         self.steering = self.action_dim == nc.STEERING_ACTION_DIM
         """The policy sets each leg's stride direction too (``kernels/pattern.py``, steering)."""
         self.observes_heading, self.observes_command = layout.observes_heading, layout.observes_command
+        self.observes_lin_vel = layout.observes_lin_vel
+        """The policy observes the base's linear velocity (False: estimator-free, ``SensorReadings.base_lin_vel_b``
+        unused; :data:`ACTOR_OBSERVES_LIN_VEL_METADATA`)."""
         if self.cpg.swing_lift_full_hz > 0.0 and not self.steering:
             raise ValueError(f"{onnx_path}: cpg.swing_lift_full_hz scales steering's pattern formation (16 actions)")
         if self.cpg.stand_on_zero_command and not self.observes_command:
@@ -291,9 +344,15 @@ class DeploymentController:
 
     def observe(self, sensors: SensorReadings) -> np.ndarray:
         """The policy's observation for these sensors and the current CPG state (layout ``OBS_LAYOUT``, 53 entries
-        with the paper's 8 actions, 61 with steering's 16), then the heading since the episode's first observation
-        as (cos, sin) and the velocity command, if the policy takes them."""
+        with the paper's 8 actions, 61 with steering's 16; without ``root_lin_vel_b`` for an estimator-free policy),
+        then the heading since the episode's first observation as (cos, sin) and the velocity command, if the policy
+        takes them. ValueError if the policy observes the base's linear velocity and ``sensors`` hold none."""
         f = self._array
+        lin_vel = []
+        if self.observes_lin_vel:
+            if sensors.base_lin_vel_b is None:
+                raise ValueError("observe: this policy observes the base's linear velocity: base_lin_vel_b is None")
+            lin_vel.append(f(sensors.base_lin_vel_b))
         q = f(sensors.base_quat)
         q = q / np.sqrt(np.dot(q, q))
         gravity = nc.quat_rotate_inv(q, f([0.0, 0.0, -1.0]))
@@ -311,7 +370,7 @@ class DeploymentController:
         return np.concatenate(
             [
                 gravity,
-                f(sensors.base_lin_vel_b),
+                *lin_vel,
                 f(sensors.base_ang_vel_b),
                 f(sensors.foot_contact),
                 foot_pos_b.reshape(-1),

@@ -15,7 +15,9 @@ deployment controller applies; one trained with ``[env] pd_gain_scale`` records 
 (``deploy.PD_GAIN_SCALE_METADATA``), which sim2sim's native loop applies to its joint PD, and one trained with
 ``[env] frequency_max_hz`` its ceilings (``deploy.FREQUENCY_MAX_METADATA``), which the deployment controller applies,
 and one trained with ``[env.reset] start_in_gait`` that start (``deploy.START_IN_GAIT_METADATA``), which the
-deployment controller takes for its initial phases.
+deployment controller takes for its initial phases. Every file records ``[env] actor_observes_lin_vel``
+(``deploy.ACTOR_OBSERVES_LIN_VEL_METADATA``): an estimator-free actor takes N - 3 observations, without
+``root_lin_vel_b``, and the deployment controller assembles them so.
 """
 
 from __future__ import annotations
@@ -29,9 +31,12 @@ import torch
 from rsl_rl.models import MLPModel
 from tensordict import TensorDict
 
+from manyquad.envs.config import EnvConfig
+from manyquad.errors import CheckpointError
 from manyquad.files import atomic_write
 from manyquad.policy.deploy import (
     FREQUENCY_MAX_METADATA,
+    actor_observes_lin_vel_metadata,
     pd_gain_scale_metadata,
     per_robot_metadata,
     start_in_gait_metadata,
@@ -65,18 +70,24 @@ def export_onnx(checkpoint: str | Path, out_path: str | Path) -> tuple[Path, int
     """Write the checkpoint's deterministic actor to ``out_path`` (ONNX); returns the path, the observation size
     and the action count."""
     actor, obs_size, num_actions = load_actor(checkpoint, "cpu")
+    env = load_policy_checkpoint(checkpoint, "cpu")[1].env
+    if obs_size != env.actor_observation_size:  # the metadata would tell the deployment controller another layout
+        raise CheckpointError(
+            f"{checkpoint}: the actor takes {obs_size} observations, its train_config's env"
+            f" (actor_observes_lin_vel = {env.actor_observes_lin_vel}) gives {env.actor_observation_size}"
+        )
     model = _onnx_module(actor).to("cpu").eval()
     out_path = Path(out_path)
     out_path.parent.mkdir(parents=True, exist_ok=True)
     with tempfile.TemporaryDirectory(dir=out_path.parent, prefix=f".{out_path.name}.") as folder:
         written = Path(folder) / out_path.name
-        _write_onnx(checkpoint, model, written)
+        _write_onnx(env, model, written)
         atomic_write(out_path, lambda f: f.write(written.read_bytes()))  # a complete file, or the old one
     return out_path, obs_size, num_actions
 
 
-def _write_onnx(checkpoint: str | Path, model: Any, out_path: Path) -> None:
-    """The ONNX file of ``model`` (:func:`_onnx_module`) with the checkpoint's env settings as metadata."""
+def _write_onnx(env: EnvConfig, model: Any, out_path: Path) -> None:
+    """The ONNX file of ``model`` (:func:`_onnx_module`) with its checkpoint's env settings as metadata."""
     torch.onnx.export(
         model,
         model.get_dummy_inputs(),
@@ -88,21 +99,21 @@ def _write_onnx(checkpoint: str | Path, model: Any, out_path: Path) -> None:
         external_data=False,
         verbose=False,
     )
-    env = load_policy_checkpoint(checkpoint, "cpu")[1].env
     # the deployment controller must map and filter the CPG commands as the env did (filters, floor, coupling), and
-    # the joint PD use the gains the policy was trained with, and its oscillators start where training started them
+    # the joint PD use the gains the policy was trained with, and its oscillators start where training started them;
+    # it assembles the observation without the base's linear velocity for an estimator-free actor
     recorded = (
-        env.cpg.to_metadata()
+        actor_observes_lin_vel_metadata(env.actor_observes_lin_vel)
+        | env.cpg.to_metadata()
         | pd_gain_scale_metadata(env.pd_gain_scale)
         | per_robot_metadata(FREQUENCY_MAX_METADATA, env.frequency_max_hz)
         | start_in_gait_metadata(env.reset.start_in_gait)
     )
-    if recorded:
-        import onnx
+    import onnx
 
-        proto = onnx.load(str(out_path))
-        onnx.helper.set_model_props(proto, recorded)
-        onnx.save(proto, str(out_path))
+    proto = onnx.load(str(out_path))
+    onnx.helper.set_model_props(proto, recorded)
+    onnx.save(proto, str(out_path))
 
 
 POLICY_KEYS = ("actor_state_dict", "iter", "infos")
