@@ -88,9 +88,11 @@ def _sync(controller: DeploymentController, rt, world: int) -> None:
         (SECONDS, "paper_obs"),
         (SECONDS, "heading_obs"),
         (SECONDS, "omni"),
-        (SECONDS, "paper_obs_filtered"),
-        (SECONDS, "paper_obs_coupled"),
-        (SECONDS, "omni_lift"),
+        # The CPG filters', coupling's and swing lift's kernels are checked against float64 references in
+        # tests/kernels; the whole controller under each (30 s a case on 2 cores) runs in `make test-all`.
+        pytest.param(SECONDS, "paper_obs_filtered", marks=pytest.mark.slow),
+        pytest.param(SECONDS, "paper_obs_coupled", marks=pytest.mark.slow),
+        pytest.param(SECONDS, "omni_lift", marks=pytest.mark.slow),
         (SECONDS, "estimator_free"),
         pytest.param(5.0, "paper_obs", marks=pytest.mark.slow),
     ],
