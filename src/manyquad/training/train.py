@@ -132,7 +132,8 @@ def train(
         phase_starts=phase_start_iterations(tuple(cfg.phases), full_cfg.max_iterations),
     )
     if start_state is not None:
-        check_policy_fits(start_state["infos"], int(obs["policy"].shape[-1]), int(env.num_actions), str(init_from))
+        if env_factory is not None:  # the project's env was checked from its config before it was built
+            check_policy_fits(start_state["infos"], int(obs["policy"].shape[-1]), int(env.num_actions), str(init_from))
         _start_from_policy(runner, start_state, str(init_from))
         if critic_warmup_iterations:
             _warm_up_critic(runner, start_state, critic_warmup_iterations)
