@@ -9,6 +9,8 @@ every replay (the counter is a device array).
 
 import warp as wp
 
+from .base_state import base_quat, quat_to_rpy
+
 wp.set_module_options({"enable_backward": False})
 
 SALT_ACTUATOR = 7477
@@ -40,6 +42,9 @@ class PerturbationModel:
     """Range [lo, hi] of the action's latency [control steps]."""
     push_velocity: wp.vec2
     """Range [lo, hi] of a push's change of the base's horizontal velocity [m/s]."""
+    push_direction: wp.vec2
+    """Range [lo, hi] of a push's direction [rad], from the base's heading (its x axis turned by its yaw only;
+    counter-clockwise seen from above: pi/2 pushes towards the base's left)."""
     push_interval_steps: wp.vec2i
     """Range [lo, hi] of the control steps from a reset or a push to the next push, lo >= 1."""
 
@@ -137,6 +142,7 @@ def push_bases(
     model: PerturbationModel,
     # Data in:
     rng_counter: wp.array[int],
+    joint_q: wp.array2d[float],
     # Data in/out:
     push_steps_left: wp.array[int],
     joint_qd: wp.array2d[float],
@@ -144,9 +150,9 @@ def push_bases(
     push_velocity_out: wp.array[wp.vec3],
 ):
     """Count each world down to its next push; at 0 add a push (``push_velocity_change``, magnitude and direction
-    drawn) to the base's linear velocity (``joint_qd[w, 0:3]``: the free joint's COM velocity in the world frame,
-    which MuJoCo reads at its next step) and draw the time to the next one. ``push_velocity_out`` holds each world's
-    last push [m/s] (zero in a step without one)."""
+    drawn, the direction from the base's heading) to the base's linear velocity (``joint_qd[w, 0:3]``: the free
+    joint's COM velocity in the world frame, which MuJoCo reads at its next step) and draw the time to the next one.
+    ``push_velocity_out`` holds each world's last push [m/s] (zero in a step without one)."""
     w = wp.tid()
     left = push_steps_left[w] - 1
     push_velocity_out[w] = wp.vec3(0.0)
@@ -154,7 +160,9 @@ def push_bases(
         push_steps_left[w] = left
         return
     rng = world_rng(model.seed, SALT_PUSH + 1, model.world_seed_key[w], rng_counter[0])
-    dv = push_velocity_change(uniform_in(rng, model.push_velocity), 6.2831853 * wp.randf(rng))
+    magnitude = uniform_in(rng, model.push_velocity)
+    heading = quat_to_rpy(base_quat(joint_q, w))[2]
+    dv = push_velocity_change(magnitude, heading + uniform_in(rng, model.push_direction))
     for i in range(3):
         joint_qd[w, i] = joint_qd[w, i] + dv[i]
     push_velocity_out[w] = dv

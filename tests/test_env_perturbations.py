@@ -10,6 +10,7 @@ import pytest
 import torch
 
 from manyquad.envs import EnvConfig, ManyQuadrupedEnv, PerturbationConfig
+from manyquad.envs.config import ResetConfig
 from manyquad.policy.config import ConfigError, config_from_dict
 
 ROBOTS = {"a1": 2, "dog1": 1}
@@ -302,3 +303,21 @@ def test_a_push_changes_the_base_velocity_by_the_drawn_amount_on_its_schedule():
             assert np.all(np.linalg.norm(push, axis=1) >= 0.6), "the next push, 0.1 s later"
         else:
             assert np.all(push == 0.0)
+
+
+def test_a_push_at_90_degrees_goes_to_the_base_s_left_whatever_its_yaw():
+    pushes = PerturbationConfig(push_velocity=[1.0, 1.0], push_direction_deg=[90.0, 90.0], push_interval_s=[0.05, 0.05])
+    env = ManyQuadrupedEnv(  # bases facing anywhere: the push follows each one's heading
+        EnvConfig(robots={"a1": 3}, seed=5, reset=ResetConfig(yaw_range=3.1), perturbations=pushes)
+    )
+    for _ in range(4):
+        env.step(_standing(env))
+    # The push of the 5th step turns with the base's yaw at that step's start.
+    q = np.concatenate([g.state_0.joint_q.numpy().reshape(g.world_count, g.coord_stride)[:, 3:7] for g in env.groups])
+    env.step(_standing(env))
+    push = env._push_velocity_t.numpy()
+    x, y, z, w = q.astype(np.float64).T
+    heading = np.arctan2(2 * (w * z + x * y), 1 - 2 * (y * y + z * z))
+    left = np.stack([-np.sin(heading), np.cos(heading)], axis=1)
+    assert np.ptp(heading) > 0.5, "the bases face different ways"
+    np.testing.assert_allclose(push[:, :2], left, atol=2e-3)

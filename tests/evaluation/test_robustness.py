@@ -16,6 +16,9 @@ def test_every_sweep_s_levels_make_valid_perturbations_and_the_nominal_is_the_de
     from manyquad.envs import PerturbationConfig
 
     for sweep in SWEEPS.values():
+        if sweep.nominal is None:  # every level perturbs (the push directions)
+            assert all(sweep.perturbations(level) != PerturbationConfig() for level in sweep.levels), sweep.name
+            continue
         assert sweep.nominal in sweep.levels, sweep.name
         nominal = sweep.perturbations(sweep.nominal)
         if sweep.name == "friction":  # the files' friction is 1.0: the nominal level sets it to what it is
@@ -53,3 +56,9 @@ def test_the_command_writes_rows_and_a_figure_per_sweep(tmp_path, capsys):
     assert latency[2.0]["tracking_error"] != latency[0.0]["tracking_error"]  # the delay reaches the walk
     figure = tmp_path / "fig" / "robustness_latency.png"
     assert figure.read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
+
+
+def test_the_push_direction_sweep_pushes_every_level_and_has_no_error_ratio():
+    rows = robustness(POLICY, ["push_direction"], ["a1"], seconds=3.2, envs_per_robot=1)
+    assert [row["level"] for row in rows] == [0.0, 90.0, 180.0, 270.0]
+    assert all(row["pushes"] >= 1 and row["error_ratio"] is None for row in rows)

@@ -17,6 +17,7 @@ def _model(device: str, g: np.random.Generator, **ranges) -> kp.PerturbationMode
         "kd_scale": wp.vec2(0.7, 1.3),
         "latency_steps": wp.vec2i(0, 2),
         "push_velocity": wp.vec2(0.5, 1.0),
+        "push_direction": wp.vec2(0.3, 1.9),
         "push_interval_steps": wp.vec2i(3, 7),
     } | ranges
     keys = wp.array(g.integers(0, 2**31 - 1, W).astype(np.int32), dtype=int, device=device)
@@ -118,8 +119,14 @@ def test_push_bases_adds_the_drawn_horizontal_push_when_its_timer_runs_out(devic
     qd0 = g.uniform(-2, 2, (W, dof_stride)).astype(np.float32)
     left, qd = wp.array(left0, dtype=int, device=device), wp.array(qd0, dtype=float, device=device)
     push = wp.zeros(W, dtype=wp.vec3, device=device)
+    # Bases at random poses (quaternions xyzw, of any yaw and some roll and pitch).
+    q0 = g.uniform(-1, 1, (W, 7 + 12)).astype(np.float32)
+    yaw, tilt = g.uniform(-np.pi, np.pi, W), g.uniform(-0.3, 0.3, W)
+    q0[:, 3:7] = np.stack([np.sin(tilt / 2), np.zeros(W), np.sin(yaw / 2), np.cos(yaw / 2)], axis=1)
+    q0[:, 3:7] /= np.linalg.norm(q0[:, 3:7], axis=1, keepdims=True)
+    joint_q = wp.array(q0, dtype=float, device=device)
     counter = wp.array([int(g.integers(0, 1000))], dtype=int, device=device)
-    wp.launch(kp.push_bases, dim=W, inputs=[model, counter], outputs=[left, qd, push], device=device)
+    wp.launch(kp.push_bases, dim=W, inputs=[model, counter, joint_q], outputs=[left, qd, push], device=device)
     pushed = left0 == 1
     assert pushed.any() and (~pushed).any(), rng.msg
     dv = push.numpy().astype(np.float64)
@@ -128,6 +135,11 @@ def test_push_bases_adds_the_drawn_horizontal_push_when_its_timer_runs_out(devic
     assert set(left.numpy()[pushed]) <= set(range(3, 8)), rng.msg
     magnitude = np.linalg.norm(dv[pushed, :2], axis=1)
     assert np.all((0.5 - 1e-6 <= magnitude) & (magnitude <= 1.0 + 1e-6)) and np.all(dv[:, 2] == 0.0), rng.msg
+    # The direction from the base's heading (its yaw, float64 from the quaternion) lies in [0.3, 1.9] rad.
+    x, y, z, w = (q0[pushed, 3:7].astype(np.float64) / np.linalg.norm(q0[pushed, 3:7], axis=1, keepdims=True)).T
+    heading = np.arctan2(2 * (w * z + x * y), 1 - 2 * (y * y + z * z))
+    relative = np.mod(np.arctan2(dv[pushed, 1], dv[pushed, 0]) - heading, 2 * np.pi)
+    assert np.all((0.3 - 1e-4 <= relative) & (relative <= 1.9 + 1e-4)), rng.msg
     expected = qd0.astype(np.float64)
     expected[:, :3] += dv
     np.testing.assert_allclose(qd.numpy(), expected, rtol=0, atol=1e-6, err_msg=rng.msg)

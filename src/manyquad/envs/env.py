@@ -14,6 +14,7 @@ group, interleaving the robots inside a group.
 from __future__ import annotations
 
 import dataclasses
+import math
 import zlib
 from dataclasses import dataclass
 
@@ -351,6 +352,7 @@ class ManyQuadrupedEnv(VecEnv):
             kd_scale=wp.vec2(*p.kd_scale),
             latency_steps=wp.vec2i(*p.action_latency_steps),
             push_velocity=wp.vec2(*p.push_velocity),
+            push_direction=wp.vec2(*(math.radians(a) for a in p.push_direction_deg)),
             push_interval_steps=wp.vec2i(*steps),
         )
 
@@ -417,7 +419,7 @@ class ManyQuadrupedEnv(VecEnv):
     def _simulate_and_evaluate(self, rt: _GroupRuntime) -> None:
         g, cfg, dev = rt.group, self.cfg, self.wp_device
         joint_q, joint_qd = self._views(g, g.state_0)
-        self._perturb_step(rt, joint_qd)
+        self._perturb_step(rt, joint_q, joint_qd)
         wp.launch(
             snapshot_before_step,
             dim=g.world_count,
@@ -468,7 +470,7 @@ class ManyQuadrupedEnv(VecEnv):
             device=dev,
         )
 
-    def _perturb_step(self, rt: _GroupRuntime, joint_qd: wp.array) -> None:
+    def _perturb_step(self, rt: _GroupRuntime, joint_q: wp.array, joint_qd: wp.array) -> None:
         """The step's perturbations before the physics: the delayed action the CPG applies, and the pushes."""
         p, rows, dev = self.cfg.perturbations, rt.rows, self.wp_device
         if p.latency_on:
@@ -483,7 +485,7 @@ class ManyQuadrupedEnv(VecEnv):
             wp.launch(
                 kp.push_bases,
                 dim=rt.group.world_count,
-                inputs=[rt.perturbation_model, self._rng_counter],
+                inputs=[rt.perturbation_model, self._rng_counter, joint_q],
                 outputs=[self._push_steps_left[rows], joint_qd, self._push_velocity[rows]],
                 device=dev,
             )

@@ -76,6 +76,9 @@ class PerturbationConfig:
     push_velocity: list[float] = field(default_factory=lambda: [0.0, 0.0])
     """Range [lo, hi] of a push: a change of the base's horizontal velocity [m/s], in a direction drawn uniformly;
     [0, 0]: no pushes."""
+    push_direction_deg: list[float] = field(default_factory=lambda: [0.0, 360.0])
+    """Range [lo, hi] of a push's direction [deg] from the base's heading (its x axis turned by its yaw only),
+    counter-clockwise seen from above: 0 pushes forward, 90 to the left, [90, 90] only to the left."""
     push_interval_s: list[float] = field(default_factory=lambda: [10.0, 15.0])
     """Range [lo, hi] of the time from a reset or a push to the next push [s], drawn per env."""
 
@@ -116,6 +119,7 @@ class PerturbationConfig:
                 f"{owner}.observation_noise_kind must be one of {NOISE_KINDS}, got {self.observation_noise_kind!r}"
             )
         self.push_velocity = _range(owner, "push_velocity", self.push_velocity, 0.0, 10.0)
+        self.push_direction_deg = _range(owner, "push_direction_deg", self.push_direction_deg, -360.0, 720.0)
         self.push_interval_s = _range(owner, "push_interval_s", self.push_interval_s, 0.0, 1e4)
         if self.push_interval_s[0] <= 0.0:
             raise ValueError(f"{owner}.push_interval_s must be a range of positive times, got {self.push_interval_s!r}")

@@ -8,7 +8,8 @@ hardware speed); one that does not walks as it was trained.
 Per robot and level: ``survival`` (the share of envs that never fell), ``falls``, ``pushes`` (pushes dealt, in the
 push sweep) and ``falls_per_push``, ``forward_velocity`` [m/s] (heading frame), ``tracking_error`` [m/s] (a commanded
 policy: the mean of ``|command_xy - v_xy|``) and ``error_ratio``, that error over the robot's error at the sweep's
-nominal level (the unperturbed world; for the noise sweep, no noise).
+nominal level (the unperturbed world; for the noise sweep, no noise; the push direction sweep has none: its every
+level pushes).
 """
 
 from __future__ import annotations
@@ -47,7 +48,8 @@ class Sweep:
     label: str
     """The axis label of its figure, with the unit."""
     levels: tuple[float, ...]
-    nominal: float
+    nominal: float | None
+    """The level of the unperturbed world, the error ratio's reference; None: no level is (no ratio)."""
     fields: Callable[[float], dict[str, Any]]
     """A level's ``PerturbationConfig`` fields."""
 
@@ -64,6 +66,13 @@ SWEEPS: dict[str, Sweep] = {
             (0.0, 0.5, 1.0, 1.5),
             0.0,
             lambda x: {"push_velocity": [x, x], "push_interval_s": [2.0, 3.0]} if x > 0.0 else {},
+        ),
+        Sweep(
+            "push_direction",
+            "direction of a 1 m/s push from the base's heading [deg] (90: to its left), every 2-3 s",
+            (0.0, 90.0, 180.0, 270.0),
+            None,
+            lambda x: {"push_velocity": [1.0, 1.0], "push_direction_deg": [x, x], "push_interval_s": [2.0, 3.0]},
         ),
         Sweep(
             "friction",
@@ -197,7 +206,7 @@ def _rollout_rows(
     return rows
 
 
-def _add_error_ratio(rows: list[dict[str, Any]], nominal: float) -> None:
+def _add_error_ratio(rows: list[dict[str, Any]], nominal: float | None) -> None:
     """Each row's tracking error over its robot's at the nominal level (None without commands or a nominal row)."""
     base = {row["robot"]: row["tracking_error"] for row in rows if row["level"] == nominal}
     for row in rows:
