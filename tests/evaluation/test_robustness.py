@@ -7,7 +7,7 @@ from pathlib import Path
 import pytest
 
 from manyquad.cli import main
-from manyquad.evaluation.robustness import SWEEPS, check_sweeps, robustness, sweep_summary
+from manyquad.evaluation.robustness import SWEEPS, check_sweeps, robustness, robustness_report, sweep_summary
 
 POLICY = Path(__file__).resolve().parents[2] / "policies" / "velocity.pt"
 
@@ -62,3 +62,14 @@ def test_the_push_direction_sweep_pushes_every_level_and_has_no_error_ratio():
     rows = robustness(POLICY, ["push_direction"], ["a1"], seconds=3.2, envs_per_robot=1)
     assert [row["level"] for row in rows] == [0.0, 90.0, 180.0, 270.0]
     assert all(row["pushes"] >= 1 and row["error_ratio"] is None for row in rows)
+
+
+@pytest.mark.slow  # two spawned processes import and load every module anew (about 100 s on 2 cores)
+def test_jobs_give_the_rows_of_one_process():
+    kwargs = {"sweeps": ["latency"], "robots": ["a1"], "seconds": 0.3, "envs_per_robot": 1}
+    one = robustness_report(POLICY, POLICY, **kwargs)
+    two = robustness_report(POLICY, POLICY, jobs=2, **kwargs)
+    assert [(row["policy"], row["sweep"], row["level"]) for row in one][:2] == [
+        ("policy", "latency", 0.0), ("policy", "latency", 1.0),
+    ]  # fmt: skip
+    assert two == one

@@ -155,7 +155,10 @@ def _add_experiments(subparsers: argparse._SubParsersAction) -> None:
     robust.add_argument(
         "--sweeps",
         default=None,
-        help="push, friction, payload, latency, motor_strength, observation_noise (separated by commas; default: all)",
+        help=(
+            "push, push_direction, friction, payload, latency, motor_strength, observation_noise (separated by"
+            " commas; default: all)"
+        ),
     )
     robust.add_argument("--robots", default=None, help="`all`, or names separated by commas (default: trained)")
     robust.add_argument("--envs", type=positive_int, default=4, help="envs per robot and level")
@@ -168,6 +171,9 @@ def _add_experiments(subparsers: argparse._SubParsersAction) -> None:
         help="VX,VY,WZ held by a policy that takes commands (default 1,0,0)",
     )
     robust.add_argument("--device", type=device, default="cpu", help="device (cpu, cuda, cuda:N)")
+    robust.add_argument(
+        "--jobs", type=positive_int, default=1, help="processes, each running one policy's sweep (CPU: one per core)"
+    )
     robust.add_argument("--json", type=Path, help="also write every robot's row as JSON to this file")
     robust.add_argument("--figures", type=Path, help="also draw one figure per sweep into this folder (PNG)")
     robust.set_defaults(func=_robustness)
@@ -435,7 +441,7 @@ def _robustness(args: argparse.Namespace) -> int:
     with as_user_error(ValueError):  # an unknown robot
         rows = robustness_report(
             args.checkpoint, args.baseline, sweeps=names, robots=_robots(args), seconds=args.seconds,
-            envs_per_robot=args.envs, command=args.velocity_command, device=args.device,
+            envs_per_robot=args.envs, command=args.velocity_command, device=args.device, jobs=args.jobs,
             progress=lambda line: print(line, file=sys.stderr, flush=True),
         )  # fmt: skip
     command = ",".join(f"{x:g}" for x in args.velocity_command)

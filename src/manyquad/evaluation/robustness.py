@@ -245,14 +245,43 @@ def sweep_summary(rows: Sequence[dict[str, Any]]) -> list[dict[str, Any]]:
 
 
 def robustness_report(
-    checkpoint: str | Path, baseline: str | Path | None = None, **kwargs: Any
+    checkpoint: str | Path,
+    baseline: str | Path | None = None,
+    *,
+    sweeps: Sequence[str] = tuple(SWEEPS),
+    jobs: int = 1,
+    **kwargs: Any,
 ) -> list[dict[str, Any]]:
     """:func:`robustness`'s rows of ``checkpoint`` (``policy = "policy"``) and, with ``baseline``, the same sweeps
-    of that policy on the same robots and seeds (``policy = "baseline"``)."""
-    rows = [{"policy": "policy", **row} for row in robustness(checkpoint, **kwargs)]
-    if baseline is not None:
-        rows += [{"policy": "baseline", **row} for row in robustness(baseline, **kwargs)]
-    return rows
+    of that policy on the same robots and seeds (``policy = "baseline"``). ``jobs`` > 1 runs the (policy, sweep)
+    pairs in that many processes: the same rows in the same order (every rollout is seeded on its own), in about
+    1 / ``jobs`` of the time on as many cores."""
+    policies = [("policy", checkpoint)] + ([("baseline", baseline)] if baseline is not None else [])
+    work = [(label, path, sweep) for label, path in policies for sweep in sweeps]
+    if jobs <= 1:
+        parts = [_labelled_rows(*item, kwargs) for item in work]
+    else:
+        import multiprocessing
+        from concurrent.futures import ProcessPoolExecutor
+
+        # Each worker builds its own envs; spawn, not fork: Warp and torch hold threads and device state.
+        kwargs = {**kwargs, "progress": _print_progress}
+        with ProcessPoolExecutor(jobs, mp_context=multiprocessing.get_context("spawn")) as pool:
+            parts = list(pool.map(_labelled_rows, *zip(*work, strict=True), [kwargs] * len(work)))
+    return [row for part in parts for row in part]
+
+
+def _labelled_rows(label: str, checkpoint: str | Path, sweep: str, kwargs: dict[str, Any]) -> list[dict[str, Any]]:
+    """One policy's rows of one sweep, each marked with the policy's label."""
+    torch.set_num_threads(1)  # a worker per core
+    return [{"policy": label, **row} for row in robustness(checkpoint, [sweep], **kwargs)]
+
+
+def _print_progress(line: str) -> None:
+    """A worker's progress line, on standard error (picklable, unlike a closure)."""
+    import sys
+
+    print(line, file=sys.stderr, flush=True)
 
 
 def robustness_figure(rows: Sequence[dict[str, Any]], sweep: str, path: str | Path, title: str = "") -> Path:
