@@ -3,7 +3,9 @@
 Both updates are built from one state dict and run on one rollout storage with the same minibatch order
 (``torch.randperm`` under the same seed). The learning rate is rsl-rl's float64 arithmetic, so it must be equal;
 parameters and losses differ only by Adam's float32 rounding (fused Adam, and a float32 tensor learning rate
-against rsl-rl's Python float): ``ATOL``/``RTOL`` after one update, ten times that after three.
+against rsl-rl's Python float): ``ATOL``/``RTOL`` after one update, ten times that after three. On CUDA the update
+that replays its minibatch step as a CUDA graph (``[ppo] cuda_graph``) is compared with the eager ``DevicePPO``
+the same way (the ``gpu`` tests); on the CPU it is the eager one.
 """
 
 from __future__ import annotations
@@ -35,11 +37,11 @@ RTOL = 1e-5
 STEPS = 8
 
 
-def _build(device_schedule: bool, env: FakeQuadrupedEnv, ppo: PPOSection, device: str) -> PPO:
+def _build(device_schedule: bool, env: FakeQuadrupedEnv, ppo: PPOSection, device: str, cuda_graph: bool = False) -> PPO:
     cfg = TrainConfig(
         name="t",
         env=env.cfg,
-        ppo=dataclasses.replace(ppo, device_schedule=device_schedule),
+        ppo=dataclasses.replace(ppo, device_schedule=device_schedule, cuda_graph=cuda_graph),
         policy=PolicySection(actor_hidden_dims=[32, 32], critic_hidden_dims=[32, 32]),
         runner=RunnerSection(num_steps_per_env=STEPS, max_iterations=1),
     )
@@ -47,12 +49,14 @@ def _build(device_schedule: bool, env: FakeQuadrupedEnv, ppo: PPOSection, device
         return PPO.construct_algorithm(env.get_observations(), env, rsl_rl_train_cfg(cfg), device)
 
 
-def _pair(ppo: PPOSection, on: str = "cpu") -> tuple[PPO, DevicePPO]:
-    """Stock and device PPO from one state dict, sharing one filled rollout storage (on device ``on``)."""
+def _pair(ppo: PPOSection, on: str = "cpu", graphed: bool = False) -> tuple[PPO, DevicePPO]:
+    """Stock and device PPO from one state dict, sharing one filled rollout storage (on device ``on``); with
+    ``graphed`` the eager device PPO and one with ``cuda_graph`` on instead."""
     env = FakeQuadrupedEnv(EnvConfig(robots={"a1": 4, "go1": 4}, device=on))
     torch.manual_seed(0)
-    stock, device = _build(False, env, ppo, on), _build(True, env, ppo, on)
-    assert type(stock) is PPO and isinstance(device, DevicePPO)
+    stock = _build(graphed, env, ppo, on)
+    device = _build(True, env, ppo, on, cuda_graph=graphed)
+    assert type(stock) is (DevicePPO if graphed else PPO) and isinstance(device, DevicePPO)
     device.actor.load_state_dict(stock.actor.state_dict())
     device.critic.load_state_dict(stock.critic.state_dict())
     device.storage = stock.storage
@@ -239,6 +243,20 @@ def test_device_schedule_needs_adam_and_a_bool():
     with pytest.raises(FieldError, match="device_schedule"):
         PPOSection(device_schedule="yes")  # type: ignore[arg-type]
     assert not PPOSection(optimizer="sgd", device_schedule=False).device_schedule
+    with pytest.raises(FieldError, match="cuda_graph"):
+        PPOSection(cuda_graph=1)  # type: ignore[arg-type]
+
+
+def test_cuda_graph_on_the_cpu_is_the_eager_update():
+    """``cuda_graph`` (the default) where no CUDA graph applies: the eager update, bit for bit."""
+    eager, graphed = _pair(PPOSection(desired_kl=0.05), graphed=True)
+    assert graphed.cuda_graph and not eager.cuda_graph and not graphed.graphed
+    for seed in (1, 2):
+        losses = _update(eager, seed), _update(graphed, seed)
+        assert losses[0] == losses[1] and graphed.learning_rate == eager.learning_rate
+    assert graphed._graph is None
+    for key, value in _params(graphed).items():
+        torch.testing.assert_close(value, _params(eager)[key], atol=0.0, rtol=0.0, msg=key)
 
 
 def _cuda_syncs(alg: PPO) -> int:
@@ -271,6 +289,69 @@ def test_on_cuda_the_device_update_syncs_per_update_not_per_minibatch():
         assert all(s["step"].device.type == "cpu" for s in saved["state"].values())
     assert counts[20][1] == counts[1][1] >= 1, counts
     assert counts[20][0] > counts[1][0], counts  # rsl-rl's: per minibatch
+
+
+GRAPH_CASES = [
+    PPOSection(desired_kl=0.05),  # the adaptive schedule moves the rate minibatch by minibatch
+    PPOSection(schedule="fixed", normalize_advantage_per_mini_batch=True, use_clipped_value_loss=False),
+    PPOSection(optimizer="adamw", num_learning_epochs=2, num_mini_batches=1),
+]
+
+
+@pytest.mark.gpu
+@pytest.mark.skipif(not torch.cuda.is_available(), reason="needs a CUDA device")
+@pytest.mark.parametrize("ppo", GRAPH_CASES, ids=["adaptive", "fixed-normalized", "adamw-one-minibatch"])
+def test_on_cuda_the_graphed_update_equals_the_eager_one(ppo):
+    """Update 1 eager (the warm-up), 2 captures and replays, 3 and 4 replay: the same rate, losses and parameters
+    as the eager device update from the same state, rollout and seeds."""
+    eager, graphed = _pair(ppo, on="cuda:0", graphed=True)
+    assert graphed.graphed and not eager.graphed
+    graphs = []
+    for seed in (1, 2, 3, 4):
+        _assert_same(eager, graphed, (_update(eager, seed), _update(graphed, seed)), scale=10.0)
+        graphs.append(graphed._graph)
+    assert graphs[0] is None and graphs[1] is not None and graphs[3] is graphs[1]
+
+
+@pytest.mark.gpu
+@pytest.mark.skipif(not torch.cuda.is_available(), reason="needs a CUDA device")
+def test_on_cuda_the_graphed_update_follows_a_load():
+    """A checkpoint loaded after the capture replaces Adam's state tensors: the next update runs eagerly on them,
+    the one after captures anew, and both still equal the eager update's (which loads the same checkpoint). A
+    rollback: the checkpoint is one update old, so a graph on the replaced tensors would go astray."""
+    eager, graphed = _pair(PPOSection(desired_kl=0.05), on="cuda:0", graphed=True)
+    for seed in (1, 2):
+        _update(eager, seed), _update(graphed, seed)
+    buffer = io.BytesIO()
+    torch.save(eager.save(), buffer)
+    for seed in (3,):
+        _update(eager, seed), _update(graphed, seed)
+    captured = graphed._graph
+    assert captured is not None
+    for alg in (eager, graphed):
+        buffer.seek(0)
+        alg.load(torch.load(buffer, weights_only=False), None, strict=True)
+    for seed in (4, 5, 6):
+        _assert_same(eager, graphed, (_update(eager, seed), _update(graphed, seed)), scale=10.0)
+    assert graphed._graph is not None and graphed._graph is not captured
+
+
+@pytest.mark.gpu
+@pytest.mark.skipif(not torch.cuda.is_available(), reason="needs a CUDA device")
+def test_on_cuda_the_graphed_update_syncs_per_update_not_per_minibatch():
+    """After the capture an update of 1 minibatch and one of 5 x 4 replays sync equally often, and no more often
+    than the eager device update does."""
+    counts = {}
+    for epochs, batches in ((1, 1), (5, 4)):
+        eager, graphed = _pair(
+            PPOSection(num_learning_epochs=epochs, num_mini_batches=batches), on="cuda:0", graphed=True
+        )
+        for seed in (0, 1):  # the warm-up, then the capture
+            _update(eager, seed), _update(graphed, seed)
+        assert graphed._graph is not None
+        counts[epochs * batches] = _cuda_syncs(eager), _cuda_syncs(graphed)
+    assert counts[20][1] == counts[1][1] >= 1, counts
+    assert counts[20][1] <= counts[20][0], counts
 
 
 def test_a_run_resumes_across_a_switch_of_the_update(tmp_path, monkeypatch):

@@ -224,8 +224,11 @@ def test_rsl_rl_cfg_uses_only_arguments_rsl_rl_takes():
     assert rsl["algorithm"]["class_name"] == DEVICE_PPO and rsl["actor"]["class_name"] == "MLPModel"
     assert resolve_callable(DEVICE_PPO) is DevicePPO and issubclass(DevicePPO, PPO)
     stock = rsl_rl_train_cfg(dataclasses.replace(cfg, ppo=dataclasses.replace(cfg.ppo, device_schedule=False)))
-    assert stock["algorithm"] == {**rsl["algorithm"], "class_name": "PPO"}
-    assert set(rsl["algorithm"]) - {"class_name"} <= _parameters(PPO.__init__)
+    ours = {"cuda_graph"}  # DevicePPO's own argument: rsl-rl's PPO gets none of it
+    assert rsl["algorithm"]["cuda_graph"] is True
+    assert stock["algorithm"] == {k: v for k, v in {**rsl["algorithm"], "class_name": "PPO"}.items() if k not in ours}
+    assert set(rsl["algorithm"]) - {"class_name"} - ours <= _parameters(PPO.__init__)
+    assert ours <= _parameters(DevicePPO.__init__)
     assert set(rsl["actor"]) - {"class_name"} <= _parameters(MLPModel.__init__)
     assert set(rsl["critic"]) - {"class_name"} <= _parameters(MLPModel.__init__)
     distribution = rsl["actor"]["distribution_cfg"]

@@ -6,7 +6,8 @@ A config file has four sections (``train/configs/*.toml``):
   either as a table ``[env.robots]`` (name -> number of envs) or as a list ``robots = [...]`` together with
   ``envs_per_robot``; the sub-tables (``[env.reward]``, ``[env.termination]``, ``[env.reset]``, ``[env.cpg]``, ...)
   map onto EnvConfig's own sub-configs;
-- ``[ppo]``: rsl-rl's PPO arguments, under rsl-rl's own names, and ``device_schedule`` (which update runs them)
+- ``[ppo]``: rsl-rl's PPO arguments, under rsl-rl's own names, ``device_schedule`` (which update runs them) and
+  ``cuda_graph`` (whether that update replays its minibatch step as a CUDA graph)
   (:class:`PPOSection`);
 - ``[policy]``: the actor and critic MLPs and the action noise (:class:`PolicySection`);
 - ``[runner]``: rollout length, length of the run, checkpoints (:class:`RunnerSection`);
@@ -120,6 +121,10 @@ class PPOSection:
     (``manyquad.training.ppo.DevicePPO``: the adaptive learning rate as a device tensor, fused Adam, the losses
     read once per update; rsl-rl's numbers, needs ``adam`` or ``adamw``). ``false``: rsl-rl's own ``PPO.update``.
     Checkpoints of either load in the other."""
+    cuda_graph: bool = True
+    """Ours too, for ``device_schedule``: on a CUDA device, replay each minibatch step of the update as one captured
+    CUDA graph (the same numbers, a fraction of the kernel launches). Elsewhere (the CPU, ``torchrun``, recurrent
+    models) the update runs eagerly whatever this says."""
 
     def __post_init__(self):
         _check_int(self, "num_learning_epochs", 1)
@@ -136,6 +141,8 @@ class PPOSection:
         _check_choice(self, "optimizer", OPTIMIZERS)
         if not isinstance(self.device_schedule, bool):
             raise FieldError("PPOSection", "device_schedule", f"must be true or false, got {self.device_schedule!r}")
+        if not isinstance(self.cuda_graph, bool):
+            raise FieldError("PPOSection", "cuda_graph", f"must be true or false, got {self.cuda_graph!r}")
         if self.device_schedule and self.optimizer not in ("adam", "adamw"):
             raise FieldError(
                 "PPOSection", "device_schedule", f"needs optimizer adam or adamw, got {self.optimizer!r}: set it false"

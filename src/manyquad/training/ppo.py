@@ -12,6 +12,10 @@ update runs at the speed of kernel launches and round trips. :class:`DevicePPO` 
   for all parameters instead of a few per parameter);
 - the losses of each minibatch stay on the device; one read per update brings them and the learning rate back.
 
+On a CUDA device (``[ppo] cuda_graph = true``, the default) one minibatch step, from the gather of the minibatch to
+Adam's step, is captured once as a CUDA graph and replayed per minibatch (:meth:`DevicePPO.graphed` says when):
+about a hundred kernel launches become one. The numbers stay those of the eager update.
+
 Everything else is rsl-rl's: models, storage, minibatches, losses, clipping, normalizer updates. Checkpoints stay
 rsl-rl's: ``save`` writes the optimizer state as a stock ``torch.optim.Adam`` holds it (a float ``lr``, steps on
 the CPU, no fused flag) and ``load`` takes either kind, so checkpoints of either update load in the other.
@@ -24,6 +28,8 @@ from typing import Any
 
 import torch
 from rsl_rl.algorithms import PPO
+from rsl_rl.storage import RolloutStorage
+from tensordict import TensorDict
 from torch import nn
 
 LEARNING_RATE_MIN = 1e-5
@@ -64,13 +70,21 @@ def stock_optimizer_state(state_dict: dict[str, Any], learning_rate: float) -> d
 class DevicePPO(PPO):
     """rsl-rl's ``PPO`` whose ``update`` keeps the adaptive schedule and the loss sums on the device.
 
-    Same constructor as rsl-rl's; the optimizer must be ``adam`` or ``adamw``. ``learning_rate`` reads as a float
-    (the rate after the last update) and writing it sets the device tensor the optimizer reads.
+    Same constructor as rsl-rl's, and ``cuda_graph`` (replay the minibatch step as a CUDA graph where it applies);
+    the optimizer must be ``adam`` or ``adamw``. ``learning_rate`` reads as a float (the rate after the last update)
+    and writing it sets the device tensor the optimizer reads.
+
+    The graphed update reads the rollout through static buffers: ``_perm`` (the update's permutation, drawn as
+    rsl-rl's generator draws it), ``_step`` (the minibatch counter on the device, from which the graph slices its
+    indices and picks its row of ``_rows``, the losses). An update whose bound tensors (storage, parameters,
+    gradients, Adam's state, normalizers) or settings differ from the graph's runs eagerly through the same step
+    (the warm-up torch asks for before a capture); the next update captures. So the first update is eager, the
+    second captures and replays, and so does the first after a ``load`` (which replaces Adam's state tensors).
     """
 
     optimizer: torch.optim.Optimizer  # rsl-rl's attribute, untyped there
 
-    def __init__(self, *args: Any, **kwargs: Any) -> None:
+    def __init__(self, *args: Any, cuda_graph: bool = True, **kwargs: Any) -> None:
         super().__init__(*args, **kwargs)
         if self.rnd is not None or self.symmetry is not None:
             raise ValueError("DevicePPO supports neither RND nor symmetry: set [ppo] device_schedule = false")
@@ -93,6 +107,15 @@ class DevicePPO(PPO):
             options["decoupled_weight_decay"] = stock.defaults["decoupled_weight_decay"]
         foreach = None if self.fused else False
         self.optimizer = kind(params, lr=self._lr, **options, fused=self.fused or None, foreach=foreach)
+        self.cuda_graph = cuda_graph
+        """Whether the update may replay its minibatch step as a CUDA graph (where :attr:`graphed`)."""
+        self._graph: torch.cuda.CUDAGraph | None = None
+        self._graph_bindings: tuple | None = None
+        """What the graph was captured on (:meth:`_bindings`)."""
+        self._warm_bindings: tuple | None = None
+        """What the last eager (warm-up) update ran on: equal at the next update, that update captures."""
+        self._stream: torch.cuda.Stream | None = None
+        self._perm = self._step = self._rows = torch.empty(0)
 
     @property
     def learning_rate(self) -> float:
@@ -133,68 +156,38 @@ class DevicePPO(PPO):
                 torch.distributed.broadcast(self._lr64, src=0)
             self._lr.copy_(self._lr64)
 
+    @property
+    def graphed(self) -> bool:
+        """Whether the next update replays a CUDA graph: ``cuda_graph`` on a CUDA device with fused Adam, one
+        process, feedforward uncompiled models in full precision, and minibatches of one size (a graph has fixed
+        shapes). Else the eager update, as on the CPU."""
+        storage = self.storage
+        return (
+            self.cuda_graph
+            and torch.device(self.device).type == "cuda"
+            and self.fused
+            and not self.is_multi_gpu
+            and not (self.actor.is_recurrent or self.critic.is_recurrent)
+            and not self.use_mixed_precision
+            and self.actor is self._raw_actor
+            and self.critic is self._raw_critic
+            and storage.num_envs * storage.num_transitions_per_env % self.num_mini_batches == 0
+        )
+
     def update(self) -> dict[str, float]:
         """rsl-rl's ``PPO.update`` (epochs x minibatches of the stored rollout; mean losses), read back once."""
         self._adopt_written_learning_rate()
-        if self.actor.is_recurrent or self.critic.is_recurrent:
-            generator = self.storage.recurrent_mini_batch_generator(self.num_mini_batches, self.num_learning_epochs)
+        if self.graphed:
+            rows = self._graphed_minibatches()
+            self._update_normalization_in_place()
         else:
-            generator = self.storage.mini_batch_generator(self.num_mini_batches, self.num_learning_epochs)
-        adaptive = self.desired_kl is not None and self.schedule == "adaptive"
-        rows: list[torch.Tensor] = []
-        for batch in generator:
-            if self.normalize_advantage_per_mini_batch and batch.advantages.numel() > 1:
-                with torch.no_grad():
-                    batch.advantages = (batch.advantages - batch.advantages.mean()) / (batch.advantages.std() + 1e-8)
-            with torch.amp.autocast(
-                device_type=torch.device(self.device).type, enabled=self.use_mixed_precision, dtype=torch.bfloat16
-            ):
-                self._update_actor_distribution(batch)
-                actions_log_prob = self.actor.get_output_log_prob(batch.actions)
-                values = self.critic(batch.observations, masks=batch.masks, hidden_state=batch.hidden_states[1])
-                distribution_params = self.actor.output_distribution_params
-                entropy_mean = self.actor.output_entropy.mean()
-
-                if adaptive:
-                    with torch.inference_mode():
-                        kl = self.actor.get_kl_divergence(batch.old_distribution_params, distribution_params)
-                        kl_mean = torch.mean(kl)
-                        if self.is_multi_gpu:
-                            torch.distributed.all_reduce(kl_mean, op=torch.distributed.ReduceOp.SUM)
-                            kl_mean /= self.gpu_world_size
-                    self._adapt_learning_rate(kl_mean)
-
-                advantages = batch.advantages.squeeze(-1)
-                ratio = torch.exp(actions_log_prob - batch.old_actions_log_prob.squeeze(-1))
-                surrogate = -advantages * ratio
-                surrogate_clipped = -advantages * torch.clamp(ratio, 1.0 - self.clip_param, 1.0 + self.clip_param)
-                surrogate_loss = torch.max(surrogate, surrogate_clipped).mean()
-
-                if self.use_clipped_value_loss:
-                    value_clipped = batch.values + (values - batch.values).clamp(-self.clip_param, self.clip_param)
-                    value_losses = (values - batch.returns).pow(2)
-                    value_losses_clipped = (value_clipped - batch.returns).pow(2)
-                    value_loss = torch.max(value_losses, value_losses_clipped).mean()
-                else:
-                    value_loss = (batch.returns - values).pow(2).mean()
-
-                loss = surrogate_loss + self.value_loss_coef * value_loss - self.entropy_coef * entropy_mean
-
-            self.optimizer.zero_grad()
-            loss.backward()
-            if self.is_multi_gpu:
-                self.reduce_parameters()
-            nn.utils.clip_grad_norm_(self.actor.parameters(), self.max_grad_norm)
-            nn.utils.clip_grad_norm_(self.critic.parameters(), self.max_grad_norm)
-            self.optimizer.step()
-            rows.append(torch.stack([x.detach().float() for x in (value_loss, surrogate_loss, entropy_mean)]))
-
-        obs = self.storage.observations.flatten(0, 1)
-        self.actor.update_normalization(obs)
-        self.critic.update_normalization(obs)
+            rows = self._eager_minibatches()
+            obs = self.storage.observations.flatten(0, 1)
+            self.actor.update_normalization(obs)
+            self.critic.update_normalization(obs)
 
         # The one read of the update; the sums run in Python floats in rsl-rl's order, as rsl-rl's do.
-        *losses, learning_rate = torch.cat((torch.stack(rows).double().flatten(), self._lr64.reshape(1))).tolist()
+        *losses, learning_rate = torch.cat((rows.double().flatten(), self._lr64.reshape(1))).tolist()
         self._learning_rate = learning_rate
         sums = [0.0, 0.0, 0.0]
         for i, value in enumerate(losses):
@@ -202,6 +195,189 @@ class DevicePPO(PPO):
         num_updates = self.num_learning_epochs * self.num_mini_batches
         self.storage.clear()
         return {"value": sums[0] / num_updates, "surrogate": sums[1] / num_updates, "entropy": sums[2] / num_updates}
+
+    def _eager_minibatches(self) -> torch.Tensor:
+        """The minibatch steps of rsl-rl's generator; their losses, one (value, surrogate, entropy) row each."""
+        if self.actor.is_recurrent or self.critic.is_recurrent:
+            generator = self.storage.recurrent_mini_batch_generator(self.num_mini_batches, self.num_learning_epochs)
+        else:
+            generator = self.storage.mini_batch_generator(self.num_mini_batches, self.num_learning_epochs)
+        return torch.stack([self._minibatch_step(batch, set_to_none=True) for batch in generator])
+
+    def _minibatch_step(self, batch: Any, set_to_none: bool) -> torch.Tensor:
+        """rsl-rl's step on one minibatch (losses, the schedule, backward, clipping, Adam); its losses as a row."""
+        if self.normalize_advantage_per_mini_batch and batch.advantages.numel() > 1:
+            with torch.no_grad():
+                batch.advantages = (batch.advantages - batch.advantages.mean()) / (batch.advantages.std() + 1e-8)
+        with torch.amp.autocast(
+            device_type=torch.device(self.device).type, enabled=self.use_mixed_precision, dtype=torch.bfloat16
+        ):
+            self._update_actor_distribution(batch)
+            actions_log_prob = self.actor.get_output_log_prob(batch.actions)
+            values = self.critic(batch.observations, masks=batch.masks, hidden_state=batch.hidden_states[1])
+            distribution_params = self.actor.output_distribution_params
+            entropy_mean = self.actor.output_entropy.mean()
+
+            if self.desired_kl is not None and self.schedule == "adaptive":
+                with torch.inference_mode():
+                    kl = self.actor.get_kl_divergence(batch.old_distribution_params, distribution_params)
+                    kl_mean = torch.mean(kl)
+                    if self.is_multi_gpu:
+                        torch.distributed.all_reduce(kl_mean, op=torch.distributed.ReduceOp.SUM)
+                        kl_mean /= self.gpu_world_size
+                self._adapt_learning_rate(kl_mean)
+
+            advantages = batch.advantages.squeeze(-1)
+            ratio = torch.exp(actions_log_prob - batch.old_actions_log_prob.squeeze(-1))
+            surrogate = -advantages * ratio
+            surrogate_clipped = -advantages * torch.clamp(ratio, 1.0 - self.clip_param, 1.0 + self.clip_param)
+            surrogate_loss = torch.max(surrogate, surrogate_clipped).mean()
+
+            if self.use_clipped_value_loss:
+                value_clipped = batch.values + (values - batch.values).clamp(-self.clip_param, self.clip_param)
+                value_losses = (values - batch.returns).pow(2)
+                value_losses_clipped = (value_clipped - batch.returns).pow(2)
+                value_loss = torch.max(value_losses, value_losses_clipped).mean()
+            else:
+                value_loss = (batch.returns - values).pow(2).mean()
+
+            loss = surrogate_loss + self.value_loss_coef * value_loss - self.entropy_coef * entropy_mean
+
+        self.optimizer.zero_grad(set_to_none=set_to_none)
+        loss.backward()
+        if self.is_multi_gpu:
+            self.reduce_parameters()
+        nn.utils.clip_grad_norm_(self.actor.parameters(), self.max_grad_norm)
+        nn.utils.clip_grad_norm_(self.critic.parameters(), self.max_grad_norm)
+        self.optimizer.step()
+        return torch.stack([x.detach().float() for x in (value_loss, surrogate_loss, entropy_mean)])
+
+    def _graphed_minibatches(self) -> torch.Tensor:
+        """The minibatch steps as replays of one captured step (eager where not captured yet); the losses' rows.
+
+        Everything runs on a side stream (torch's rule for capturing a whole training step, and the eager
+        warm-up must run where the capture does), ordered after and before the caller's stream."""
+        storage, num_updates = self.storage, self.num_learning_epochs * self.num_mini_batches
+        batch_size = storage.num_envs * storage.num_transitions_per_env
+        if self._rows.shape[0] != num_updates or self._perm.numel() != batch_size:
+            self._perm = torch.empty(batch_size, dtype=torch.long, device=self.device)
+            self._step = torch.zeros(1, dtype=torch.long, device=self.device)
+            self._rows = torch.zeros(num_updates, 3, device=self.device)
+            self._graph = self._warm_bindings = None
+        if self._stream is None:
+            self._stream = torch.cuda.Stream(device=self.device)
+        caller = torch.cuda.current_stream(self.device)
+        self._stream.wait_stream(caller)
+        with torch.cuda.stream(self._stream):
+            # rsl-rl's generator's one draw, from the same generator: eager and graph see the same minibatches
+            torch.randperm(batch_size, out=self._perm)
+            self._step.zero_()
+            bindings = self._bindings()
+            if self._graph is not None and bindings != self._graph_bindings:
+                self._graph = None  # its tensors moved (a load, a new storage): warm up and capture again
+            if self._graph is None and bindings == self._warm_bindings:
+                self._graph, self._graph_bindings = self._capture(), bindings
+            if self._graph is None:
+                for _ in range(num_updates):
+                    self._graph_step()
+                self._warm_bindings = self._bindings()  # now with the gradients and Adam's state allocated
+            else:
+                for _ in range(num_updates):
+                    self._graph.replay()
+        caller.wait_stream(self._stream)
+        return self._rows
+
+    def _graph_step(self) -> None:
+        """The captured step: minibatch ``_step % num_mini_batches`` of ``_perm`` (rsl-rl's slices of its
+        permutation), its step, its losses into row ``_step`` of ``_rows``; then ``_step`` counts on. Gradients are
+        zeroed, not freed, so their buffers stay the graph's."""
+        storage, parts = self.storage, self.num_mini_batches
+        index = self._perm.view(parts, -1).index_select(0, torch.remainder(self._step, parts)).view(-1)
+
+        def gather(tensor: torch.Tensor) -> torch.Tensor:
+            return tensor.flatten(0, 1).index_select(0, index)
+
+        observations = {key: gather(value) for key, value in storage.observations.items()}
+        assert storage.distribution_params is not None  # set by the rollout's first transition
+        batch = RolloutStorage.Batch(
+            observations=TensorDict(observations, batch_size=[index.numel()]),
+            actions=gather(storage.actions),
+            values=gather(storage.values),
+            advantages=gather(storage.advantages),
+            returns=gather(storage.returns),
+            old_actions_log_prob=gather(storage.actions_log_prob),
+            old_distribution_params=tuple(gather(p) for p in storage.distribution_params),
+        )
+        row = self._minibatch_step(batch, set_to_none=False)
+        self._rows.index_copy_(0, self._step, row.unsqueeze(0))
+        self._step += 1
+
+    def _capture(self) -> torch.cuda.CUDAGraph:
+        """One :meth:`_graph_step` captured (not run: the replays run it). Adam's ``capturable`` flag only for the
+        capture: torch checks it there, the fused kernel ignores it, and left on it warns in eager steps."""
+        graph = torch.cuda.CUDAGraph()
+        groups = self.optimizer.param_groups
+        flags = [g["capturable"] for g in groups]
+        for group in groups:
+            group["capturable"] = True
+        try:
+            with torch.cuda.graph(graph, stream=self._stream):
+                self._graph_step()
+        finally:
+            for group, flag in zip(groups, flags, strict=True):
+                group["capturable"] = flag
+        return graph
+
+    def _bindings(self) -> tuple:
+        """What a captured step depends on: the addresses and shapes of the tensors it reads and writes, and the
+        settings it bakes in (coefficients, Adam's options). A graph replays only while these are unchanged."""
+        storage, groups = self.storage, self.optimizer.param_groups
+        params = [p for g in groups for p in g["params"]]
+        tensors = [
+            *storage.observations.values(),
+            storage.actions,
+            storage.values,
+            storage.advantages,
+            storage.returns,
+            storage.actions_log_prob,
+            *(storage.distribution_params or ()),
+            *params,
+            *(p.grad for p in params),
+            *(t for s in self.optimizer.state.values() for t in s.values() if isinstance(t, torch.Tensor)),
+            *self.actor.buffers(),
+            *self.critic.buffers(),
+            self._lr,
+            self._lr64,
+        ]
+        addresses = tuple(None if t is None else (t.data_ptr(), tuple(t.shape)) for t in tensors)
+        settings = (
+            self.num_learning_epochs,
+            self.num_mini_batches,
+            self.clip_param,
+            self.value_loss_coef,
+            self.entropy_coef,
+            self.max_grad_norm,
+            self.use_clipped_value_loss,
+            self.schedule,
+            self.desired_kl,
+            self.normalize_advantage_per_mini_batch,
+        )
+        options = tuple(tuple((k, v) for k, v in g.items() if k not in ("params", "lr")) for g in groups)
+        return addresses, settings, options
+
+    def _update_normalization_in_place(self) -> None:
+        """rsl-rl's normalizer updates, each buffer kept in its memory: rsl-rl assigns a new ``_std`` tensor, and
+        the graph reads the old address."""
+        obs = self.storage.observations.flatten(0, 1)
+        for model in (self.actor, self.critic):
+            before = {name: buffer for name, buffer in model.named_buffers()}
+            model.update_normalization(obs)
+            for name, buffer in model.named_buffers():
+                old = before[name]
+                if buffer is not old:
+                    old.copy_(buffer)
+                    owner, _, leaf = name.rpartition(".")
+                    setattr(model.get_submodule(owner), leaf, old)
 
     def _update_actor_distribution(self, batch: Any) -> None:
         """The actor's action distribution at the batch's observations, as rsl-rl's ``actor(..., stochastic_output=

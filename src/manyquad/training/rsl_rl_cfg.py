@@ -15,20 +15,22 @@ DEVICE_PPO = "manyquad.training.ppo:DevicePPO"
 
 def rsl_rl_train_cfg(cfg: TrainConfig) -> dict[str, Any]:
     """rsl-rl's runner config: ``algorithm`` (:data:`DEVICE_PPO`, or rsl-rl's ``PPO`` with
-    ``[ppo] device_schedule = false``), ``actor``/``critic`` (MLPModel), observation groups, rollout.
+    ``[ppo] device_schedule = false``), ``actor``/``critic`` (MLPModel), observation groups, rollout. ``[ppo]
+    cuda_graph`` is an argument of ours only (:class:`~manyquad.training.ppo.DevicePPO`'s), not rsl-rl's.
 
     ``save_interval`` is 1: rsl-rl then calls the runner's ``save`` after every iteration, and our runner
     (``manyquad.training.runner``) writes a checkpoint only every ``[runner].save_interval`` iterations.
     """
     ppo = dataclasses.asdict(cfg.ppo)
-    algorithm = DEVICE_PPO if ppo.pop("device_schedule") else "PPO"
+    ours = {"cuda_graph": ppo.pop("cuda_graph")}
+    algorithm, ours = (DEVICE_PPO, ours) if ppo.pop("device_schedule") else ("PPO", {})
     mlp = {
         "class_name": "MLPModel",
         "activation": cfg.policy.activation,
         "obs_normalization": cfg.policy.obs_normalization,
     }
     return {
-        "algorithm": {"class_name": algorithm, **ppo, "rnd_cfg": None, "symmetry_cfg": None},
+        "algorithm": {"class_name": algorithm, **ppo, **ours, "rnd_cfg": None, "symmetry_cfg": None},
         "actor": {
             **mlp,
             "hidden_dims": list(cfg.policy.actor_hidden_dims),
