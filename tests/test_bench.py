@@ -21,12 +21,14 @@ def test_bench_train_json_splits_a_ppo_iteration(capsys):
     split = t["physics_s"] + t["our_layer_s"] + t["policy_act_s"] + t["ppo_update_s"]
     assert t["shares"]["ppo_update"] == pytest.approx(t["ppo_update_s"] / split)
     assert t["floor_ratio"] == pytest.approx(1.0 - t["shares"]["our_layer"])
-    # The update alone, rsl-rl's and ours in the same run: timed (not compared: speeds are not asserted).
-    assert min(t["update_stock_s"], t["update_device_s"]) > 0.0
+    # The update alone, rsl-rl's and ours (eager, graphed) in the same run: timed (speeds are not asserted).
+    assert min(t["update_stock_s"], t["update_device_s"], t["update_graph_s"]) > 0.0
     assert t["update_speedup"] == pytest.approx(t["update_stock_s"] / t["update_device_s"])
+    assert t["update_graph_speedup"] == pytest.approx(t["update_stock_s"] / t["update_graph_s"])
 
 
-def test_bench_train_prints_both_update_times(capsys):
+def test_bench_train_prints_the_three_update_times(capsys):
     assert main(["bench", "--envs", "16", "--steps", "5", "--train"]) == 0
     lines = [line for line in capsys.readouterr().out.splitlines() if "PPO update alone" in line]
     assert len(lines) == 1 and re.search(r"rsl-rl [\d.]+ ms, device [\d.]+ ms \(rsl-rl / device [\d.]+\)", lines[0])
+    assert re.search(r"graph [\d.]+ ms \(rsl-rl / graph [\d.]+\)", lines[0])

@@ -13,7 +13,8 @@ With ``--train`` the same env also runs full PPO iterations (rsl-rl, the paper's
 :mod:`manyquad.training.bench_iteration`), and the iteration's time is split into bare physics, our layer
 (env step minus physics), the policy's act and storage during the rollout, and the PPO update. The goal figure
 is end-to-end samples/s against the floor of bare physics plus PPO on the same models. The PPO update alone is
-timed for rsl-rl's ``PPO.update`` and for ``DevicePPO.update`` in the same run (their ratio: before and after).
+timed for rsl-rl's ``PPO.update`` and for ``DevicePPO.update``, eager and replaying its CUDA graph, in the same run
+(the ratios to rsl-rl's: before and after).
 """
 
 from __future__ import annotations
@@ -69,12 +70,19 @@ class TrainingBreakdown:
     update_stock_s: float
     """One PPO update alone on the last rollout, by rsl-rl's ``PPO.update`` [s]."""
     update_device_s: float
-    """... by ``DevicePPO.update`` (``manyquad.training.ppo``), from the same models and rollout [s]."""
+    """... by ``DevicePPO.update`` (``manyquad.training.ppo``) eager, from the same models and rollout [s]."""
+    update_graph_s: float
+    """... by ``DevicePPO.update`` replaying its minibatch step as a CUDA graph (eager on the CPU) [s]."""
 
     @property
     def update_speedup(self) -> float:
         """rsl-rl's update time over ours (above 1: ours is faster)."""
         return self.update_stock_s / self.update_device_s
+
+    @property
+    def update_graph_speedup(self) -> float:
+        """rsl-rl's update time over the graphed one's."""
+        return self.update_stock_s / self.update_graph_s
 
     @property
     def split_s(self) -> float:
@@ -107,6 +115,7 @@ def _training_breakdown(
         ppo_update_s=timing.update_s,
         update_stock_s=timing.update_stock_s,
         update_device_s=timing.update_device_s,
+        update_graph_s=timing.update_graph_s,
     )
 
 
@@ -224,7 +233,12 @@ def bench_command(args: argparse.Namespace) -> int:
         out = {**asdict(result), "ratio": result.ratio}
         if result.training is not None:
             tb = result.training
-            out["training"].update(floor_ratio=tb.floor_ratio, shares=tb.shares(), update_speedup=tb.update_speedup)
+            out["training"].update(
+                floor_ratio=tb.floor_ratio,
+                shares=tb.shares(),
+                update_speedup=tb.update_speedup,
+                update_graph_speedup=tb.update_graph_speedup,
+            )
         if kernels:
             out["kernels"] = [{**asdict(t), "ratio": t.ratio} for t in kernels]
         json.dump(out, sys.stdout, indent=2)
@@ -245,7 +259,8 @@ def bench_command(args: argparse.Namespace) -> int:
         print(f"  end-to-end / (bare physics + PPO) {t.floor_ratio:.3f}")
         print(
             f"  PPO update alone: rsl-rl {t.update_stock_s * 1e3:.1f} ms, device {t.update_device_s * 1e3:.1f} ms "
-            f"(rsl-rl / device {t.update_speedup:.2f})"
+            f"(rsl-rl / device {t.update_speedup:.2f}), graph {t.update_graph_s * 1e3:.1f} ms "
+            f"(rsl-rl / graph {t.update_graph_speedup:.2f})"
         )
     for t in kernels:
         print(

@@ -6,8 +6,10 @@ paper's networks and PPO settings (the config defaults, Table II) unless a confi
 from iterations synchronized only at their two phase boundaries (as training runs them); the split of an
 iteration's time comes from further iterations synchronized around every env step as well.
 
-The PPO update alone is then timed twice on the last rollout: rsl-rl's own ``PPO.update`` and our
-``DevicePPO.update`` (``manyquad.training.ppo``), each from the same models, alternating, in the same run.
+The PPO update alone is then timed three times on the last rollout: rsl-rl's own ``PPO.update``, our
+``DevicePPO.update`` (``manyquad.training.ppo``) eager, and with its minibatch step replayed as a CUDA graph
+(``[ppo] cuda_graph``; on the CPU the eager update again), each from the same models, alternating, in the same run.
+Two untimed iterations and updates come first: the graphed update captures at its second.
 """
 
 from __future__ import annotations
@@ -42,11 +44,13 @@ class IterationTiming:
     act_s: float
     """... the policy's act and the storage during the rollout, and the returns [s]."""
     update_s: float
-    """... the PPO update [s] (the config's: ``[ppo] device_schedule``)."""
+    """... the PPO update [s] (the config's: ``[ppo] device_schedule``, ``cuda_graph``)."""
     update_stock_s: float
     """The PPO update alone on the last rollout, rsl-rl's ``PPO.update`` [s]."""
     update_device_s: float
-    """... and ``DevicePPO.update``, from the same models, in the same run [s]."""
+    """... and ``DevicePPO.update`` eager, from the same models, in the same run [s]."""
+    update_graph_s: float
+    """... and ``DevicePPO.update`` replaying its CUDA graph (eager on the CPU), likewise [s]."""
 
     @property
     def samples_per_iteration(self) -> int:
@@ -73,7 +77,7 @@ def config_ppo(env: ManyQuadrupedEnv, config: str) -> TrainConfig:
 
 
 def time_training_iterations(
-    env: ManyQuadrupedEnv, cfg: TrainConfig, iterations: int = 3, warmup: int = 1
+    env: ManyQuadrupedEnv, cfg: TrainConfig, iterations: int = 3, warmup: int = 2
 ) -> IterationTiming:
     """``warmup`` PPO iterations on ``env``, then ``iterations`` timed as training runs them, then ``iterations``
     more with the device synchronized around each env step to split the time (mean times per iteration)."""
@@ -128,7 +132,7 @@ def time_training_iterations(
         env_time, rollout_time = iteration(split=True)
         env_s, act_s, update_s = env_s + env_time, act_s + rollout_time - env_time, update_s + update()
     iteration(split=False)  # a rollout to update from
-    stock_s, device_s = time_ppo_updates(runner, cfg, sync, iterations, warmup)
+    stock_s, device_s, graph_s = time_ppo_updates(runner, cfg, sync, iterations, warmup)
     return IterationTiming(
         num_envs=env.num_envs,
         steps_per_env=steps,
@@ -139,18 +143,21 @@ def time_training_iterations(
         update_s=update_s / iterations,
         update_stock_s=stock_s,
         update_device_s=device_s,
+        update_graph_s=graph_s,
     )
 
 
 def time_ppo_updates(
-    runner: OnPolicyRunner, cfg: TrainConfig, sync: Callable[[], None], repeats: int = 3, warmup: int = 1
-) -> tuple[float, float]:
-    """Mean time of one PPO update [s] by rsl-rl's ``PPO`` and by ``DevicePPO``: both built from ``runner``'s
-    models and updating from its filled storage, ``warmup`` untimed updates each, then ``repeats`` alternating."""
+    runner: OnPolicyRunner, cfg: TrainConfig, sync: Callable[[], None], repeats: int = 3, warmup: int = 2
+) -> tuple[float, float, float]:
+    """Mean time of one PPO update [s] by rsl-rl's ``PPO``, by ``DevicePPO`` eager and by ``DevicePPO`` with its
+    CUDA graph: all built from ``runner``'s models and updating from its filled storage, ``warmup`` untimed updates
+    each (at least 2: the graphed one captures at its second), then ``repeats`` alternating."""
     obs = runner.env.get_observations().to(runner.device)
     algs = []
-    for device_schedule in (False, True):
-        variant = dataclasses.replace(cfg, ppo=dataclasses.replace(cfg.ppo, device_schedule=device_schedule))
+    for device_schedule, cuda_graph in ((False, False), (True, False), (True, True)):
+        ppo = dataclasses.replace(cfg.ppo, device_schedule=device_schedule, cuda_graph=cuda_graph)
+        variant = dataclasses.replace(cfg, ppo=ppo)
         train_cfg = rsl_rl_train_cfg(variant)
         train_cfg["multi_gpu"] = runner.cfg["multi_gpu"]
         with contextlib.redirect_stdout(sys.stderr):
@@ -169,11 +176,12 @@ def time_ppo_updates(
         sync()
         return time.perf_counter() - start
 
-    for _ in range(warmup):
+    for _ in range(max(warmup, 2)):
         for alg in algs:
             update(alg)
-    totals = [0.0, 0.0]
+    totals = [0.0, 0.0, 0.0]
     for _ in range(repeats):
         for i, alg in enumerate(algs):
             totals[i] += update(alg)
-    return totals[0] / repeats, totals[1] / repeats
+    stock_s, device_s, graph_s = (total / repeats for total in totals)
+    return stock_s, device_s, graph_s
