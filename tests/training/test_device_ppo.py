@@ -308,6 +308,8 @@ def test_on_cuda_the_graphed_update_equals_the_eager_one(ppo):
     assert graphed.graphed and not eager.graphed
     graphs = []
     for seed in (1, 2, 3, 4):
+        # rsl-rl's compute_returns assigns a new advantages tensor at every rollout (the storage is shared)
+        graphed.storage.advantages = graphed.storage.advantages.clone()
         _assert_same(eager, graphed, (_update(eager, seed), _update(graphed, seed)), scale=10.0)
         graphs.append(graphed._graph)
     assert graphs[0] is None and graphs[1] is not None and graphs[3] is graphs[1]

@@ -115,7 +115,7 @@ class DevicePPO(PPO):
         self._warm_bindings: tuple | None = None
         """What the last eager (warm-up) update ran on: equal at the next update, that update captures."""
         self._stream: torch.cuda.Stream | None = None
-        self._perm = self._step = self._rows = torch.empty(0)
+        self._perm = self._step = self._rows = self._advantages = torch.empty(0)
 
     @property
     def learning_rate(self) -> float:
@@ -269,6 +269,7 @@ class DevicePPO(PPO):
         caller = torch.cuda.current_stream(self.device)
         self._stream.wait_stream(caller)
         with torch.cuda.stream(self._stream):
+            self._keep_advantages_in_place()
             # rsl-rl's generator's one draw, from the same generator: eager and graph see the same minibatches
             torch.randperm(batch_size, out=self._perm)
             self._step.zero_()
@@ -286,6 +287,18 @@ class DevicePPO(PPO):
                     self._graph.replay()
         caller.wait_stream(self._stream)
         return self._rows
+
+    def _keep_advantages_in_place(self) -> None:
+        """rsl-rl's ``compute_returns`` assigns a new advantages tensor at every rollout (``returns - values``, then
+        normalized), whose address the caching allocator need not repeat: copy it into one kept tensor, so that
+        the graph's binding holds from update to update."""
+        storage = self.storage
+        assert storage.advantages is not None  # compute_returns ran
+        if self._advantages.shape != storage.advantages.shape:
+            self._advantages = torch.empty_like(storage.advantages)
+        if storage.advantages is not self._advantages:
+            self._advantages.copy_(storage.advantages)
+            storage.advantages = self._advantages
 
     def _graph_step(self) -> None:
         """The captured step: minibatch ``_step % num_mini_batches`` of ``_perm`` (rsl-rl's slices of its
