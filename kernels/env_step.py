@@ -59,6 +59,10 @@ class ResetModel:
     """(worlds,) the nominal height of the base [m]."""
     world_seed_key: wp.array[int]
     """(worlds,) the world's key into the random numbers (``ManyQuadrupedEnv``'s ``world_seed_keys``)."""
+    spawn_point: wp.array[wp.vec3]
+    """(worlds,) where a reset world starts: x, y of its base and the ground height under its feet [m] (zero on flat
+    ground; on a terrain grid the centre of the world's curriculum tile and its pad's height, written between
+    steps by the env, so that the captured step reads the latest)."""
     action_rest: wp.array[float]
     """(actions,) the raw action at rest (``action_layout.rest_action``), the new episode's previous action."""
     seed: int
@@ -105,7 +109,8 @@ def reset_done_worlds(
     With ``model.start_in_gait`` the legs' phases are ``gait_offset`` (each in [0, 2 pi)) shifted by FL's draw (or by
     0 without ``random_phase``), wrapped into [0, 2 pi). The oscillators (``cpg_out``) start at rest.
 
-    The base starts ``model.drop_height`` [m] above its nominal height at the origin, at rest.
+    The base starts at rest above its spawn point ``(x, y, z)`` (``model.spawn_point``), at height
+    ``z + nominal_height + drop_height`` [m].
     ``world_mask_out`` marks the reset worlds, for ``solver.reset`` (MuJoCo's warm start and applied
     forces) and a masked ``eval_fk`` (body poses), both launched right after this kernel.
 
@@ -125,9 +130,10 @@ def reset_done_worlds(
     rng = wp.rand_init(model.seed, model.world_seed_key[w] + rng_counter[0] * 104729)
     yaw = model.yaw_range * (2.0 * wp.randf(rng) - 1.0)
     q = wp.quat_from_axis_angle(wp.vec3(0.0, 0.0, 1.0), yaw)
-    joint_q_out[w, 0] = 0.0
-    joint_q_out[w, 1] = 0.0
-    joint_q_out[w, 2] = model.nominal_height[w] + model.drop_height
+    spawn = model.spawn_point[w]
+    joint_q_out[w, 0] = spawn[0]
+    joint_q_out[w, 1] = spawn[1]
+    joint_q_out[w, 2] = spawn[2] + (model.nominal_height[w] + model.drop_height)  # on flat ground 0 + (...): exact
     for k in range(4):
         joint_q_out[w, 3 + k] = q[k]
     for i in range(joint_qd_out.shape[1]):

@@ -27,6 +27,7 @@ from tensordict import TensorDict
 from manyquad.control.constants import MU_MIN
 from manyquad.control.controller import CpgController
 from manyquad.envs.config import EnvConfig, RewardConfig
+from manyquad.envs.grid_terrain import GridSpawns, env_ground
 from manyquad.envs.perturbations import perturb_model
 from manyquad.envs.rewards import ALWAYS_LOGGED, TERM_NAMES, TermInputs, check_terms, reward_launches
 from manyquad.envs.torch_handoff import TorchHandoff
@@ -49,7 +50,6 @@ from manyquad.robots.usd_reader import robot_stem
 from manyquad.sim.groups import RobotGroup, SimConfig, build_groups
 from manyquad.sim.stepping import GroupStepper
 from manyquad.sim.streams import GroupStreams
-from manyquad.sim.terrain import make_ground
 
 FOOT_CONTACT_HEIGHT = 0.005
 """A foot touches the ground when its sphere's lowest point is within this height of it [m]."""
@@ -128,7 +128,8 @@ class ManyQuadrupedEnv(VecEnv):
         self.wp_device = wp.get_device(cfg.device)
         self.device = str(self.wp_device) if not self.wp_device.is_cpu else "cpu"
         sim_config = SimConfig(physics_dt=cfg.physics_dt, control_mode="torque", ground_contact=cfg.ground_contact)
-        ground, self.ground_grid = make_ground(cfg.terrain)
+        ground, self.ground_grid, self.terrain_grid = env_ground(cfg.terrain, list(cfg.robots), cfg.robot_dirs)
+        """The ground's heights for the kernels; on a grid terrain also its tiles (else None)."""
         self.groups = build_groups(
             cfg.robots,
             self.wp_device,
@@ -160,6 +161,17 @@ class ManyQuadrupedEnv(VecEnv):
         self._make_buffers()
         env_robot = self._make_runtimes()
         self._make_torch_views(env_robot)
+        self._grid_spawns: GridSpawns | None = None
+        """The terrain curriculum's spawn points (a grid terrain only; elsewhere every env spawns at the origin)."""
+        if self.terrain_grid is not None:
+            self._grid_spawns = GridSpawns(
+                self.terrain_grid,
+                self.robot_names,
+                self.env_robot,
+                self._spawn_point_t,
+                max_start_level=cfg.terrain.grid.max_start_level,
+                seed=cfg.seed,
+            )
         extra_terms = [t for t in cfg.reward.active_terms if f"reward_{t}" not in STATS]
         self.stat_names: tuple[str, ...] = STATS + tuple(f"reward_{t}" for t in extra_terms)
         """The per-robot statistics this env logs (:data:`STATS`, then its other active terms and, with commands,
@@ -199,6 +211,8 @@ class ManyQuadrupedEnv(VecEnv):
         self._episode_length = wp.zeros(n, dtype=int, device=dev)
         self._nan_count = wp.zeros(1, dtype=int, device=dev)
         self._rng_counter = wp.zeros(1, dtype=int, device=dev)
+        self._spawn_point = wp.zeros(n, dtype=wp.vec3, device=dev)
+        """(envs,) where a reset env starts: its base's x, y and the ground's z under it [m] (``ResetModel``)."""
         self._make_perturbation_buffers()
 
     def _make_perturbation_buffers(self) -> None:
@@ -278,6 +292,9 @@ class ManyQuadrupedEnv(VecEnv):
         self._command_t = wp.to_torch(self._command)
         self._episode_length_t = wp.to_torch(self._episode_length)
         self._nan_count_t = wp.to_torch(self._nan_count)
+        self._spawn_point_t = wp.to_torch(self._spawn_point)
+        self._base_xy_t = [wp.to_torch(self._views(rt.group, rt.group.state_0)[0])[:, :2] for rt in self._runtimes]
+        """Per group, the torch view of its worlds' base x, y [m] (state_0 stays the groups' current state)."""
         self.env_robot = torch.as_tensor(np.concatenate(env_robot), dtype=torch.long, device=self.device)
         self._robot_env_count = torch.bincount(self.env_robot, minlength=len(self.robot_names)).clamp(min=1)
 
@@ -334,7 +351,7 @@ class ManyQuadrupedEnv(VecEnv):
             reward_inputs=terms,
             reward_launches=reward_launches(terms, self.cfg.reward.active_weights, self._reward_terms[rows]),
             termination=termination,
-            reset_model=self._reset_model(g, controller, nominal_q, nominal_height, seed_key),
+            reset_model=self._reset_model(g, controller, nominal_q, nominal_height, seed_key, rows),
             observation_model=self._observation_model(g, foot_radius),
             perturbation_model=self._perturbation_model(seed_key),
         )
@@ -361,6 +378,7 @@ class ManyQuadrupedEnv(VecEnv):
         nominal_q: wp.array,
         nominal_height: wp.array,
         seed_key: wp.array,
+        rows: slice,
     ) -> k.ResetModel:
         cfg, reset = self.cfg, self.cfg.reset
         return filled(
@@ -369,6 +387,7 @@ class ManyQuadrupedEnv(VecEnv):
             nominal_q=nominal_q,
             nominal_height=nominal_height,
             world_seed_key=seed_key,
+            spawn_point=self._spawn_point[rows],
             action_rest=self._action_rest,
             seed=cfg.seed,
             yaw_range=reset.yaw_range,
@@ -645,6 +664,13 @@ class ManyQuadrupedEnv(VecEnv):
         self._action_raw_t.copy_(torch.nan_to_num(actions, nan=0.0))
         self._action_t.copy_(self._action_raw_t.clamp(-1.0, 1.0))
         self._run_control_step()
+        if self._grid_spawns is not None:
+            self._grid_spawns.after_step(
+                self._done_t.bool(),
+                torch.cat(self._base_xy_t),
+                self._command_t[:, :2],
+                self._episode_length_t.float() * self.cfg.control_dt,
+            )
         dones = self._done_t.to(torch.long)
         time_outs = self._time_out_t.bool()
         extras = {"time_outs": time_outs, "log": self._log(dones, time_outs)}
@@ -665,7 +691,16 @@ class ManyQuadrupedEnv(VecEnv):
             for j, stat in enumerate(self.stat_names)
         }
         log["/env/nan_resets"] = self._nan_count_t[0].float()
+        if self._grid_spawns is not None:
+            log.update(self._grid_spawns.log())
         return log
+
+    def terrain_levels(self) -> dict[str, float]:
+        """Each robot's mean terrain level over its envs (a grid terrain; empty on other ground). A host read."""
+        if self._grid_spawns is None:
+            return {}
+        levels = self._grid_spawns.mean_levels().tolist()
+        return dict(zip(self.robot_names, levels, strict=True))
 
     def _stat_column(self, stat: str, fell: torch.Tensor) -> torch.Tensor:
         """Per-env values of one of :attr:`stat_names` for the last step."""

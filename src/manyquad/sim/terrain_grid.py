@@ -56,9 +56,9 @@ import newton
 import numpy as np
 
 from manyquad.sim.terrain import Ground, HeightGrid, add_heightfield
-from manyquad.sim.terrain_config import TILE_TYPES, TerrainGridConfig
+from manyquad.sim.terrain_config import GRID_GROUNDS, TILE_TYPES, TerrainGridConfig
 
-GROUND_REPRESENTATIONS = ("heightfield", "mesh")
+GROUND_REPRESENTATIONS = GRID_GROUNDS
 """How :func:`make_grid_ground` adds the grid to a scene."""
 
 
