@@ -317,7 +317,7 @@ EXIT_2: dict[str, tuple[Callable[[Path], list], str]] = {
         lambda t: ["curves", t / "run", "-o", t / "c.png", "--json", "/proc/c.json"],
         "--json",
     ),
-    "bench --config without --train": (lambda t: ["bench", "--config", "cpu"], "--config is for --train"),
+    "bench --config missing": (lambda t: ["bench", "--config", "no_such"], "no_such"),
     "bench --train --config missing": (lambda t: ["bench", "--train", "--config", "no_such"], "no_such"),
     "train --env-factory not importable": (
         lambda t: ["train", "--config", "experiments/quick", "--env-factory", "no.such:thing", "--run-dir", t / "r"],

@@ -5,7 +5,7 @@ from __future__ import annotations
 import argparse
 
 from manyquad.cli.args import device, positive_int
-from manyquad.errors import UsageError, as_user_error
+from manyquad.errors import as_user_error
 
 
 def add_parser(subparsers: argparse._SubParsersAction) -> None:
@@ -24,16 +24,15 @@ def add_parser(subparsers: argparse._SubParsersAction) -> None:
     )
     bench.add_argument(
         "--config",
-        help="with --train: take PPO, networks, steps per env and TF32 from this training config (name or file; "
-        "default: the paper's PPO at 24 steps per env)",
+        help="bench this training config's env (its observation, CPG, contacts, terrain; name or file), its robots "
+        "replaced by --envs over the 16; with --train also its PPO, networks, steps per env and TF32 (default: the "
+        "default env, and the paper's PPO at 24 steps per env)",
     )
     bench.set_defaults(func=_bench)
 
 
 def _bench(args: argparse.Namespace) -> int:
     if args.config is not None:
-        if not args.train:
-            raise UsageError("--config is for --train (it names the training config whose PPO iterations are timed)")
         from manyquad.policy.config import ConfigError, load_config, resolve_config_path
 
         with as_user_error(ConfigError, FileNotFoundError):  # before any timing

@@ -19,6 +19,8 @@ from collections.abc import Callable
 import torch
 from rsl_rl.utils.logger import Logger
 
+from manyquad.envs.grid_terrain import LEVEL_LOG_PREFIX
+
 ROBOT_LOG_PREFIX = "/robot/"
 """The env's per-robot statistics in ``extras["log"]``: ``/robot/<name>/<stat>``."""
 
@@ -33,7 +35,8 @@ class ProgressLogger(Logger):
 
     The line: iteration/total, samples/s, ETA, mean reward per step over the rollout (and mean episode return once
     episodes have ended), the learning rate, and each robot's mean forward velocity [m/s] over the rollout (with
-    commands: its mean linear tracking error [m/s] instead).
+    commands: its mean linear tracking error [m/s] instead), and on a terrain grid the mean curriculum level over the
+    robots.
     ``verbose=True`` prints rsl-rl's block as well.
     """
 
@@ -137,11 +140,13 @@ class ProgressLogger(Logger):
             eta, limit = max(0.0, left), " (time limit)"
         episode = f"{statistics.mean(self.rewbuffer):.2f}" if self.rewbuffer else "-"
         robots = " ".join(f"{name} {per_robot.get(name, float('nan')):.2f}" for name in self.robot_names)
+        levels = [value for key, value in logged.items() if key.startswith(LEVEL_LOG_PREFIX)]
+        level = f" | level {statistics.mean(levels):.2f}" if levels else ""
         self.last_line = (
             f"it {it + 1}/{total_it} | {samples / (collect_time + learn_time):,.0f} samples/s | "
             f"trained {self.tot_time:.1f} s | "
             f"ETA {datetime.timedelta(seconds=round(eta))}{limit} | reward/step {reward:+.4f} episode {episode} | "
-            f"lr {kwargs['learning_rate']:.1e} | {label} {robots}"
+            f"lr {kwargs['learning_rate']:.1e}{level} | {label} {robots}"
         )
         if not self.disable_logs:  # rank 0 prints
             print(self.last_line, flush=True)
