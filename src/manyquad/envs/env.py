@@ -51,6 +51,11 @@ from manyquad.sim.groups import RobotGroup, SimConfig, build_groups
 from manyquad.sim.stepping import GroupStepper
 from manyquad.sim.streams import GroupStreams
 
+MESH_CAPACITY = {"nconmax": 160, "njmax": 640}
+"""Per-world contact and constraint-row capacities on a mesh ground (``TerrainGridConfig.ground = "mesh"``): Newton's
+pipeline reports every shape pair within its contact gap, on the CPU about 107 contacts per standing world against
+the 48 that MuJoCo's own contacts fit in (``SimConfig``'s defaults), so they would overflow and be dropped."""
+
 FOOT_CONTACT_HEIGHT = 0.005
 """A foot touches the ground when its sphere's lowest point is within this height of it [m]."""
 
@@ -127,7 +132,14 @@ class ManyQuadrupedEnv(VecEnv):
         wp.init()
         self.wp_device = wp.get_device(cfg.device)
         self.device = str(self.wp_device) if not self.wp_device.is_cpu else "cpu"
-        sim_config = SimConfig(physics_dt=cfg.physics_dt, control_mode="torque", ground_contact=cfg.ground_contact)
+        mesh = cfg.terrain.kind == "grid" and cfg.terrain.grid.ground == "mesh"  # MuJoCo collides a mesh's hull
+        sim_config = SimConfig(
+            physics_dt=cfg.physics_dt,
+            control_mode="torque",
+            ground_contact=cfg.ground_contact,
+            newton_contacts=mesh,
+            **(MESH_CAPACITY if mesh else {}),
+        )
         ground, self.ground_grid, self.terrain_grid = env_ground(cfg.terrain, list(cfg.robots), cfg.robot_dirs)
         """The ground's heights for the kernels; on a grid terrain also its tiles (else None)."""
         self.groups = build_groups(

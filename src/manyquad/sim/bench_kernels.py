@@ -59,8 +59,8 @@ def time_group(group: RobotGroup, repeats: int = 200, dt: float = 0.001) -> Kern
         controller.substep(state_0, control)
 
     def solver():
-        group.solver.step(state_0, state_1, control, None, dt)
-        group.solver.step(state_1, state_0, control, None, dt)
+        group.physics_step(state_0, state_1, dt)
+        group.physics_step(state_1, state_0, dt)
 
     joint_q, joint_qd = state_0.joint_q, state_0.joint_qd
     assert joint_q is not None and joint_qd is not None  # the robots have joints

@@ -47,6 +47,9 @@ class SimConfig:
     """If set, weld each base in the air, this fraction of its h above its nominal height (tests)."""
     ground_contact: str = "all"
     """One of :data:`GROUND_CONTACTS`."""
+    newton_contacts: bool = False
+    """Contacts from Newton's collision pipeline (``use_mujoco_contacts=False``) instead of MuJoCo's own: needed for
+    a triangle-mesh ground, which MuJoCo would collide as its convex hull (``sim.terrain_grid``)."""
 
     def __post_init__(self):
         if self.control_mode not in CONTROL_MODES:
@@ -100,6 +103,17 @@ class RobotGroup:
     """(worlds, 4) int32 shape index of each foot sphere."""
     base_shape: wp.array = field(repr=False)
     """(worlds,) int32 shape index of each base box."""
+    collision: newton.CollisionPipeline | None = field(default=None, repr=False)
+    """Newton's collision pipeline with ``SimConfig.newton_contacts`` (else None: MuJoCo finds its contacts)."""
+    contacts: newton.Contacts | None = field(default=None, repr=False)
+    """The pipeline's contact buffer, filled before every physics step."""
+
+    def physics_step(self, state_in: newton.State, state_out: newton.State, dt: float) -> None:
+        """One physics step of the group's solver (with Newton's contacts first, if the group uses them)."""
+        if self.collision is not None:
+            assert self.contacts is not None
+            self.collision.collide(state_in, self.contacts)
+        self.solver.step(state_in, state_out, self.control, self.contacts, dt)
 
     @property
     def world_count(self) -> int:
@@ -182,7 +196,10 @@ def _world_layout(mix: Mapping[str, int], names: list[str]) -> np.ndarray:
 
 def solver_options(config: SimConfig) -> dict[str, Any]:
     """The ``SolverMuJoCo`` keyword arguments of every group (``sim.mjcf_export`` writes that same solver's MJCF)."""
-    return {"separate_worlds": True, "njmax": config.njmax, "nconmax": config.nconmax}
+    options: dict[str, Any] = {"separate_worlds": True, "njmax": config.njmax, "nconmax": config.nconmax}
+    if config.newton_contacts:
+        options["use_mujoco_contacts"] = False
+    return options
 
 
 def build_model(
@@ -248,6 +265,10 @@ def build_group(
     def dev(a: np.ndarray) -> wp.array:
         return wp.array(np.ascontiguousarray(a, dtype=np.int32), dtype=wp.int32, device=device)
 
+    collision = contacts = None
+    if config.newton_contacts:
+        collision = newton.CollisionPipeline(model, rigid_contact_max=solver.get_max_contact_count())
+        contacts = collision.contacts()
     state_0, state_1 = model.state(), model.state()
     # Body poses of the standing pose. Newton's own annotations disagree: Model.joint_q is wp.array[wp.float32],
     # eval_fk takes wp.array[float] (the same arrays to Warp, whose kernel `float` is float32).
@@ -269,6 +290,8 @@ def build_group(
         base_body=dev(np.arange(worlds) * body_stride),
         foot_shape=dev(foot_shape.reshape(worlds, LEG_COUNT)),
         base_shape=dev(base_shape),
+        collision=collision,
+        contacts=contacts,
     )
 
 

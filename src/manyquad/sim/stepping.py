@@ -48,7 +48,7 @@ class GroupStepper:
         for _ in range(self.substeps):
             if self.before_substep is not None:
                 self.before_substep(state_0, g.control)
-            g.solver.step(state_0, state_1, g.control, None, self.dt)
+            g.physics_step(state_0, state_1, self.dt)
             state_0, state_1 = state_1, state_0
         if state_0 is not g.state_0:  # odd substep count: end on the same buffers as we began
             g.state_0.assign(state_0)

@@ -136,8 +136,8 @@ def _time_physics(env: ManyQuadrupedEnv, steps: int, concurrent: bool = True) ->
 
     def advance(g: RobotGroup) -> None:
         for _ in range(env.cfg.substeps // 2):  # two steps per iteration: end on the same buffers
-            g.solver.step(g.state_0, g.state_1, g.control, None, dt)
-            g.solver.step(g.state_1, g.state_0, g.control, None, dt)
+            g.physics_step(g.state_0, g.state_1, dt)
+            g.physics_step(g.state_1, g.state_0, dt)
 
     def restore():
         for g, (q, qd) in zip(groups, saved, strict=True):
