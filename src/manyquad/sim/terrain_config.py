@@ -33,7 +33,8 @@ class TerrainGridConfig:
     A ``(a, b)`` pair is the value ``a + b d`` at difficulty ``d = level / levels``.
 
     The defaults are sized to build in seconds for all 16 robots: 5 levels x 8 columns of 4 m tiles (at the
-    reference height) on 10 cm cells give 2449 x 558 = 1.37 M grid points (COST). legged_gym's 10 x 20 tiles on
+    reference height) on 10 cm cells give 2449 x 558 = 1.37 M grid points: built in 0.2 s and finalized as a
+    heightfield in 3.8 s on the 2-core CPU (the ground alone, no robots). legged_gym's 10 x 20 tiles on
     5 cm cells would be 14141 x 1761 = 25 M points, whose finalize took 174 s and 9.6 GB on the CPU. 10 cm still
     resolves the smallest robot's stairs (LittleDog, 0.18 m tall: 0.11 m treads, one cell, and 1.8-8.3 cm risers).
     """
