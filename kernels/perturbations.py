@@ -56,15 +56,17 @@ def world_rng(seed: int, salt: int, key: int, counter: int) -> wp.uint32:
 
 
 @wp.func
-def uniform_in(rng: wp.uint32, lo_hi: wp.vec2) -> float:
-    """``lo + (hi - lo) u`` with u uniform in [0, 1): a draw in the range (``lo`` when the range is empty)."""
-    return lo_hi[0] + (lo_hi[1] - lo_hi[0]) * wp.randf(rng)
+def uniform_in(lo_hi: wp.vec2, u: float) -> float:
+    """``lo + (hi - lo) u`` for u uniform in [0, 1): a draw in the range (``lo`` when the range is empty). The
+    caller draws ``u = wp.randf(rng)`` itself: a ``wp.func`` gets a copy of the random state, so a draw inside one
+    would not advance the caller's, and two draws in a row would repeat."""
+    return lo_hi[0] + (lo_hi[1] - lo_hi[0]) * u
 
 
 @wp.func
-def int_in(rng: wp.uint32, lo_hi: wp.vec2i) -> int:
-    """An integer drawn uniformly in [lo, hi]."""
-    return wp.min(lo_hi[0] + int(wp.randf(rng) * float(lo_hi[1] - lo_hi[0] + 1)), lo_hi[1])
+def int_in(lo_hi: wp.vec2i, u: float) -> int:
+    """An integer uniform in [lo, hi] for u uniform in [0, 1) (drawn by the caller, as for ``uniform_in``)."""
+    return wp.min(lo_hi[0] + int(u * float(lo_hi[1] - lo_hi[0] + 1)), lo_hi[1])
 
 
 @wp.func
@@ -98,16 +100,16 @@ def draw_reset_perturbations(
         return
     key, counter = model.world_seed_key[w], rng_counter[0]
     rng = world_rng(model.seed, SALT_ACTUATOR, key, counter)
-    torque_scale_out[w] = uniform_in(rng, model.motor_strength)
-    kp_scale_out[w] = uniform_in(rng, model.kp_scale)
-    kd_scale_out[w] = uniform_in(rng, model.kd_scale)
+    torque_scale_out[w] = uniform_in(model.motor_strength, wp.randf(rng))
+    kp_scale_out[w] = uniform_in(model.kp_scale, wp.randf(rng))
+    kd_scale_out[w] = uniform_in(model.kd_scale, wp.randf(rng))
     rng = world_rng(model.seed, SALT_LATENCY, key, counter)
-    latency_steps_out[w] = int_in(rng, model.latency_steps)
+    latency_steps_out[w] = int_in(model.latency_steps, wp.randf(rng))
     for slot in range(action_history_out.shape[1]):
         for a in range(action_history_out.shape[2]):
             action_history_out[w, slot, a] = action_in[w, a]
     rng = world_rng(model.seed, SALT_PUSH, key, counter)
-    push_steps_left_out[w] = int_in(rng, model.push_interval_steps)
+    push_steps_left_out[w] = int_in(model.push_interval_steps, wp.randf(rng))
 
 
 @wp.kernel
@@ -160,13 +162,13 @@ def push_bases(
         push_steps_left[w] = left
         return
     rng = world_rng(model.seed, SALT_PUSH + 1, model.world_seed_key[w], rng_counter[0])
-    magnitude = uniform_in(rng, model.push_velocity)
+    magnitude = uniform_in(model.push_velocity, wp.randf(rng))
     heading = quat_to_rpy(base_quat(joint_q, w))[2]
-    dv = push_velocity_change(magnitude, heading + uniform_in(rng, model.push_direction))
+    dv = push_velocity_change(magnitude, heading + uniform_in(model.push_direction, wp.randf(rng)))
     for i in range(3):
         joint_qd[w, i] = joint_qd[w, i] + dv[i]
     push_velocity_out[w] = dv
-    push_steps_left[w] = int_in(rng, model.push_interval_steps)
+    push_steps_left[w] = int_in(model.push_interval_steps, wp.randf(rng))
 
 
 @wp.kernel

@@ -8,6 +8,8 @@ from manyquad.kernels import perturbations as kp
 from manyquad.kernels.structs import filled
 
 W = 64
+RANGES = ((0.5, 1.5), (0.8, 1.2), (0.7, 1.3))
+"""The actuator factors' ranges of ``_model``: motor strength, Kp, Kd."""
 
 
 def _model(device: str, g: np.random.Generator, **ranges) -> kp.PerturbationModel:
@@ -48,6 +50,9 @@ def test_reset_draws_stay_in_range_cover_it_and_touch_only_done_worlds(device, r
         values = out.numpy()
         assert np.all((lo <= values[d]) & (values[d] <= hi)) and np.all(values[~d] == -5.0), rng.msg
         assert np.ptp(values[d]) > 0.0, rng.msg
+    # Each factor its own draw: mapped back to u in [0, 1), the three differ (one shared draw would make them equal).
+    u = [(out.numpy()[d] - lo) / (hi - lo) for out, (lo, hi) in zip(outs, RANGES, strict=True)]
+    assert np.abs(u[0] - u[1]).max() > 0.1 and np.abs(u[1] - u[2]).max() > 0.1, rng.msg
     k, left = latency.numpy(), push_left.numpy()
     assert set(k[d]) <= {0, 1, 2} and np.all(k[~d] == -5), rng.msg
     assert set(left[d]) <= set(range(3, 8)) and np.all(left[~d] == -5), rng.msg
@@ -140,6 +145,8 @@ def test_push_bases_adds_the_drawn_horizontal_push_when_its_timer_runs_out(devic
     heading = np.arctan2(2 * (w * z + x * y), 1 - 2 * (y * y + z * z))
     relative = np.mod(np.arctan2(dv[pushed, 1], dv[pushed, 0]) - heading, 2 * np.pi)
     assert np.all((0.3 - 1e-4 <= relative) & (relative <= 1.9 + 1e-4)), rng.msg
+    # Magnitude and direction are separate draws: as fractions of their ranges they differ.
+    assert np.abs((magnitude - 0.5) / 0.5 - (relative - 0.3) / 1.6).max() > 0.1, rng.msg
     expected = qd0.astype(np.float64)
     expected[:, :3] += dv
     np.testing.assert_allclose(qd.numpy(), expected, rtol=0, atol=1e-6, err_msg=rng.msg)
