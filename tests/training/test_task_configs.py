@@ -20,7 +20,7 @@ from training_helpers import CONFIG_DIR, ROOT
 from manyquad.policy.config import config_from_dict, config_names, experiment_names, load_config
 
 POLICIES = ROOT / "policies"
-TASKS = ("paper", "forward", "forward_fast", "velocity", "smooth", "heldout", "hardware", "cpu")
+TASKS = ("paper", "forward", "forward_fast", "velocity", "robust", "smooth", "heldout", "hardware", "cpu")
 RECORDED = tuple(task for task in TASKS if task != "velocity")
 """The tasks whose config is the shipped policy's recorded one."""
 BUDGET_SET = {"cpu": "max_iterations"}

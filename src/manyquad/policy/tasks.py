@@ -117,6 +117,16 @@ TASKS: dict[str, Task] = {
             ),
         ),
         Task(
+            name="robust",
+            purpose=(
+                "joystick for a real robot: the velocity task trained under random friction, base mass, motor"
+                " strength, PD gains, 0-20 ms of latency, sensor noise and pushes"
+            ),
+            goal="tracking",
+            card="NVIDIA H100",
+            wall_clock="14.7 min",
+        ),
+        Task(
             name="smooth",
             purpose="smooth CPG commands: low-pass filtered frequency and amplitude, for hardware that feels jumps",
             goal="smooth",
