@@ -9,18 +9,9 @@ every replay (the counter is a device array).
 
 import warp as wp
 
-wp.set_module_options({"enable_backward": False})
+from .perturbation_streams import RNG_STRIDE, SALT_ACTUATOR, SALT_LATENCY, SALT_NOISE, SALT_PUSH
 
-SALT_ACTUATOR = 7477
-"""The reset's actuator factors' stream."""
-SALT_LATENCY = 7481
-"""The reset's latency's stream."""
-SALT_PUSH = 7487
-"""The pushes' stream."""
-SALT_NOISE = 7489
-"""The observation noise's stream."""
-RNG_STRIDE = 104729
-"""Offset of one control step in a world's stream (the reset's)."""
+wp.set_module_options({"enable_backward": False})
 
 
 @wp.struct

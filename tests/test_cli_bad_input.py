@@ -421,6 +421,26 @@ EXIT_2: dict[str, tuple[Callable[[Path], list], str]] = {
         ],
         "timestep 0.002 s, the policy's physics step is 0.001 s",
     ),
+    "sim2sim --perturb of no term": (
+        lambda t: ["sim2sim", "--checkpoint", POLICY, "--robots", "a1", "--perturb", "frction=0.6"],
+        "argument --perturb: no perturbation 'frction' (terms: friction,",
+    ),
+    "sim2sim --perturb of a range upside down": (
+        lambda t: ["sim2sim", "--checkpoint", POLICY, "--robots", "a1", "--perturb", "friction=[1.2,0.4]"],
+        "argument --perturb: 'friction=[1.2,0.4]': PerturbationConfig.friction must be a range [lo, hi]",
+    ),
+    "sim2sim --perturb of a latency longer than the ring": (
+        lambda t: ["sim2sim", "--checkpoint", POLICY, "--robots", "a1", "--perturb", "action_latency_steps=9"],
+        "action_latency_steps must be a range [lo, hi] with 0 <= lo <= hi <= 4, got [9, 9]",
+    ),
+    "sim2sim --perturb of noise on no block": (
+        lambda t: ["sim2sim", "--onnx", t / "p.onnx", "--perturb", "observation_noise.gyro=0.1"],
+        "observation_noise: no observation block 'gyro'",
+    ),
+    "sim2sim --perturb without a value": (
+        lambda t: ["sim2sim", "--checkpoint", POLICY, "--perturb", "friction", "--json", t / "s.json"],
+        "argument --perturb: 'friction': expected NAME=VALUE",
+    ),
     "experiment open-loop --levels 1": (
         lambda t: ["experiment", "open-loop", "--config", "cpu", "--levels", "1"],
         "argument --levels: must be an integer >= 2",

@@ -22,8 +22,9 @@ MODULES = (
     "commands",
     "env_step",
     "perturbations",
+    "perturbation_streams",
 )
-PLAIN_MODULES = ("constants", "action_layout", "observation_layout", "structs")
+PLAIN_MODULES = ("constants", "action_layout", "observation_layout", "structs", "perturbation_streams")
 """The tables: plain Python."""
 
 

@@ -106,6 +106,16 @@ def velocity_command(text: str) -> tuple[float, float, float]:
         raise argparse.ArgumentTypeError(str(exc)) from None
 
 
+def perturbation(text: str) -> dict:
+    """A ``--perturb NAME=VALUE``: PerturbationConfig fields (``perturbation_config.perturbation_term``)."""
+    from manyquad.envs.perturbation_config import perturbation_term
+
+    try:
+        return perturbation_term(text)
+    except ValueError as exc:
+        raise argparse.ArgumentTypeError(str(exc)) from None
+
+
 def device(text: str) -> str:
     """``cpu`` or ``cuda[:N]``, and the CUDA device must exist on this machine."""
     if not DEVICE_PATTERN.fullmatch(text):

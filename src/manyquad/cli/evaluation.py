@@ -15,6 +15,7 @@ from manyquad.cli.args import (
     grid_count,
     load_list,
     non_negative_float,
+    perturbation,
     positive_float,
     positive_int,
     roughness_list,
@@ -226,6 +227,15 @@ def _add_sim2sim(subparsers: argparse._SubParsersAction) -> None:
         metavar="VX,VY,WZ",
         help="velocity command both sides hold, v_x [m/s], v_y [m/s], yaw rate [rad/s] in the heading frame: required"
         " by a commanded policy (e.g. policies/velocity.pt), which is then also scored on tracking",
+    )
+    s2s.add_argument(
+        "--perturb",
+        action="append",
+        type=perturbation,
+        metavar="NAME=VALUE",
+        help="a term of [env.perturbations] both sides apply, replacing the checkpoint's (repeatable): a number is a"
+        " fixed value, e.g. friction=0.6, base_mass_fraction=0.2, action_latency_steps=1, motor_strength=0.8,"
+        " push_velocity=1, push_interval_s=[2,3], observation_noise.root_lin_vel_b=0.1",
     )
     s2s.add_argument("--json", type=Path, help="also write the rows as JSON to this file")
     s2s.set_defaults(func=_sim2sim)
@@ -632,10 +642,14 @@ def _sim2sim(args: argparse.Namespace) -> int:
                 )
     rows = sim2sim(
         robots, onnx=args.onnx, checkpoint=args.checkpoint, seconds=args.seconds, mjcf_dir=args.mjcf_dir,
-        command=args.velocity_command, progress=lambda line: print(line, flush=True),
+        command=args.velocity_command, perturb=args.perturb or (),
+        progress=lambda line: print(line, flush=True),
     )  # fmt: skip
     policy = args.onnx or args.checkpoint
     print(f"sim2sim: policy {policy}, {args.seconds:g} s per robot; native MuJoCo {_mujoco_version()} vs our env")
+    if args.perturb:
+        terms = ", ".join(f"{name}={value}" for term in args.perturb for name, value in term.items())
+        print(f"perturbed on both sides: {terms}")
     table_rows = [{**row, "env": row["env"] or dict.fromkeys(SUMMARY_KEYS + TRACKING_KEYS)} for row in rows]
     print(text_table(table_rows, SIM2SIM_COLUMNS))
     if args.velocity_command is not None:
@@ -648,6 +662,7 @@ def _sim2sim(args: argparse.Namespace) -> int:
             "seconds": args.seconds,
             "command": None if args.velocity_command is None else list(args.velocity_command),
             "mjcf_dir": None if args.mjcf_dir is None else str(args.mjcf_dir),
+            "perturb": args.perturb or [],
             "rows": rows,
         }
         write_text(args.json, json.dumps(report, indent=2, allow_nan=False) + "\n")

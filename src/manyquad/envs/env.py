@@ -14,7 +14,6 @@ group, interleaving the robots inside a group.
 from __future__ import annotations
 
 import dataclasses
-import zlib
 from dataclasses import dataclass
 
 import newton
@@ -27,6 +26,7 @@ from tensordict import TensorDict
 from manyquad.control.constants import MU_MIN
 from manyquad.control.controller import CpgController
 from manyquad.envs.config import EnvConfig, RewardConfig
+from manyquad.envs.perturbation_draws import world_seed_key
 from manyquad.envs.perturbations import perturb_model
 from manyquad.envs.rewards import ALWAYS_LOGGED, TERM_NAMES, TermInputs, check_terms, reward_launches
 from manyquad.envs.torch_handoff import TorchHandoff
@@ -69,14 +69,14 @@ def world_seed_keys(group: RobotGroup) -> np.ndarray:
     robots share the batch (the k-th env of Spot draws the same numbers alone and among all 16). A robot file is
     keyed by its file's stem, not its path, so that it draws the same wherever it lies (a copy of ``a1.usda`` as
     the library's A1)."""
-    robot_key = np.array([zlib.crc32(robot_stem(name).encode()) for name in group.robots], dtype=np.int64)
     index = np.zeros(group.world_count, dtype=np.int64)
     seen: dict[int, int] = {}
     for w, r in enumerate(group.world_robot_np):
         index[w] = seen.get(int(r), 0)
         seen[int(r)] = index[w] + 1
-    keys = (robot_key[group.world_robot_np] + index * 7919) % (2**31 - 1)
-    return keys.astype(np.int32)
+    stems = [robot_stem(name) for name in group.robots]
+    keys = [world_seed_key(stems[r], int(i)) for r, i in zip(group.world_robot_np, index, strict=True)]
+    return np.array(keys, dtype=np.int32)
 
 
 @dataclass

@@ -11,8 +11,12 @@ drawn in a kernel at every reset; the observation noise at every step and the pu
 
 from __future__ import annotations
 
+import dataclasses
 import math
+import tomllib
+from collections.abc import Iterable, Mapping
 from dataclasses import dataclass, field
+from typing import Any
 
 from manyquad.kernels.observation_layout import OBS_LAYOUT, OPTIONAL_BLOCKS
 
@@ -136,3 +140,44 @@ class PerturbationConfig:
     def actuator_on(self) -> bool:
         """Whether any actuator factor is drawn (else each stays 1)."""
         return any(getattr(self, name) != [1.0, 1.0] for name in ("motor_strength", "kp_scale", "kd_scale"))
+
+
+def perturbation_term(text: str) -> dict[str, Any]:
+    """One ``NAME=VALUE`` of the command line as :class:`PerturbationConfig` fields, checked: VALUE is a TOML value,
+    and a number for a range term is the fixed range [v, v] (``friction=0.6``, ``friction=[0.4, 1.2]``,
+    ``action_latency_steps=1``); ``observation_noise.BLOCK=S`` is one block's noise scale. ValueError naming the
+    term."""
+    name, sep, value = text.partition("=")
+    term, _, block = name.strip().partition(".")
+    terms = [f.name for f in dataclasses.fields(PerturbationConfig)]
+    if not sep or not term:
+        raise ValueError(f"{text!r}: expected NAME=VALUE, e.g. friction=0.6 or push_velocity=[0.5,1.0]")
+    if term not in terms:
+        raise ValueError(f"no perturbation {term!r} (terms: {', '.join(terms)})")
+    if (term == "observation_noise") != bool(block):
+        raise ValueError(f"{text!r}: a noise scale is observation_noise.BLOCK=S; only it names a block")
+    try:
+        parsed: Any = tomllib.loads(f"v = {value}")["v"]
+    except tomllib.TOMLDecodeError:
+        parsed = value.strip()  # a bare name (observation_noise_kind=gaussian); a range term refuses it below
+    default = getattr(PerturbationConfig(), term)
+    if isinstance(default, list) and isinstance(parsed, (int, float)) and not isinstance(parsed, bool):
+        parsed = [parsed, parsed]
+    fields: dict[str, Any] = {term: {block: parsed} if block else parsed}
+    try:
+        PerturbationConfig(**fields)
+    except (TypeError, ValueError) as exc:
+        raise ValueError(f"{text!r}: {exc}") from None
+    return fields
+
+
+def with_terms(base: PerturbationConfig, terms: Iterable[Mapping[str, Any]]) -> PerturbationConfig:
+    """``base`` with the fields of :func:`perturbation_term`'s results replaced (the later of two alike; noise
+    scales block by block); ValueError if they do not fit together."""
+    fields: dict[str, Any] = {}
+    for term in terms:
+        for name, value in term.items():
+            if name == "observation_noise":
+                value = {**fields.get(name, base.observation_noise), **value}
+            fields[name] = value
+    return dataclasses.replace(base, **fields)

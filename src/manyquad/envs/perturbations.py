@@ -9,29 +9,13 @@ reset. The draws are numpy's, seeded by ``(seed, world key, term)``: a robot's d
 
 from __future__ import annotations
 
-from typing import Any
-
 import newton
 import numpy as np
 import warp as wp
 
 from manyquad.envs.perturbation_config import PerturbationConfig
+from manyquad.envs.perturbation_draws import draw_model_term
 from manyquad.sim.groups import RobotGroup
-
-TERM_SALT = {
-    "friction": 1,
-    "base_mass_fraction": 2,
-    "base_com_offset": 3,
-    "joint_damping": 4,
-    "joint_friction": 5,
-    "joint_armature": 6,
-}
-"""Each model term's own stream (a term switched on changes no other term's draws)."""
-
-
-def _draw(seed: int, key: int, term: str, lo_hi: list[float], size: int | None = None) -> Any:
-    """Uniform draws in ``lo_hi`` from the stream of one world (its key) and one term."""
-    return np.random.default_rng([seed, int(key), TERM_SALT[term]]).uniform(lo_hi[0], lo_hi[1], size)
 
 
 def _array(model: newton.Model, name: str) -> wp.array:
@@ -61,7 +45,7 @@ def perturb_model(group: RobotGroup, cfg: PerturbationConfig, seed: int, world_k
             values = array.numpy()
             dofs = group.qd_index.numpy() + np.arange(group.world_count)[:, None] * group.dof_stride
             for w, key in enumerate(world_keys):
-                values[dofs[w]] = _draw(seed, key, term, lo_hi, dofs.shape[1])
+                values[dofs[w]] = draw_model_term(seed, key, term, lo_hi, dofs.shape[1])
             array.assign(values.astype(np.float32))
             flags |= flag
     if flags:
@@ -74,7 +58,7 @@ def _perturb_friction(group: RobotGroup, lo_hi: list[float], seed: int, world_ke
     model = group.model
     mu, shape_world = _array(model, "shape_material_mu").numpy(), _array(model, "shape_world").numpy()
     for w, key in enumerate(world_keys):
-        mu[shape_world == w] = _draw(seed, key, "friction", lo_hi)
+        mu[shape_world == w] = draw_model_term(seed, key, "friction", lo_hi)
     mu[shape_world < 0] = lo_hi[0]
     _array(model, "shape_material_mu").assign(mu.astype(np.float32))
 
@@ -86,10 +70,10 @@ def _perturb_base_mass(group: RobotGroup, cfg: PerturbationConfig, seed: int, wo
     names = ("body_mass", "body_inv_mass", "body_com", "body_inertia", "body_inv_inertia")
     mass, inv_mass, com, inertia, inv_inertia = (_array(model, name).numpy() for name in names)
     for key, body in zip(world_keys, group.base_body.numpy(), strict=True):
-        factor = 1.0 + _draw(seed, key, "base_mass_fraction", cfg.base_mass_fraction)
+        factor = 1.0 + draw_model_term(seed, key, "base_mass_fraction", cfg.base_mass_fraction)
         mass[body] *= factor
         inertia[body] *= factor
-        com[body] += _draw(seed, key, "base_com_offset", cfg.base_com_offset, 3)
+        com[body] += draw_model_term(seed, key, "base_com_offset", cfg.base_com_offset, 3)
         inv_mass[body] = 1.0 / mass[body]
         inv_inertia[body] = np.linalg.inv(inertia[body].astype(np.float64))
     for name, values in zip(names, (mass, inv_mass, com, inertia, inv_inertia), strict=True):

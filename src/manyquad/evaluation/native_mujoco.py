@@ -27,6 +27,10 @@ The loop reproduces the env's (``envs/env.py``, ``kernels/env_step.py``, ``kerne
   its nominal height, tilt above ``max_tilt``, the base box's lowest corner below ``base_contact_height``, or a
   state MuJoCo had to reset itself), the time-out after ``episode_length_s``; a fall or time-out resets the robot,
   a fall is counted. The yaw since reset is measured after the reset, as ``env.metrics()``.
+- **Perturbations** (``LoopSettings.perturbations``, the env's ``[env.perturbations]``): applied natively with the
+  env's draws for the robot's key (:mod:`manyquad.evaluation.native_perturbations`): the model's terms on a copy of
+  the mujoco model, the motor and gain factors in the PD above, the latency and the observation noise in the
+  controller, the pushes on the free joint's velocity. The loop counts control steps as the env's random numbers do.
 """
 
 from __future__ import annotations
@@ -41,7 +45,11 @@ import numpy as np
 
 from manyquad.control.config import CpgConfig
 from manyquad.control.numpy_control import F_MAX_HZ
+from manyquad.envs.perturbation_config import PerturbationConfig
+from manyquad.envs.perturbation_draws import world_seed_key
 from manyquad.errors import ManyquadError
+from manyquad.evaluation.native_perturbations import NativePerturbations, PerturbedController
+from manyquad.kernels.observation_layout import layout_slice, observation_layout
 from manyquad.policy.deploy import DeploymentController, SensorReadings
 
 if TYPE_CHECKING:
@@ -85,6 +93,10 @@ class LoopSettings:
     frequency_max_hz: Mapping[str, float] | None = None
     """Robot name -> the top of its frequency command range [Hz] (``EnvConfig.frequency_max_hz``; a robot not named:
     the paper's 5 Hz); None: those the ONNX file records (``deploy.FREQUENCY_MAX_METADATA``)."""
+    perturbations: PerturbationConfig = field(default_factory=PerturbationConfig)
+    """The env's perturbations (``EnvConfig.perturbations``), applied natively (``native_perturbations``)."""
+    seed: int = 0
+    """The env's seed (``EnvConfig.seed``): with the robot's key, the perturbations' draws."""
 
     @property
     def substeps(self) -> int:
@@ -108,6 +120,8 @@ class LoopSettings:
             cpg=cfg.cpg,
             pd_gain_scale=dict(cfg.pd_gain_scale),
             frequency_max_hz=dict(cfg.frequency_max_hz),
+            perturbations=cfg.perturbations,
+            seed=cfg.seed,
         )
 
 
@@ -200,16 +214,25 @@ class NativeLoop:
         onnx_path: str | Path,
         settings: LoopSettings,
         command: Command | None = None,
+        seed_key: int | None = None,
     ):
-        """``command``: the velocity command the controller holds (a commanded policy's; kept through resets)."""
+        """``command``: the velocity command the controller holds (a commanded policy's; kept through resets).
+        ``seed_key``: the robot's env's key into the random numbers of ``settings.perturbations``
+        (``envs.perturbation_draws.world_seed_key``; default: that of the first env of ``asset``'s robot)."""
         import mujoco
 
         self.mujoco = mujoco
         self.robot, self.params, self.settings = robot, asset.params, settings
-        self.model = m = robot.model
+        perturbations = None
+        if settings.perturbations != PerturbationConfig():
+            key = world_seed_key(asset.params.name, 0) if seed_key is None else seed_key
+            perturbations = NativePerturbations(settings.perturbations, settings.seed, key, settings.control_dt)
+        self.perturbations = perturbations
+        """The env's perturbations of this robot, drawn as the env's (``native_perturbations``); None: none."""
+        self.model = m = robot.model if perturbations is None else perturbations.perturbed_model(robot)
         self.data = mujoco.MjData(m)
         ceilings = settings.frequency_max_hz
-        self.controller = DeploymentController(
+        self.controller = (DeploymentController if perturbations is None else PerturbedController)(
             asset.params,
             asset.geometry,
             onnx_path,
@@ -227,6 +250,20 @@ class NativeLoop:
         self.foot_radius = m.geom_size[robot.foot_geoms, 0]
         self.box_half = m.geom_size[robot.base_geom]
         self.episode_steps = round(settings.episode_length_s / settings.control_dt)
+        self.counter = 0
+        """Control steps since the loop was built (the env's random-number counter)."""
+        self.torque_scale, self.kp_scale, self.kd_scale = 1.0, 1.0, 1.0
+        self.push_steps_left = 0
+        self.push_velocity = np.zeros(3)
+        """The push of the last control step, world frame [m/s] (zero without one)."""
+        if perturbations is not None and perturbations.cfg.noise_on:
+            c = self.controller
+            scale = perturbations.noise_scale(c.action_dim, c.observes_heading, c.observes_command)
+            self._noise_scale = scale
+            kept = np.ones(len(scale), dtype=bool)
+            if not c.observes_lin_vel:
+                kept[layout_slice(observation_layout(c.action_dim), "root_lin_vel_b")] = False
+            self._noise_kept = kept
         self.reset()
 
     def reset(self) -> None:
@@ -238,6 +275,13 @@ class NativeLoop:
         d.qpos[r.joint_qpos] = self.params.nominal_q.reshape(-1)
         self.controller.reset()
         self.episode = 0
+        p = self.perturbations
+        if p is not None:
+            draws = p.reset_draws(self.counter)
+            self.torque_scale, self.kp_scale, self.kd_scale = draws.torque_scale, draws.kp_scale, draws.kd_scale
+            assert isinstance(self.controller, PerturbedController)
+            self.controller.set_latency(draws.latency_steps)
+            self.push_steps_left = draws.push_steps_left
 
     def sensors(self) -> SensorReadings:
         """The readings of the current state; body and geom poses must be current (``mj_step1``)."""
@@ -264,12 +308,17 @@ class NativeLoop:
         and ``base_xy`` [m] after any reset."""
         mujoco, m, d, r, c = self.mujoco, self.model, self.data, self.robot, self.controller
         xy_start, yaw_start = d.qpos[r.base_qpos : r.base_qpos + 2].copy(), self._base_yaw()
-        for _ in range(self.settings.substeps):
+        push = self._perturb_step()
+        kp, kd = self.kp * self.kp_scale, self.kd * self.kd_scale
+        for substep in range(self.settings.substeps):
             mujoco.mj_step1(m, d)  # positions and velocities of the current state: the sensors
             reading = self.sensors()
+            if substep == 0 and push is not None:  # after the observation, before the physics, as the env
+                d.qvel[r.base_dof : r.base_dof + 3] += push
+                mujoco.mj_step1(m, d)  # the forces of the pushed velocity
             q_des = c.step(reading)
-            tau = self.kp * (q_des - reading.joint_q) + self.kd * (self.feedforward * c.qd_des - d.qvel[r.joint_dof])
-            d.qfrc_applied[r.joint_dof] = np.clip(tau, -self.tau_max, self.tau_max)
+            tau = kp * (q_des - reading.joint_q) + kd * (self.feedforward * c.qd_des - d.qvel[r.joint_dof])
+            d.qfrc_applied[r.joint_dof] = self.torque_scale * np.clip(tau, -self.tau_max, self.tau_max)
             mujoco.mj_step2(m, d)
         mujoco.mj_kinematics(m, d)  # body and geom poses of the new state
         tilt = math.acos(min(max(d.xmat[r.base_body][8], -1.0), 1.0))  # R[2, 2]: the base z axis' world z
@@ -300,7 +349,26 @@ class NativeLoop:
             self.reset()
         step["yaw"] = self._base_yaw()
         step["base_xy"] = d.qpos[r.base_qpos : r.base_qpos + 2].copy()
+        self.counter += 1
         return step
+
+    def _perturb_step(self) -> np.ndarray | None:
+        """The env's push countdown at this control step; the push due now, if any, and the noise of the
+        observation the policy sees now (written at the end of the last step, or at the start: counter 0)."""
+        p, self.push_velocity = self.perturbations, np.zeros(3)
+        if p is None:
+            return None
+        if p.cfg.noise_on:
+            assert isinstance(self.controller, PerturbedController)
+            noise = p.noise(max(self.counter - 1, 0), self._noise_scale)
+            self.controller.noise = noise[self._noise_kept]
+        if not p.cfg.pushes_on:
+            return None
+        self.push_steps_left -= 1
+        if self.push_steps_left > 0:
+            return None
+        self.push_velocity, self.push_steps_left = p.push(self.counter)
+        return self.push_velocity
 
     def _base_yaw(self) -> float:
         q = self.robot.base_qpos

@@ -11,6 +11,11 @@ Each side reports per robot ``forward_velocity`` (mean world-x velocity [m/s]), 
 heading); the env side runs one env per robot with its reset noise off (``yaw_range``, ``joint_noise`` 0,
 ``random_phase`` False) and full-length episodes (``spread_time_outs`` False) on flat ground, so both start alike.
 
+Under perturbations (``manyquad sim2sim --perturb NAME=VALUE``, terms of ``PerturbationConfig`` replacing the
+checkpoint's ``[env.perturbations]``) both sides apply them, the native loop with the env's own draws for the robot
+(``native_perturbations``): a fixed value (``friction=0.6``, the range [0.6, 0.6]) is the same on both sides, and so
+are the draws of a range, as long as both sides reset at the same steps.
+
 A policy that observes a velocity command (``deploy.OPTIONAL_BLOCKS``) runs under one fixed ``command`` (``manyquad
 sim2sim --command VX,VY,WZ``; required for such a policy, refused for another): the native controller holds it
 (``DeploymentController.set_command``), our env holds it as ``play --command`` does (``env.set_command``). Each side
@@ -33,12 +38,14 @@ import dataclasses
 import math
 import tempfile
 import time
-from collections.abc import Callable, Sequence
+from collections.abc import Callable, Mapping, Sequence
 from pathlib import Path
 from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
+from manyquad.envs.perturbation_config import PerturbationConfig, with_terms
+from manyquad.envs.perturbation_draws import world_seed_key
 from manyquad.errors import ManyquadError
 from manyquad.evaluation.native_mujoco import (
     Command,
@@ -149,19 +156,26 @@ def run_native(
     seconds: float,
     settings: LoopSettings,
     command: Command | None = None,
+    seed_key: int | None = None,
 ) -> dict[str, Any]:
-    """``seconds`` of the policy on one robot in native MuJoCo (module docstring), under ``command`` if given; its
-    summary (:func:`native_summary`)."""
-    loop = NativeLoop(robot, asset, onnx_path, settings, command)
+    """``seconds`` of the policy on one robot in native MuJoCo (module docstring), under ``command`` if given and
+    ``settings.perturbations`` drawn with the robot's ``seed_key`` (``NativeLoop``); its summary
+    (:func:`native_summary`)."""
+    loop = NativeLoop(robot, asset, onnx_path, settings, command, seed_key)
     return native_summary(native_series(loop, seconds), settings.control_dt, command)
 
 
 def env_summaries(
-    checkpoint: str | Path, robots: Sequence[str], seconds: float, device: str = "cpu", command: Command | None = None
+    checkpoint: str | Path,
+    robots: Sequence[str],
+    seconds: float,
+    device: str = "cpu",
+    command: Command | None = None,
+    perturbations: PerturbationConfig | None = None,
 ) -> dict[str, dict[str, Any]]:
-    """Our env for the checkpoint's policy: one env per robot, reset noise off, flat ground; per robot the
-    :data:`SUMMARY_KEYS` of ``evaluation.metrics``, and with ``command`` (held by the env, as ``play --command``)
-    the :data:`TRACKING_KEYS` of the env's own measures."""
+    """Our env for the checkpoint's policy: one env per robot, reset noise off, flat ground, under ``perturbations``
+    (default: the checkpoint's); per robot the :data:`SUMMARY_KEYS` of ``evaluation.metrics``, and with ``command``
+    (held by the env, as ``play --command``) the :data:`TRACKING_KEYS` of the env's own measures."""
     import torch
 
     from manyquad.evaluation.evaluate import evaluate
@@ -173,7 +187,8 @@ def env_summaries(
     reset = dataclasses.replace(
         cfg.env.reset, yaw_range=0.0, joint_noise=0.0, random_phase=False, spread_time_outs=False
     )  # every episode the full length, as the native loop's (and evaluation_env_config's, which this replaces)
-    policy_env = make_policy_env(checkpoint, robots, device=device, reset=reset, terrain=TerrainConfig())
+    overrides: dict[str, Any] = {} if perturbations is None else {"perturbations": perturbations}
+    policy_env = make_policy_env(checkpoint, robots, device=device, reset=reset, terrain=TerrainConfig(), **overrides)
     if command is not None:
         policy_env.env.set_command(torch.as_tensor(command, dtype=torch.float32))
     result = evaluate(policy_env, seconds)
@@ -249,6 +264,7 @@ def sim2sim(
     seconds: float = 20.0,
     mjcf_dir: str | Path | None = None,
     command: Command | None = None,
+    perturb: Sequence[Mapping[str, Any]] = (),
     progress: Callable[[str], None] | None = None,
 ) -> list[dict[str, Any]]:
     """Per robot: ``native`` (MuJoCo) and ``env`` (ours; None without a checkpoint) summaries and the ratio
@@ -260,6 +276,8 @@ def sim2sim(
     ``mjcf_dir``: ``<robot>.xml`` files of ``manyquad export --mjcf`` (default: exported to a temporary folder
     first). ``command``: the velocity command both sides hold, required by a policy that observes one and refused
     by one that does not (:func:`check_command`); the summaries then hold the :data:`TRACKING_KEYS` too.
+    ``perturb``: ``PerturbationConfig`` fields (``perturbation_config.perturbation_term``) replacing the
+    checkpoint's ``[env.perturbations]`` (none without a checkpoint) on both sides (``native_perturbations``).
     """
     from manyquad.envs.config import EnvConfig
 
@@ -284,18 +302,21 @@ def sim2sim(
             settings = dataclasses.replace(
                 LoopSettings.from_env_config(EnvConfig()), cpg=None, pd_gain_scale=recorded, frequency_max_hz=None
             )
+        settings = dataclasses.replace(settings, perturbations=with_terms(settings.perturbations, perturb))
         # Given files are checked (joints, timestep) before anything runs; exported ones as they are written.
         native_robots = {name: _native_robot(name, mjcf_dir, Path(tmp), settings) for name in robots if mjcf_dir}
         ours: dict[str, dict[str, Any]] = {}
         if checkpoint is not None:
             start = time.perf_counter()
-            ours = env_summaries(checkpoint, robots, seconds, command=command)
+            ours = env_summaries(checkpoint, robots, seconds, command=command, perturbations=settings.perturbations)
             say(f"our env: {len(robots)} robot(s), {seconds:g} s each, in {time.perf_counter() - start:.0f} s")
+        from manyquad.robots.usd_reader import robot_stem
+
         rows = []
         for name in robots:
             start = time.perf_counter()
             asset, robot = native_robots.get(name) or _native_robot(name, mjcf_dir, Path(tmp), settings)
-            native = run_native(robot, asset, onnx, seconds, settings, command)
+            native = run_native(robot, asset, onnx, seconds, settings, command, world_seed_key(robot_stem(name), 0))
             rows.append(_row(name, native, ours.get(name)))
             say(f"{_progress_line(rows[-1])}; {seconds:g} s in {time.perf_counter() - start:.1f} s")
     return rows

@@ -413,13 +413,14 @@ class DeploymentController:
         if self.step_count % self.decimation == 0:
             self.observation = self.observe(sensors)
             self.action = np.clip(self.policy(self.observation), -1.0, 1.0)  # as the env: the CPG's range
+            applied = self.applied_action()
             mu_cmd, omega_cmd = nc.action_to_cpg_command(
-                self.action, self.cpg.frequency_min_hz, self.command, self.cpg.stand_on_zero_command, self.f_max_hz
+                applied, self.cpg.frequency_min_hz, self.command, self.cpg.stand_on_zero_command, self.f_max_hz
             )
             self.omega = self._filtered(self.omega, omega_cmd, self.frequency_gain)
             self.mu = self._filtered(self.mu, mu_cmd, self.amplitude_gain)
             if self.steering:
-                self.stride_direction = nc.stride_direction(self.action)
+                self.stride_direction = nc.stride_direction(applied)
         if self.cpg.phase_coupling > 0.0:
             oscillators = (self.mu, self.omega, self.r, self.dr, self.theta, self.dt)
             self.r, self.dr, self.theta = nc.coupled_oscillator_step(
@@ -431,6 +432,12 @@ class DeploymentController:
         self._targets()
         self.step_count += 1
         return self.q_des
+
+    def applied_action(self) -> np.ndarray:
+        """The action the CPG applies at this policy step: the policy's own (:attr:`action`). A simulated actuation
+        delay overrides it (``manyquad.evaluation.native_perturbations``); the observation's previous action stays
+        the policy's own, as in the env."""
+        return self.action
 
     def _targets(self) -> None:
         """Foot targets and joint targets of the current oscillator state (with steering: along each leg's stride
