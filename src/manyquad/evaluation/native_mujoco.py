@@ -229,7 +229,11 @@ class NativeLoop:
             perturbations = NativePerturbations(settings.perturbations, settings.seed, key, settings.control_dt)
         self.perturbations = perturbations
         """The env's perturbations of this robot, drawn as the env's (``native_perturbations``); None: none."""
-        self.model = m = robot.model if perturbations is None else perturbations.perturbed_model(robot)
+        self.model = m = (
+            robot.model
+            if perturbations is None
+            else perturbations.perturbed_model(robot.model, robot.base_body, robot.joint_dof)
+        )
         self.data = mujoco.MjData(m)
         ceilings = settings.frequency_max_hz
         self.controller = (DeploymentController if perturbations is None else PerturbedController)(

@@ -28,7 +28,7 @@ from __future__ import annotations
 import copy
 from collections import deque
 from dataclasses import dataclass
-from typing import TYPE_CHECKING, Any
+from typing import Any
 
 import numpy as np
 
@@ -37,9 +37,6 @@ from manyquad.envs.perturbation_draws import TERM_SALT, draw_model_term
 from manyquad.kernels import perturbation_streams as ps
 from manyquad.kernels.observation_layout import layout_slice, observation_layout
 from manyquad.policy.deploy import DeploymentController, SensorReadings
-
-if TYPE_CHECKING:
-    from manyquad.evaluation.native_mujoco import MjcfRobot
 
 
 @dataclass(frozen=True)
@@ -61,11 +58,12 @@ class NativePerturbations:
         self.cfg, self.seed, self.key = cfg, int(seed), int(key)
         self.push_interval_steps = [max(1, round(t / control_dt)) for t in cfg.push_interval_s]
 
-    def perturbed_model(self, robot: MjcfRobot) -> Any:
-        """A copy of the robot's ``mujoco.MjModel`` with the model's terms drawn in (``robot``'s stays the file's)."""
+    def perturbed_model(self, model: Any, base_body: int, joint_dof: np.ndarray) -> Any:
+        """A copy of a robot's ``mujoco.MjModel`` with the model's terms drawn in (``model`` stays the file's);
+        ``base_body``: the base's body, ``joint_dof`` (J,): the leg joints' DOFs in the controller's order."""
         import mujoco
 
-        cfg, model = self.cfg, copy.copy(robot.model)
+        cfg, model = self.cfg, copy.copy(model)
         if all(getattr(cfg, term) == getattr(PerturbationConfig(), term) for term in TERM_SALT):  # the model's terms
             return model
         if cfg.friction:
@@ -74,7 +72,7 @@ class NativePerturbations:
             model.geom_friction[robot_geom, 0] = np.float32(mu)
             model.geom_friction[~robot_geom, 0] = np.float32(cfg.friction[0])
         if cfg.base_mass_fraction != [0.0, 0.0] or cfg.base_com_offset != [0.0, 0.0]:
-            base = robot.base_body
+            base = base_body
             factor = 1.0 + draw_model_term(self.seed, self.key, "base_mass_fraction", cfg.base_mass_fraction)
             model.body_mass[base] *= factor
             model.body_inertia[base] *= factor
@@ -86,8 +84,8 @@ class NativePerturbations:
         ):
             lo_hi = getattr(cfg, term)
             if lo_hi:
-                values = draw_model_term(self.seed, self.key, term, lo_hi, len(robot.joint_dof))
-                getattr(model, field)[robot.joint_dof] = values.astype(np.float32)
+                values = draw_model_term(self.seed, self.key, term, lo_hi, len(joint_dof))
+                getattr(model, field)[joint_dof] = values.astype(np.float32)
         mujoco.mj_setConst(model, mujoco.MjData(model))  # the constants derived from masses and armature
         return model
 
