@@ -161,3 +161,17 @@ def test_the_perturbed_native_loop_observes_and_acts_as_our_env(files, env_confi
     print(f"a1, 8 control steps under {terms}: worst |MuJoCo - ours| {worst:.1e}")
     assert pushes == 2
     assert worst < EQUIVALENCE_TOLERANCE
+
+
+def test_sim2sim_perturb_runs_the_native_side_perturbed_and_reports_the_terms(files, tmp_path):
+    import json
+
+    mjcf, onnx = files
+    out = tmp_path / "s2s.json"
+    text = run_cli(["sim2sim", "--onnx", onnx, "--robots", "a1", "--seconds", "0.3", "--mjcf-dir", mjcf.parent,
+                    "--perturb", "friction=0.6", "--perturb", "action_latency_steps=1", "--json", out])  # fmt: skip
+    assert "perturbed on both sides: friction=[0.6, 0.6], action_latency_steps=[1, 1]" in text
+    report = json.loads(out.read_text())
+    assert report["perturb"] == [{"friction": [0.6, 0.6]}, {"action_latency_steps": [1, 1]}]
+    (row,) = report["rows"]
+    assert np.isfinite(row["native"]["forward_velocity"]) and row["env"] is None
