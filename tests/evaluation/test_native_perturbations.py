@@ -175,3 +175,21 @@ def test_sim2sim_perturb_runs_the_native_side_perturbed_and_reports_the_terms(fi
     assert report["perturb"] == [{"friction": [0.6, 0.6]}, {"action_latency_steps": [1, 1]}]
     (row,) = report["rows"]
     assert np.isfinite(row["native"]["forward_velocity"]) and row["env"] is None
+
+
+def test_an_estimator_free_policy_gets_the_noise_of_its_entries_only():
+    from types import SimpleNamespace
+
+    from manyquad.evaluation.native_perturbations import NativePerturbations
+
+    p = NativePerturbations(PerturbationConfig(observation_noise={"root_lin_vel_b": 1.0, "cpg_r": 0.5}), 3, 77, 0.01)
+    full = SimpleNamespace(action_dim=8, observes_heading=False, observes_command=True, observes_lin_vel=True)
+    free = SimpleNamespace(**{**vars(full), "observes_lin_vel": False})
+    with_velocity, without = p.actor_noise(5, full), p.actor_noise(5, free)
+    layout = observation_layout(8, False, True)
+    velocity = layout_slice(layout, "root_lin_vel_b")
+    assert len(with_velocity) == sum(size for _, size in layout) and np.all(with_velocity[velocity] != 0.0)
+    np.testing.assert_array_equal(without, np.delete(with_velocity, np.arange(len(with_velocity))[velocity]))
+    r = layout_slice(layout, "cpg_r")
+    assert np.all(np.abs(with_velocity[r]) <= 0.5) and np.any(with_velocity[r] != 0.0)
+    assert np.count_nonzero(with_velocity) == 7  # the other blocks stay clean

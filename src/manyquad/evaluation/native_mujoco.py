@@ -49,7 +49,6 @@ from manyquad.envs.perturbation_config import PerturbationConfig
 from manyquad.envs.perturbation_draws import world_seed_key
 from manyquad.errors import ManyquadError
 from manyquad.evaluation.native_perturbations import NativePerturbations, PerturbedController
-from manyquad.kernels.observation_layout import layout_slice, observation_layout
 from manyquad.policy.deploy import DeploymentController, SensorReadings
 
 if TYPE_CHECKING:
@@ -260,14 +259,6 @@ class NativeLoop:
         self.push_steps_left = 0
         self.push_velocity = np.zeros(3)
         """The push of the last control step, world frame [m/s] (zero without one)."""
-        if perturbations is not None and perturbations.cfg.noise_on:
-            c = self.controller
-            scale = perturbations.noise_scale(c.action_dim, c.observes_heading, c.observes_command)
-            self._noise_scale = scale
-            kept = np.ones(len(scale), dtype=bool)
-            if not c.observes_lin_vel:
-                kept[layout_slice(observation_layout(c.action_dim), "root_lin_vel_b")] = False
-            self._noise_kept = kept
         self.reset()
 
     def reset(self) -> None:
@@ -364,8 +355,7 @@ class NativeLoop:
             return None
         if p.cfg.noise_on:
             assert isinstance(self.controller, PerturbedController)
-            noise = p.noise(max(self.counter - 1, 0), self._noise_scale)
-            self.controller.noise = noise[self._noise_kept]
+            self.controller.noise = p.actor_noise(max(self.counter - 1, 0), self.controller)
         if not p.cfg.pushes_on:
             return None
         self.push_steps_left -= 1

@@ -110,23 +110,24 @@ class NativePerturbations:
         change = np.array([magnitude * np.cos(angle), magnitude * np.sin(angle), 0.0])
         return change, rng.int_in(*self.push_interval_steps)
 
-    def noise_scale(self, action_dim: int, heading: bool, command: bool) -> np.ndarray:
-        """(entries,) the noise scale of each entry of the full observation (``root_lin_vel_b`` included)."""
-        layout = observation_layout(action_dim, heading, command)
+    def actor_noise(self, counter: int, controller: DeploymentController) -> np.ndarray:
+        """The noise of the observation written at control step ``counter`` (``add_observation_noise``), float32:
+        one draw per entry of the full observation (``root_lin_vel_b`` included), the entries ``controller``'s
+        policy observes kept."""
+        c = controller
+        layout = observation_layout(c.action_dim, c.observes_heading, c.observes_command)
         scale = np.zeros(sum(size for _, size in layout), dtype=np.float32)
         for block, value in self.cfg.observation_noise.items():
             scale[layout_slice(layout, block)] = value
-        return scale
-
-    def noise(self, counter: int, scale: np.ndarray) -> np.ndarray:
-        """The noise of the observation written at control step ``counter`` (``add_observation_noise``), one draw
-        per entry of ``scale`` (:meth:`noise_scale`), float32."""
         rng = ps.WorldStream(self.seed, ps.SALT_NOISE, self.key, counter)
         if self.cfg.observation_noise_kind == "gaussian":
             n = [rng.randn() for _ in scale]
         else:
             n = [np.float32(2.0) * rng.randf() - np.float32(1.0) for _ in scale]
-        return scale * np.array(n, dtype=np.float32)
+        noise = scale * np.array(n, dtype=np.float32)
+        if not c.observes_lin_vel:
+            noise = np.delete(noise, np.arange(len(noise))[layout_slice(layout, "root_lin_vel_b")])
+        return noise
 
 
 class PerturbedController(DeploymentController):
