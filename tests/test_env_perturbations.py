@@ -321,3 +321,12 @@ def test_a_push_at_90_degrees_goes_to_the_base_s_left_whatever_its_yaw():
     left = np.stack([-np.sin(heading), np.cos(heading)], axis=1)
     assert np.ptp(heading) > 0.5, "the bases face different ways"
     np.testing.assert_allclose(push[:, :2], left, atol=2e-3)
+
+
+def test_an_evaluation_runs_the_nominal_world_unless_given_perturbations():
+    from manyquad.policy.policy_file import evaluation_env_config
+
+    trained = EnvConfig(robots=ROBOTS, perturbations=PerturbationConfig(motor_strength=[0.8, 1.2], friction=[0.4, 1.2]))
+    assert evaluation_env_config(trained, ["a1"], 2, "cpu").perturbations == PerturbationConfig()
+    given = PerturbationConfig(friction=[0.6, 0.6])
+    assert evaluation_env_config(trained, ["a1"], 2, "cpu", perturbations=given).perturbations == given

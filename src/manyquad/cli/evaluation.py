@@ -239,7 +239,7 @@ def _add_sim2sim(subparsers: argparse._SubParsersAction) -> None:
         action="append",
         type=perturbation,
         metavar="NAME=VALUE",
-        help="a term of [env.perturbations] both sides apply, replacing the checkpoint's (repeatable): a number is a"
+        help="a term of [env.perturbations] both sides apply, the others off (repeatable): a number is a"
         " fixed value, e.g. friction=0.6, base_mass_fraction=0.2, action_latency_steps=1, motor_strength=0.8,"
         " push_velocity=1, push_interval_s=[2,3], observation_noise.root_lin_vel_b=0.1",
     )

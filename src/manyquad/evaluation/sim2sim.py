@@ -11,10 +11,10 @@ Each side reports per robot ``forward_velocity`` (mean world-x velocity [m/s]), 
 heading); the env side runs one env per robot with its reset noise off (``yaw_range``, ``joint_noise`` 0,
 ``random_phase`` False) and full-length episodes (``spread_time_outs`` False) on flat ground, so both start alike.
 
-Under perturbations (``manyquad sim2sim --perturb NAME=VALUE``, terms of ``PerturbationConfig`` replacing the
-checkpoint's ``[env.perturbations]``) both sides apply them, the native loop with the env's own draws for the robot
-(``native_perturbations``): a fixed value (``friction=0.6``, the range [0.6, 0.6]) is the same on both sides, and so
-are the draws of a range, as long as both sides reset at the same steps.
+Under perturbations (``manyquad sim2sim --perturb NAME=VALUE``, terms of ``PerturbationConfig``; the checkpoint's
+own ``[env.perturbations]`` trained it and is not evaluated) both sides apply them, the native loop with the env's
+own draws for the robot (``native_perturbations``): a fixed value (``friction=0.6``, the range [0.6, 0.6]) is the
+same on both sides, and so are the draws of a range, as long as both sides reset at the same steps.
 
 A policy that observes a velocity command (``deploy.OPTIONAL_BLOCKS``) runs under one fixed ``command`` (``manyquad
 sim2sim --command VX,VY,WZ``; required for such a policy, refused for another): the native controller holds it
@@ -276,8 +276,9 @@ def sim2sim(
     ``mjcf_dir``: ``<robot>.xml`` files of ``manyquad export --mjcf`` (default: exported to a temporary folder
     first). ``command``: the velocity command both sides hold, required by a policy that observes one and refused
     by one that does not (:func:`check_command`); the summaries then hold the :data:`TRACKING_KEYS` too.
-    ``perturb``: ``PerturbationConfig`` fields (``perturbation_config.perturbation_term``) replacing the
-    checkpoint's ``[env.perturbations]`` (none without a checkpoint) on both sides (``native_perturbations``).
+    ``perturb``: ``PerturbationConfig`` fields (``perturbation_config.perturbation_term``) that both sides apply
+    (``native_perturbations``), every other term off: the checkpoint's ``[env.perturbations]`` trained it and is
+    not evaluated.
     """
     from manyquad.envs.config import EnvConfig
 
@@ -302,7 +303,8 @@ def sim2sim(
             settings = dataclasses.replace(
                 LoopSettings.from_env_config(EnvConfig()), cpg=None, pd_gain_scale=recorded, frequency_max_hz=None
             )
-        settings = dataclasses.replace(settings, perturbations=with_terms(settings.perturbations, perturb))
+        # The nominal world and the named terms: a checkpoint's training perturbations are not evaluated (as in play)
+        settings = dataclasses.replace(settings, perturbations=with_terms(PerturbationConfig(), perturb))
         # Given files are checked (joints, timestep) before anything runs; exported ones as they are written.
         native_robots = {name: _native_robot(name, mjcf_dir, Path(tmp), settings) for name in robots if mjcf_dir}
         ours: dict[str, dict[str, Any]] = {}

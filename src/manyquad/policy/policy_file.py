@@ -15,6 +15,7 @@ from rsl_rl.models import MLPModel
 from rsl_rl.utils import resolve_class
 
 from manyquad.envs.config import EnvConfig
+from manyquad.envs.perturbation_config import PerturbationConfig
 from manyquad.errors import CheckpointError
 from manyquad.kernels.env_step import OBS_VERSION
 from manyquad.policy.config import TrainConfig, config_from_dict
@@ -94,10 +95,18 @@ def evaluation_env_config(
 ) -> EnvConfig:
     """A trained policy's env config for evaluation: ``envs_per_robot`` envs of each robot on ``device``, every
     episode the full length (training may spread its time-outs: ``ResetConfig.spread_time_outs``), also under a
-    ``reset`` override (e.g. one that starts the legs in the gait)."""
+    ``reset`` override (e.g. one that starts the legs in the gait), in the nominal world: the perturbations a policy
+    trained under (``[env.perturbations]``) are a means of training, so an evaluation applies only those it is
+    given (a ``perturbations`` override: the robustness sweeps, ``sim2sim --perturb``)."""
     reset = dataclasses.replace(overrides.pop("reset", cfg.reset), spread_time_outs=False)
+    perturbations = overrides.pop("perturbations", PerturbationConfig())
     return dataclasses.replace(
-        cfg, robots=dict.fromkeys(robots, envs_per_robot), device=device, reset=reset, **overrides
+        cfg,
+        robots=dict.fromkeys(robots, envs_per_robot),
+        device=device,
+        reset=reset,
+        perturbations=perturbations,
+        **overrides,
     )
 
 
