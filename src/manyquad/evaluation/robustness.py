@@ -273,7 +273,10 @@ def robustness_report(
 
 def _labelled_rows(label: str, checkpoint: str | Path, sweep: str, kwargs: dict[str, Any]) -> list[dict[str, Any]]:
     """One policy's rows of one sweep, each marked with the policy's label."""
+    import warp as wp
+
     torch.set_num_threads(1)  # a worker per core
+    wp.config.log_level = wp.LOG_WARNING  # as the command's own process: no banner, no module loads on stdout
     return [{"policy": label, **row} for row in robustness(checkpoint, [sweep], **kwargs)]
 
 
