@@ -3,7 +3,8 @@
 ``paper.pt`` sees the paper's observation; the forward-walking ones (``forward``, ``forward_fast``, ``hardware``,
 ``heldout``, ``cpu``) and ``smooth.pt`` see the heading as well (``observe_heading``). ``heldout.pt`` was trained on
 13 robots, without the paper's held-out HyQ, Dog3 and B1. ``velocity.pt`` takes velocity commands, steers each leg's
-stride and runs its oscillators at 1 Hz or more, except under the zero command, where its legs may stop.
+stride and runs its oscillators at 1 Hz or more, except under the zero command, where its legs may stop;
+``robust.pt`` is the same task trained under perturbations.
 Each config travels in the file's ``infos`` and is read back into play (the CPG filters, the frequency ceilings,
 the PD gain scale, the coupling).
 """
@@ -23,6 +24,7 @@ PAPER_POLICY = POLICIES / "paper.pt"
 FORWARD_POLICY = POLICIES / "forward.pt"
 FORWARD_FAST_POLICY = POLICIES / "forward_fast.pt"
 VELOCITY_POLICY = POLICIES / "velocity.pt"
+ROBUST_POLICY = POLICIES / "robust.pt"
 SMOOTH_POLICY = POLICIES / "smooth.pt"
 HELDOUT_POLICY = POLICIES / "heldout.pt"
 HARDWARE_POLICY = POLICIES / "hardware.pt"
@@ -34,6 +36,7 @@ OBSERVATION_SIZE = {
     FORWARD_POLICY: 55,
     FORWARD_FAST_POLICY: 55,
     VELOCITY_POLICY: 64,  # the paper's 53 with 16 previous actions (61), then the command (3)
+    ROBUST_POLICY: 64,  # the velocity task's observation
     SMOOTH_POLICY: 55,
     HELDOUT_POLICY: 55,
     HARDWARE_POLICY: 55,
