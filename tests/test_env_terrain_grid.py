@@ -77,6 +77,21 @@ def test_a_reset_promotes_the_far_walker_demotes_the_short_one_and_logs_levels(e
     assert env.terrain_levels() == {"a1": 1.0, "dog1": 0.0}
 
 
+def test_without_commands_the_curriculum_measures_against_v_max():
+    """A forward task's env (no velocity commands): an env that walked almost nothing in 2 s, against v_max = 1.5 m/s
+    as its commanded speed, moves down a level at its reset."""
+    cfg = EnvConfig(robots={"a1": 1}, terrain=TerrainConfig(kind="grid", grid=GRID), episode_length_s=2.0)
+    env = ManyQuadrupedEnv(cfg)
+    zero = torch.zeros(env.num_envs, env.num_actions)
+    env.step(zero)
+    c = env._grid_spawns.curriculum
+    c.level[:] = 1
+    env.episode_length_buf = torch.full((env.num_envs,), env.max_episode_length - 2)
+    env.step(zero)
+    _, _, done, _ = env.step(zero)
+    assert done.all() and c.level.tolist() == [0]
+
+
 def test_the_grid_parses_from_toml_tables():
     data = {
         "env": {

@@ -10,7 +10,7 @@ step, on the device (no host synchronization), each env's level *if it were rese
 its base walked from the episode's spawn point and its commanded distance (``|command (v_x, v_y)| * episode
 time``), and that level's spawn point is written; after the next step the envs that did reset take the proposed level
 (:meth:`TerrainCurriculum.commit`). The rule thus sees the state one control step (10 ms) before the reset. Without
-velocity commands (the forward task) the commanded distance is 0: envs move up, never down.
+velocity commands (the forward tasks) the env passes ``(v_max, 0)`` as the command: the speed those tasks reward.
 """
 
 from __future__ import annotations
