@@ -35,29 +35,49 @@ def test_each_robot_gets_every_column_in_turn():
         assert columns[:8].tolist() == [0, 1, 2, 3, 0, 1, 2, 3]
 
 
+def _reset(c: TerrainCurriculum, ids: torch.Tensor, distance: torch.Tensor, commanded: torch.Tensor) -> torch.Tensor:
+    """The envs ``ids`` reset after walking ``distance`` against ``commanded`` [m] (the others stood, uncommanded);
+    the proposed levels of every env."""
+    n = len(ENV_ROBOT)
+    walked, asked = torch.zeros(n), torch.zeros(n)
+    walked[ids], asked[ids] = distance, commanded
+    reset = torch.zeros(n, dtype=torch.bool)
+    reset[ids] = True
+    proposed = c.propose(walked, asked)
+    c.commit(reset, proposed)
+    return proposed
+
+
 def test_a_reset_moves_up_down_or_keeps_the_level():
     c = curriculum()
     ids = torch.arange(6)
     c.level[ids] = torch.tensor([2, 2, 2, 0, 2, 2])
+    c.level[6] = 3  # proposed a move up below (it walked far) but not reset: it keeps its level
     # Tiles: 2 m (robot 0, even envs), 1 m (robot 1, odd envs). Promotion beyond half a tile.
     distance = torch.tensor([1.1, 0.6, 0.9, 0.1, 0.3, 0.4])
     commanded = torch.tensor([4.0, 4.0, 1.0, 4.0, 0.4, 1.0])
-    c.update(ids, distance, commanded)
+    n = len(ENV_ROBOT)
+    walked, asked = torch.zeros(n), torch.zeros(n)
+    walked[:6], asked[:6] = distance, commanded
+    walked[6] = 5.0
+    proposed = c.propose(walked, asked)
+    assert proposed[6] == 4
+    c.commit(torch.arange(n) < 6, proposed)
     # up (1.1 > 1); up (0.6 > 0.5, though short of its command); kept (0.9: not far, not short of 0.5);
     # down but not below 0; kept (0.3 > 0.2); down (0.4 < 0.5)
     assert c.level[ids].tolist() == [3, 3, 2, 0, 2, 1]
-    assert not c.level[6:].any()  # the others were not reset
+    assert c.level[6] == 3 and not c.level[7:].any()  # the others were not reset
 
 
 def test_envs_clearing_the_top_level_go_to_a_random_level():
     c = curriculum(seed=1)
     c.level[:] = c.levels - 1
     ids = torch.arange(len(ENV_ROBOT))
-    c.update(ids, torch.full((len(ids),), 10.0), torch.zeros(len(ids)))
+    _reset(c, ids, torch.full((len(ids),), 10.0), torch.zeros(len(ids)))
     assert c.level.min() >= 0 and c.level.max() < c.levels
     assert len(set(c.level.tolist())) == c.levels  # 100 draws reach every level
     c.level[:] = 1
-    c.update(ids, torch.zeros(len(ids)), torch.zeros(len(ids)))  # no command: nothing to fall short of
+    _reset(c, ids, torch.zeros(len(ids)), torch.zeros(len(ids)))  # no command: nothing to fall short of
     assert (c.level == 1).all()
 
 
@@ -65,14 +85,14 @@ def test_spawn_is_the_tile_centre_on_its_pad():
     c = curriculum()
     ids = torch.tensor([0, 1, 7])
     c.level[ids] = torch.tensor([4, 3, 1])
-    spawn = c.spawn(ids).numpy()
+    spawn = c.spawn_points(c.level)[ids].numpy()
     robot, level, column = ENV_ROBOT[[0, 1, 7]], np.array([4, 3, 1]), c.column[ids].numpy()
     np.testing.assert_allclose(spawn[:, :2], GRID.centre[robot, level, column], atol=1e-5)
     np.testing.assert_allclose(spawn[:, 2], GRID.pad_height[robot, level, column], atol=1e-6)
     np.testing.assert_allclose(spawn[:, 2], GRID.grid.height_at(spawn[:, 0], spawn[:, 1]), atol=1e-6)
     assert spawn[1, 2] > 0.0  # env 1: column 0 (rough slope), level 3: its pad tops a hill
-    returned = c.update(ids, torch.zeros(3), torch.zeros(3))
-    torch.testing.assert_close(returned, c.spawn(ids))
+    proposed = _reset(c, ids, torch.zeros(3), torch.zeros(3))  # nothing walked, nothing asked: levels kept
+    torch.testing.assert_close(c.spawn_points(proposed), c.spawn_points(c.level))
 
 
 def test_mean_level_per_robot():

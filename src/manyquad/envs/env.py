@@ -185,8 +185,8 @@ class ManyQuadrupedEnv(VecEnv):
                 max_start_level=cfg.terrain.grid.max_start_level,
                 seed=cfg.seed,
             )
-        self._curriculum_velocity = torch.tensor([[cfg.v_max, 0.0]], device=self.device).expand(self.num_envs, 2)
-        """What the curriculum takes as commanded without velocity commands: the forward tasks' v_max [m/s]."""
+            self._curriculum_velocity = torch.tensor([[cfg.v_max, 0.0]], device=self.device).expand(self.num_envs, 2)
+            """What the curriculum takes as commanded without velocity commands: the forward tasks' v_max [m/s]."""
         extra_terms = [t for t in cfg.reward.active_terms if f"reward_{t}" not in STATS]
         self.stat_names: tuple[str, ...] = STATS + tuple(f"reward_{t}" for t in extra_terms)
         """The per-robot statistics this env logs (:data:`STATS`, then its other active terms and, with commands,

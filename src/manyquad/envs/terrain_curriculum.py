@@ -63,47 +63,29 @@ class TerrainCurriculum:
     def _draw(self, count: int, high: int) -> torch.Tensor:
         return torch.randint(0, high, (count,), generator=self.generator, device=self.device)
 
-    def update(self, env_ids: torch.Tensor, distance: torch.Tensor, command_distance: torch.Tensor) -> torch.Tensor:
-        """Move the envs ``env_ids`` (being reset) a level up or down; returns their new spawn points (see
-        :meth:`spawn`).
-
-        ``distance``: (len(env_ids),) horizontal distance each walked from its spawn point [m];
-        ``command_distance``: (len(env_ids),) ``|commanded velocity| * episode time`` [m].
-        """
-        self.level[env_ids] = self._moved(self.level[env_ids], self.env_tile_size[env_ids], distance, command_distance)
-        return self.spawn(env_ids)
-
     def propose(self, distance: torch.Tensor, command_distance: torch.Tensor) -> torch.Tensor:
-        """(envs,) the level each env would move to if it were reset now (:meth:`update`'s rule for every env,
-        levels unchanged): with :meth:`commit` the env decides the next spawn point of every env before the step
-        whose done flags it cannot see from the host; no indexing by ids, so no host synchronization."""
-        return self._moved(self.level, self.env_tile_size, distance, command_distance)
+        """(envs,) the level each env would move to if it were reset now (the module docstring's rule), levels
+        unchanged: with :meth:`commit` the env decides every env's next spawn point before the step whose done flags
+        it cannot see from the host; no indexing by ids, so no host synchronization.
+
+        ``distance``: (envs,) horizontal distance each walked from its spawn point [m];
+        ``command_distance``: (envs,) ``|commanded velocity| * episode time`` [m].
+        """
+        up = distance > 0.5 * self.env_tile_size
+        down = (distance < 0.5 * command_distance) & ~up
+        level = self.level + up.long() - down.long()
+        top = level >= self.levels
+        return torch.where(top, self._draw(level.numel(), self.levels), level.clamp(min=0))
 
     def commit(self, reset: torch.Tensor, level: torch.Tensor) -> None:
         """Give the envs where ``reset`` (envs,) bool is set the ``level`` (envs,) of :meth:`propose`."""
         self.level.copy_(torch.where(reset, level, self.level))
 
-    def _moved(
-        self, level: torch.Tensor, tile_size: torch.Tensor, distance: torch.Tensor, command_distance: torch.Tensor
-    ) -> torch.Tensor:
-        up = distance > 0.5 * tile_size
-        down = (distance < 0.5 * command_distance) & ~up
-        level = level + up.long() - down.long()
-        top = level >= self.levels
-        return torch.where(top, self._draw(level.numel(), self.levels), level.clamp(min=0))
-
-    def spawn(self, env_ids: torch.Tensor) -> torch.Tensor:
-        """(len(env_ids), 3) the centre of each env's tile at the height of its spawn pad [m] (the point under the
-        robot's feet: add the standing height for the base)."""
-        return self._spawn_at(self.env_robot[env_ids], self.level[env_ids], self.column[env_ids])
-
     def spawn_points(self, level: torch.Tensor) -> torch.Tensor:
-        """(envs, 3) every env's spawn point (as :meth:`spawn`) on its tile at ``level`` (envs,)."""
-        return self._spawn_at(self.env_robot, level, self.column)
-
-    def _spawn_at(self, robot: torch.Tensor, level: torch.Tensor, column: torch.Tensor) -> torch.Tensor:
-        xy = self.centre[robot, level, column]
-        return torch.cat([xy, self.pad_height[robot, level, column, None]], dim=1)
+        """(envs, 3) each env's spawn point on its tile at ``level`` (envs,): the tile's centre at the height of its
+        spawn pad [m] (the point under the robot's feet: add the standing height for the base)."""
+        xy = self.centre[self.env_robot, level, self.column]
+        return torch.cat([xy, self.pad_height[self.env_robot, level, self.column, None]], dim=1)
 
     def mean_level(self) -> torch.Tensor:
         """(robots,) each robot's mean level over its envs (NaN for a robot without envs), for logging."""
