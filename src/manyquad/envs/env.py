@@ -14,7 +14,6 @@ group, interleaving the robots inside a group.
 from __future__ import annotations
 
 import dataclasses
-import math
 from dataclasses import dataclass
 
 import newton
@@ -246,10 +245,7 @@ class ManyQuadrupedEnv(VecEnv):
         """(envs,) control steps until each env's next push."""
         self._push_velocity = wp.zeros(n, dtype=wp.vec3, device=dev)
         """(envs,) the push of the last step, in the world frame [m/s] (zero without one)."""
-        scale = np.zeros(self.obs_dim, dtype=np.float32)
-        for block, value in p.observation_noise.items():
-            scale[layout_slice(self.obs_layout, block)] = value
-        self._obs_noise_scale: wp.array = wp.array(scale, dtype=float, device=dev)
+        self._obs_noise_scale: wp.array = wp.array(p.noise_scale(self.obs_layout), dtype=float, device=dev)
         """(obs_dim,) the noise scale of each observation entry, in its units (``observation_noise``)."""
         self._obs_policy = wp.zeros((n, self.obs_dim), dtype=float, device=dev) if p.noise_on else self._obs
         """The actor's observation: the critic's (``_obs``) plus noise, or that same buffer without noise."""
@@ -373,7 +369,6 @@ class ManyQuadrupedEnv(VecEnv):
 
     def _perturbation_model(self, seed_key: wp.array) -> kp.PerturbationModel:
         cfg, p = self.cfg, self.cfg.perturbations
-        steps = [max(1, round(t / cfg.control_dt)) for t in p.push_interval_s]
         return filled(
             kp.PerturbationModel,
             seed=cfg.seed,
@@ -383,8 +378,8 @@ class ManyQuadrupedEnv(VecEnv):
             kd_scale=wp.vec2(*p.kd_scale),
             latency_steps=wp.vec2i(*p.action_latency_steps),
             push_velocity=wp.vec2(*p.push_velocity),
-            push_direction=wp.vec2(*(math.radians(a) for a in p.push_direction_deg)),
-            push_interval_steps=wp.vec2i(*steps),
+            push_direction=wp.vec2(*p.push_direction_rad),
+            push_interval_steps=wp.vec2i(*p.push_interval_steps(cfg.control_dt)),
         )
 
     def _reset_model(

@@ -18,7 +18,9 @@ from collections.abc import Iterable, Mapping
 from dataclasses import dataclass, field
 from typing import Any
 
-from manyquad.kernels.observation_layout import OBS_LAYOUT, OPTIONAL_BLOCKS
+import numpy as np
+
+from manyquad.kernels.observation_layout import OBS_LAYOUT, OPTIONAL_BLOCKS, layout_slice
 
 NOISE_KINDS = ("uniform", "gaussian")
 """``uniform``: U(-s, s) on an entry of noise scale s; ``gaussian``: N(0, s^2)."""
@@ -144,6 +146,22 @@ class PerturbationConfig:
     def actuator_on(self) -> bool:
         """Whether any actuator factor is drawn (else each stays 1)."""
         return any(getattr(self, name) != [1.0, 1.0] for name in ("motor_strength", "kp_scale", "kd_scale"))
+
+    def push_interval_steps(self, control_dt: float) -> list[int]:
+        """``push_interval_s`` in control steps of ``control_dt`` [s], at least 1."""
+        return [max(1, round(t / control_dt)) for t in self.push_interval_s]
+
+    @property
+    def push_direction_rad(self) -> list[float]:
+        """``push_direction_deg`` in radians."""
+        return [math.radians(a) for a in self.push_direction_deg]
+
+    def noise_scale(self, layout: tuple[tuple[str, int], ...]) -> np.ndarray:
+        """(entries,) float32 the noise scale of each entry of an observation of ``layout`` (its blocks' sizes)."""
+        scale = np.zeros(sum(size for _, size in layout), dtype=np.float32)
+        for block, value in self.observation_noise.items():
+            scale[layout_slice(layout, block)] = value
+        return scale
 
 
 def perturbation_term(text: str) -> dict[str, Any]:

@@ -26,7 +26,6 @@ the two sides agree as long as the native loop resets on the env's steps: a fall
 from __future__ import annotations
 
 import copy
-import math
 from collections import deque
 from dataclasses import dataclass
 from typing import Any
@@ -57,7 +56,7 @@ class NativePerturbations:
 
     def __init__(self, cfg: PerturbationConfig, seed: int, key: int, control_dt: float):
         self.cfg, self.seed, self.key = cfg, int(seed), int(key)
-        self.push_interval_steps = [max(1, round(t / control_dt)) for t in cfg.push_interval_s]
+        self.push_interval_steps = cfg.push_interval_steps(control_dt)
 
     def perturbed_model(self, model: Any, base_body: int, joint_dof: np.ndarray) -> Any:
         """A copy of a robot's ``mujoco.MjModel`` with the model's terms drawn in (``model`` stays the file's);
@@ -107,7 +106,7 @@ class NativePerturbations:
         base's velocity (3,) in the world frame [m/s] and the control steps to the next push."""
         rng = ps.WorldStream(self.seed, ps.SALT_PUSH + 1, self.key, counter)
         magnitude = rng.uniform_in(*self.cfg.push_velocity)
-        angle = heading + rng.uniform_in(*(math.radians(a) for a in self.cfg.push_direction_deg))
+        angle = heading + rng.uniform_in(*self.cfg.push_direction_rad)
         change = np.array([magnitude * np.cos(angle), magnitude * np.sin(angle), 0.0])
         return change, rng.int_in(*self.push_interval_steps)
 
@@ -117,9 +116,7 @@ class NativePerturbations:
         policy observes kept."""
         c = controller
         layout = observation_layout(c.action_dim, c.observes_heading, c.observes_command)
-        scale = np.zeros(sum(size for _, size in layout), dtype=np.float32)
-        for block, value in self.cfg.observation_noise.items():
-            scale[layout_slice(layout, block)] = value
+        scale = self.cfg.noise_scale(layout)
         rng = ps.WorldStream(self.seed, ps.SALT_NOISE, self.key, counter)
         if self.cfg.observation_noise_kind == "gaussian":
             n = [rng.randn() for _ in scale]
